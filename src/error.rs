@@ -1,0 +1,87 @@
+//! The library's error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in jamflow. Input errors ([`Error::is_input_error`]) are the
+/// user's to fix and map to exit code 2 in the CLI.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A parameter is out of its physical or numerical range.
+    #[error("invalid value for `{field}` ({value}): {reason}")]
+    InvalidParameter {
+        /// The parameter's name as the user writes it (TOML key or flag).
+        field: String,
+        /// The offending value, as text.
+        value: String,
+        /// Why it is rejected.
+        reason: String,
+    },
+    /// A file could not be parsed; `line` is 1-based.
+    #[error("{}:{line}: {msg}", path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong there.
+        msg: String,
+    },
+    /// A TOML spec is malformed or has unknown keys.
+    #[error("{}: {msg}", path.display())]
+    Spec {
+        /// The spec file.
+        path: PathBuf,
+        /// The TOML parser's message (it names the key, line and column).
+        msg: String,
+    },
+    /// A run directory exists already.
+    #[error("run directory {} exists; pass --force to overwrite it or --resume to continue it", .0.display())]
+    RunDirExists(PathBuf),
+    /// A checkpoint is missing, corrupt or from another run.
+    #[error("checkpoint {}: {msg}", path.display())]
+    Checkpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
+    /// An I/O error on a named file.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl Error {
+    /// An [`Error::InvalidParameter`] for `field` holding `value`.
+    pub fn invalid(field: &str, value: impl std::fmt::Display, reason: &str) -> Error {
+        Error::InvalidParameter {
+            field: field.to_string(),
+            value: value.to_string(),
+            reason: reason.to_string(),
+        }
+    }
+
+    /// Wraps an I/O error with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Error {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// True when the user's input is at fault (exit code 2), false for runtime failures.
+    pub fn is_input_error(&self) -> bool {
+        match self {
+            Error::Io { source, .. } => source.kind() == std::io::ErrorKind::NotFound,
+            _ => true,
+        }
+    }
+}
+
+/// The library's result type.
+pub type Result<T> = std::result::Result<T, Error>;

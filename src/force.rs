@@ -1,0 +1,121 @@
+//! The force kernel: energy, forces, virial and contact count of one configuration.
+
+use crate::cell::Cell;
+use crate::potential::PairPotential;
+use crate::vec2::Vec2;
+use serde::Serialize;
+
+/// Pairs summed into one partial energy/virial before it is added to the total. Fixed, so
+/// that a parallel evaluation over chunks gives the same bits as the sequential one.
+pub const CHUNK: usize = 4096;
+
+/// The result of one force evaluation, reused across evaluations (the hot loop allocates
+/// nothing once `forces` has its length).
+#[derive(Clone, Debug, Default)]
+pub struct Evaluation {
+    /// Total potential energy E, in k d^2.
+    pub energy: f64,
+    /// Force on each disc, -dE/dr_i, in k d.
+    pub forces: Vec<Vec2>,
+    /// Virial W_ab = sum over pairs of r_ij,a f_ij,b (r_ij = r_i - r_j, f_ij the force on i
+    /// from j), in k d^2. LAMMPS's sign: positive for repulsion.
+    pub virial: [[f64; 2]; 2],
+    /// Number of pairs in contact (r_ij < r_c,ij).
+    pub contacts: usize,
+}
+
+/// Stress of a configuration, from its virial over the box area (2D: energy per area, in k).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Stress {
+    /// P_xx = W_xx / A.
+    pub pxx: f64,
+    /// P_yy = W_yy / A.
+    pub pyy: f64,
+    /// P_xy = W_xy / A (LAMMPS `pxy`).
+    pub pxy: f64,
+    /// Pressure p = (P_xx + P_yy) / 2.
+    pub pressure: f64,
+    /// Shear stress sigma = -P_xy = (1/A) dE/dgamma, positive when sheared forward.
+    pub shear_stress: f64,
+}
+
+impl Evaluation {
+    /// The stress tensor of this evaluation in a box of area `area`.
+    pub fn stress(&self, area: f64) -> Stress {
+        let w = &self.virial;
+        let (pxx, pyy, pxy) = (w[0][0] / area, w[1][1] / area, w[0][1] / area);
+        Stress {
+            pxx,
+            pyy,
+            pxy,
+            pressure: 0.5 * (pxx + pyy),
+            shear_stress: -pxy,
+        }
+    }
+
+    /// Two-norm of the global force vector (the LAMMPS `min_modify norm two` measure).
+    pub fn force_norm(&self) -> f64 {
+        crate::vec2::field_norm(&self.forces)
+    }
+}
+
+/// Evaluates energy, forces, virial and contacts of the pairs in `pairs` (a half list) for
+/// positions `pos`, radii `radius` and box `cell`, into `out`.
+pub fn evaluate<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    pairs: &[[u32; 2]],
+    potential: &P,
+    out: &mut Evaluation,
+) {
+    out.forces.clear();
+    out.forces.resize(pos.len(), Vec2::ZERO);
+    let forces = &mut out.forces;
+    let mut energy = 0.0;
+    let mut virial = [[0.0; 2]; 2];
+    let mut contacts = 0;
+    for chunk in pairs.chunks(CHUNK) {
+        let (mut e, mut wxx, mut wyy, mut wxy) = (0.0, 0.0, 0.0, 0.0);
+        for &[i, j] in chunk {
+            let (i, j) = (i as usize, j as usize);
+            let d = cell.min_image(pos[j] - pos[i]);
+            let rc = radius[i] + radius[j];
+            let r2 = d.norm2();
+            if r2 < rc * rc && r2 > 0.0 {
+                let r = r2.sqrt();
+                e += potential.energy(r, rc);
+                let f_over_r = potential.force(r, rc) / r;
+                let f = d * f_over_r; // force on j, away from i
+                forces[j] += f;
+                forces[i] -= f;
+                wxx += d.x * f.x;
+                wyy += d.y * f.y;
+                wxy += d.x * f.y;
+                contacts += 1;
+            }
+        }
+        energy += e;
+        virial[0][0] += wxx;
+        virial[1][1] += wyy;
+        virial[0][1] += wxy;
+    }
+    virial[1][0] = virial[0][1];
+    out.energy = energy;
+    out.virial = virial;
+    out.contacts = contacts;
+}
+
+/// The contacts (i, j, r_ij < r_c) among the candidate pairs, in list order.
+pub fn contact_pairs(pos: &[Vec2], radius: &[f64], cell: &Cell, pairs: &[[u32; 2]]) -> Vec<[u32; 2]> {
+    pairs
+        .iter()
+        .copied()
+        .filter(|&[i, j]| {
+            let (i, j) = (i as usize, j as usize);
+            let rc = radius[i] + radius[j];
+            let r2 = cell.min_image(pos[j] - pos[i]).norm2();
+            r2 < rc * rc && r2 > 0.0
+        })
+        .collect()
+}

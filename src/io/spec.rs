@@ -1,0 +1,133 @@
+//! The AQS run spec (`run.toml`): every parameter of a run, with defaults. Command-line flags
+//! override it; the fully resolved spec is written into the run directory.
+
+use crate::error::{Error, Result};
+use crate::minimize::MinimizeParams;
+use crate::neighbor::NeighborParams;
+use crate::protocol::aqs::AqsParams;
+use crate::protocol::prepare::SystemParams;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Output intervals, in strain steps (0 means never; step 0 is always written).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputParams {
+    /// Steps between checkpoints.
+    pub checkpoint_every: u64,
+    /// Steps between LAMMPS dump frames (trajectory.lammpstrj).
+    pub dump_every: u64,
+    /// Steps between position snapshots (snapshots/pos_<step>.npy).
+    pub snapshot_every: u64,
+}
+
+impl Default for OutputParams {
+    fn default() -> Self {
+        OutputParams {
+            checkpoint_every: 100,
+            dump_every: 100,
+            snapshot_every: 10,
+        }
+    }
+}
+
+/// A complete AQS run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AqsSpec {
+    /// jamflow version that resolved the spec (informational).
+    #[serde(default = "version")]
+    pub jamflow_version: String,
+    /// Start from this LAMMPS data file instead of a random quench of `system`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<PathBuf>,
+    /// N, phi and seed for a fresh configuration.
+    #[serde(default)]
+    pub system: SystemParams,
+    /// The strain protocol.
+    #[serde(default)]
+    pub aqs: AqsParams,
+    /// The minimizer.
+    #[serde(default)]
+    pub minimize: MinimizeParams,
+    /// The neighbor list.
+    #[serde(default)]
+    pub neighbor: NeighborParams,
+    /// Output intervals.
+    #[serde(default)]
+    pub output: OutputParams,
+}
+
+fn version() -> String {
+    env!("CARGO_PKG_VERSION").to_string()
+}
+
+impl Default for AqsSpec {
+    fn default() -> Self {
+        AqsSpec {
+            jamflow_version: version(),
+            config: None,
+            system: SystemParams::default(),
+            aqs: AqsParams::default(),
+            minimize: MinimizeParams::default(),
+            neighbor: NeighborParams::default(),
+            output: OutputParams::default(),
+        }
+    }
+}
+
+impl AqsSpec {
+    /// Reads a spec; unknown or mistyped keys are errors naming the key, line and column.
+    pub fn read(path: &Path) -> Result<AqsSpec> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses spec text; `path` is used in messages only.
+    pub fn parse(path: &Path, text: &str) -> Result<AqsSpec> {
+        toml::from_str(text).map_err(|e| Error::Spec {
+            path: path.to_path_buf(),
+            msg: e.to_string().trim_end().to_string(),
+        })
+    }
+
+    /// The spec as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a spec always serializes")
+    }
+
+    /// Checks every parameter's range; errors name the TOML key.
+    pub fn validate(&self) -> Result<()> {
+        if self.config.is_none() {
+            self.system.validate("system.")?;
+        }
+        self.aqs.validate("aqs.")?;
+        self.minimize.validate("minimize.")?;
+        let skin = self.neighbor.skin;
+        if !(skin.is_finite() && skin > 0.0) {
+            return Err(Error::invalid("neighbor.skin", skin, "must be positive"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_spec_round_trips_through_toml() {
+        let s = AqsSpec::default();
+        let back = AqsSpec::parse(Path::new("run.toml"), &s.to_toml()).unwrap();
+        assert_eq!(s, back);
+    }
+
+    #[test]
+    fn unknown_and_mistyped_keys_are_named() {
+        let e = AqsSpec::parse(Path::new("r.toml"), "[aqs]\nstepz = 3\n").unwrap_err();
+        let m = e.to_string();
+        assert!(m.starts_with("r.toml:") && m.contains("stepz") && m.contains("line 2"), "{m}");
+        let e = AqsSpec::parse(Path::new("r.toml"), "[aqs]\ndgamma = \"big\"\n").unwrap_err();
+        assert!(e.to_string().contains("dgamma") || e.to_string().contains("line 2"), "{e}");
+    }
+}

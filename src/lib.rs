@@ -1,0 +1,31 @@
+//! # jamflow
+//!
+//! Shear flow of soft frictionless discs near the jamming transition, after Heussinger,
+//! Chaudhuri and Barrat, Soft Matter 2010: a 50:50 mixture of discs of radii 0.5 and 0.7
+//! with harmonic contacts E = k (r - r_c)^2 for r < r_c = r_i + r_j, in a Lees-Edwards box,
+//! driven by athermal quasistatic shear.
+//!
+//! Units: length d (the small diameter), energy k d^2, so forces are in k d and 2D stresses
+//! (energy per area) in k.
+//!
+//! Data flows one way: [`protocol::prepare`] makes a [`state::State`], [`system::System`]
+//! bundles it with a [`neighbor::Neighbors`] list and a [`potential::PairPotential`],
+//! [`minimize`] relaxes it, [`protocol::aqs`] strains it and writes a run directory through
+//! [`io`]. LAMMPS conventions live only in [`io::lammps`].
+
+#![warn(missing_docs)]
+
+pub mod cell;
+pub mod contacts;
+pub mod error;
+pub mod force;
+pub mod io;
+pub mod minimize;
+pub mod neighbor;
+pub mod potential;
+pub mod protocol;
+pub mod state;
+pub mod system;
+pub mod vec2;
+
+pub use error::{Error, Result};

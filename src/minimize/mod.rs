@@ -1,0 +1,205 @@
+//! Energy minimization: FIRE 2.0 and Polak-Ribiere conjugate gradient, both stopping on the
+//! LAMMPS rule |F|_2 <= ftol (the two-norm of the global 2N force vector).
+
+mod cg;
+mod fire;
+
+pub use cg::CgScratch;
+pub use fire::FireParams;
+
+use crate::potential::PairPotential;
+use crate::system::System;
+use serde::{Deserialize, Serialize};
+
+/// Which minimizer to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum MinimizerKind {
+    /// Nonlinear conjugate gradient (Polak-Ribiere+, secant line search on F . h).
+    Cg,
+    /// FIRE 2.0 as LAMMPS `min_style fire` (semi-implicit Euler, half step back).
+    Fire,
+}
+
+/// Minimizer settings; the defaults are LAMMPS's where LAMMPS has one.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MinimizeParams {
+    /// Which algorithm.
+    pub minimizer: MinimizerKind,
+    /// Stop when the two-norm of the global force vector is <= ftol, in k d.
+    pub ftol: f64,
+    /// Iteration cap (LAMMPS `maxiter`). Hitting it is reported, never silent.
+    pub max_iterations: u64,
+    /// Force-evaluation cap (LAMMPS `maxeval`).
+    pub max_evaluations: u64,
+    /// Largest displacement of any disc coordinate in one line-search move or FIRE step, in d
+    /// (LAMMPS `min_modify dmax`).
+    pub dmax: f64,
+    /// FIRE settings.
+    pub fire: FireParams,
+}
+
+impl Default for MinimizeParams {
+    fn default() -> Self {
+        MinimizeParams {
+            minimizer: MinimizerKind::Cg,
+            ftol: 1e-12,
+            max_iterations: 1_000_000,
+            max_evaluations: 10_000_000,
+            dmax: 0.1,
+            fire: FireParams::default(),
+        }
+    }
+}
+
+impl MinimizeParams {
+    /// Checks ranges; `prefix` names the TOML table in errors.
+    pub fn validate(&self, prefix: &str) -> crate::Result<()> {
+        use crate::error::Error;
+        let f = |k: &str| format!("{prefix}{k}");
+        if !(self.ftol.is_finite() && self.ftol > 0.0) {
+            return Err(Error::invalid(&f("ftol"), self.ftol, "must be positive"));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::invalid(&f("max_iterations"), 0, "must be at least 1"));
+        }
+        if self.max_evaluations == 0 {
+            return Err(Error::invalid(&f("max_evaluations"), 0, "must be at least 1"));
+        }
+        if !(self.dmax.is_finite() && self.dmax > 0.0) {
+            return Err(Error::invalid(&f("dmax"), self.dmax, "must be positive"));
+        }
+        self.fire.validate(&f("fire."))
+    }
+}
+
+/// Why a minimization stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopReason {
+    /// |F|_2 <= ftol: converged.
+    ForceTolerance,
+    /// The iteration cap was hit.
+    MaxIterations,
+    /// The force-evaluation cap was hit.
+    MaxEvaluations,
+    /// CG's line search could not move along the steepest-descent direction.
+    LineSearch,
+    /// FIRE saw P = F . v <= 0 more than `max_vdotf_negative` times in a row.
+    StuckUphill,
+}
+
+/// What a minimization did.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    /// Iterations (CG directions or FIRE steps).
+    pub iterations: u64,
+    /// Force evaluations, the initial one included.
+    pub force_evals: u64,
+    /// Final two-norm of the force, in k d.
+    pub residual: f64,
+    /// Why it stopped.
+    pub stop: StopReason,
+}
+
+impl Outcome {
+    /// True if it stopped on the force tolerance.
+    pub fn converged(&self) -> bool {
+        self.stop == StopReason::ForceTolerance
+    }
+}
+
+/// Reusable working memory of the minimizers, so that repeated minimizations allocate nothing.
+#[derive(Clone, Debug, Default)]
+pub struct Minimizer {
+    /// The settings.
+    pub params: MinimizeParams,
+    cg: CgScratch,
+    fire: fire::FireScratch,
+}
+
+impl Minimizer {
+    /// A minimizer with these settings.
+    pub fn new(params: MinimizeParams) -> Minimizer {
+        Minimizer {
+            params,
+            ..Default::default()
+        }
+    }
+
+    /// CG's remembered line-search step (it seeds the next minimization; part of a checkpoint).
+    pub fn line_step(&self) -> f64 {
+        self.cg.alpha
+    }
+
+    /// Restores the remembered line-search step from a checkpoint.
+    pub fn set_line_step(&mut self, alpha: f64) {
+        self.cg.alpha = alpha;
+    }
+
+    /// Minimizes the energy of `sys` from its current positions. Evaluates the forces first
+    /// (the positions may have changed), so even an already converged state costs one
+    /// evaluation. On return `sys.eval` describes the final positions.
+    pub fn minimize<P: PairPotential>(&mut self, sys: &mut System<P>) -> Outcome {
+        let start = sys.force_evals;
+        sys.compute();
+        let mut out = match self.params.minimizer {
+            MinimizerKind::Cg => cg::minimize(sys, &self.params, &mut self.cg, start),
+            MinimizerKind::Fire => fire::minimize(sys, &self.params, &mut self.fire, start),
+        };
+        out.force_evals = sys.force_evals - start;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbor::NeighborParams;
+    use crate::potential::Harmonic;
+    use crate::protocol::prepare::random_state;
+
+    fn quench(kind: MinimizerKind, n: usize, phi: f64, seed: u64) -> (Outcome, System<Harmonic>) {
+        let st = random_state(n, phi, seed).unwrap();
+        let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
+        let mut params = MinimizeParams {
+            minimizer: kind,
+            ..Default::default()
+        };
+        params.fire.dt = 0.05;
+        let out = Minimizer::new(params).minimize(&mut sys);
+        (out, sys)
+    }
+
+    #[test]
+    fn both_minimizers_reach_ftol_from_random_states() {
+        for kind in [MinimizerKind::Cg, MinimizerKind::Fire] {
+            for (n, phi) in [(64, 0.9), (200, 0.86)] {
+                let (out, sys) = quench(kind, n, phi, 7);
+                assert!(out.converged(), "{kind:?} N={n}: {out:?}");
+                assert!(out.residual <= 1e-12);
+                assert!((sys.eval.force_norm() - out.residual).abs() < 1e-18);
+                assert!(sys.eval.energy > 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn cg_and_fire_find_the_same_minimum_from_a_perturbed_minimum() {
+        let (_, base) = quench(MinimizerKind::Cg, 100, 0.9, 3);
+        let mut a = base.clone();
+        for (k, p) in a.state.pos.iter_mut().enumerate() {
+            p.x += 1e-4 * ((k * 7919) % 13) as f64 / 13.0;
+            p.y -= 1e-4 * ((k * 104729) % 17) as f64 / 17.0;
+        }
+        let mut b = a.clone();
+        let mut pc = MinimizeParams::default();
+        Minimizer::new(pc).minimize(&mut a);
+        pc.minimizer = MinimizerKind::Fire;
+        pc.fire.dt = 0.05;
+        Minimizer::new(pc).minimize(&mut b);
+        let rel = (a.eval.energy - b.eval.energy).abs() / a.eval.energy;
+        // both stop at |F| <= 1e-12; E - E_min ~ |F|^2 / (2 lambda_min): far below 1e-10 relative
+        assert!(rel < 1e-10, "{rel}");
+    }
+}

@@ -1,0 +1,415 @@
+//! Athermal quasistatic shear: affine step, minimize, sample; a plain loop that writes a run
+//! directory, checkpoints, and resumes to the same bits.
+
+use crate::contacts::contact_stats;
+use crate::error::{Error, Result};
+use crate::force::Stress;
+use crate::io::checkpoint;
+use crate::io::lammps::{dump_frame, read_data, write_data};
+use crate::io::rundir::{create_run_dir, write_npy_xy, AppendFile};
+use crate::io::spec::AqsSpec;
+use crate::io::{fmt_f64, write_atomic, Progress};
+use crate::minimize::{Minimizer, Outcome};
+use crate::neighbor::Neighbors;
+use crate::potential::{Harmonic, PairPotential};
+use crate::protocol::prepare::random_state;
+use crate::state::State;
+use crate::system::System;
+use crate::vec2::Vec2;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The strain protocol and the event rules.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AqsParams {
+    /// Number of strain steps.
+    pub steps: u64,
+    /// Strain step Delta gamma (the paper: 5e-5).
+    pub dgamma: f64,
+    /// A step is a plastic event when the shear stress falls by more than this, in k, *and*
+    /// the energy falls. On an elastic branch dE/dgamma = A sigma, so at sigma > 0 every
+    /// elastic step raises E, however soft the branch: the softening step just before an
+    /// instability lowers sigma slightly but raises E, and is not an event. The default 1e-9
+    /// sits far above the stress noise of a minimum at ftol = 1e-12 (~1e-15) and far below
+    /// the smallest drops a step of 5e-5 resolves (~g dgamma ~ 1e-6).
+    pub stress_drop_tol: f64,
+    /// A disc has "moved" in an event when its non-affine displacement over the step exceeds
+    /// this, in d.
+    pub moved_threshold: f64,
+}
+
+impl Default for AqsParams {
+    fn default() -> Self {
+        AqsParams {
+            steps: 2000,
+            dgamma: 5e-5,
+            stress_drop_tol: 1e-9,
+            moved_threshold: 0.01,
+        }
+    }
+}
+
+impl AqsParams {
+    /// Checks ranges; `prefix` names the TOML table in errors.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let f = |k: &str| format!("{prefix}{k}");
+        if !(self.dgamma.is_finite() && self.dgamma > 0.0) {
+            return Err(Error::invalid(&f("dgamma"), self.dgamma, "the strain step must be positive and finite"));
+        }
+        if self.dgamma > 0.01 {
+            return Err(Error::invalid(&f("dgamma"), self.dgamma, "strain steps above 1e-2 are not quasistatic (and outgrow the neighbor skin)"));
+        }
+        if !(self.stress_drop_tol.is_finite() && self.stress_drop_tol >= 0.0) {
+            return Err(Error::invalid(&f("stress_drop_tol"), self.stress_drop_tol, "must be >= 0"));
+        }
+        if !(self.moved_threshold.is_finite() && self.moved_threshold > 0.0) {
+            return Err(Error::invalid(&f("moved_threshold"), self.moved_threshold, "must be positive"));
+        }
+        Ok(())
+    }
+}
+
+/// The observables of one minimized state: one row of `observables.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Strain step (0: the starting minimum).
+    pub step: u64,
+    /// Cumulative strain since the run began.
+    pub strain: f64,
+    /// Potential energy E, in k d^2.
+    pub energy: f64,
+    /// Pressure p = (P_xx + P_yy)/2, in k.
+    pub pressure: f64,
+    /// Shear stress sigma = -P_xy, in k.
+    pub shear_stress: f64,
+    /// P_xx, in k.
+    pub pxx: f64,
+    /// P_yy, in k.
+    pub pyy: f64,
+    /// Contacts.
+    pub contacts: usize,
+    /// z = 2 contacts / N.
+    pub z: f64,
+    /// z without rattlers.
+    pub z_nr: f64,
+    /// Rattlers.
+    pub rattlers: usize,
+    /// Minimizer iterations.
+    pub iterations: u64,
+    /// Force evaluations of the minimization.
+    pub force_evals: u64,
+    /// Final |F|_2, in k d.
+    pub residual_force: f64,
+    /// Whether the minimizer reached ftol.
+    pub converged: bool,
+}
+
+/// Header of `observables.csv`.
+pub const OBSERVABLES_HEADER: &str = "step,strain,energy,pressure,shear_stress,pxx,pyy,contacts,z,z_nr,rattlers,iterations,force_evals,residual_force,converged";
+
+impl Sample {
+    /// The CSV row (full round-trip precision).
+    pub fn csv_row(&self) -> String {
+        let f = fmt_f64;
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.step,
+            f(self.strain),
+            f(self.energy),
+            f(self.pressure),
+            f(self.shear_stress),
+            f(self.pxx),
+            f(self.pyy),
+            self.contacts,
+            f(self.z),
+            f(self.z_nr),
+            self.rattlers,
+            self.iterations,
+            self.force_evals,
+            f(self.residual_force),
+            self.converged as u8
+        )
+    }
+}
+
+/// Observables of the current (minimized) state of `sys`.
+pub fn sample<P: PairPotential>(sys: &System<P>, step: u64, out: &Outcome) -> Sample {
+    let Stress { pxx, pyy, pressure, shear_stress, .. } = sys.stress();
+    let c = contact_stats(sys.state.len(), &sys.contacts());
+    Sample {
+        step,
+        strain: sys.state.strain,
+        energy: sys.eval.energy,
+        pressure,
+        shear_stress,
+        pxx,
+        pyy,
+        contacts: c.contacts,
+        z: c.z,
+        z_nr: c.z_nr,
+        rattlers: c.rattlers,
+        iterations: out.iterations,
+        force_evals: out.force_evals,
+        residual_force: out.residual,
+        converged: out.converged(),
+    }
+}
+
+/// A plastic event: one row of `events.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// The step whose minimization dropped the stress.
+    pub step: u64,
+    /// Cumulative strain after the drop.
+    pub strain: f64,
+    /// sigma before - sigma after (> 0), in k.
+    pub stress_drop: f64,
+    /// E before - E after, in k d^2 (positive for a dissipative event).
+    pub energy_drop: f64,
+    /// Discs whose non-affine displacement over the step exceeds `moved_threshold`.
+    pub moved: usize,
+}
+
+/// Header of `events.csv`.
+pub const EVENTS_HEADER: &str = "step,strain,stress_drop,energy_drop,moved";
+
+impl Event {
+    /// The CSV row.
+    pub fn csv_row(&self) -> String {
+        let f = fmt_f64;
+        format!("{},{},{},{},{}", self.step, f(self.strain), f(self.stress_drop), f(self.energy_drop), self.moved)
+    }
+}
+
+/// An AQS run in memory: the system, its minimizer and the previous sample.
+#[derive(Debug)]
+pub struct Aqs<P: PairPotential> {
+    /// The system at the latest minimum.
+    pub sys: System<P>,
+    /// The minimizer (its memory is part of the run's state).
+    pub minimizer: Minimizer,
+    /// Protocol parameters.
+    pub params: AqsParams,
+    /// The latest sample.
+    pub last: Sample,
+    before: Vec<Vec2>,
+}
+
+impl<P: PairPotential> Aqs<P> {
+    /// Minimizes the starting configuration (step 0) and returns the run.
+    pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
+        let out = minimizer.minimize(&mut sys);
+        let last = sample(&sys, 0, &out);
+        Aqs { sys, minimizer, params, last, before: Vec::new() }
+    }
+
+    /// One strain step: affine shear by dgamma, minimize, sample, detect an event.
+    pub fn advance(&mut self) -> (Sample, Option<Event>) {
+        let dg = self.params.dgamma;
+        self.before = self.sys.state.unwrapped();
+        self.sys.state.shear_affine(dg);
+        let out = self.minimizer.minimize(&mut self.sys);
+        let s = sample(&self.sys, self.last.step + 1, &out);
+        let drop = self.last.shear_stress - s.shear_stress;
+        let energy_drop = self.last.energy - s.energy;
+        let event = (drop > self.params.stress_drop_tol && energy_drop > 0.0).then(|| {
+            let now = self.sys.state.unwrapped();
+            let t2 = self.params.moved_threshold * self.params.moved_threshold;
+            let moved = now
+                .iter()
+                .zip(&self.before)
+                .filter(|(a, b)| {
+                    let u = Vec2::new(a.x - b.x - dg * b.y, a.y - b.y);
+                    u.norm2() > t2
+                })
+                .count();
+            Event { step: s.step, strain: s.strain, stress_drop: drop, energy_drop, moved }
+        });
+        self.last = s;
+        (s, event)
+    }
+}
+
+/// Everything a resumed run needs, written every `checkpoint_every` steps.
+#[derive(Serialize, Deserialize)]
+struct AqsCheckpoint {
+    state: State,
+    neighbors: Neighbors,
+    line_step: f64,
+    last: Sample,
+    /// Lengths of observables.csv, events.csv, snapshots/index.csv and trajectory.lammpstrj.
+    lengths: [u64; 4],
+    unconverged: u64,
+}
+
+/// Files of a run directory.
+pub mod files {
+    /// The resolved spec.
+    pub const SPEC: &str = "run.toml";
+    /// One row per step.
+    pub const OBSERVABLES: &str = "observables.csv";
+    /// One row per plastic event.
+    pub const EVENTS: &str = "events.csv";
+    /// Snapshot index (step, strain, file).
+    pub const SNAPSHOT_INDEX: &str = "snapshots/index.csv";
+    /// LAMMPS dump trajectory.
+    pub const DUMP: &str = "trajectory.lammpstrj";
+    /// The checkpoint.
+    pub const CHECKPOINT: &str = "checkpoint.bin";
+    /// The starting minimum.
+    pub const INITIAL: &str = "initial.data";
+    /// The final configuration.
+    pub const FINAL: &str = "final.data";
+}
+
+/// What a finished run reports.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Steps done in total.
+    pub steps: u64,
+    /// Steps whose minimization did not reach ftol.
+    pub unconverged: u64,
+    /// Wall time of this invocation, in s.
+    pub seconds: f64,
+    /// Force evaluations of this invocation.
+    pub force_evals: u64,
+}
+
+struct Outputs {
+    observables: AppendFile,
+    events: AppendFile,
+    index: AppendFile,
+    dump: AppendFile,
+}
+
+impl Outputs {
+    fn sync(&mut self) -> Result<[u64; 4]> {
+        Ok([self.observables.sync()?, self.events.sync()?, self.index.sync()?, self.dump.sync()?])
+    }
+}
+
+/// Runs (or, with `resume`, continues) the AQS run of `spec` in directory `dir`.
+pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summary> {
+    spec.validate()?;
+    let state = match &spec.config {
+        Some(p) => read_data(p)?,
+        None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
+    };
+    create_run_dir(dir, force)?;
+    std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
+    write_atomic(&dir.join(files::SPEC), spec.to_toml().as_bytes())?;
+    let sys = System::new(state, Harmonic::default(), spec.neighbor);
+    let aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
+    write_data(&dir.join(files::INITIAL), &aqs.sys.state)?;
+    let mut out = Outputs {
+        observables: AppendFile::create(&dir.join(files::OBSERVABLES), Some(OBSERVABLES_HEADER))?,
+        events: AppendFile::create(&dir.join(files::EVENTS), Some(EVENTS_HEADER))?,
+        index: AppendFile::create(&dir.join(files::SNAPSHOT_INDEX), Some("step,strain,file"))?,
+        dump: AppendFile::create(&dir.join(files::DUMP), None)?,
+    };
+    let unconverged = u64::from(!aqs.last.converged);
+    write_outputs(spec, dir, &aqs, &mut out, None)?;
+    checkpoint_now(dir, &aqs, &mut out, unconverged)?;
+    drive(spec, dir, aqs, out, unconverged, quiet)
+}
+
+/// Continues the run in `dir` from its checkpoint. The rows written after the checkpoint are
+/// cut first, so the result is bit-identical to an uninterrupted run.
+pub fn resume(dir: &Path, quiet: bool) -> Result<Summary> {
+    let spec = AqsSpec::read(&dir.join(files::SPEC))?;
+    spec.validate()?;
+    let ck: AqsCheckpoint = checkpoint::load(&dir.join(files::CHECKPOINT))?;
+    let out = Outputs {
+        observables: AppendFile::reopen(&dir.join(files::OBSERVABLES), ck.lengths[0])?,
+        events: AppendFile::reopen(&dir.join(files::EVENTS), ck.lengths[1])?,
+        index: AppendFile::reopen(&dir.join(files::SNAPSHOT_INDEX), ck.lengths[2])?,
+        dump: AppendFile::reopen(&dir.join(files::DUMP), ck.lengths[3])?,
+    };
+    let sys = System::from_parts(ck.state, ck.neighbors, Harmonic::default());
+    let mut minimizer = Minimizer::new(spec.minimize);
+    minimizer.set_line_step(ck.line_step);
+    let aqs = Aqs { sys, minimizer, params: spec.aqs, last: ck.last, before: Vec::new() };
+    drive(&spec, dir, aqs, out, ck.unconverged, quiet)
+}
+
+fn drive<P: PairPotential>(
+    spec: &AqsSpec,
+    dir: &Path,
+    mut aqs: Aqs<P>,
+    mut out: Outputs,
+    mut unconverged: u64,
+    quiet: bool,
+) -> Result<Summary> {
+    let t0 = std::time::Instant::now();
+    let evals0 = aqs.sys.force_evals;
+    let total = spec.aqs.steps;
+    let mut progress = Progress::new(total, aqs.last.step, quiet);
+    let every = |n: u64, k: u64| n > 0 && k % n == 0;
+    while aqs.last.step < total {
+        let (s, event) = aqs.advance();
+        if !s.converged {
+            unconverged += 1;
+            progress.warn(&format!(
+                "step {}: minimizer stopped at |F| = {:.3e} after {} iterations",
+                s.step, s.residual_force, s.iterations
+            ));
+        }
+        write_outputs(spec, dir, &aqs, &mut out, event)?;
+        if every(spec.output.checkpoint_every, s.step) || s.step == total {
+            checkpoint_now(dir, &aqs, &mut out, unconverged)?;
+        }
+        progress.set(s.step, || format!("sigma {:.3e}  evals {}", s.shear_stress, s.force_evals));
+    }
+    progress.finish();
+    write_data(&dir.join(files::FINAL), &aqs.sys.state)?;
+    if unconverged > 0 {
+        eprintln!("warning: {unconverged} of {total} steps did not reach ftol = {:e}", spec.minimize.ftol);
+    }
+    Ok(Summary {
+        steps: aqs.last.step,
+        unconverged,
+        seconds: t0.elapsed().as_secs_f64(),
+        force_evals: aqs.sys.force_evals - evals0,
+    })
+}
+
+fn write_outputs<P: PairPotential>(
+    spec: &AqsSpec,
+    dir: &Path,
+    aqs: &Aqs<P>,
+    out: &mut Outputs,
+    event: Option<Event>,
+) -> Result<()> {
+    let s = &aqs.last;
+    out.observables.write_line(&s.csv_row())?;
+    out.observables.flush()?;
+    if let Some(e) = event {
+        out.events.write_line(&e.csv_row())?;
+        out.events.flush()?;
+    }
+    let every = |n: u64| n > 0 && s.step % n == 0;
+    if every(spec.output.snapshot_every) {
+        let name = format!("pos_{:08}.npy", s.step);
+        write_npy_xy(&dir.join("snapshots").join(&name), &aqs.sys.state.unwrapped())?;
+        out.index.write_line(&format!("{},{},{}", s.step, fmt_f64(s.strain), name))?;
+    }
+    if every(spec.output.dump_every) {
+        let mut frame = String::new();
+        dump_frame(&mut frame, s.step, &aqs.sys.state);
+        out.dump.write(&frame)?;
+    }
+    Ok(())
+}
+
+fn checkpoint_now<P: PairPotential>(dir: &Path, aqs: &Aqs<P>, out: &mut Outputs, unconverged: u64) -> Result<()> {
+    let ck = AqsCheckpoint {
+        state: aqs.sys.state.clone(),
+        neighbors: aqs.sys.neighbors.clone(),
+        line_step: aqs.minimizer.line_step(),
+        last: aqs.last,
+        lengths: out.sync()?,
+        unconverged,
+    };
+    checkpoint::save(&dir.join(files::CHECKPOINT), &ck)
+}
