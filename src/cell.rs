@@ -28,7 +28,11 @@ impl Cell {
     pub fn new(lx: f64, ly: f64, tilt: f64) -> Result<Cell, Error> {
         for (field, v) in [("lx", lx), ("ly", ly)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(field, v, "box lengths must be positive and finite"));
+                return Err(Error::invalid(
+                    field,
+                    v,
+                    "box lengths must be positive and finite",
+                ));
             }
         }
         if !(tilt.is_finite() && tilt.abs() <= MAX_TILT + 1e-12) {
@@ -64,6 +68,13 @@ impl Cell {
         let dy = d.y - ny * self.ly;
         let dx = d.x - ny * self.tilt * self.ly;
         Vec2::new(dx - self.lx * (dx / self.lx).round(), dy)
+    }
+
+    /// The lattice vector m a + n b for an image `[m, n]`.
+    #[inline(always)]
+    pub fn lattice_shift(&self, [m, n]: [i8; 2]) -> Vec2 {
+        let (m, n) = (m as f64, n as f64);
+        Vec2::new(m * self.lx + n * self.tilt * self.ly, n * self.ly)
     }
 
     /// Fractional coordinates (s, t) of `p` in the lattice basis: p = s a + t b.

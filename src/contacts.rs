@@ -77,7 +77,11 @@ pub fn contact_stats(n: usize, contacts: &[[u32; 2]]) -> ContactStats {
     ContactStats {
         contacts: contacts.len(),
         z: 2.0 * contacts.len() as f64 / n as f64,
-        z_nr: if nr < n { 2.0 * c_nr as f64 / (n - nr) as f64 } else { 0.0 },
+        z_nr: if nr < n {
+            2.0 * c_nr as f64 / (n - nr) as f64
+        } else {
+            0.0
+        },
         rattlers: nr,
         rattler,
     }
@@ -91,7 +95,17 @@ mod tests {
     fn a_triangle_of_triangles_keeps_its_core_and_drops_dangling_discs() {
         // discs 0..4 form K4 (every disc has 3 contacts); 4 hangs on 0 and 1 (2 contacts);
         // 5 hangs on 4 alone.
-        let c = [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3], [4, 0], [4, 1], [5, 4]];
+        let c = [
+            [0, 1],
+            [0, 2],
+            [0, 3],
+            [1, 2],
+            [1, 3],
+            [2, 3],
+            [4, 0],
+            [4, 1],
+            [5, 4],
+        ];
         let s = contact_stats(6, &c);
         assert_eq!(s.rattler, vec![false, false, false, false, true, true]);
         assert_eq!(s.rattlers, 2);

@@ -1,6 +1,7 @@
 //! The force kernel: energy, forces, virial and contact count of one configuration.
 
 use crate::cell::Cell;
+use crate::neighbor::Neighbors;
 use crate::potential::PairPotential;
 use crate::vec2::Vec2;
 use serde::Serialize;
@@ -59,27 +60,33 @@ impl Evaluation {
     }
 }
 
-/// Evaluates energy, forces, virial and contacts of the pairs in `pairs` (a half list) for
-/// positions `pos`, radii `radius` and box `cell`, into `out`.
+/// Evaluates energy, forces, virial and contacts of the pairs of `neighbors` for positions
+/// `pos`, radii `radius` and box `cell`, into `out`.
 pub fn evaluate<P: PairPotential>(
     pos: &[Vec2],
     radius: &[f64],
     cell: &Cell,
-    pairs: &[[u32; 2]],
+    neighbors: &Neighbors,
     potential: &P,
     out: &mut Evaluation,
 ) {
+    let (lx, ly, bx) = (cell.lx, cell.ly, cell.tilt * cell.ly);
     out.forces.clear();
     out.forces.resize(pos.len(), Vec2::ZERO);
     let forces = &mut out.forces;
     let mut energy = 0.0;
     let mut virial = [[0.0; 2]; 2];
     let mut contacts = 0;
-    for chunk in pairs.chunks(CHUNK) {
+    for (chunk, images) in neighbors
+        .pairs
+        .chunks(CHUNK)
+        .zip(neighbors.images.chunks(CHUNK))
+    {
         let (mut e, mut wxx, mut wyy, mut wxy) = (0.0, 0.0, 0.0, 0.0);
-        for &[i, j] in chunk {
+        for (&[i, j], &[m, n]) in chunk.iter().zip(images) {
             let (i, j) = (i as usize, j as usize);
-            let d = cell.min_image(pos[j] - pos[i]);
+            let (m, n) = (m as f64, n as f64);
+            let d = pos[j] - pos[i] + Vec2::new(m * lx + n * bx, n * ly);
             let rc = radius[i] + radius[j];
             let r2 = d.norm2();
             if r2 < rc * rc && r2 > 0.0 {
@@ -106,16 +113,23 @@ pub fn evaluate<P: PairPotential>(
     out.contacts = contacts;
 }
 
-/// The contacts (i, j, r_ij < r_c) among the candidate pairs, in list order.
-pub fn contact_pairs(pos: &[Vec2], radius: &[f64], cell: &Cell, pairs: &[[u32; 2]]) -> Vec<[u32; 2]> {
-    pairs
+/// The contacts (i, j, r_ij < r_c) among the candidate pairs of `neighbors`, in list order.
+pub fn contact_pairs(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+) -> Vec<[u32; 2]> {
+    neighbors
+        .pairs
         .iter()
-        .copied()
-        .filter(|&[i, j]| {
+        .zip(&neighbors.images)
+        .filter(|(&[i, j], &im)| {
             let (i, j) = (i as usize, j as usize);
             let rc = radius[i] + radius[j];
-            let r2 = cell.min_image(pos[j] - pos[i]).norm2();
+            let r2 = (pos[j] - pos[i] + cell.lattice_shift(im)).norm2();
             r2 < rc * rc && r2 > 0.0
         })
+        .map(|(&p, _)| p)
         .collect()
 }

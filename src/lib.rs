@@ -14,6 +14,8 @@
 //! [`io`]. LAMMPS conventions live only in [`io::lammps`].
 
 #![warn(missing_docs)]
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN along with the out-of-range values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cell;
 pub mod contacts;

@@ -175,13 +175,21 @@ fn aqs(a: AqsArgs) -> anyhow::Result<()> {
     a.dgamma.inspect(|&v| spec.aqs.dgamma = v);
     a.ftol.inspect(|&v| spec.minimize.ftol = v);
     a.minimizer.inspect(|&v| spec.minimize.minimizer = v);
-    a.checkpoint_every.inspect(|&v| spec.output.checkpoint_every = v);
+    a.checkpoint_every
+        .inspect(|&v| spec.output.checkpoint_every = v);
     a.dump_every.inspect(|&v| spec.output.dump_every = v);
-    a.snapshot_every.inspect(|&v| spec.output.snapshot_every = v);
+    a.snapshot_every
+        .inspect(|&v| spec.output.snapshot_every = v);
     let dir = a.out.unwrap_or_else(|| {
         let name = match &spec.config {
-            Some(c) => format!("aqs_{}", c.file_stem().unwrap_or_default().to_string_lossy()),
-            None => format!("aqs_N{}_phi{}_seed{}", spec.system.n, spec.system.phi, spec.system.seed),
+            Some(c) => format!(
+                "aqs_{}",
+                c.file_stem().unwrap_or_default().to_string_lossy()
+            ),
+            None => format!(
+                "aqs_N{}_phi{}_seed{}",
+                spec.system.n, spec.system.phi, spec.system.seed
+            ),
         };
         PathBuf::from("runs").join(name)
     });

@@ -1,12 +1,15 @@
 //! Verlet neighbor list with a skin, built from a cell list in the sheared frame.
 //!
-//! The list holds every pair (i < j) closer than r_c,ij + skin at build time, sorted by i.
+//! The list holds every pair (i < j) closer than r_c,ij + skin at build time, sorted by i,
+//! with the lattice image (m, n) of j that is nearest to i: the separation is then
+//! r_j - r_i + m a + n b without any rounding in the force loop. Positions move continuously
+//! between builds, so the image stays the physical one; a box flip changes b, so it forces a
+//! rebuild.
 //! It stays valid while no pair outside it can have come into contact. For a disc's
 //! displacement d_i = r_i - r_i^0 - (gamma - gamma^0) y_i^0 x_hat relative to the affine image
 //! of its position at the build, a pair's separation changes by A r_ij^0 - r_ij^0 + d_j - d_i
 //! with A the affine map; |A v| >= (1 - |dgamma|) |v|, so the list is valid while
-//! 2 max|d_i| + |gamma - gamma^0| (r_c,max + skin) < skin. Box flips do not invalidate it:
-//! the lattice, and so every minimum image, is unchanged.
+//! 2 max|d_i| + |gamma - gamma^0| (r_c,max + skin) < skin.
 
 use crate::state::{State, MAX_CONTACT};
 use crate::vec2::Vec2;
@@ -29,14 +32,18 @@ impl Default for NeighborParams {
 /// A half Verlet list and the reference it was built from.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Neighbors {
-    /// Candidate pairs (i, j), i < j, sorted by i.
+    /// Candidate pairs (i, j), i < j, sorted.
     pub pairs: Vec<[u32; 2]>,
+    /// Lattice image (m, n) of each pair: r_ij = r_j - r_i + m a + n b.
+    pub images: Vec<[i8; 2]>,
     /// Skin, in d.
     pub skin: f64,
     /// Positions at the last build.
     reference: Vec<Vec2>,
     /// Cumulative strain at the last build.
     reference_strain: f64,
+    /// Box flips at the last build.
+    reference_flips: i64,
     /// Number of builds so far.
     pub builds: u64,
     #[serde(skip)]
@@ -63,7 +70,7 @@ impl Neighbors {
 
     /// True if a pair outside the list may have come into contact since the last build.
     pub fn is_stale(&self, state: &State) -> bool {
-        if self.reference.len() != state.len() {
+        if self.reference.len() != state.len() || self.reference_flips != state.flips {
             return true;
         }
         let dg = state.strain - self.reference_strain;
@@ -93,26 +100,34 @@ impl Neighbors {
         self.reference.clear();
         self.reference.extend_from_slice(&state.pos);
         self.reference_strain = state.strain;
+        self.reference_flips = state.flips;
         self.pairs.clear();
+        self.images.clear();
         let n = state.len();
         let cell = state.cell;
         let cut = MAX_CONTACT + self.skin;
         // parallelogram bins whose perpendicular widths exceed the cutoff at any |tilt| <= 1/2
         let nx = (cell.lx / (cut * (1.0f64 + 0.25).sqrt())).floor() as usize;
         let ny = (cell.ly / cut).floor() as usize;
-        let within = |i: usize, j: usize| {
-            let d = cell.min_image(state.pos[j] - state.pos[i]);
+        let mut found: Vec<(u32, u32, [i8; 2])> = Vec::with_capacity(4 * n);
+        let mut test = |i: usize, j: usize| {
+            let raw = state.pos[j] - state.pos[i];
+            let d = cell.min_image(raw);
             let rc = state.radius[i] + state.radius[j] + self.skin;
-            d.norm2() < rc * rc
+            if d.norm2() < rc * rc {
+                // d = raw + m a + n b: recover the integer image
+                let nn = ((d.y - raw.y) / cell.ly).round();
+                let mm = ((d.x - raw.x - nn * cell.tilt * cell.ly) / cell.lx).round();
+                found.push((i as u32, j as u32, [mm as i8, nn as i8]));
+            }
         };
         if nx < 3 || ny < 3 {
             for i in 0..n {
                 for j in i + 1..n {
-                    if within(i, j) {
-                        self.pairs.push([i as u32, j as u32]);
-                    }
+                    test(i, j);
                 }
             }
+            self.store(found);
             return;
         }
         let s = &mut self.scratch;
@@ -142,17 +157,23 @@ impl Neighbors {
                     let mut j = s.head[yy * nx + xx];
                     while j != NONE {
                         let ju = j as usize;
-                        if ju > i && within(i, ju) {
-                            self.pairs.push([i as u32, j]);
+                        if ju > i {
+                            test(i, ju);
                         }
                         j = s.next[ju];
                     }
                 }
             }
         }
-        // the stencil visits bins in a fixed order; sort each i's neighbors for locality
-        // (the order is a function of the positions only, so results stay deterministic)
-        self.pairs.sort_unstable();
+        self.store(found);
+    }
+
+    /// Sorts the pairs (for locality; the order depends on positions only, so results stay
+    /// deterministic) and stores them.
+    fn store(&mut self, mut found: Vec<(u32, u32, [i8; 2])>) {
+        found.sort_unstable_by_key(|&(i, j, _)| (i, j));
+        self.pairs.extend(found.iter().map(|&(i, j, _)| [i, j]));
+        self.images.extend(found.iter().map(|&(_, _, im)| im));
     }
 }
 
@@ -169,7 +190,13 @@ mod tests {
             .map(|_| Vec2::new(rng.random::<f64>() * l, rng.random::<f64>() * l))
             .collect();
         let sp = (0..n)
-            .map(|i| if i % 2 == 0 { Species::Small } else { Species::Large })
+            .map(|i| {
+                if i % 2 == 0 {
+                    Species::Small
+                } else {
+                    Species::Large
+                }
+            })
             .collect();
         State::new(Cell::new(l, l, tilt).unwrap(), pos, sp).unwrap()
     }
@@ -200,6 +227,11 @@ mod tests {
             let mut nb = Neighbors::new(NeighborParams::default());
             nb.build(&mut s);
             assert_eq!(nb.pairs, brute_pairs(&s, 0.3), "tilt {tilt}");
+            for (&[i, j], &im) in nb.pairs.iter().zip(&nb.images) {
+                let (i, j) = (i as usize, j as usize);
+                let d = s.pos[j] - s.pos[i] + s.cell.lattice_shift(im);
+                assert!((d - s.cell.min_image(s.pos[j] - s.pos[i])).norm() < 1e-12);
+            }
         }
     }
 
@@ -219,6 +251,13 @@ mod tests {
         s.shear_affine(0.1);
         assert!(!nb.is_stale(&s));
         s.shear_affine(0.08);
+        assert!(nb.is_stale(&s));
+        // a flip changes b and so the stored images
+        nb.build(&mut s);
+        s.cell.tilt = 0.5;
+        nb.build(&mut s);
+        s.shear_affine(1e-6);
+        assert_eq!(s.flips, 1);
         assert!(nb.is_stale(&s));
     }
 }

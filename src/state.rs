@@ -77,7 +77,11 @@ impl State {
     /// interacts through two images (L >= 2 * 1.4 d).
     pub fn new(cell: Cell, pos: Vec<Vec2>, species: Vec<Species>) -> Result<State> {
         if pos.len() != species.len() {
-            return Err(Error::invalid("species", species.len(), "one species per position"));
+            return Err(Error::invalid(
+                "species",
+                species.len(),
+                "one species per position",
+            ));
         }
         let n = pos.len();
         if n < 2 {
@@ -95,7 +99,11 @@ impl State {
             ));
         }
         if pos.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
-            return Err(Error::invalid("positions", "NaN/inf", "positions must be finite"));
+            return Err(Error::invalid(
+                "positions",
+                "NaN/inf",
+                "positions must be finite",
+            ));
         }
         let radius = species.iter().map(|s| s.radius()).collect();
         Ok(State {
@@ -121,7 +129,11 @@ impl State {
 
     /// Packing fraction phi = sum pi r^2 / A.
     pub fn packing_fraction(&self) -> f64 {
-        let a: f64 = self.radius.iter().map(|r| std::f64::consts::PI * r * r).sum();
+        let a: f64 = self
+            .radius
+            .iter()
+            .map(|r| std::f64::consts::PI * r * r)
+            .sum();
         a / self.cell.area()
     }
 
@@ -181,7 +193,13 @@ mod tests {
 
     fn two_species(n: usize) -> Vec<Species> {
         (0..n)
-            .map(|i| if i < n / 2 { Species::Small } else { Species::Large })
+            .map(|i| {
+                if i < n / 2 {
+                    Species::Small
+                } else {
+                    Species::Large
+                }
+            })
             .collect()
     }
 
@@ -203,7 +221,10 @@ mod tests {
         for step in 0..40 {
             let dg = 0.01;
             // affine image of the previous unwrapped positions
-            let want: Vec<Vec2> = prev.iter().map(|p| Vec2::new(p.x + dg * p.y, p.y)).collect();
+            let want: Vec<Vec2> = prev
+                .iter()
+                .map(|p| Vec2::new(p.x + dg * p.y, p.y))
+                .collect();
             s.shear_affine(dg);
             // a small non-affine kick pushes disc 0 across the top and disc 1 across the bottom
             s.pos[0].y += 0.01;
@@ -212,8 +233,14 @@ mod tests {
                 s.wrap();
             }
             let now = s.unwrapped();
-            assert!((now[0] - (want[0] + Vec2::new(0.0, 0.01))).norm() < 1e-9, "step {step}");
-            assert!((now[1] - (want[1] - Vec2::new(0.0, 0.01))).norm() < 1e-9, "step {step}");
+            assert!(
+                (now[0] - (want[0] + Vec2::new(0.0, 0.01))).norm() < 1e-9,
+                "step {step}"
+            );
+            assert!(
+                (now[1] - (want[1] - Vec2::new(0.0, 0.01))).norm() < 1e-9,
+                "step {step}"
+            );
             prev = now;
         }
         assert_eq!(s.flips, 1);

@@ -58,7 +58,7 @@ impl<P: PairPotential> System<P> {
             &self.state.pos,
             &self.state.radius,
             &self.state.cell,
-            &self.neighbors.pairs,
+            &self.neighbors,
             &self.potential,
             &mut self.eval,
         );
@@ -83,7 +83,7 @@ impl<P: PairPotential> System<P> {
             &self.state.pos,
             &self.state.radius,
             &self.state.cell,
-            &self.neighbors.pairs,
+            &self.neighbors,
         )
     }
 }

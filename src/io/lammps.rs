@@ -36,7 +36,12 @@ pub fn data_file_text(state: &State) -> String {
     let _ = writeln!(s, "-0.5 0.5 zlo zhi");
     let _ = writeln!(s, "{} 0 0 xy xz yz\n", c.tilt_length());
     let _ = writeln!(s, "Masses\n\n1 1\n2 1\n\nAtoms # atomic\n");
-    for (i, (p, sp)) in state.wrapped_positions().iter().zip(&state.species).enumerate() {
+    for (i, (p, sp)) in state
+        .wrapped_positions()
+        .iter()
+        .zip(&state.species)
+        .enumerate()
+    {
         let _ = writeln!(s, "{} {} {} {} 0", i + 1, sp.lammps_type(), p.x, p.y);
     }
     s
@@ -72,7 +77,7 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
     let (mut natoms, mut ntypes) = (None, None);
     let (mut x, mut y, mut xy) = (None, None, 0.0);
     let mut k = 1; // the first line is the title
-    // header
+                   // header
     while k < lines.len() {
         let l = strip(lines[k]);
         let ln = k + 1;
@@ -105,7 +110,10 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
     }
     let natoms = natoms.ok_or_else(|| err(k + 1, "header has no `N atoms` line".into()))?;
     if ntypes.is_none_or(|t| !(1..=2).contains(&t)) {
-        return Err(err(k + 1, "need `1 atom types` or `2 atom types` in the header".into()));
+        return Err(err(
+            k + 1,
+            "need `1 atom types` or `2 atom types` in the header".into(),
+        ));
     }
     let (xlo, xhi) = x.ok_or_else(|| err(k + 1, "header has no `xlo xhi` line".into()))?;
     let (ylo, yhi) = y.ok_or_else(|| err(k + 1, "header has no `ylo yhi` line".into()))?;
@@ -129,7 +137,10 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
                 if let Some(style) = section.split('#').nth(1) {
                     let style = style.trim();
                     if !style.is_empty() && style != "atomic" {
-                        return Err(err(ln, format!("atom style `{style}` is not supported; use atomic")));
+                        return Err(err(
+                            ln,
+                            format!("atom style `{style}` is not supported; use atomic"),
+                        ));
                     }
                 }
                 natoms
@@ -139,7 +150,10 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
         let mut read = 0;
         while read < count {
             if k >= lines.len() {
-                return Err(err(k, format!("section {l} ends after {read} of {count} lines")));
+                return Err(err(
+                    k,
+                    format!("section {l} ends after {read} of {count} lines"),
+                ));
             }
             let body = strip(lines[k]);
             let bl = k + 1;
@@ -153,21 +167,38 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
             }
             let t: Vec<&str> = body.split_whitespace().collect();
             if t.len() != 5 && t.len() != 8 {
-                return Err(err(bl, format!("atomic style wants `id type x y z [ix iy iz]`, got {} columns", t.len())));
+                return Err(err(
+                    bl,
+                    format!(
+                        "atomic style wants `id type x y z [ix iy iz]`, got {} columns",
+                        t.len()
+                    ),
+                ));
             }
-            let id: usize = t[0].parse().map_err(|_| err(bl, format!("bad atom id `{}`", t[0])))?;
+            let id: usize = t[0]
+                .parse()
+                .map_err(|_| err(bl, format!("bad atom id `{}`", t[0])))?;
             if id == 0 || id > natoms {
                 return Err(err(bl, format!("atom id {id} outside 1..={natoms}")));
             }
             if pos[id - 1].is_some() {
                 return Err(err(bl, format!("atom id {id} appears twice")));
             }
-            let ty: u32 = t[1].parse().map_err(|_| err(bl, format!("bad atom type `{}`", t[1])))?;
-            species[id - 1] = Species::from_lammps_type(ty)
-                .ok_or_else(|| err(bl, format!("atom type {ty}: only 1 (small) and 2 (large) exist")))?;
+            let ty: u32 = t[1]
+                .parse()
+                .map_err(|_| err(bl, format!("bad atom type `{}`", t[1])))?;
+            species[id - 1] = Species::from_lammps_type(ty).ok_or_else(|| {
+                err(
+                    bl,
+                    format!("atom type {ty}: only 1 (small) and 2 (large) exist"),
+                )
+            })?;
             let mut p = Vec2::new(num(t[2], bl, "x")? - xlo, num(t[3], bl, "y")? - ylo);
             if t.len() == 8 {
-                let im = |s: &str| s.parse::<i64>().map_err(|_| err(bl, format!("bad image flag `{s}`")));
+                let im = |s: &str| {
+                    s.parse::<i64>()
+                        .map_err(|_| err(bl, format!("bad image flag `{s}`")))
+                };
                 let (ix, iy) = (im(t[5])? as f64, im(t[6])? as f64);
                 p = Vec2::new(p.x + ix * lx + iy * xy, p.y + iy * ly);
             }
@@ -177,7 +208,14 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
     let pos: Vec<Vec2> = pos
         .into_iter()
         .enumerate()
-        .map(|(i, p)| p.ok_or_else(|| err(lines.len(), format!("atom id {} is missing from Atoms", i + 1))))
+        .map(|(i, p)| {
+            p.ok_or_else(|| {
+                err(
+                    lines.len(),
+                    format!("atom id {} is missing from Atoms", i + 1),
+                )
+            })
+        })
         .collect::<Result<_>>()?;
     State::new(cell, pos, species).map_err(|e| err(1, e.to_string()))
 }
@@ -197,7 +235,15 @@ pub fn dump_frame(out: &mut String, timestep: u64, state: &State) {
         c.ly
     );
     for (i, p) in state.wrapped_positions().iter().enumerate() {
-        let _ = writeln!(out, "{} {} {} {} 0 {}", i + 1, state.species[i].lammps_type(), p.x, p.y, state.radius[i]);
+        let _ = writeln!(
+            out,
+            "{} {} {} {} 0 {}",
+            i + 1,
+            state.species[i].lammps_type(),
+            p.x,
+            p.y,
+            state.radius[i]
+        );
     }
 }
 
@@ -226,7 +272,10 @@ mod tests {
         let at = lines.iter().position(|l| l.starts_with("3 ")).unwrap();
         lines[at] = "3 1 abc 0.5 0".into();
         let e = parse_data(&PathBuf::from("bad.data"), &lines.join("\n")).unwrap_err();
-        assert_eq!(e.to_string(), format!("bad.data:{}: cannot read x from `abc`", at + 1));
+        assert_eq!(
+            e.to_string(),
+            format!("bad.data:{}: cannot read x from `abc`", at + 1)
+        );
         lines[at] = "3 7 1.0 0.5 0".into();
         let e = parse_data(&PathBuf::from("bad.data"), &lines.join("\n")).unwrap_err();
         assert!(e.to_string().contains("atom type 7"), "{e}");

@@ -65,7 +65,11 @@ impl Progress {
         Progress {
             bar,
             total,
-            next_log: if quiet { u64::MAX } else { done + total.div_ceil(10).max(1) },
+            next_log: if quiet {
+                u64::MAX
+            } else {
+                done + total.div_ceil(10).max(1)
+            },
             start: std::time::Instant::now(),
         }
     }
@@ -74,7 +78,7 @@ impl Progress {
     pub fn set(&mut self, done: u64, msg: impl FnOnce() -> String) {
         if let Some(b) = &self.bar {
             b.set_position(done);
-            if done % 16 == 0 {
+            if done.is_multiple_of(16) {
                 b.set_message(msg());
             }
         } else if done >= self.next_log {

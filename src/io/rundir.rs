@@ -50,11 +50,14 @@ impl AppendFile {
         if actual < len {
             return Err(Error::Checkpoint {
                 path: path.to_path_buf(),
-                msg: format!("is {actual} bytes long, shorter than the {len} the checkpoint recorded"),
+                msg: format!(
+                    "is {actual} bytes long, shorter than the {len} the checkpoint recorded"
+                ),
             });
         }
         f.set_len(len).map_err(|e| Error::io(path, e))?;
-        f.seek(SeekFrom::Start(len)).map_err(|e| Error::io(path, e))?;
+        f.seek(SeekFrom::Start(len))
+            .map_err(|e| Error::io(path, e))?;
         Ok(AppendFile {
             path: path.to_path_buf(),
             out: BufWriter::new(f),

@@ -126,8 +126,14 @@ mod tests {
     fn unknown_and_mistyped_keys_are_named() {
         let e = AqsSpec::parse(Path::new("r.toml"), "[aqs]\nstepz = 3\n").unwrap_err();
         let m = e.to_string();
-        assert!(m.starts_with("r.toml:") && m.contains("stepz") && m.contains("line 2"), "{m}");
+        assert!(
+            m.starts_with("r.toml:") && m.contains("stepz") && m.contains("line 2"),
+            "{m}"
+        );
         let e = AqsSpec::parse(Path::new("r.toml"), "[aqs]\ndgamma = \"big\"\n").unwrap_err();
-        assert!(e.to_string().contains("dgamma") || e.to_string().contains("line 2"), "{e}");
+        assert!(
+            e.to_string().contains("dgamma") || e.to_string().contains("line 2"),
+            "{e}"
+        );
     }
 }

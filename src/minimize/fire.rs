@@ -60,7 +60,11 @@ impl FireParams {
     /// Checks ranges; `prefix` names the TOML table in errors.
     pub fn validate(&self, prefix: &str) -> crate::Result<()> {
         let f = |k: &str| format!("{prefix}{k}");
-        for (k, v) in [("dt", self.dt), ("mass", self.mass), ("alpha0", self.alpha0)] {
+        for (k, v) in [
+            ("dt", self.dt),
+            ("mass", self.mass),
+            ("alpha0", self.alpha0),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::invalid(&f(k), v, "must be positive"));
             }
@@ -69,13 +73,25 @@ impl FireParams {
             return Err(Error::invalid(&f("dtgrow"), self.dtgrow, "must be >= 1"));
         }
         if !(self.dtshrink > 0.0 && self.dtshrink <= 1.0) {
-            return Err(Error::invalid(&f("dtshrink"), self.dtshrink, "must lie in (0, 1]"));
+            return Err(Error::invalid(
+                &f("dtshrink"),
+                self.dtshrink,
+                "must lie in (0, 1]",
+            ));
         }
         if !(self.alphashrink > 0.0 && self.alphashrink <= 1.0) {
-            return Err(Error::invalid(&f("alphashrink"), self.alphashrink, "must lie in (0, 1]"));
+            return Err(Error::invalid(
+                &f("alphashrink"),
+                self.alphashrink,
+                "must lie in (0, 1]",
+            ));
         }
         if !(self.tmax >= self.tmin && self.tmin > 0.0) {
-            return Err(Error::invalid(&f("tmax"), self.tmax, "need tmax >= tmin > 0"));
+            return Err(Error::invalid(
+                &f("tmax"),
+                self.tmax,
+                "need tmax >= tmin > 0",
+            ));
         }
         Ok(())
     }
@@ -122,7 +138,11 @@ pub(super) fn minimize<P: PairPotential>(
             vdotf_negative = 0;
             let vdotv = field_dot(v, v);
             scale1 = 1.0 - alpha;
-            scale2 = if f2 <= 1e-20 { 0.0 } else { alpha * (vdotv / f2).sqrt() };
+            scale2 = if f2 <= 1e-20 {
+                0.0
+            } else {
+                alpha * (vdotv / f2).sqrt()
+            };
             if step - last_negative > p.delaystep {
                 dt = (dt * p.dtgrow).min(dtmax);
                 alpha *= p.alphashrink;
@@ -150,11 +170,21 @@ pub(super) fn minimize<P: PairPotential>(
         // limit dt so that no coordinate moves further than dmax; on a fresh start LAMMPS
         // uses the velocity one Euler step would give, v = dt F / m
         let vmax = if fresh_v {
-            sys.eval.forces.iter().map(|f| f.max_abs()).fold(0.0, f64::max) * dt / p.mass
+            sys.eval
+                .forces
+                .iter()
+                .map(|f| f.max_abs())
+                .fold(0.0, f64::max)
+                * dt
+                / p.mass
         } else {
             v.iter().map(|x| x.max_abs()).fold(0.0, f64::max)
         };
-        let dtv = if dt * vmax > params.dmax { params.dmax / vmax } else { dt };
+        let dtv = if dt * vmax > params.dmax {
+            params.dmax / vmax
+        } else {
+            dt
+        };
         fresh_v = false;
         let dtfm = dtv / p.mass;
         for (vi, fi) in v.iter_mut().zip(&sys.eval.forces) {

@@ -62,10 +62,18 @@ impl MinimizeParams {
             return Err(Error::invalid(&f("ftol"), self.ftol, "must be positive"));
         }
         if self.max_iterations == 0 {
-            return Err(Error::invalid(&f("max_iterations"), 0, "must be at least 1"));
+            return Err(Error::invalid(
+                &f("max_iterations"),
+                0,
+                "must be at least 1",
+            ));
         }
         if self.max_evaluations == 0 {
-            return Err(Error::invalid(&f("max_evaluations"), 0, "must be at least 1"));
+            return Err(Error::invalid(
+                &f("max_evaluations"),
+                0,
+                "must be at least 1",
+            ));
         }
         if !(self.dmax.is_finite() && self.dmax > 0.0) {
             return Err(Error::invalid(&f("dmax"), self.dmax, "must be positive"));

@@ -55,16 +55,32 @@ impl AqsParams {
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let f = |k: &str| format!("{prefix}{k}");
         if !(self.dgamma.is_finite() && self.dgamma > 0.0) {
-            return Err(Error::invalid(&f("dgamma"), self.dgamma, "the strain step must be positive and finite"));
+            return Err(Error::invalid(
+                &f("dgamma"),
+                self.dgamma,
+                "the strain step must be positive and finite",
+            ));
         }
         if self.dgamma > 0.01 {
-            return Err(Error::invalid(&f("dgamma"), self.dgamma, "strain steps above 1e-2 are not quasistatic (and outgrow the neighbor skin)"));
+            return Err(Error::invalid(
+                &f("dgamma"),
+                self.dgamma,
+                "strain steps above 1e-2 are not quasistatic (and outgrow the neighbor skin)",
+            ));
         }
         if !(self.stress_drop_tol.is_finite() && self.stress_drop_tol >= 0.0) {
-            return Err(Error::invalid(&f("stress_drop_tol"), self.stress_drop_tol, "must be >= 0"));
+            return Err(Error::invalid(
+                &f("stress_drop_tol"),
+                self.stress_drop_tol,
+                "must be >= 0",
+            ));
         }
         if !(self.moved_threshold.is_finite() && self.moved_threshold > 0.0) {
-            return Err(Error::invalid(&f("moved_threshold"), self.moved_threshold, "must be positive"));
+            return Err(Error::invalid(
+                &f("moved_threshold"),
+                self.moved_threshold,
+                "must be positive",
+            ));
         }
         Ok(())
     }
@@ -135,7 +151,13 @@ impl Sample {
 
 /// Observables of the current (minimized) state of `sys`.
 pub fn sample<P: PairPotential>(sys: &System<P>, step: u64, out: &Outcome) -> Sample {
-    let Stress { pxx, pyy, pressure, shear_stress, .. } = sys.stress();
+    let Stress {
+        pxx,
+        pyy,
+        pressure,
+        shear_stress,
+        ..
+    } = sys.stress();
     let c = contact_stats(sys.state.len(), &sys.contacts());
     Sample {
         step,
@@ -178,7 +200,14 @@ impl Event {
     /// The CSV row.
     pub fn csv_row(&self) -> String {
         let f = fmt_f64;
-        format!("{},{},{},{},{}", self.step, f(self.strain), f(self.stress_drop), f(self.energy_drop), self.moved)
+        format!(
+            "{},{},{},{},{}",
+            self.step,
+            f(self.strain),
+            f(self.stress_drop),
+            f(self.energy_drop),
+            self.moved
+        )
     }
 }
 
@@ -201,7 +230,13 @@ impl<P: PairPotential> Aqs<P> {
     pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
         let out = minimizer.minimize(&mut sys);
         let last = sample(&sys, 0, &out);
-        Aqs { sys, minimizer, params, last, before: Vec::new() }
+        Aqs {
+            sys,
+            minimizer,
+            params,
+            last,
+            before: Vec::new(),
+        }
     }
 
     /// One strain step: affine shear by dgamma, minimize, sample, detect an event.
@@ -224,7 +259,13 @@ impl<P: PairPotential> Aqs<P> {
                     u.norm2() > t2
                 })
                 .count();
-            Event { step: s.step, strain: s.strain, stress_drop: drop, energy_drop, moved }
+            Event {
+                step: s.step,
+                strain: s.strain,
+                stress_drop: drop,
+                energy_drop,
+                moved,
+            }
         });
         self.last = s;
         (s, event)
@@ -285,7 +326,12 @@ struct Outputs {
 
 impl Outputs {
     fn sync(&mut self) -> Result<[u64; 4]> {
-        Ok([self.observables.sync()?, self.events.sync()?, self.index.sync()?, self.dump.sync()?])
+        Ok([
+            self.observables.sync()?,
+            self.events.sync()?,
+            self.index.sync()?,
+            self.dump.sync()?,
+        ])
     }
 }
 
@@ -329,7 +375,13 @@ pub fn resume(dir: &Path, quiet: bool) -> Result<Summary> {
     let sys = System::from_parts(ck.state, ck.neighbors, Harmonic::default());
     let mut minimizer = Minimizer::new(spec.minimize);
     minimizer.set_line_step(ck.line_step);
-    let aqs = Aqs { sys, minimizer, params: spec.aqs, last: ck.last, before: Vec::new() };
+    let aqs = Aqs {
+        sys,
+        minimizer,
+        params: spec.aqs,
+        last: ck.last,
+        before: Vec::new(),
+    };
     drive(&spec, dir, aqs, out, ck.unconverged, quiet)
 }
 
@@ -345,7 +397,7 @@ fn drive<P: PairPotential>(
     let evals0 = aqs.sys.force_evals;
     let total = spec.aqs.steps;
     let mut progress = Progress::new(total, aqs.last.step, quiet);
-    let every = |n: u64, k: u64| n > 0 && k % n == 0;
+    let every = |n: u64, k: u64| n > 0 && k.is_multiple_of(n);
     while aqs.last.step < total {
         let (s, event) = aqs.advance();
         if !s.converged {
@@ -359,12 +411,17 @@ fn drive<P: PairPotential>(
         if every(spec.output.checkpoint_every, s.step) || s.step == total {
             checkpoint_now(dir, &aqs, &mut out, unconverged)?;
         }
-        progress.set(s.step, || format!("sigma {:.3e}  evals {}", s.shear_stress, s.force_evals));
+        progress.set(s.step, || {
+            format!("sigma {:.3e}  evals {}", s.shear_stress, s.force_evals)
+        });
     }
     progress.finish();
     write_data(&dir.join(files::FINAL), &aqs.sys.state)?;
     if unconverged > 0 {
-        eprintln!("warning: {unconverged} of {total} steps did not reach ftol = {:e}", spec.minimize.ftol);
+        eprintln!(
+            "warning: {unconverged} of {total} steps did not reach ftol = {:e}",
+            spec.minimize.ftol
+        );
     }
     Ok(Summary {
         steps: aqs.last.step,
@@ -388,11 +445,15 @@ fn write_outputs<P: PairPotential>(
         out.events.write_line(&e.csv_row())?;
         out.events.flush()?;
     }
-    let every = |n: u64| n > 0 && s.step % n == 0;
+    let every = |n: u64| n > 0 && s.step.is_multiple_of(n);
     if every(spec.output.snapshot_every) {
         let name = format!("pos_{:08}.npy", s.step);
-        write_npy_xy(&dir.join("snapshots").join(&name), &aqs.sys.state.unwrapped())?;
-        out.index.write_line(&format!("{},{},{}", s.step, fmt_f64(s.strain), name))?;
+        write_npy_xy(
+            &dir.join("snapshots").join(&name),
+            &aqs.sys.state.unwrapped(),
+        )?;
+        out.index
+            .write_line(&format!("{},{},{}", s.step, fmt_f64(s.strain), name))?;
     }
     if every(spec.output.dump_every) {
         let mut frame = String::new();
@@ -402,7 +463,12 @@ fn write_outputs<P: PairPotential>(
     Ok(())
 }
 
-fn checkpoint_now<P: PairPotential>(dir: &Path, aqs: &Aqs<P>, out: &mut Outputs, unconverged: u64) -> Result<()> {
+fn checkpoint_now<P: PairPotential>(
+    dir: &Path,
+    aqs: &Aqs<P>,
+    out: &mut Outputs,
+    unconverged: u64,
+) -> Result<()> {
     let ck = AqsCheckpoint {
         state: aqs.sys.state.clone(),
         neighbors: aqs.sys.neighbors.clone(),

@@ -80,6 +80,9 @@ pub fn evaluate_state(state: State) -> EvalReport {
             force_norm: sys.eval.force_norm(),
         },
         forces: sys.eval.forces.clone(),
-        rattler_ids: (0..c.rattler.len()).filter(|&i| c.rattler[i]).map(|i| i + 1).collect(),
+        rattler_ids: (0..c.rattler.len())
+            .filter(|&i| c.rattler[i])
+            .map(|i| i + 1)
+            .collect(),
     }
 }

@@ -37,7 +37,7 @@ impl Default for SystemParams {
 impl SystemParams {
     /// Checks ranges; `prefix` names the TOML table in errors.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        if self.n < 2 || self.n % 2 != 0 {
+        if self.n < 2 || !self.n.is_multiple_of(2) {
             return Err(Error::invalid(
                 &format!("{prefix}n"),
                 self.n,
@@ -77,7 +77,13 @@ pub fn random_state(n: usize, phi: f64, seed: u64) -> Result<State> {
         })
         .collect();
     let species = (0..n)
-        .map(|i| if i < n / 2 { Species::Small } else { Species::Large })
+        .map(|i| {
+            if i < n / 2 {
+                Species::Small
+            } else {
+                Species::Large
+            }
+        })
         .collect();
     State::new(cell, pos, species)
 }

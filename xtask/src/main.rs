@@ -1,2 +1,24 @@
-//! Project tasks: `cargo xtask bench`.
-fn main() {}
+//! Project tasks: `cargo xtask bench` (and, as they land, `validate`, `reference`).
+
+mod bench;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(about = "jamflow project tasks")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Subcommand)]
+enum Task {
+    /// Time force evaluations and AQS steps (medians) at N = 900 and 2500.
+    Bench(bench::BenchArgs),
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().task {
+        Task::Bench(a) => bench::run(a),
+    }
+}
