@@ -248,7 +248,14 @@ impl<P: PairPotential> Aqs<P> {
         let s = sample(&self.sys, self.last.step + 1, &out);
         let drop = self.last.shear_stress - s.shear_stress;
         let energy_drop = self.last.energy - s.energy;
-        let event = (drop > self.params.stress_drop_tol && energy_drop > 0.0).then(|| {
+        let event = crate::analysis::branches::is_event(
+            self.last.shear_stress,
+            self.last.energy,
+            s.shear_stress,
+            s.energy,
+            self.params.stress_drop_tol,
+        )
+        .then(|| {
             let now = self.sys.state.unwrapped();
             let t2 = self.params.moved_threshold * self.params.moved_threshold;
             let moved = now

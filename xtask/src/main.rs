@@ -1,6 +1,9 @@
 //! Project tasks: `cargo xtask bench` (and, as they land, `validate`, `reference`).
 
 mod bench;
+mod lammps;
+mod t4;
+mod validate;
 
 use clap::{Parser, Subcommand};
 
@@ -15,10 +18,13 @@ struct Cli {
 enum Task {
     /// Time force evaluations and AQS steps (medians) at N = 900 and 2500.
     Bench(bench::BenchArgs),
+    /// Compare jamflow with LAMMPS on the same inputs (tiers T1-T5).
+    Validate(validate::ValidateArgs),
 }
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().task {
         Task::Bench(a) => bench::run(a),
+        Task::Validate(a) => validate::run(a),
     }
 }

@@ -1,0 +1,6 @@
+//! Analysis of AQS runs: elastic branches and plastic events, and the statistics with honest
+//! error bars that the paper's quantities need. Pure functions of recorded series; nothing
+//! here touches the engine.
+
+pub mod branches;
+pub mod stats;
