@@ -178,6 +178,10 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         t5(&mut cx, a.quick)?;
         timed("T5", t0);
     }
+    if want("t0") || a.tiers.is_empty() {
+        self_check(&mut cx)?;
+        timed("T0 self-check", t0);
+    }
     if want("t4") {
         crate::t4::t4(&mut cx.rows, &cx.py, &cx.work, a.quick)?;
         timed("T4", t0);
@@ -205,9 +209,17 @@ fn report(rows: &[Row], out: &Path, seconds: f64, sabotage: Option<Sabotage>) ->
         } else {
             "FAIL"
         };
+        let esc = |t: &str| t.replace('|', "\\|");
         md.push_str(&format!(
             "| {} | {} | {} | {:.12e} | {:.12e} | {:.3e} | {} | {} |\n",
-            r.tier, r.case, r.quantity, r.jamflow, r.lammps, r.difference, tol, res
+            r.tier,
+            esc(&r.case),
+            esc(&r.quantity),
+            r.jamflow,
+            r.lammps,
+            r.difference,
+            tol,
+            res
         ));
     }
     let fails = rows.iter().filter(|r| !r.pass).count();
@@ -251,9 +263,13 @@ fn t1(cx: &mut Ctx, quick: bool) -> Result<()> {
     } else {
         &[8, 64, 400, 900, 2500]
     };
+    t1_cases(cx, ns, &[0.80, 0.90, 1.0], &[0.0, 0.3, 0.4999])
+}
+
+fn t1_cases(cx: &mut Ctx, ns: &[usize], phis: &[f64], tilts: &[f64]) -> Result<()> {
     for &n in ns {
-        for phi in [0.80, 0.90, 1.0] {
-            for tilt in [0.0, 0.3, 0.4999] {
+        for &phi in phis {
+            for &tilt in tilts {
                 let case = format!("N={n} phi={phi} tilt={tilt}");
                 let mut st = random_state(n, phi, 11 + n as u64)?;
                 st.cell = Cell::new(st.cell.lx, st.cell.ly, tilt)?;
@@ -616,6 +632,54 @@ fn t5(cx: &mut Ctx, quick: bool) -> Result<()> {
             jset.len() as f64,
             lset.len() as f64,
             sym as f64,
+            0.0,
+        );
+    }
+    Ok(())
+}
+
+/// T0: the check must be able to fail. T1 is re-run on one configuration (N=64, phi=0.9,
+/// tilt 0.3) against each deliberately wrong engine setting; the rows that the sabotage
+/// touches must FAIL and the others PASS.
+fn self_check(cx: &mut Ctx) -> Result<()> {
+    let all = [
+        "energy",
+        "pxx",
+        "pyy",
+        "pxy",
+        "pressure",
+        "forces (max |dF| / max |F|)",
+    ];
+    for (sab, expect_fail) in [
+        (Sabotage::K, &all[..]),
+        (Sabotage::TiltSign, &all[..]),
+        (Sabotage::PxySign, &["pxy"][..]),
+    ] {
+        let mut probe = Ctx {
+            py: cx.py.clone(),
+            work: cx.work.clone(),
+            sabotage: Some(sab),
+            rows: Vec::new(),
+        };
+        t1_cases(&mut probe, &[64], &[0.9], &[0.3])?;
+        let wrong: Vec<&str> = probe
+            .rows
+            .iter()
+            .filter(|r| r.pass == expect_fail.contains(&r.quantity.as_str()))
+            .map(|r| r.quantity.as_str())
+            .collect();
+        let failed = probe.rows.iter().filter(|r| !r.pass).count();
+        let case = format!(
+            "sabotage {sab:?}: FAIL expected on {}",
+            expect_fail.join(", ")
+        );
+        cx.check(
+            "T0",
+            &case,
+            "rows whose verdict is not the expected one",
+            failed as f64,
+            expect_fail.len() as f64,
+            wrong.len() as f64,
             0.0,
         );
     }
