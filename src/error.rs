@@ -46,13 +46,12 @@ pub enum Error {
         msg: String,
     },
     /// An I/O error on a named file.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {err}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        /// The underlying error (shown in the message, so not chained as a source).
+        err: std::io::Error,
     },
 }
 
@@ -67,17 +66,17 @@ impl Error {
     }
 
     /// Wraps an I/O error with the path it concerns.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Error {
+    pub fn io(path: impl Into<PathBuf>, err: std::io::Error) -> Error {
         Error::Io {
             path: path.into(),
-            source,
+            err,
         }
     }
 
     /// True when the user's input is at fault (exit code 2), false for runtime failures.
     pub fn is_input_error(&self) -> bool {
         match self {
-            Error::Io { source, .. } => source.kind() == std::io::ErrorKind::NotFound,
+            Error::Io { err, .. } => err.kind() == std::io::ErrorKind::NotFound,
             _ => true,
         }
     }

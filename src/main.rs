@@ -2,6 +2,7 @@
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
+use jamflow::io::fmt_f64;
 use jamflow::io::spec::AqsSpec;
 use jamflow::minimize::MinimizerKind;
 use std::path::PathBuf;
@@ -28,12 +29,13 @@ enum Command {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 struct PrepareArgs {
     /// Number of discs (even; half small, half large).
     #[arg(long, default_value_t = 900)]
     n: usize,
     /// Packing fraction.
-    #[arg(long, default_value_t = 0.86)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.86)]
     phi: f64,
     /// Seed of the position stream.
     #[arg(long, default_value_t = 1)]
@@ -42,7 +44,7 @@ struct PrepareArgs {
     #[arg(long, value_enum, default_value_t = MinimizerKind::Cg)]
     minimizer: MinimizerKind,
     /// Force tolerance |F|_2 of the quench.
-    #[arg(long, default_value_t = 1e-12)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-12)]
     ftol: f64,
     /// Output data file.
     #[arg(long)]
@@ -50,12 +52,13 @@ struct PrepareArgs {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 struct AqsArgs {
     /// Run spec (TOML); flags below override it.
     #[arg(long)]
     spec: Option<PathBuf>,
     /// Continue the killed or finished run in this directory (takes no other flags).
-    #[arg(long, conflicts_with_all = ["spec", "config", "out"])]
+    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "steps", "dgamma", "ftol", "minimizer", "checkpoint_every", "dump_every", "snapshot_every", "force"])]
     resume: Option<PathBuf>,
     /// Start from this LAMMPS data file instead of a random quench.
     #[arg(long, conflicts_with_all = ["n", "phi", "seed"])]
@@ -64,7 +67,7 @@ struct AqsArgs {
     #[arg(long)]
     n: Option<usize>,
     /// Packing fraction.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     phi: Option<f64>,
     /// Seed.
     #[arg(long)]
@@ -73,10 +76,10 @@ struct AqsArgs {
     #[arg(long)]
     steps: Option<u64>,
     /// Strain step.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     dgamma: Option<f64>,
     /// Force tolerance |F|_2.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     ftol: Option<f64>,
     /// Minimizer.
     #[arg(long, value_enum)]
@@ -167,6 +170,12 @@ fn aqs(a: AqsArgs) -> anyhow::Result<()> {
     if let Some(c) = a.config {
         spec.config = Some(c);
     }
+    // run.toml must work from any directory: record the data file's absolute path
+    if let Some(c) = &spec.config {
+        if let Ok(abs) = std::path::absolute(c) {
+            spec.config = Some(abs);
+        }
+    }
     let sys = &mut spec.system;
     a.n.inspect(|&v| sys.n = v);
     a.phi.inspect(|&v| sys.phi = v);
@@ -216,7 +225,7 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.forces {
         let mut t = String::from("# id fx fy\n");
         for (i, f) in r.forces.iter().enumerate() {
-            t.push_str(&format!("{} {} {}\n", i + 1, f.x, f.y));
+            t.push_str(&format!("{} {} {}\n", i + 1, fmt_f64(f.x), fmt_f64(f.y)));
         }
         jamflow::io::write_atomic(p, t.as_bytes()).context("writing forces")?;
     }

@@ -14,6 +14,9 @@ use crate::vec2::Vec2;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// Largest atom count a data file may declare (beyond it, memory would run out first).
+pub const MAX_ATOMS: usize = 100_000_000;
+
 /// Converts jamflow's shear stress to LAMMPS's `pxy` (and back: the map is its own inverse).
 pub fn pxy_from_shear_stress(sigma: f64) -> f64 {
     -sigma
@@ -92,7 +95,19 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
         }
         let (v, kw) = (&t[..nnum], t[nnum..].join(" "));
         match (kw.as_str(), nnum) {
-            ("atoms", 1) => natoms = Some(num(v[0], ln, "the atom count")? as usize),
+            ("atoms", 1) => {
+                let c = num(v[0], ln, "the atom count")?;
+                if c.fract() != 0.0 || !(1.0..=MAX_ATOMS as f64).contains(&c) {
+                    return Err(err(
+                        ln,
+                        format!(
+                            "the atom count must be a whole number in 1..={MAX_ATOMS}, not {}",
+                            v[0]
+                        ),
+                    ));
+                }
+                natoms = Some(c as usize);
+            }
             ("atom types", 1) => ntypes = Some(num(v[0], ln, "the atom type count")? as usize),
             ("xlo xhi", 2) => x = Some((num(v[0], ln, "xlo")?, num(v[1], ln, "xhi")?)),
             ("ylo yhi", 2) => y = Some((num(v[0], ln, "ylo")?, num(v[1], ln, "yhi")?)),
@@ -103,7 +118,12 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
                     return Err(err(ln, "xz and yz tilts must be 0 in 2D".into()));
                 }
             }
-            (_, 1) if num(v[0], ln, "a count")? == 0.0 => {} // "0 bonds" and the like
+            // "0 bonds", "0 bond types" and the like
+            (_, 1)
+                if v[0] == "0"
+                    && kw
+                        .split(' ')
+                        .all(|w| w.chars().all(|c| c.is_ascii_alphabetic())) => {}
             _ => return Err(err(ln, format!("unsupported header line `{l}`"))),
         }
         k += 1;

@@ -8,6 +8,13 @@ use std::path::{Path, PathBuf};
 /// Creates a fresh run directory. An existing one is an error unless `force`, which removes it.
 pub fn create_run_dir(path: &Path, force: bool) -> Result<()> {
     if path.exists() {
+        if !path.is_dir() {
+            return Err(Error::invalid(
+                "out",
+                path.display(),
+                "exists and is not a directory",
+            ));
+        }
         if !force {
             return Err(Error::RunDirExists(path.to_path_buf()));
         }
@@ -115,4 +122,19 @@ pub fn write_npy_xy(path: &Path, xy: &[crate::vec2::Vec2]) -> Result<()> {
         w.finish().map_err(|e| Error::io(path, e))?;
     }
     super::write_atomic(path, bytes.get_ref())
+}
+
+/// Removes temporary files that a killed atomic write left in `dir` (`*.<pid>.tmp`).
+pub fn remove_stale_temps(dir: &Path) -> Result<()> {
+    for sub in [dir.to_path_buf(), dir.join("snapshots")] {
+        let Ok(entries) = std::fs::read_dir(&sub) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().ends_with(".tmp") {
+                std::fs::remove_file(e.path()).map_err(|err| Error::io(e.path(), err))?;
+            }
+        }
+    }
+    Ok(())
 }

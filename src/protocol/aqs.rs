@@ -6,7 +6,7 @@ use crate::error::{Error, Result};
 use crate::force::Stress;
 use crate::io::checkpoint;
 use crate::io::lammps::{dump_frame, read_data, write_data};
-use crate::io::rundir::{create_run_dir, write_npy_xy, AppendFile};
+use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
 use crate::io::spec::AqsSpec;
 use crate::io::{fmt_f64, write_atomic, Progress};
 use crate::minimize::{Minimizer, Outcome};
@@ -372,7 +372,15 @@ pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summa
 pub fn resume(dir: &Path, quiet: bool) -> Result<Summary> {
     let spec = AqsSpec::read(&dir.join(files::SPEC))?;
     spec.validate()?;
-    let ck: AqsCheckpoint = checkpoint::load(&dir.join(files::CHECKPOINT))?;
+    let ck_path = dir.join(files::CHECKPOINT);
+    if !ck_path.exists() {
+        return Err(Error::Checkpoint {
+            path: ck_path,
+            msg: "missing: the run was stopped before its first checkpoint; start it again with --force".into(),
+        });
+    }
+    let ck: AqsCheckpoint = checkpoint::load(&ck_path)?;
+    remove_stale_temps(dir)?;
     let out = Outputs {
         observables: AppendFile::reopen(&dir.join(files::OBSERVABLES), ck.lengths[0])?,
         events: AppendFile::reopen(&dir.join(files::EVENTS), ck.lengths[1])?,
