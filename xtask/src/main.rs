@@ -20,11 +20,14 @@ enum Task {
     Bench(bench::BenchArgs),
     /// Compare jamflow with LAMMPS on the same inputs (tiers T1-T5).
     Validate(validate::ValidateArgs),
+    /// Regenerate the committed LAMMPS reference data (resumable; two LAMMPS runs at a time).
+    Reference,
 }
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().task {
         Task::Bench(a) => bench::run(a),
         Task::Validate(a) => validate::run(a),
+        Task::Reference => t4::reference(&lammps::python()?),
     }
 }

@@ -62,6 +62,22 @@ pub struct Row {
     pass: bool,
 }
 
+impl Row {
+    /// A row; it passes when `difference <= tolerance` (always, for a NaN tolerance).
+    pub fn new(tier: &str, case: &str, quantity: &str, j: f64, l: f64, diff: f64, tol: f64) -> Row {
+        Row {
+            tier: tier.into(),
+            case: case.into(),
+            quantity: quantity.into(),
+            jamflow: j,
+            lammps: l,
+            difference: diff,
+            tolerance: tol,
+            pass: tol.is_nan() || diff <= tol,
+        }
+    }
+}
+
 struct Ctx {
     py: PathBuf,
     work: PathBuf,
