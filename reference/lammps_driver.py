@@ -10,6 +10,7 @@ Run it with the project venv (which has `lammps[mpi]` and numpy):
     .venv/bin/python reference/lammps_driver.py eval --data init.data --out eval.json
     .venv/bin/python reference/lammps_driver.py minimize --data init.data --style cg --out min.json
     .venv/bin/python reference/lammps_driver.py aqs --data init.data --steps 300 --out aqs.csv
+    .venv/bin/python reference/lammps_driver.py aqs --data chunk1.data --steps 500 --first-step 500 --out chunk2.csv
     .venv/bin/python reference/lammps_driver.py rattlers --data min.data --out rattlers.json
     .venv/bin/python reference/lammps_driver.py random-data --n 64 --phi 0.9 --seed 1 --out r.data
 """
@@ -229,9 +230,21 @@ def cmd_minimize(a):
     _write_json(a.out, out)
 
 
+AQS_COLUMNS = ("step,strain,energy,pressure,shear_stress,pxx,pyy,iterations,force_evals,"
+               "fnorm,pxy,xy,stop,contacts,z,z_nr,rattlers")  # header written by aqs.in
+
+
 def cmd_aqs(a):
+    if a.steps < 0:
+        raise SystemExit("--steps must be >= 0")
+    if a.first_step < 0:
+        raise SystemExit("--first-step must be >= 0")
+    if a.maxiter < 1:
+        # aqs.in would `quit 1`: the rattler count is cached per timestep, so
+        # every minimization must advance the timestep
+        raise SystemExit("aqs needs --maxiter >= 1")
     params = {"data": os.path.abspath(a.data), "steps": a.steps, "dgamma": a.dgamma,
-              **_min_vars(a)}
+              "first_step": a.first_step, **_min_vars(a)}
     v = dict(params)
     out_csv = os.path.abspath(a.out)
     v["out"] = out_csv
@@ -242,6 +255,7 @@ def cmd_aqs(a):
     try:
         meta = _header(D, "aqs.in", params)
         meta["csv"] = out_csv
+        meta["csv_columns"] = AQS_COLUMNS.split(",")
         meta["final_box"] = D.box()
     finally:
         D.close()
@@ -362,6 +376,9 @@ def main(argv=None):
     minopts(sp)
     sp.add_argument("--steps", type=int, required=True, help="strain steps after step 0")
     sp.add_argument("--dgamma", type=float, default=5e-5, help="strain increment per step")
+    sp.add_argument("--first-step", type=int, default=0,
+                    help="step number of the first row (chunked runs: rows K..K+S, "
+                         "strain = step*dgamma; row K re-minimizes the input, drop it when stitching)")
     sp.add_argument("--write-data", default=None, help="write the final configuration here")
     sp.add_argument("--meta", default=None, help="also write a JSON with version/parameters")
     sp.set_defaults(func=cmd_aqs)
