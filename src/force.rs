@@ -23,7 +23,12 @@ pub struct Evaluation {
     pub virial: [[f64; 2]; 2],
     /// Number of pairs in contact (r_ij < r_c,ij).
     pub contacts: usize,
+    /// Per-pair forces of the parallel path (scratch).
+    pair_forces: Vec<Vec2>,
 }
+
+/// Below this many pairs the force loop runs sequentially (threads cost more than they save).
+pub const PARALLEL_MIN_PAIRS: usize = 4 * CHUNK;
 
 /// Stress of a configuration, from its virial over the box area (2D: energy per area, in k).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -70,6 +75,9 @@ pub fn evaluate<P: PairPotential>(
     potential: &P,
     out: &mut Evaluation,
 ) {
+    if neighbors.pairs.len() >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
+        return evaluate_parallel(pos, radius, cell, neighbors, potential, out);
+    }
     let (lx, ly, bx) = (cell.lx, cell.ly, cell.tilt * cell.ly);
     out.forces.clear();
     out.forces.resize(pos.len(), Vec2::ZERO);
@@ -113,6 +121,82 @@ pub fn evaluate<P: PairPotential>(
     out.contacts = contacts;
 }
 
+/// Partial sums of one chunk of pairs: energy, W_xx, W_yy, W_xy, contacts.
+type ChunkSums = (f64, f64, f64, f64, usize);
+
+/// The same evaluation in two parallel passes with the same bits as the sequential loop:
+/// pair forces and chunk sums over fixed chunks, then a per-disc gather of the incident
+/// pair forces in pair order (`Neighbors::incident`), then the chunk sums added in order.
+fn evaluate_parallel<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+    out: &mut Evaluation,
+) {
+    use rayon::prelude::*;
+    let (lx, ly, bx) = (cell.lx, cell.ly, cell.tilt * cell.ly);
+    let np = neighbors.pairs.len();
+    out.pair_forces.resize(np, Vec2::ZERO);
+    let sums: Vec<ChunkSums> = out
+        .pair_forces
+        .par_chunks_mut(CHUNK)
+        .zip(neighbors.pairs.par_chunks(CHUNK))
+        .zip(neighbors.images.par_chunks(CHUNK))
+        .map(|((fs, chunk), images)| {
+            let (mut e, mut wxx, mut wyy, mut wxy, mut c) = (0.0, 0.0, 0.0, 0.0, 0);
+            for ((f, &[i, j]), &[m, n]) in fs.iter_mut().zip(chunk).zip(images) {
+                let (i, j) = (i as usize, j as usize);
+                let (m, n) = (m as f64, n as f64);
+                let d = pos[j] - pos[i] + Vec2::new(m * lx + n * bx, n * ly);
+                let rc = radius[i] + radius[j];
+                let r2 = d.norm2();
+                *f = Vec2::ZERO;
+                if r2 < rc * rc && r2 > 0.0 {
+                    let r = r2.sqrt();
+                    e += potential.energy(r, rc);
+                    *f = d * (potential.force(r, rc) / r);
+                    wxx += d.x * f.x;
+                    wyy += d.y * f.y;
+                    wxy += d.x * f.y;
+                    c += 1;
+                }
+            }
+            (e, wxx, wyy, wxy, c)
+        })
+        .collect();
+    let pf = &out.pair_forces;
+    let (start, inc) = (&neighbors.incident_start, &neighbors.incident);
+    out.forces.resize(pos.len(), Vec2::ZERO);
+    out.forces.par_iter_mut().enumerate().for_each(|(k, fk)| {
+        let mut acc = Vec2::ZERO;
+        for &e in &inc[start[k] as usize..start[k + 1] as usize] {
+            let f = pf[(e >> 1) as usize];
+            if f != Vec2::ZERO {
+                if e & 1 == 0 {
+                    acc += f;
+                } else {
+                    acc -= f;
+                }
+            }
+        }
+        *fk = acc;
+    });
+    let (mut energy, mut virial, mut contacts) = (0.0, [[0.0; 2]; 2], 0);
+    for (e, wxx, wyy, wxy, c) in sums {
+        energy += e;
+        virial[0][0] += wxx;
+        virial[1][1] += wyy;
+        virial[0][1] += wxy;
+        contacts += c;
+    }
+    virial[1][0] = virial[0][1];
+    out.energy = energy;
+    out.virial = virial;
+    out.contacts = contacts;
+}
+
 /// The contacts (i, j, r_ij < r_c) among the candidate pairs of `neighbors`, in list order.
 pub fn contact_pairs(
     pos: &[Vec2],
@@ -132,4 +216,40 @@ pub fn contact_pairs(
         })
         .map(|(&p, _)| p)
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbor::NeighborParams;
+    use crate::protocol::prepare::random_state;
+
+    #[test]
+    fn the_parallel_path_gives_the_bits_of_the_sequential_one() {
+        let mut st = random_state(20_000, 0.9, 4).unwrap();
+        st.cell.tilt = 0.37;
+        let mut nb = Neighbors::new(NeighborParams::default());
+        nb.build(&mut st);
+        assert!(nb.pairs.len() >= PARALLEL_MIN_PAIRS);
+        let pot = crate::potential::Harmonic::default();
+        let (mut a, mut b) = (Evaluation::default(), Evaluation::default());
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| evaluate(&st.pos, &st.radius, &st.cell, &nb, &pot, &mut a));
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(|| evaluate(&st.pos, &st.radius, &st.cell, &nb, &pot, &mut b));
+        assert_eq!(a.energy.to_bits(), b.energy.to_bits());
+        assert_eq!(a.virial, b.virial);
+        assert_eq!(a.contacts, b.contacts);
+        assert!(a
+            .forces
+            .iter()
+            .zip(&b.forces)
+            .all(|(x, y)| x.x.to_bits() == y.x.to_bits() && x.y.to_bits() == y.y.to_bits()));
+    }
 }

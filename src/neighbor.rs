@@ -36,6 +36,14 @@ pub struct Neighbors {
     pub pairs: Vec<[u32; 2]>,
     /// Lattice image (m, n) of each pair: r_ij = r_j - r_i + m a + n b.
     pub images: Vec<[i8; 2]>,
+    /// Pairs incident to each disc, CSR: disc k's entries are
+    /// `incident[incident_start[k]..incident_start[k + 1]]`, each `2 p + s` for pair p with
+    /// s = 0 if k is the pair's j (force +f) and 1 if it is its i (force -f), in increasing p:
+    /// the order in which the sequential loop adds them, so a per-disc gather gives the
+    /// same bits.
+    pub incident_start: Vec<u32>,
+    /// See `incident_start`.
+    pub incident: Vec<u32>,
     /// Skin, in d.
     pub skin: f64,
     /// Positions at the last build.
@@ -174,6 +182,26 @@ impl Neighbors {
         found.sort_unstable_by_key(|&(i, j, _)| (i, j));
         self.pairs.extend(found.iter().map(|&(i, j, _)| [i, j]));
         self.images.extend(found.iter().map(|&(_, _, im)| im));
+        let n = self.reference.len();
+        self.incident_start.clear();
+        self.incident_start.resize(n + 1, 0);
+        for &[i, j] in &self.pairs {
+            self.incident_start[i as usize + 1] += 1;
+            self.incident_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.incident_start[k + 1] += self.incident_start[k];
+        }
+        let mut fill: Vec<u32> = self.incident_start[..n].to_vec();
+        self.incident.clear();
+        self.incident.resize(2 * self.pairs.len(), 0);
+        for (p, &[i, j]) in self.pairs.iter().enumerate() {
+            let p = p as u32;
+            for (k, side) in [(j, 0), (i, 1)] {
+                self.incident[fill[k as usize] as usize] = 2 * p + side;
+                fill[k as usize] += 1;
+            }
+        }
     }
 }
 
