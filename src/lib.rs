@@ -22,6 +22,7 @@ pub mod cell;
 pub mod contacts;
 pub mod error;
 pub mod force;
+pub mod hessian;
 pub mod io;
 pub mod minimize;
 pub mod neighbor;
