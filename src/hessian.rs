@@ -158,6 +158,22 @@ fn for_each_contact<P: PairPotential, F: FnMut(usize, usize, Vec2, [f64; 3])>(
     neighbors: &Neighbors,
     potential: &P,
     active: &[bool],
+    f: F,
+) {
+    for_each_pair(pos, radius, cell, neighbors, potential, active, false, f)
+}
+
+/// As [`for_each_contact`]; with `all`, also every other list pair of active discs, with
+/// K = 0.
+#[allow(clippy::too_many_arguments)]
+fn for_each_pair<P: PairPotential, F: FnMut(usize, usize, Vec2, [f64; 3])>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+    active: &[bool],
+    all: bool,
     mut f: F,
 ) {
     assert_eq!(pos.len(), radius.len(), "one radius per disc");
@@ -175,6 +191,8 @@ fn for_each_contact<P: PairPotential, F: FnMut(usize, usize, Vec2, [f64; 3])>(
         if r2 < rc * rc && r2 > 0.0 {
             let r = r2.sqrt();
             f(i, j, d, pair_block(potential, d, r, rc));
+        } else if all {
+            f(i, j, d, [0.0; 3]);
         }
     }
 }
@@ -191,6 +209,34 @@ pub fn assemble<P: PairPotential>(
     potential: &P,
     active: &[bool],
 ) -> Hessian {
+    assemble_with(pos, radius, cell, neighbors, potential, active, false)
+}
+
+/// The same matrix as [`assemble`], with explicit zero blocks for every neighbor-list pair
+/// of active discs that is not in contact: its sparsity pattern, and so faer's symbolic
+/// analysis in [`NewtonSolver`], survives contacts opening and closing until the neighbor
+/// list is rebuilt. Costs ~30% more fill.
+pub fn assemble_on_neighbors<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+    active: &[bool],
+) -> Hessian {
+    assemble_with(pos, radius, cell, neighbors, potential, active, true)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn assemble_with<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+    active: &[bool],
+    on_neighbors: bool,
+) -> Hessian {
     let n = pos.len();
     let mut block_of = vec![NO_DOF; n];
     let mut disc_of = Vec::new();
@@ -205,14 +251,17 @@ pub fn assemble<P: PairPotential>(
     // the contacts, as (block of i, block of j, K); blocks increase with the disc index, so
     // bi < bj whenever both exist
     let mut list: Vec<(u32, u32, [f64; 3])> = Vec::new();
-    for_each_contact(
+    let mut contacts = 0;
+    for_each_pair(
         pos,
         radius,
         cell,
         neighbors,
         potential,
         active,
+        on_neighbors,
         |i, j, _, k| {
+            contacts += usize::from(k != [0.0; 3]);
             list.push((block_of[i], block_of[j], k));
         },
     );
@@ -294,7 +343,7 @@ pub fn assemble<P: PairPotential>(
         pinned,
         block_of,
         disc_of,
-        contacts: list.len(),
+        contacts,
         col_ptr,
         row_idx,
         values,

@@ -95,7 +95,7 @@ pub(super) fn minimize<P: PairPotential>(
 /// Moves `sys` along `h` to an approximate root of phi'(a) = -F(a) . h, starting with a trial
 /// `a0` and never beyond `amax`. Leaves `sys.eval` at the accepted point and the step length
 /// in `alpha`. Returns false if no acceptable point was found (the last point is kept).
-fn line_search<P: PairPotential>(
+pub(super) fn line_search<P: PairPotential>(
     sys: &mut System<P>,
     h: &[Vec2],
     fh0: f64,

@@ -3,9 +3,11 @@
 
 mod cg;
 mod fire;
+mod newton;
 
 pub use cg::CgScratch;
 pub use fire::FireParams;
+pub use newton::NewtonParams;
 
 use crate::potential::PairPotential;
 use crate::system::System;
@@ -38,6 +40,8 @@ pub struct MinimizeParams {
     pub dmax: f64,
     /// FIRE settings.
     pub fire: FireParams,
+    /// The Newton fast path, tried before the minimizer above.
+    pub newton: NewtonParams,
 }
 
 impl Default for MinimizeParams {
@@ -49,6 +53,7 @@ impl Default for MinimizeParams {
             max_evaluations: 10_000_000,
             dmax: 0.1,
             fire: FireParams::default(),
+            newton: NewtonParams::default(),
         }
     }
 }
@@ -118,12 +123,13 @@ impl Outcome {
 }
 
 /// Reusable working memory of the minimizers, so that repeated minimizations allocate nothing.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub struct Minimizer {
     /// The settings.
     pub params: MinimizeParams,
     cg: CgScratch,
     fire: fire::FireScratch,
+    newton: newton::NewtonScratch,
 }
 
 impl Minimizer {
@@ -140,6 +146,18 @@ impl Minimizer {
         self.cg.alpha
     }
 
+    /// Forgets what the fast path kept from earlier minimizations (its factorization), so
+    /// that the next minimization depends on its own state only. AQS calls it at each
+    /// checkpoint: a resumed run then repeats the uninterrupted run's arithmetic.
+    pub fn forget(&mut self) {
+        self.newton.forget();
+    }
+
+    /// Hessian factorizations done by the fast path so far.
+    pub fn factorizations(&self) -> u64 {
+        self.newton.factorizations
+    }
+
     /// Restores the remembered line-search step from a checkpoint.
     pub fn set_line_step(&mut self, alpha: f64) {
         self.cg.alpha = alpha;
@@ -151,6 +169,12 @@ impl Minimizer {
     pub fn minimize<P: PairPotential>(&mut self, sys: &mut System<P>) -> Outcome {
         let start = sys.force_evals;
         sys.compute();
+        if self.params.newton.enabled {
+            if let Some(mut out) = newton::minimize(sys, &self.params, &mut self.newton, start) {
+                out.force_evals = sys.force_evals - start;
+                return out;
+            }
+        }
         let mut out = match self.params.minimizer {
             MinimizerKind::Cg => cg::minimize(sys, &self.params, &mut self.cg, start),
             MinimizerKind::Fire => fire::minimize(sys, &self.params, &mut self.fire, start),
@@ -209,5 +233,57 @@ mod tests {
         let rel = (a.eval.energy - b.eval.energy).abs() / a.eval.energy;
         // both stop at |F| <= 1e-12; E - E_min ~ |F|^2 / (2 lambda_min): far below 1e-10 relative
         assert!(rel < 1e-10, "{rel}");
+    }
+}
+
+#[cfg(test)]
+mod fast_path_tests {
+    use super::*;
+    use crate::neighbor::NeighborParams;
+    use crate::potential::Harmonic;
+    use crate::protocol::aqs::{Aqs, AqsParams};
+    use crate::protocol::prepare::prepare;
+
+    /// The fast path and the plain minimizer land in the same minimum on elastic branches:
+    /// both stop at |F| <= 1e-12 in the same basin, so sigma differs by ~|F| |dsigma/dx|,
+    /// far below 1e-10; the first plastic event falls at the same step.
+    #[test]
+    fn fast_and_plain_paths_agree_step_by_step_on_elastic_branches() {
+        let (st, _) = prepare(256, 0.9, 4, MinimizeParams::default()).unwrap();
+        let run = |fast: bool| {
+            let sys = System::new(st.clone(), Harmonic::default(), NeighborParams::default());
+            let mut p = MinimizeParams::default();
+            p.newton.enabled = fast;
+            let mut aqs = Aqs::start(sys, Minimizer::new(p), AqsParams::default());
+            (0..300).map(|_| aqs.advance()).collect::<Vec<_>>()
+        };
+        let (fast, plain) = (run(true), run(false));
+        let first = |r: &[(
+            crate::protocol::aqs::Sample,
+            Option<crate::protocol::aqs::Event>,
+        )]| { r.iter().position(|(_, e)| e.is_some()) };
+        let (ef, ep) = (first(&fast), first(&plain));
+        assert_eq!(ef, ep, "first event");
+        let upto = ef.unwrap_or(fast.len());
+        assert!(upto > 20, "an elastic branch to compare: {upto} steps");
+        for k in 0..upto {
+            let d = (fast[k].0.shear_stress - plain[k].0.shear_stress).abs();
+            assert!(d < 1e-10, "step {k}: {d:e}");
+            assert!(fast[k].0.converged && plain[k].0.converged);
+        }
+        let evals = |r: &[(
+            crate::protocol::aqs::Sample,
+            Option<crate::protocol::aqs::Event>,
+        )]| {
+            let mut v: Vec<u64> = r[..upto].iter().map(|(s, _)| s.force_evals).collect();
+            v.sort();
+            v[v.len() / 2]
+        };
+        assert!(
+            evals(&fast) * 5 < evals(&plain),
+            "fast {} vs plain {}",
+            evals(&fast),
+            evals(&plain)
+        );
     }
 }

@@ -353,7 +353,7 @@ pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summa
     std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
     write_atomic(&dir.join(files::SPEC), spec.to_toml().as_bytes())?;
     let sys = System::new(state, Harmonic::default(), spec.neighbor);
-    let aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
+    let mut aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
     write_data(&dir.join(files::INITIAL), &aqs.sys.state)?;
     let mut out = Outputs {
         observables: AppendFile::create(&dir.join(files::OBSERVABLES), Some(OBSERVABLES_HEADER))?,
@@ -363,7 +363,7 @@ pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summa
     };
     let unconverged = u64::from(!aqs.last.converged);
     write_outputs(spec, dir, &aqs, &mut out, None)?;
-    checkpoint_now(dir, &aqs, &mut out, unconverged)?;
+    checkpoint_now(dir, &mut aqs, &mut out, unconverged)?;
     drive(spec, dir, aqs, out, unconverged, quiet)
 }
 
@@ -424,7 +424,7 @@ fn drive<P: PairPotential>(
         }
         write_outputs(spec, dir, &aqs, &mut out, event)?;
         if every(spec.output.checkpoint_every, s.step) || s.step == total {
-            checkpoint_now(dir, &aqs, &mut out, unconverged)?;
+            checkpoint_now(dir, &mut aqs, &mut out, unconverged)?;
         }
         progress.set(s.step, || {
             format!("sigma {:.3e}  evals {}", s.shear_stress, s.force_evals)
@@ -478,9 +478,11 @@ fn write_outputs<P: PairPotential>(
     Ok(())
 }
 
+/// Writes the checkpoint, then makes the minimizer forget its kept factorization, so that
+/// the next step depends on the checkpointed state alone (as it does after a resume).
 fn checkpoint_now<P: PairPotential>(
     dir: &Path,
-    aqs: &Aqs<P>,
+    aqs: &mut Aqs<P>,
     out: &mut Outputs,
     unconverged: u64,
 ) -> Result<()> {
@@ -492,5 +494,7 @@ fn checkpoint_now<P: PairPotential>(
         lengths: out.sync()?,
         unconverged,
     };
-    checkpoint::save(&dir.join(files::CHECKPOINT), &ck)
+    checkpoint::save(&dir.join(files::CHECKPOINT), &ck)?;
+    aqs.minimizer.forget();
+    Ok(())
 }

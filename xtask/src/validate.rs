@@ -64,6 +64,7 @@ pub struct Row {
 
 impl Row {
     /// A row; it passes when `difference <= tolerance` (always, for a NaN tolerance).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(tier: &str, case: &str, quantity: &str, j: f64, l: f64, diff: f64, tol: f64) -> Row {
         Row {
             tier: tier.into(),
@@ -119,6 +120,7 @@ impl Ctx {
         System::new(s, self.k(), NeighborParams::default())
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn check(
         &mut self,
         tier: &str,
