@@ -91,11 +91,20 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             median(&mut per_eval),
             sys.neighbors.pairs.len()
         );
-        for kind in [MinimizerKind::Cg, MinimizerKind::Fire] {
-            let params = MinimizeParams {
+        for (label, kind, fast) in [
+            ("CG, plain", MinimizerKind::Cg, false),
+            ("FIRE, plain (dt 0.005)", MinimizerKind::Fire, false),
+            (
+                "fast path (Hessian-preconditioned CG)",
+                MinimizerKind::Cg,
+                true,
+            ),
+        ] {
+            let mut params = MinimizeParams {
                 minimizer: kind,
                 ..Default::default()
             };
+            params.newton.enabled = fast;
             let mut aqs = Aqs::start(base.clone(), Minimizer::new(params), AqsParams::default());
             let (mut ms, mut evals) = (Vec::new(), Vec::new());
             let t_all = Instant::now();
@@ -107,7 +116,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             }
             let total = t_all.elapsed().as_secs_f64();
             println!(
-                "| {n} | AQS step, {kind:?} | {:.2} ms, {:.0} evals | {} steps: {:.1} ms/step mean |",
+                "| {n} | AQS step, {label} | {:.2} ms, {:.0} evals | {} steps: {:.1} ms/step mean |",
                 median(&mut ms),
                 median(&mut evals),
                 a.steps,
