@@ -12,7 +12,7 @@ use crate::system::System;
 use crate::vec2::{field_dot, Vec2};
 
 /// Line search accepts a step once |phi'(a)| <= ETA |phi'(0)| (strong Wolfe curvature).
-const ETA: f64 = 0.1;
+pub(super) const ETA: f64 = 0.1;
 /// Evaluations allowed in one line search.
 const MAX_LINE_EVALS: usize = 40;
 
@@ -55,7 +55,7 @@ pub(super) fn minimize<P: PairPotential>(
         let hmax = max_abs(&s.h);
         let amax = params.dmax / hmax; // no coordinate moves more than dmax per trial
         s.g_old.copy_from_slice(&sys.eval.forces);
-        let ok = line_search(sys, &s.h, fh, s.alpha.min(amax), amax, &mut s.alpha);
+        let ok = line_search(sys, &s.h, fh, s.alpha.min(amax), amax, &mut s.alpha, ETA);
         let f_new2 = field_dot(&sys.eval.forces, &sys.eval.forces);
         let f_new_old = field_dot(&sys.eval.forces, &s.g_old);
         if f_new2 <= ftol2 {
@@ -102,6 +102,7 @@ pub(super) fn line_search<P: PairPotential>(
     a0: f64,
     amax: f64,
     alpha: &mut f64,
+    eta: f64,
 ) -> bool {
     let s0 = -fh0; // phi'(0) < 0
     let (mut lo, mut slo) = (0.0, s0);
@@ -112,7 +113,7 @@ pub(super) fn line_search<P: PairPotential>(
         at = trial;
         sys.compute();
         let s = -field_dot(&sys.eval.forces, h);
-        if s.abs() <= ETA * s0.abs() {
+        if s.abs() <= eta * s0.abs() {
             *alpha = at;
             return true;
         }

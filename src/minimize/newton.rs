@@ -32,6 +32,9 @@ pub struct NewtonParams {
     pub max_iterations: u64,
     /// Refresh the factorization every this many iterations within one minimization.
     pub refresh_every: u64,
+    /// Line-search acceptance |phi'(a)| <= eta |phi'(0)|: looser than plain CG's 0.1, since
+    /// with a Hessian preconditioner the trial step 1 is nearly exact.
+    pub line_eta: f64,
 }
 
 impl Default for NewtonParams {
@@ -40,12 +43,13 @@ impl Default for NewtonParams {
             enabled: true,
             max_iterations: 200,
             refresh_every: 8,
+            line_eta: 0.5,
         }
     }
 }
 
 /// What the fast path keeps between minimizations.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub(super) struct NewtonScratch {
     solver: NewtonSolver,
     /// Non-rattlers of the factorized Hessian.
@@ -59,6 +63,22 @@ pub(super) struct NewtonScratch {
     g_old: Vec<Vec2>,
     /// Factorizations done so far.
     pub factorizations: u64,
+}
+
+impl Default for NewtonScratch {
+    fn default() -> Self {
+        NewtonScratch {
+            // supernodal: about 2x faster than simplicial at N = 900 (same bits on one CPU)
+            solver: NewtonSolver::with_factorization(crate::hessian::Factorization::Supernodal),
+            active: Vec::new(),
+            valid: false,
+            start: None,
+            h: Vec::new(),
+            z: Vec::new(),
+            g_old: Vec::new(),
+            factorizations: 0,
+        }
+    }
 }
 
 impl NewtonScratch {
@@ -142,7 +162,7 @@ pub(super) fn minimize<P: PairPotential>(
         let amax = params.dmax / hmax;
         s.g_old.clone_from(&sys.eval.forces);
         // with a good preconditioner the natural trial step is 1 (Newton)
-        let ok = line_search(sys, &s.h, fh, amax.min(1.0), amax, &mut alpha);
+        let ok = line_search(sys, &s.h, fh, amax.min(1.0), amax, &mut alpha, p.line_eta);
         let f2_new = field_dot(&sys.eval.forces, &sys.eval.forces);
         if f2_new <= ftol2 {
             return Some(done(iter, f2_new));
