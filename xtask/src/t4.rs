@@ -436,10 +436,19 @@ pub fn t4(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()
             let (mj, ej, bj, nj) = combine(&sj.samples[q]);
             let (ml, el, bl, nl) = combine(&sl.samples[q]);
             let comb = (ej * ej + el * el).sqrt();
+            let blocks = |b: f64| {
+                if b >= 1.0 {
+                    format!("{b:.0}")
+                } else {
+                    "-".into()
+                }
+            };
             rows.push(row(
                 &case,
                 &format!(
-                    "mean {q} (n = {nj} / {nl}; blocks ~{bj:.0} / {bl:.0}; SE {ej:.2e} / {el:.2e})"
+                    "mean {q} (n = {nj} / {nl}; Flyvbjerg-Petersen block {} / {}; SE {ej:.2e} / {el:.2e}); difference in combined SEs",
+                    blocks(bj),
+                    blocks(bl)
                 ),
                 mj,
                 ml,

@@ -389,13 +389,22 @@ fn t2(cx: &mut Ctx, quick: bool) -> Result<()> {
         let st = perturbed_minimum(n, phi, 5, 1e-4)?;
         let data = cx.file(&format!("t2_{n}_{phi}.data"));
         write_data(&data, &st)?;
-        for kind in [MinimizerKind::Cg, MinimizerKind::Fire] {
+        // the plain minimizers as LAMMPS runs them, and jamflow's fast path against LAMMPS CG
+        for (kind, fast) in [
+            (MinimizerKind::Cg, false),
+            (MinimizerKind::Fire, false),
+            (MinimizerKind::Cg, true),
+        ] {
             let style = if kind == MinimizerKind::Cg {
                 "cg"
             } else {
                 "fire"
             };
-            let case = format!("N={n} phi={phi} {style}");
+            let case = if fast {
+                format!("N={n} phi={phi} jamflow fast path vs LAMMPS cg")
+            } else {
+                format!("N={n} phi={phi} {style}")
+            };
             let json = cx.file(&format!("t2_{n}_{phi}_{style}.json"));
             cx.lmp(
                 "minimize",
@@ -414,10 +423,11 @@ fn t2(cx: &mut Ctx, quick: bool) -> Result<()> {
             )?;
             let l = read_json(&json)?;
             let mut sys = cx.system(cx.read(&data)?);
-            let params = MinimizeParams {
+            let mut params = MinimizeParams {
                 minimizer: kind,
                 ..Default::default()
             };
+            params.newton.enabled = fast;
             let out = Minimizer::new(params).minimize(&mut sys);
             let e_l = l["energy"].as_f64().context("energy")?;
             cx.check(
