@@ -40,8 +40,10 @@ pub struct NewtonParams {
 impl Default for NewtonParams {
     fn default() -> Self {
         NewtonParams {
-            enabled: true,
-            max_iterations: 200,
+            // off until it wins at every N: at N = 900 it halves the median step time, at
+            // N = 2500 it mostly falls back (README, Performance)
+            enabled: false,
+            max_iterations: 40,
             refresh_every: 8,
             line_eta: 0.5,
         }

@@ -492,11 +492,13 @@ fn t2(cx: &mut Ctx, quick: bool) -> Result<()> {
 }
 
 /// jamflow's AQS samples from a data file: step 0 is the minimization of the input.
-fn jamflow_aqs(cx: &Ctx, data: &Path, steps: u64, dgamma: f64) -> Result<Vec<Sample>> {
+fn jamflow_aqs(cx: &Ctx, data: &Path, steps: u64, dgamma: f64, fast: bool) -> Result<Vec<Sample>> {
     let sys = cx.system(cx.read(data)?);
+    let mut params = MinimizeParams::default();
+    params.newton.enabled = fast;
     let mut aqs = Aqs::start(
         sys,
-        Minimizer::new(MinimizeParams::default()),
+        Minimizer::new(params),
         AqsParams {
             steps,
             dgamma,
@@ -553,59 +555,63 @@ fn t3(cx: &mut Ctx, quick: bool) -> Result<()> {
             ],
         )?;
         let l = read_csv(&csv)?;
-        let j = jamflow_aqs(cx, &data, steps, 5e-5)?;
         let le: Vec<f64> = l.iter().map(|r| r["energy"]).collect();
         let l_sigma: Vec<f64> = l.iter().map(|r| -r["pxy"]).collect();
-        // jamflow's sigma as LAMMPS would report it (-pxy), through the convention layer
-        let j_sigma: Vec<f64> = j.iter().map(|x| -cx.pxy(x.shear_stress)).collect();
-        let je: Vec<f64> = j.iter().map(|x| x.energy).collect();
-        let tol = AqsParams::default().stress_drop_tol;
-        let ev_j = Segmentation::new(&j_sigma, &je, tol).events;
-        let ev_l = Segmentation::new(&l_sigma, &le, tol).events;
-        let first_j = ev_j.first().copied().unwrap_or(usize::MAX);
-        let first_l = ev_l.first().copied().unwrap_or(usize::MAX);
-        let upto = first_j.min(first_l).min(j_sigma.len()).min(l_sigma.len());
-        let dmax = (0..upto)
-            .map(|k| (j_sigma[k] - l_sigma[k]).abs())
-            .fold(0.0, f64::max);
-        cx.check(
-            "T3",
-            &case,
-            "max |d sigma| before the first event",
-            dmax,
-            0.0,
-            dmax,
-            1e-9,
-        );
-        let fj = if first_j == usize::MAX {
-            -1.0
-        } else {
-            first_j as f64
-        };
-        let fl = if first_l == usize::MAX {
-            -1.0
-        } else {
-            first_l as f64
-        };
-        cx.check(
-            "T3",
-            &case,
-            "step of the first plastic event",
-            fj,
-            fl,
-            (fj - fl).abs(),
-            0.0,
-        );
-        let together = (0..j_sigma.len().min(l_sigma.len()))
-            .take_while(|&k| (j_sigma[k] - l_sigma[k]).abs() <= 1e-9)
-            .count();
-        cx.info(
-            "T3",
-            &case,
-            "steps with |d sigma| <= 1e-9 (together)",
-            together as f64,
-            l_sigma.len() as f64,
-        );
+        // jamflow's plain path and its fast path, each against the same LAMMPS curve
+        for fast in [false, true] {
+            let case_f = format!("{case}{}", if fast { " fast path" } else { "" });
+            let j = jamflow_aqs(cx, &data, steps, 5e-5, fast)?;
+            // jamflow's sigma as LAMMPS would report it (-pxy), through the convention layer
+            let j_sigma: Vec<f64> = j.iter().map(|x| -cx.pxy(x.shear_stress)).collect();
+            let je: Vec<f64> = j.iter().map(|x| x.energy).collect();
+            let tol = AqsParams::default().stress_drop_tol;
+            let ev_j = Segmentation::new(&j_sigma, &je, tol).events;
+            let ev_l = Segmentation::new(&l_sigma, &le, tol).events;
+            let first_j = ev_j.first().copied().unwrap_or(usize::MAX);
+            let first_l = ev_l.first().copied().unwrap_or(usize::MAX);
+            let upto = first_j.min(first_l).min(j_sigma.len()).min(l_sigma.len());
+            let dmax = (0..upto)
+                .map(|k| (j_sigma[k] - l_sigma[k]).abs())
+                .fold(0.0, f64::max);
+            cx.check(
+                "T3",
+                &case_f,
+                "max |d sigma| before the first event",
+                dmax,
+                0.0,
+                dmax,
+                1e-9,
+            );
+            let fj = if first_j == usize::MAX {
+                -1.0
+            } else {
+                first_j as f64
+            };
+            let fl = if first_l == usize::MAX {
+                -1.0
+            } else {
+                first_l as f64
+            };
+            cx.check(
+                "T3",
+                &case_f,
+                "step of the first plastic event",
+                fj,
+                fl,
+                (fj - fl).abs(),
+                0.0,
+            );
+            let together = (0..j_sigma.len().min(l_sigma.len()))
+                .take_while(|&k| (j_sigma[k] - l_sigma[k]).abs() <= 1e-9)
+                .count();
+            cx.info(
+                "T3",
+                &case_f,
+                "steps with |d sigma| <= 1e-9 (together)",
+                together as f64,
+                l_sigma.len() as f64,
+            );
+        }
         let flips_l = l.windows(2).filter(|w| w[1]["xy"] < w[0]["xy"]).count();
         if tilt > 0.0 {
             cx.check(
