@@ -9,7 +9,7 @@ use crate::io::lammps::{dump_frame, read_data, write_data};
 use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
 use crate::io::spec::AqsSpec;
 use crate::io::{fmt_f64, write_atomic, Progress};
-use crate::minimize::{Minimizer, Outcome};
+use crate::minimize::{MinimizeParams, Minimizer, Outcome};
 use crate::neighbor::Neighbors;
 use crate::potential::{Harmonic, PairPotential};
 use crate::protocol::prepare::random_state;
@@ -277,6 +277,31 @@ impl<P: PairPotential> Aqs<P> {
         self.last = s;
         (s, event)
     }
+}
+
+/// A quick steady state: minimizes `sys`, then shears it to `strain` in coarse steps of
+/// 1e-3 with plain CG at ftol = 1e-10, past the AQS transient without paying for it in
+/// fine steps (whose own short transient the caller discards). Used by the benchmarks and by
+/// validation tier T4, whose committed starting states it made.
+pub fn preshear<P: PairPotential>(sys: System<P>, strain: f64) -> System<P> {
+    let coarse = MinimizeParams {
+        ftol: 1e-10,
+        ..Default::default()
+    };
+    let steps = (strain / 1e-3).round() as u64;
+    let mut aqs = Aqs::start(
+        sys,
+        Minimizer::new(coarse),
+        AqsParams {
+            steps,
+            dgamma: 1e-3,
+            ..Default::default()
+        },
+    );
+    for _ in 0..steps {
+        aqs.advance();
+    }
+    aqs.sys
 }
 
 /// Everything a resumed run needs, written every `checkpoint_every` steps.

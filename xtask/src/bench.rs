@@ -40,24 +40,7 @@ fn median(v: &mut [f64]) -> f64 {
 pub fn steady_state(n: usize, phi: f64, preshear: f64) -> System<Harmonic> {
     let state = random_state(n, phi, 1).expect("valid bench parameters");
     let sys = System::new(state, Harmonic::default(), NeighborParams::default());
-    let coarse = MinimizeParams {
-        ftol: 1e-10,
-        ..Default::default()
-    };
-    let steps = (preshear / 1e-3).round() as u64;
-    let mut aqs = Aqs::start(
-        sys,
-        Minimizer::new(coarse),
-        AqsParams {
-            steps,
-            dgamma: 1e-3,
-            ..Default::default()
-        },
-    );
-    for _ in 0..steps {
-        aqs.advance();
-    }
-    aqs.sys
+    jamflow::protocol::aqs::preshear(sys, preshear)
 }
 
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {

@@ -78,24 +78,7 @@ impl Ensemble {
 fn steady_start(n: usize, phi: f64, seed: u64) -> Result<jamflow::state::State> {
     let st = random_state(n, phi, 1000 + seed)?;
     let sys = System::new(st, Harmonic::default(), NeighborParams::default());
-    let coarse = MinimizeParams {
-        ftol: 1e-10,
-        ..Default::default()
-    };
-    let steps = (PRESHEAR / 1e-3).round() as u64;
-    let mut aqs = Aqs::start(
-        sys,
-        Minimizer::new(coarse),
-        AqsParams {
-            steps,
-            dgamma: 1e-3,
-            ..Default::default()
-        },
-    );
-    for _ in 0..steps {
-        aqs.advance();
-    }
-    Ok(aqs.sys.state)
+    Ok(jamflow::protocol::aqs::preshear(sys, PRESHEAR).state)
 }
 
 /// The start data file of one seed, made (and kept) in `dir` if missing.
