@@ -74,7 +74,15 @@ impl Cell {
     #[inline(always)]
     pub fn lattice_shift(&self, [m, n]: [i8; 2]) -> Vec2 {
         let (m, n) = (m as f64, n as f64);
-        Vec2::new(m * self.lx + n * self.tilt * self.ly, n * self.ly)
+        Vec2::new(m * self.lx + n * (self.tilt * self.ly), n * self.ly)
+    }
+
+    /// The separation r_j - r_i + m a + n b of a neighbor-list pair with image `[m, n]`. Every
+    /// pair loop (forces, contacts, Hessian) uses this one expression, so they agree to the
+    /// bit on which pairs are in contact.
+    #[inline(always)]
+    pub fn separation(&self, ri: Vec2, rj: Vec2, image: [i8; 2]) -> Vec2 {
+        rj - ri + self.lattice_shift(image)
     }
 
     /// Fractional coordinates (s, t) of `p` in the lattice basis: p = s a + t b.

@@ -78,7 +78,6 @@ pub fn evaluate<P: PairPotential>(
     if neighbors.pairs.len() >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
         return evaluate_parallel(pos, radius, cell, neighbors, potential, out);
     }
-    let (lx, ly, bx) = (cell.lx, cell.ly, cell.tilt * cell.ly);
     out.forces.clear();
     out.forces.resize(pos.len(), Vec2::ZERO);
     let forces = &mut out.forces;
@@ -93,8 +92,7 @@ pub fn evaluate<P: PairPotential>(
         let (mut e, mut wxx, mut wyy, mut wxy) = (0.0, 0.0, 0.0, 0.0);
         for (&[i, j], &[m, n]) in chunk.iter().zip(images) {
             let (i, j) = (i as usize, j as usize);
-            let (m, n) = (m as f64, n as f64);
-            let d = pos[j] - pos[i] + Vec2::new(m * lx + n * bx, n * ly);
+            let d = cell.separation(pos[i], pos[j], [m, n]);
             let rc = radius[i] + radius[j];
             let r2 = d.norm2();
             if r2 < rc * rc && r2 > 0.0 {
@@ -136,7 +134,6 @@ fn evaluate_parallel<P: PairPotential>(
     out: &mut Evaluation,
 ) {
     use rayon::prelude::*;
-    let (lx, ly, bx) = (cell.lx, cell.ly, cell.tilt * cell.ly);
     let np = neighbors.pairs.len();
     out.pair_forces.resize(np, Vec2::ZERO);
     let sums: Vec<ChunkSums> = out
@@ -148,8 +145,7 @@ fn evaluate_parallel<P: PairPotential>(
             let (mut e, mut wxx, mut wyy, mut wxy, mut c) = (0.0, 0.0, 0.0, 0.0, 0);
             for ((f, &[i, j]), &[m, n]) in fs.iter_mut().zip(chunk).zip(images) {
                 let (i, j) = (i as usize, j as usize);
-                let (m, n) = (m as f64, n as f64);
-                let d = pos[j] - pos[i] + Vec2::new(m * lx + n * bx, n * ly);
+                let d = cell.separation(pos[i], pos[j], [m, n]);
                 let rc = radius[i] + radius[j];
                 let r2 = d.norm2();
                 *f = Vec2::ZERO;
@@ -211,7 +207,7 @@ pub fn contact_pairs(
         .filter(|(&[i, j], &im)| {
             let (i, j) = (i as usize, j as usize);
             let rc = radius[i] + radius[j];
-            let r2 = (pos[j] - pos[i] + cell.lattice_shift(im)).norm2();
+            let r2 = cell.separation(pos[i], pos[j], im).norm2();
             r2 < rc * rc && r2 > 0.0
         })
         .map(|(&p, _)| p)

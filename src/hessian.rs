@@ -178,14 +178,12 @@ fn for_each_pair<P: PairPotential, F: FnMut(usize, usize, Vec2, [f64; 3])>(
 ) {
     assert_eq!(pos.len(), radius.len(), "one radius per disc");
     assert_eq!(pos.len(), active.len(), "one active flag per disc");
-    let (lx, ly, bx) = (cell.lx, cell.ly, cell.tilt * cell.ly);
     for (&[i, j], &[m, n]) in neighbors.pairs.iter().zip(&neighbors.images) {
         let (i, j) = (i as usize, j as usize);
         if !(active[i] && active[j]) {
             continue;
         }
-        let (m, n) = (m as f64, n as f64);
-        let d = pos[j] - pos[i] + Vec2::new(m * lx + n * bx, n * ly);
+        let d = cell.separation(pos[i], pos[j], [m, n]);
         let rc = radius[i] + radius[j];
         let r2 = d.norm2();
         if r2 < rc * rc && r2 > 0.0 {
