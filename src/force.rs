@@ -65,6 +65,29 @@ impl Evaluation {
     }
 }
 
+/// One pair of the list: `(V, r_ij, f)` if it is in contact (0 < r_ij < r_c), with f the
+/// force on j (away from i). The one kernel of both force loops, so they share their bits.
+#[inline(always)]
+fn pair_term<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    potential: &P,
+    i: usize,
+    j: usize,
+    image: [i8; 2],
+) -> Option<(f64, Vec2, Vec2)> {
+    let d = cell.separation(pos[i], pos[j], image);
+    let rc = radius[i] + radius[j];
+    let r2 = d.norm2();
+    if r2 < rc * rc && r2 > 0.0 {
+        let r = r2.sqrt();
+        Some((potential.energy(r, rc), d, d * (potential.force(r, rc) / r)))
+    } else {
+        None
+    }
+}
+
 /// Evaluates energy, forces, virial and contacts of the pairs of `neighbors` for positions
 /// `pos`, radii `radius` and box `cell`, into `out`.
 pub fn evaluate<P: PairPotential>(
@@ -92,14 +115,8 @@ pub fn evaluate<P: PairPotential>(
         let (mut e, mut wxx, mut wyy, mut wxy) = (0.0, 0.0, 0.0, 0.0);
         for (&[i, j], &[m, n]) in chunk.iter().zip(images) {
             let (i, j) = (i as usize, j as usize);
-            let d = cell.separation(pos[i], pos[j], [m, n]);
-            let rc = radius[i] + radius[j];
-            let r2 = d.norm2();
-            if r2 < rc * rc && r2 > 0.0 {
-                let r = r2.sqrt();
-                e += potential.energy(r, rc);
-                let f_over_r = potential.force(r, rc) / r;
-                let f = d * f_over_r; // force on j, away from i
+            if let Some((de, d, f)) = pair_term(pos, radius, cell, potential, i, j, [m, n]) {
+                e += de;
                 forces[j] += f;
                 forces[i] -= f;
                 wxx += d.x * f.x;
@@ -145,17 +162,13 @@ fn evaluate_parallel<P: PairPotential>(
             let (mut e, mut wxx, mut wyy, mut wxy, mut c) = (0.0, 0.0, 0.0, 0.0, 0);
             for ((f, &[i, j]), &[m, n]) in fs.iter_mut().zip(chunk).zip(images) {
                 let (i, j) = (i as usize, j as usize);
-                let d = cell.separation(pos[i], pos[j], [m, n]);
-                let rc = radius[i] + radius[j];
-                let r2 = d.norm2();
                 *f = Vec2::ZERO;
-                if r2 < rc * rc && r2 > 0.0 {
-                    let r = r2.sqrt();
-                    e += potential.energy(r, rc);
-                    *f = d * (potential.force(r, rc) / r);
-                    wxx += d.x * f.x;
-                    wyy += d.y * f.y;
-                    wxy += d.x * f.y;
+                if let Some((de, d, fp)) = pair_term(pos, radius, cell, potential, i, j, [m, n]) {
+                    e += de;
+                    *f = fp;
+                    wxx += d.x * fp.x;
+                    wyy += d.y * fp.y;
+                    wxy += d.x * fp.y;
                     c += 1;
                 }
             }
