@@ -77,6 +77,42 @@ impl<P: PairPotential> System<P> {
         self.eval.stress(self.state.cell.area())
     }
 
+    /// The elastic response of the current minimum: G_Born, G = G_Born - Xi^T H^+ Xi / A
+    /// (Maloney & Lemaitre 2006) and, with `eigenvalue`, the lowest non-trivial Hessian
+    /// eigenvalue, over the non-rattlers. NaN where the pinned Hessian is not positive definite
+    /// (a saddle, or a floppy cluster the rattler rule misses), so that a column never lies.
+    /// `solver` keeps its symbolic analysis between calls.
+    pub fn elastic_response(
+        &self,
+        solver: &mut crate::hessian::NewtonSolver,
+        eigenvalue: bool,
+    ) -> crate::hessian::Response {
+        use crate::hessian::{lowest_nontrivial_eigenvalue, shear_modulus, Response};
+        let rattler = crate::contacts::rattlers(self.state.len(), &self.contacts());
+        let active: Vec<bool> = rattler.iter().map(|&r| !r).collect();
+        let s = &self.state;
+        match shear_modulus(
+            &s.pos,
+            &s.radius,
+            &s.cell,
+            &self.neighbors,
+            &self.potential,
+            &active,
+            solver,
+        ) {
+            Ok(m) => Response {
+                born_modulus: m.born,
+                shear_modulus: m.g,
+                lowest_eigenvalue: if eigenvalue {
+                    lowest_nontrivial_eigenvalue(solver)
+                } else {
+                    f64::NAN
+                },
+            },
+            Err(_) => Response::UNDEFINED,
+        }
+    }
+
     /// The contacts of the current configuration, (i, j) with r_ij < r_c.
     pub fn contacts(&self) -> Vec<[u32; 2]> {
         crate::force::contact_pairs(

@@ -147,7 +147,7 @@ fn count_lines(p: &Path) -> usize {
         .unwrap_or(0)
 }
 
-const OBS_HEADER: &str = "step,strain,energy,pressure,shear_stress,pxx,pyy,contacts,z,z_nr,rattlers,iterations,force_evals,residual_force,converged";
+const OBS_HEADER: &str = "step,strain,energy,pressure,shear_stress,pxx,pyy,contacts,z,z_nr,rattlers,iterations,force_evals,residual_force,converged,born_modulus,shear_modulus,lowest_eigenvalue";
 const EVENTS_HEADER: &str = "step,strain,stress_drop,energy_drop,moved";
 
 // ---------------------------------------------------------------------------------------------
@@ -648,6 +648,10 @@ fn eval_json_forces_and_rattlers() {
     let rattlers = m["rattlers"].as_u64().expect("rattlers is an integer");
     assert!((num(&m, "z") - 2.0 * contacts as f64 / n).abs() < 1e-12);
     assert!(rattlers > 0, "this state was chosen to have rattlers");
+    // the Hessian response of a minimum: 0 < G < G_Born, a positive softest mode
+    let (g, born) = (num(&m, "shear_modulus"), num(&m, "born_modulus"));
+    assert!(0.0 < g && g < born, "G = {g}, G_Born = {born}");
+    assert!(num(&m, "lowest_eigenvalue") > 0.0);
 
     // forces: N lines `id fx fy` (comments allowed), ids 1..=N in order, |F|_2 <= 1e-12
     let forces = read(p.join("forces.txt"));
@@ -823,7 +827,7 @@ fn aqs_run_directory_layout_and_spec_reproduction() {
     assert_eq!(rows.len() as u64, steps + 1);
     let mut last_strain = -1.0;
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r.len(), 15, "row {i}: {r:?}");
+        assert_eq!(r.len(), 18, "row {i}: {r:?}");
         assert_eq!(
             r[0].parse::<u64>().unwrap(),
             i as u64,
@@ -832,12 +836,16 @@ fn aqs_run_directory_layout_and_spec_reproduction() {
         let strain: f64 = r[1].parse().unwrap();
         assert!(strain > last_strain, "strain increases: {r:?}");
         last_strain = strain;
-        for (c, v) in r.iter().enumerate() {
+        // every column finite, except lowest_eigenvalue: off by default, so NaN
+        for (c, v) in r.iter().enumerate().take(17) {
             assert!(
                 v.parse::<f64>().is_ok_and(f64::is_finite),
                 "row {i} column {c} = {v:?}"
             );
         }
+        assert_eq!(r[17], "NaN", "lowest_eigenvalue is off by default");
+        let (born, g): (f64, f64) = (r[15].parse().unwrap(), r[16].parse().unwrap());
+        assert!(0.0 < g && g < born, "0 < G < G_Born: {r:?}");
         assert!(r[14] == "0" || r[14] == "1", "converged is 0/1: {r:?}");
         assert_eq!(
             r[7].parse::<usize>().unwrap() as f64 * 2.0 / n as f64,

@@ -1304,3 +1304,55 @@ fn the_parallel_force_loop_matches_the_sequential_one_bit_for_bit() {
     brute.eval.contacts = refr.contacts.len();
     two.install(|| assert_same_config(&brute, &par, &tol, "parallel evaluation vs brute force"));
 }
+
+// ------------------------------------------------------------------------------------------
+// The Hessian shear modulus along an AQS run
+// ------------------------------------------------------------------------------------------
+
+/// On an elastic branch G = dsigma/dgamma, so the trapezoid (G_k + G_{k+1})/2 dgamma predicts
+/// the stress change of step k -> k+1 up to the curvature of the branch, O(dgamma^2 G'') per
+/// step: with dgamma = 1e-5 and |G'| ~ G/1e-3 (G changes by ~100% over a branch of ~1e-3),
+/// that is ~1e-5 relative, plus the stress noise of ftol = 1e-12 minima (~1e-13 / (G dgamma)
+/// ~ 1e-7). Tolerance 1e-3 relative to G dgamma, stated on the steps whose contact network
+/// is unchanged (a contact opening or closing is a kink where G jumps).
+#[test]
+fn the_hessian_modulus_predicts_the_next_stress_change_on_elastic_branches() {
+    let sys = minimized(256, 0.9, 3);
+    let params = AqsParams {
+        steps: 200,
+        dgamma: 1e-5,
+        modulus: true,
+        eigenvalue: true,
+        ..Default::default()
+    };
+    let mut aqs = Aqs::start(sys, Minimizer::new(MinimizeParams::default()), params);
+    let mut prev = aqs.last;
+    let mut prev_contacts: BTreeSet<[u32; 2]> = aqs.sys.contacts().into_iter().collect();
+    let (mut checked, mut worst) = (0, 0.0f64);
+    for _ in 0..params.steps {
+        let (s, event) = aqs.advance();
+        let contacts: BTreeSet<[u32; 2]> = aqs.sys.contacts().into_iter().collect();
+        let r = s.response;
+        assert!(r.born_modulus > 0.0 && r.born_modulus.is_finite());
+        if event.is_none() && contacts == prev_contacts {
+            let g = 0.5 * (prev.response.shear_modulus + r.shear_modulus);
+            assert!(g < r.born_modulus, "G = {g} must be below G_Born");
+            let predicted = g * params.dgamma;
+            let actual = s.shear_stress - prev.shear_stress;
+            let rel = (actual - predicted).abs() / predicted.abs();
+            worst = worst.max(rel);
+            assert!(
+                rel < 1e-3,
+                "step {}: dsigma {actual:e}, G dgamma {predicted:e}",
+                s.step
+            );
+            // a minimum: the softest mode is stable (and the column is reported)
+            assert!(r.lowest_eigenvalue > 0.0, "step {}: {r:?}", s.step);
+            checked += 1;
+        }
+        prev = s;
+        prev_contacts = contacts;
+    }
+    assert!(checked >= 100, "only {checked} elastic steps checked");
+    eprintln!("{checked} elastic steps, worst relative misprediction {worst:.2e}");
+}

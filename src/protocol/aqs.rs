@@ -4,6 +4,7 @@
 use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
 use crate::force::Stress;
+use crate::hessian::{NewtonSolver, Response};
 use crate::io::checkpoint;
 use crate::io::lammps::{dump_frame, read_data, write_data};
 use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
@@ -37,6 +38,12 @@ pub struct AqsParams {
     /// A disc has "moved" in an event when its non-affine displacement over the step exceeds
     /// this, in d.
     pub moved_threshold: f64,
+    /// Report G_Born and the Hessian shear modulus G per step (one sparse Cholesky per step,
+    /// about 5% of a step at N = 900).
+    pub modulus: bool,
+    /// Report the lowest non-trivial Hessian eigenvalue per step (inverse iteration: 10 to 100
+    /// solves, so off by default). Needs `modulus`.
+    pub eigenvalue: bool,
 }
 
 impl Default for AqsParams {
@@ -46,6 +53,8 @@ impl Default for AqsParams {
             dgamma: 5e-5,
             stress_drop_tol: 1e-9,
             moved_threshold: 0.01,
+            modulus: true,
+            eigenvalue: false,
         }
     }
 }
@@ -80,6 +89,13 @@ impl AqsParams {
                 &f("moved_threshold"),
                 self.moved_threshold,
                 "must be positive",
+            ));
+        }
+        if self.eigenvalue && !self.modulus {
+            return Err(Error::invalid(
+                &f("eigenvalue"),
+                self.eigenvalue,
+                "the eigenvalue uses the factorization of the modulus: set modulus = true",
             ));
         }
         Ok(())
@@ -119,17 +135,19 @@ pub struct Sample {
     pub residual_force: f64,
     /// Whether the minimizer reached ftol.
     pub converged: bool,
+    /// G_Born, G and the lowest eigenvalue (NaN when off, or where H is not positive definite).
+    pub response: Response,
 }
 
 /// Header of `observables.csv`.
-pub const OBSERVABLES_HEADER: &str = "step,strain,energy,pressure,shear_stress,pxx,pyy,contacts,z,z_nr,rattlers,iterations,force_evals,residual_force,converged";
+pub const OBSERVABLES_HEADER: &str = "step,strain,energy,pressure,shear_stress,pxx,pyy,contacts,z,z_nr,rattlers,iterations,force_evals,residual_force,converged,born_modulus,shear_modulus,lowest_eigenvalue";
 
 impl Sample {
     /// The CSV row (full round-trip precision).
     pub fn csv_row(&self) -> String {
         let f = fmt_f64;
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.step,
             f(self.strain),
             f(self.energy),
@@ -144,13 +162,22 @@ impl Sample {
             self.iterations,
             self.force_evals,
             f(self.residual_force),
-            self.converged as u8
+            self.converged as u8,
+            f(self.response.born_modulus),
+            f(self.response.shear_modulus),
+            f(self.response.lowest_eigenvalue),
         )
     }
 }
 
-/// Observables of the current (minimized) state of `sys`.
-pub fn sample<P: PairPotential>(sys: &System<P>, step: u64, out: &Outcome) -> Sample {
+/// Observables of the current (minimized) state of `sys`; `response` from
+/// [`System::elastic_response`] or [`Response::UNDEFINED`].
+pub fn sample<P: PairPotential>(
+    sys: &System<P>,
+    step: u64,
+    out: &Outcome,
+    response: Response,
+) -> Sample {
     let Stress {
         pxx,
         pyy,
@@ -175,6 +202,7 @@ pub fn sample<P: PairPotential>(sys: &System<P>, step: u64, out: &Outcome) -> Sa
         force_evals: out.force_evals,
         residual_force: out.residual,
         converged: out.converged(),
+        response,
     }
 }
 
@@ -223,19 +251,36 @@ pub struct Aqs<P: PairPotential> {
     /// The latest sample.
     pub last: Sample,
     before: Vec<Vec2>,
+    /// Factorizations for the modulus (a cache: results do not depend on it).
+    solver: NewtonSolver,
 }
 
 impl<P: PairPotential> Aqs<P> {
     /// Minimizes the starting configuration (step 0) and returns the run.
     pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
         let out = minimizer.minimize(&mut sys);
-        let last = sample(&sys, 0, &out);
+        let mut solver = NewtonSolver::new();
+        let response = respond(&sys, &mut solver, &params);
+        let last = sample(&sys, 0, &out, response);
         Aqs {
             sys,
             minimizer,
             params,
             last,
             before: Vec::new(),
+            solver,
+        }
+    }
+
+    /// Continues from a checkpointed state at the minimum `last`.
+    fn resumed(sys: System<P>, minimizer: Minimizer, params: AqsParams, last: Sample) -> Aqs<P> {
+        Aqs {
+            sys,
+            minimizer,
+            params,
+            last,
+            before: Vec::new(),
+            solver: NewtonSolver::new(),
         }
     }
 
@@ -245,7 +290,8 @@ impl<P: PairPotential> Aqs<P> {
         self.before = self.sys.state.unwrapped();
         self.sys.state.shear_affine(dg);
         let out = self.minimizer.minimize(&mut self.sys);
-        let s = sample(&self.sys, self.last.step + 1, &out);
+        let response = respond(&self.sys, &mut self.solver, &self.params);
+        let s = sample(&self.sys, self.last.step + 1, &out, response);
         let drop = self.last.shear_stress - s.shear_stress;
         let energy_drop = self.last.energy - s.energy;
         let event = crate::analysis::branches::is_event(
@@ -279,6 +325,19 @@ impl<P: PairPotential> Aqs<P> {
     }
 }
 
+/// The elastic response of a minimum, as `params` asks for it.
+fn respond<P: PairPotential>(
+    sys: &System<P>,
+    solver: &mut NewtonSolver,
+    params: &AqsParams,
+) -> Response {
+    if params.modulus {
+        sys.elastic_response(solver, params.eigenvalue)
+    } else {
+        Response::UNDEFINED
+    }
+}
+
 /// A quick steady state: minimizes `sys`, then shears it to `strain` in coarse steps of
 /// 1e-3 with plain CG at ftol = 1e-10, past the AQS transient without paying for it in
 /// fine steps (whose own short transient the caller discards). Used by the benchmarks and by
@@ -295,6 +354,7 @@ pub fn preshear<P: PairPotential>(sys: System<P>, strain: f64) -> System<P> {
         AqsParams {
             steps,
             dgamma: 1e-3,
+            modulus: false,
             ..Default::default()
         },
     );
@@ -415,13 +475,7 @@ pub fn resume(dir: &Path, quiet: bool) -> Result<Summary> {
     let sys = System::from_parts(ck.state, ck.neighbors, Harmonic::default());
     let mut minimizer = Minimizer::new(spec.minimize);
     minimizer.set_line_step(ck.line_step);
-    let aqs = Aqs {
-        sys,
-        minimizer,
-        params: spec.aqs,
-        last: ck.last,
-        before: Vec::new(),
-    };
+    let aqs = Aqs::resumed(sys, minimizer, spec.aqs, ck.last);
     drive(&spec, dir, aqs, out, ck.unconverged, quiet)
 }
 

@@ -43,6 +43,10 @@ pub struct EvalSummary {
     pub rattlers: usize,
     /// |F|_2.
     pub force_norm: f64,
+    /// G_Born, G and the lowest non-trivial Hessian eigenvalue, in k (null where the
+    /// rattler-free Hessian is not positive definite: not a strict minimum).
+    #[serde(flatten)]
+    pub response: crate::hessian::Response,
 }
 
 /// Everything `jamflow eval` reports.
@@ -78,6 +82,7 @@ pub fn evaluate_state(state: State) -> EvalReport {
             z_nr: c.z_nr,
             rattlers: c.rattlers,
             force_norm: sys.eval.force_norm(),
+            response: sys.elastic_response(&mut crate::hessian::NewtonSolver::new(), true),
         },
         forces: sys.eval.forces.clone(),
         rattler_ids: (0..c.rattler.len())
