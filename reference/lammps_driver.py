@@ -202,6 +202,22 @@ def cmd_eval(a):
     _write_json(a.out, out)
 
 
+def cmd_born(a):
+    params = {"data": os.path.abspath(a.data), "delta": a.delta}
+    D = Deck("born.in", params, a.lammps_log).run()
+    try:
+        out = _header(D, "born.in", params)
+        C = D.lammps
+        out["area"] = D.box()["area"]
+        out["pyy"] = D.pressure()["pyy"]
+        for key, cid in (("c66", "born"), ("c66_numdiff", "bornfd")):
+            vec = D.L.extract_compute(cid, C.LMP_STYLE_GLOBAL, C.LMP_TYPE_VECTOR)
+            out[key] = float(vec[5])  # Voigt 66 = xy-xy, energy units
+    finally:
+        D.close()
+    _write_json(a.out, out)
+
+
 def _min_vars(a) -> dict:
     return {"style": a.style, "ftol": a.ftol, "maxiter": a.maxiter,
             "maxeval": a.maxeval, "dt": a.dt, "line": a.line}
@@ -364,6 +380,11 @@ def main(argv=None):
     sp = sub.add_parser("eval", help="energy, pressure tensor, forces (run 0)")
     common(sp, "output JSON ('-' = stdout)")
     sp.set_defaults(func=cmd_eval)
+
+    sp = sub.add_parser("born", help="Born term C66 of compute born/matrix, analytic and numdiff")
+    common(sp, "output JSON ('-' = stdout)")
+    sp.add_argument("--delta", type=float, default=1e-6, help="numdiff strain increment")
+    sp.set_defaults(func=cmd_born)
 
     sp = sub.add_parser("minimize", help="minimize one configuration")
     common(sp, "output JSON ('-' = stdout)")

@@ -22,6 +22,16 @@ pub fn pxy_from_shear_stress(sigma: f64) -> f64 {
     -sigma
 }
 
+/// jamflow's affine shear modulus G_Born = (1/A) d^2E/dgamma^2 (simple shear x -> x + gamma y,
+/// in k) from LAMMPS's `compute born/matrix` element C66 (xy-xy, a derivative with respect to
+/// the Lagrangian strain, in energy units), the area A and the virial P_yy.
+///
+/// Simple shear has Lagrangian strain eta_xy = gamma/2 and eta_yy = gamma^2/2, so
+/// d^2E/dgamma^2 = C_xyxy + dE/deta_yy with dE/deta_yy = -A P_yy: G_Born = C66/A - P_yy.
+pub fn born_modulus_from_c66(c66: f64, area: f64, pyy: f64) -> f64 {
+    c66 / area - pyy
+}
+
 /// Text of a LAMMPS data file (atom_style atomic, triclinic) for `state`, positions wrapped
 /// into the box. The title line records the cumulative strain, which the box tilt does not.
 pub fn data_file_text(state: &State) -> String {

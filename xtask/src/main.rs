@@ -18,7 +18,7 @@ struct Cli {
 enum Task {
     /// Time force evaluations and AQS steps (medians) at N = 900 and 2500.
     Bench(bench::BenchArgs),
-    /// Compare jamflow with LAMMPS on the same inputs (tiers T1-T5).
+    /// Compare jamflow with LAMMPS on the same inputs (tiers T0-T5, T8).
     Validate(validate::ValidateArgs),
     /// Regenerate the committed LAMMPS reference data (resumable; two LAMMPS runs at a time).
     Reference,
