@@ -1,34 +1,62 @@
-//! `cargo xtask bench`: jamflow's speed, as medians over repeats (the machines are noisy).
+//! `cargo xtask bench`: jamflow's speed, as medians and ratios (the machines are noisy).
+//!
+//! - default: jamflow alone, force evaluation and AQS step at N = 900 and 2500;
+//! - `--vs-lammps`: LAMMPS (`lmp`, serial, `lammps-inputs/bench.in`) and jamflow one after the
+//!   other in the same run, from the same steady-state data file, with the same stopping rule
+//!   (|F|_2 <= ftol), over the same consecutive steps; ratios of total wall time, median step,
+//!   force evaluations and cost per evaluation; jamflow on 1 and 2 threads;
+//! - `--scaling`: time per elastic AQS step for N = 900 to 10^5 (ftol = 1e-12 sqrt(N/2500)
+//!   above N = 2500), a CSV and the log-log slope.
 
+use anyhow::{Context, Result};
+use jamflow::io::lammps::{read_data, write_data};
 use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
 use jamflow::neighbor::NeighborParams;
 use jamflow::potential::Harmonic;
 use jamflow::protocol::aqs::{Aqs, AqsParams};
 use jamflow::protocol::prepare::random_state;
 use jamflow::system::System;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::Instant;
 
 /// Options of `cargo xtask bench`.
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// System sizes.
+    /// System sizes (jamflow-only mode).
     #[arg(long, value_delimiter = ',', default_values_t = [900usize, 2500])]
     n: Vec<usize>,
-    /// Packing fraction.
+    /// Packing fraction (jamflow-only mode).
     #[arg(long, default_value_t = 0.86)]
     phi: f64,
-    /// AQS steps timed per minimizer.
-    #[arg(long, default_value_t = 40)]
+    /// Consecutive AQS steps timed per engine (the issue asks for at least 200).
+    #[arg(long, default_value_t = 200)]
     steps: u64,
     /// Strain of the coarse pre-shear that takes the state past the transient.
     #[arg(long, default_value_t = 0.1)]
     preshear: f64,
+    /// Run LAMMPS side by side: N=2500 phi=0.86, N=900 phi=0.86, N=900 phi=0.846.
+    #[arg(long)]
+    vs_lammps: bool,
+    /// Cases N:phi for --vs-lammps (default the three of the issue).
+    #[arg(long, value_delimiter = ',')]
+    case: Vec<String>,
+    /// Time elastic steps for N = 900 to 10^5 instead.
+    #[arg(long)]
+    scaling: bool,
+    /// Sizes for --scaling.
+    #[arg(long, value_delimiter = ',', default_values_t = [900usize, 2500, 10000, 30000, 100000])]
+    scaling_n: Vec<usize>,
 }
 
-fn median(v: &mut [f64]) -> f64 {
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
     v.sort_by(f64::total_cmp);
     let k = v.len();
-    if k % 2 == 1 {
+    if k == 0 {
+        f64::NAN
+    } else if k % 2 == 1 {
         v[k / 2]
     } else {
         0.5 * (v[k / 2 - 1] + v[k / 2])
@@ -43,69 +71,431 @@ pub fn steady_state(n: usize, phi: f64, preshear: f64) -> System<Harmonic> {
     jamflow::protocol::aqs::preshear(sys, preshear)
 }
 
-pub fn run(a: BenchArgs) -> anyhow::Result<()> {
+/// Per-step timings of one engine over the same steps.
+#[derive(Debug, Default, Clone)]
+struct Trace {
+    /// Wall time of each step, in s.
+    seconds: Vec<f64>,
+    /// Force evaluations of each step.
+    evals: Vec<f64>,
+    /// Whether the step was a plastic event (stress drop and energy fall).
+    event: Vec<bool>,
+    /// Pair + Neigh seconds of each step (LAMMPS only).
+    pair_neigh: Vec<f64>,
+}
+
+impl Trace {
+    fn total(&self) -> f64 {
+        self.seconds.iter().sum()
+    }
+    fn elastic_evals(&self) -> f64 {
+        let v: Vec<f64> = self
+            .evals
+            .iter()
+            .zip(&self.event)
+            .filter(|(_, &e)| !e)
+            .map(|(&x, _)| x)
+            .collect();
+        median(&v)
+    }
+}
+
+/// jamflow over `steps` steps from the data file, in a rayon pool of `threads`; plain CG or
+/// the fast path. Modulus off, as LAMMPS computes none. Returns the trace and the final
+/// energies (to check thread invariance).
+fn jamflow_trace(data: &Path, steps: u64, threads: usize, fast: bool) -> Result<(Trace, Vec<u64>)> {
+    let state = read_data(data)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    pool.install(|| {
+        let sys = System::new(state, Harmonic::default(), NeighborParams::default());
+        let mut params = MinimizeParams {
+            minimizer: MinimizerKind::Cg,
+            ..Default::default()
+        };
+        params.newton.enabled = fast;
+        let aqs_params = AqsParams {
+            steps,
+            modulus: false,
+            ..Default::default()
+        };
+        let mut aqs = Aqs::start(sys, Minimizer::new(params), aqs_params);
+        let mut tr = Trace::default();
+        let mut bits = Vec::new();
+        for _ in 0..steps {
+            let t = Instant::now();
+            let (s, ev) = aqs.advance();
+            tr.seconds.push(t.elapsed().as_secs_f64());
+            tr.evals.push(s.force_evals as f64);
+            tr.event.push(ev.is_some());
+            bits.push(s.energy.to_bits());
+        }
+        Ok((tr, bits))
+    })
+}
+
+/// Microseconds per force evaluation of the state in `data` (median of 7 batches).
+fn jamflow_eval_us(data: &Path) -> Result<f64> {
+    let mut sys = System::new(
+        read_data(data)?,
+        Harmonic::default(),
+        NeighborParams::default(),
+    );
+    let reps = (2_000_000 / sys.state.len()).max(20);
+    let per: Vec<f64> = (0..7)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..reps {
+                sys.compute();
+            }
+            t.elapsed().as_secs_f64() * 1e6 / reps as f64
+        })
+        .collect();
+    Ok(median(&per))
+}
+
+/// LAMMPS's trace from its log: one minimization per "Loop time" (the first is step 0).
+fn parse_lammps_log(text: &str) -> Result<Trace> {
+    let mut tr = Trace::default();
+    let mut pair = 0.0;
+    let num = |l: &str, k: usize| -> Result<f64> {
+        l.split_whitespace()
+            .nth(k)
+            .with_context(|| format!("short line: {l}"))?
+            .parse::<f64>()
+            .with_context(|| format!("bad number in: {l}"))
+    };
+    for l in text.lines() {
+        if l.starts_with("Loop time of") {
+            tr.seconds.push(num(l, 3)?);
+        } else if l.trim_start().starts_with("Iterations, force evaluations") {
+            tr.evals.push(num(l, 5)?);
+        } else if l.starts_with("Pair ") {
+            pair = num(l, 4)?; // avg column
+        } else if l.starts_with("Neigh ") {
+            tr.pair_neigh.push(pair + num(l, 4)?);
+        }
+    }
+    anyhow::ensure!(
+        tr.seconds.len() == tr.evals.len() && tr.seconds.len() == tr.pair_neigh.len(),
+        "LAMMPS log: {} loops, {} eval lines, {} timing blocks",
+        tr.seconds.len(),
+        tr.evals.len(),
+        tr.pair_neigh.len()
+    );
+    // drop step 0 (the re-minimization of the input)
+    tr.seconds.remove(0);
+    tr.evals.remove(0);
+    tr.pair_neigh.remove(0);
+    Ok(tr)
+}
+
+fn lammps_trace(data: &Path, steps: u64, log: &Path) -> Result<Trace> {
+    let root = crate::lammps::root();
+    let lmp = root.join(".venv/bin/lmp");
+    anyhow::ensure!(
+        lmp.exists(),
+        "{} missing: run `cargo xtask validate --quick` once to create the LAMMPS venv",
+        lmp.display()
+    );
+    let decks = root.join("lammps-inputs");
+    let st = Command::new(&lmp)
+        .args(["-in", decks.join("bench.in").to_str().unwrap()])
+        .args(["-var", "deckdir", decks.to_str().unwrap()])
+        .args(["-var", "data", data.to_str().unwrap()])
+        .args(["-var", "steps", &steps.to_string()])
+        .args(["-log", log.to_str().unwrap(), "-screen", "none", "-nocite"])
+        .status()?;
+    anyhow::ensure!(st.success(), "lmp failed (see {})", log.display());
+    parse_lammps_log(&std::fs::read_to_string(log)?)
+}
+
+fn lammps_version(log: &Path) -> String {
+    std::fs::read_to_string(log)
+        .ok()
+        .and_then(|t| t.lines().next().map(str::to_string))
+        .unwrap_or_default()
+}
+
+fn out_dir() -> Result<PathBuf> {
+    let d = crate::lammps::root().join("target/bench");
+    std::fs::create_dir_all(&d)?;
+    Ok(d)
+}
+
+fn commit() -> String {
+    Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default()
+}
+
+fn cpu() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.into());
+    format!("{model}, {} cores", std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+fn date() -> String {
+    Command::new("date")
+        .arg("-u")
+        .arg("+%Y-%m-%d %H:%M UTC")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default()
+}
+
+fn vs_lammps(a: &BenchArgs) -> Result<()> {
+    let cases: Vec<(usize, f64)> = if a.case.is_empty() {
+        vec![(2500, 0.86), (900, 0.86), (900, 0.846)]
+    } else {
+        a.case
+            .iter()
+            .map(|c| {
+                let (n, p) = c.split_once(':').context("--case N:phi")?;
+                Ok((n.parse()?, p.parse()?))
+            })
+            .collect::<Result<_>>()?
+    };
+    let dir = out_dir()?;
+    let mut md = String::new();
+    let steps = a.steps;
+    writeln!(
+        md,
+        "jamflow {} ({}), {}; LAMMPS: {}; {} consecutive AQS steps of 5e-5 after a pre-shear \
+         to {}, CG, |F|_2 <= 1e-12, modulus off; ratio = LAMMPS / jamflow.\n",
+        commit(),
+        cpu(),
+        date(),
+        "see below",
+        steps,
+        a.preshear
+    )?;
+    md.push_str("| case | quantity | LAMMPS | jamflow 1 thread | ratio | jamflow 2 threads | ratio | fast path 1 thread | ratio |\n|---|---|---|---|---|---|---|---|---|\n");
+    let mut version = String::new();
+    for (n, phi) in cases {
+        let t = Instant::now();
+        let base = steady_state(n, phi, a.preshear);
+        let data = dir.join(format!("start_{n}_{phi}.data"));
+        write_data(&data, &base.state)?;
+        eprintln!(
+            "bench: N={n} phi={phi}: pre-shear {:.1} s",
+            t.elapsed().as_secs_f64()
+        );
+        let log = dir.join(format!("lammps_{n}_{phi}.log"));
+        let l = lammps_trace(&data, steps, &log)?;
+        version = lammps_version(&log);
+        eprintln!("bench: N={n} phi={phi}: LAMMPS {:.1} s", l.total());
+        let (j1, bits1) = jamflow_trace(&data, steps, 1, false)?;
+        eprintln!("bench: N={n} phi={phi}: jamflow 1T {:.1} s", j1.total());
+        let (j2, bits2) = jamflow_trace(&data, steps, 2, false)?;
+        eprintln!("bench: N={n} phi={phi}: jamflow 2T {:.1} s", j2.total());
+        anyhow::ensure!(
+            bits1 == bits2,
+            "N={n} phi={phi}: 1 and 2 threads differ in bits"
+        );
+        let (jf, _) = jamflow_trace(&data, steps, 1, true)?;
+        eprintln!("bench: N={n} phi={phi}: fast path {:.1} s", jf.total());
+        let l_us: f64 = 1e6 * l.pair_neigh.iter().sum::<f64>() / l.evals.iter().sum::<f64>();
+        let j_us = jamflow_eval_us(&data)?;
+        let events = |t: &Trace| t.event.iter().filter(|&&e| e).count();
+        let case = format!("N={n} phi={phi}");
+        let mut row = |q: &str, lv: f64, unit: &str, vals: [f64; 3], prec: usize| {
+            let r = |v: f64| {
+                if v > 0.0 {
+                    format!("{:.1}x", lv / v)
+                } else {
+                    "-".into()
+                }
+            };
+            let _ = writeln!(
+                md,
+                "| {case} | {q} | {lv:.prec$} {unit} | {:.prec$} {unit} | {} | {:.prec$} {unit} | {} | {:.prec$} {unit} | {} |",
+                vals[0],
+                r(vals[0]),
+                vals[1],
+                r(vals[1]),
+                vals[2],
+                r(vals[2]),
+            );
+        };
+        row(
+            &format!("total wall time, {steps} steps"),
+            l.total(),
+            "s",
+            [j1.total(), j2.total(), jf.total()],
+            2,
+        );
+        row(
+            "median step",
+            1e3 * median(&l.seconds),
+            "ms",
+            [
+                1e3 * median(&j1.seconds),
+                1e3 * median(&j2.seconds),
+                1e3 * median(&jf.seconds),
+            ],
+            2,
+        );
+        // LAMMPS does not classify its steps; its elastic median uses jamflow's event flags
+        // (the same steps from the same state: trajectories agree until an event)
+        let l_el = Trace {
+            event: j1.event.clone(),
+            ..l.clone()
+        };
+        row(
+            "force evaluations per elastic step (median)",
+            l_el.elastic_evals(),
+            "",
+            [j1.elastic_evals(), j2.elastic_evals(), jf.elastic_evals()],
+            0,
+        );
+        row(
+            "one force evaluation (LAMMPS: Pair+Neigh / evals)",
+            l_us,
+            "us",
+            [j_us, f64::NAN, f64::NAN],
+            2,
+        );
+        let _ = writeln!(
+            md,
+            "| {case} | plastic events in the window (jamflow 1T / fast path) | | {} | | | | {} | |",
+            events(&j1),
+            events(&jf)
+        );
+    }
+    md.push_str(&format!("\nLAMMPS: {version}\n"));
+    print!("{md}");
+    std::fs::write(dir.join("vs_lammps.md"), &md)?;
+    eprintln!("bench: table written to {}", dir.join("vs_lammps.md").display());
+    Ok(())
+}
+
+/// Median time per elastic step at each N from a fresh quench (no pre-shear: at N = 10^5 it
+/// would take hours); the first step is dropped (warm-up), events are excluded.
+fn scaling(a: &BenchArgs) -> Result<()> {
+    let dir = out_dir()?;
+    let mut csv = String::from("n,ftol,threads,elastic_steps,median_ms,median_evals\n");
+    println!("| N | ftol | threads | elastic steps | median ms/step | median evals/step |\n|---|---|---|---|---|---|");
+    let mut pts = Vec::new();
+    for &n in &a.scaling_n {
+        let ftol = if n > 2500 {
+            1e-12 * (n as f64 / 2500.0).sqrt()
+        } else {
+            1e-12
+        };
+        let t = Instant::now();
+        let state = random_state(n, a.phi, 1)?;
+        let mut sys = System::new(state, Harmonic::default(), NeighborParams::default());
+        let params = MinimizeParams {
+            ftol,
+            ..Default::default()
+        };
+        Minimizer::new(params).minimize(&mut sys);
+        eprintln!("scaling: N={n}: quench {:.1} s", t.elapsed().as_secs_f64());
+        let steps = if n >= 30000 { 4 } else { 8 };
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let (ms, ev) = pool.install(|| {
+                let mut aqs = Aqs::start(
+                    sys.clone(),
+                    Minimizer::new(params),
+                    AqsParams {
+                        steps,
+                        modulus: false,
+                        ..Default::default()
+                    },
+                );
+                let (mut ms, mut ev) = (Vec::new(), Vec::new());
+                for k in 0..steps {
+                    let t = Instant::now();
+                    let (s, e) = aqs.advance();
+                    if k > 0 && e.is_none() {
+                        ms.push(t.elapsed().as_secs_f64() * 1e3);
+                        ev.push(s.force_evals as f64);
+                    }
+                }
+                (ms, ev)
+            });
+            let (m, e) = (median(&ms), median(&ev));
+            println!(
+                "| {n} | {ftol:.2e} | {threads} | {} | {m:.1} | {e:.0} |",
+                ms.len()
+            );
+            writeln!(csv, "{n},{ftol:e},{threads},{},{m},{e}", ms.len())?;
+            pts.push((n, threads, m));
+        }
+    }
+    // least-squares slope of log t against log N, single thread
+    let xy: Vec<(f64, f64)> = pts
+        .iter()
+        .filter(|p| p.1 == 1 && p.2 > 0.0)
+        .map(|p| ((p.0 as f64).ln(), p.2.ln()))
+        .collect();
+    let k = xy.len() as f64;
+    let (mx, my) = (
+        xy.iter().map(|p| p.0).sum::<f64>() / k,
+        xy.iter().map(|p| p.1).sum::<f64>() / k,
+    );
+    let slope = xy.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+        / xy.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+    println!("\nlog-log slope of the single-thread time per elastic step: {slope:.2}");
+    std::fs::write(dir.join("scaling.csv"), csv)?;
+    eprintln!("scaling: {}", dir.join("scaling.csv").display());
+    Ok(())
+}
+
+/// jamflow alone: force evaluation and AQS steps at each N.
+fn alone(a: &BenchArgs) -> Result<()> {
+    let dir = out_dir()?;
     println!(
-        "# jamflow bench: phi = {}, ftol = 1e-12 (two-norm), dgamma = 5e-5, single thread",
+        "# jamflow bench: phi = {}, ftol = 1e-12 (two-norm), dgamma = 5e-5, 1 thread",
         a.phi
     );
     println!("| N | quantity | median | note |\n|---|---|---|---|");
     for &n in &a.n {
-        let t = Instant::now();
         let base = steady_state(n, a.phi, a.preshear);
-        eprintln!(
-            "N={n}: pre-shear to {} took {:.1} s",
-            a.preshear,
-            t.elapsed().as_secs_f64()
-        );
-        // one force evaluation: time batches of evaluations of the same state
-        let mut sys = base.clone();
-        let reps = (2_000_000 / n).max(20);
-        let mut per_eval: Vec<f64> = (0..7)
-            .map(|_| {
-                let t = Instant::now();
-                for _ in 0..reps {
-                    sys.compute();
-                }
-                t.elapsed().as_secs_f64() * 1e6 / reps as f64
-            })
-            .collect();
+        let data = dir.join(format!("start_{n}_{}.data", a.phi));
+        write_data(&data, &base.state)?;
         println!(
             "| {n} | force evaluation | {:.2} us | {} pairs in the list |",
-            median(&mut per_eval),
-            sys.neighbors.pairs.len()
+            jamflow_eval_us(&data)?,
+            base.neighbors.pairs.len()
         );
-        for (label, kind, fast) in [
-            ("CG, plain", MinimizerKind::Cg, false),
-            ("FIRE, plain (dt 0.005)", MinimizerKind::Fire, false),
-            (
-                "fast path (Hessian-preconditioned CG)",
-                MinimizerKind::Cg,
-                true,
-            ),
-        ] {
-            let mut params = MinimizeParams {
-                minimizer: kind,
-                ..Default::default()
-            };
-            params.newton.enabled = fast;
-            let mut aqs = Aqs::start(base.clone(), Minimizer::new(params), AqsParams::default());
-            let (mut ms, mut evals) = (Vec::new(), Vec::new());
-            let t_all = Instant::now();
-            for _ in 0..a.steps {
-                let t = Instant::now();
-                let (s, _) = aqs.advance();
-                ms.push(t.elapsed().as_secs_f64() * 1e3);
-                evals.push(s.force_evals as f64);
-            }
-            let total = t_all.elapsed().as_secs_f64();
+        for (label, fast) in [("CG, plain", false), ("fast path", true)] {
+            let (tr, _) = jamflow_trace(&data, a.steps, 1, fast)?;
             println!(
-                "| {n} | AQS step, {label} | {:.2} ms, {:.0} evals | {} steps: {:.1} ms/step mean |",
-                median(&mut ms),
-                median(&mut evals),
+                "| {n} | AQS step, {label} | {:.2} ms, {:.0} evals per elastic step | {} steps: {:.2} s |",
+                1e3 * median(&tr.seconds),
+                tr.elastic_evals(),
                 a.steps,
-                1e3 * total / a.steps as f64
+                tr.total()
             );
         }
     }
     Ok(())
+}
+
+/// Runs the selected benchmark.
+pub fn run(a: BenchArgs) -> Result<()> {
+    if a.vs_lammps {
+        vs_lammps(&a)
+    } else if a.scaling {
+        scaling(&a)
+    } else {
+        alone(&a)
+    }
 }
