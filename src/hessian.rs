@@ -448,6 +448,22 @@ pub fn shear_modulus<P: PairPotential>(
     active: &[bool],
     solver: &mut NewtonSolver,
 ) -> Result<ShearModulus, NotPositiveDefinite> {
+    shear_response(pos, radius, cell, neighbors, potential, active, solver).map(|(m, _)| m)
+}
+
+/// [`shear_modulus`] and the non-affine velocity v = H^+ Xi (in d per unit strain, 0 on
+/// inactive discs, up to a rigid translation): along the elastic branch
+/// dx/dgamma = (y, 0) + v, so after an affine step dgamma the linear-response predictor of
+/// the next minimum is x + (dgamma y, 0) + v dgamma.
+pub fn shear_response<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+    active: &[bool],
+    solver: &mut NewtonSolver,
+) -> Result<(ShearModulus, Vec<Vec2>), NotPositiveDefinite> {
     let h = assemble(pos, radius, cell, neighbors, potential, active);
     solver.factorize(&h)?;
     let xi = affine_force(pos, radius, cell, neighbors, potential, active);
@@ -455,11 +471,14 @@ pub fn shear_modulus<P: PairPotential>(
     let a = cell.area();
     let born = born_modulus(pos, radius, cell, neighbors, potential, active);
     let relaxation = crate::vec2::field_dot(&xi, &u) / a;
-    Ok(ShearModulus {
-        born,
-        relaxation,
-        g: born - relaxation,
-    })
+    Ok((
+        ShearModulus {
+            born,
+            relaxation,
+            g: born - relaxation,
+        },
+        u,
+    ))
 }
 
 /// The per-step elastic response reported in `observables.csv` and by `jamflow eval`.

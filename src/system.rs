@@ -81,17 +81,19 @@ impl<P: PairPotential> System<P> {
     /// (Maloney & Lemaitre 2006) and, with `eigenvalue`, the lowest non-trivial Hessian
     /// eigenvalue, over the non-rattlers. NaN where the pinned Hessian is not positive definite
     /// (a saddle, or a floppy cluster the rattler rule misses), so that a column never lies.
-    /// `solver` keeps its symbolic analysis between calls.
+    /// `solver` keeps its symbolic analysis between calls. Also returns the non-affine
+    /// velocity v = H^+ Xi (empty where H is not positive definite), the linear-response
+    /// predictor of the next strain step.
     pub fn elastic_response(
         &self,
         solver: &mut crate::hessian::NewtonSolver,
         eigenvalue: bool,
-    ) -> crate::hessian::Response {
-        use crate::hessian::{lowest_nontrivial_eigenvalue, shear_modulus, Response};
+    ) -> (crate::hessian::Response, Vec<Vec2>) {
+        use crate::hessian::{lowest_nontrivial_eigenvalue, shear_response, Response};
         let rattler = crate::contacts::rattlers(self.state.len(), &self.contacts());
         let active: Vec<bool> = rattler.iter().map(|&r| !r).collect();
         let s = &self.state;
-        match shear_modulus(
+        match shear_response(
             &s.pos,
             &s.radius,
             &s.cell,
@@ -100,16 +102,19 @@ impl<P: PairPotential> System<P> {
             &active,
             solver,
         ) {
-            Ok(m) => Response {
-                born_modulus: m.born,
-                shear_modulus: m.g,
-                lowest_eigenvalue: if eigenvalue {
-                    lowest_nontrivial_eigenvalue(solver)
-                } else {
-                    f64::NAN
+            Ok((m, v)) => (
+                Response {
+                    born_modulus: m.born,
+                    shear_modulus: m.g,
+                    lowest_eigenvalue: if eigenvalue {
+                        lowest_nontrivial_eigenvalue(solver)
+                    } else {
+                        f64::NAN
+                    },
                 },
-            },
-            Err(_) => Response::UNDEFINED,
+                v,
+            ),
+            Err(_) => (Response::UNDEFINED, Vec::new()),
         }
     }
 

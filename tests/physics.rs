@@ -1356,3 +1356,49 @@ fn the_hessian_modulus_predicts_the_next_stress_change_on_elastic_branches() {
     assert!(checked >= 100, "only {checked} elastic steps checked");
     eprintln!("{checked} elastic steps, worst relative misprediction {worst:.2e}");
 }
+
+/// The linear-response predictor moves the start of each minimization, not its end: on an
+/// elastic branch the minimum is unique in its basin, so with and without the predictor the
+/// minimized stresses agree to the stress resolution of an ftol = 1e-12 minimum, |dsigma| <=
+/// |F|_2 L / A ~ 1e-13 (tolerance 1e-11), and the predictor start is closer (fewer force
+/// evaluations in total).
+#[test]
+fn the_predictor_lands_in_the_same_minima_on_elastic_branches() {
+    let run = |predictor: bool| {
+        let params = AqsParams {
+            steps: 40,
+            dgamma: 1e-5,
+            modulus: true,
+            predictor,
+            ..Default::default()
+        };
+        let mut aqs = Aqs::start(
+            minimized(256, 0.9, 3),
+            Minimizer::new(MinimizeParams::default()),
+            params,
+        );
+        let mut out = Vec::new();
+        for _ in 0..params.steps {
+            let (s, e) = aqs.advance();
+            assert!(s.converged);
+            out.push((s.shear_stress, s.force_evals, e.is_some()));
+        }
+        out
+    };
+    let (plain, pred) = (run(false), run(true));
+    let mut evals = [0, 0];
+    for (k, (a, b)) in plain.iter().zip(&pred).enumerate() {
+        assert!(
+            !a.2 && !b.2,
+            "step {k} is an event: pick an elastic stretch"
+        );
+        assert!((a.0 - b.0).abs() <= 1e-11, "step {k}: {} vs {}", a.0, b.0);
+        evals[0] += a.1;
+        evals[1] += b.1;
+    }
+    assert!(
+        evals[1] < evals[0],
+        "the predictor should save evaluations: {evals:?}"
+    );
+    eprintln!("force evaluations without / with the predictor: {evals:?}");
+}

@@ -44,6 +44,15 @@ pub struct AqsParams {
     /// Report the lowest non-trivial Hessian eigenvalue per step (inverse iteration: 10 to 100
     /// solves, so off by default). Needs `modulus`.
     pub eigenvalue: bool,
+    /// Start each minimization from the linear-response prediction x + (dgamma y, 0) +
+    /// H^+ Xi dgamma instead of the affine image alone. On an elastic branch the start is then
+    /// O(dgamma^2) from the minimum rather than O(dgamma), which the minimizer sees as fewer
+    /// iterations. Uses the factorization of the modulus, so it needs `modulus`. It moves the
+    /// start, not the minimum: on elastic branches both land in the same minimum (T3); at a
+    /// plastic event the trajectories may part. Off by default: at N = 900 it saves ~25% of
+    /// the force evaluations (contacts that open and close within a step limit it), about
+    /// what the per-step factorization costs.
+    pub predictor: bool,
 }
 
 impl Default for AqsParams {
@@ -55,6 +64,7 @@ impl Default for AqsParams {
             moved_threshold: 0.01,
             modulus: true,
             eigenvalue: false,
+            predictor: false,
         }
     }
 }
@@ -89,6 +99,13 @@ impl AqsParams {
                 &f("moved_threshold"),
                 self.moved_threshold,
                 "must be positive",
+            ));
+        }
+        if self.predictor && !self.modulus {
+            return Err(Error::invalid(
+                &f("predictor"),
+                self.predictor,
+                "the predictor uses the factorization of the modulus: set modulus = true",
             ));
         }
         if self.eigenvalue && !self.modulus {
@@ -253,6 +270,8 @@ pub struct Aqs<P: PairPotential> {
     before: Vec<Vec2>,
     /// Factorizations for the modulus (a cache: results do not depend on it).
     solver: NewtonSolver,
+    /// Non-affine velocity H^+ Xi at `last` (empty: no prediction).
+    velocity: Vec<Vec2>,
 }
 
 impl<P: PairPotential> Aqs<P> {
@@ -260,7 +279,7 @@ impl<P: PairPotential> Aqs<P> {
     pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
         let out = minimizer.minimize(&mut sys);
         let mut solver = NewtonSolver::new();
-        let response = respond(&sys, &mut solver, &params);
+        let (response, velocity) = respond(&sys, &mut solver, &params);
         let last = sample(&sys, 0, &out, response);
         Aqs {
             sys,
@@ -269,18 +288,33 @@ impl<P: PairPotential> Aqs<P> {
             last,
             before: Vec::new(),
             solver,
+            velocity,
         }
     }
 
     /// Continues from a checkpointed state at the minimum `last`.
-    fn resumed(sys: System<P>, minimizer: Minimizer, params: AqsParams, last: Sample) -> Aqs<P> {
+    /// The velocity is recomputed from the state: a pure function of it, so the same bits.
+    fn resumed(
+        mut sys: System<P>,
+        minimizer: Minimizer,
+        params: AqsParams,
+        last: Sample,
+    ) -> Aqs<P> {
+        let mut solver = NewtonSolver::new();
+        let velocity = if params.predictor {
+            sys.compute();
+            respond(&sys, &mut solver, &params).1
+        } else {
+            Vec::new()
+        };
         Aqs {
             sys,
             minimizer,
             params,
             last,
             before: Vec::new(),
-            solver: NewtonSolver::new(),
+            solver,
+            velocity,
         }
     }
 
@@ -289,8 +323,16 @@ impl<P: PairPotential> Aqs<P> {
         let dg = self.params.dgamma;
         self.before = self.sys.state.unwrapped();
         self.sys.state.shear_affine(dg);
+        if self.params.predictor && self.velocity.len() == self.sys.state.len() {
+            self.sys.displace(&self.velocity, dg);
+        }
         let out = self.minimizer.minimize(&mut self.sys);
-        let response = respond(&self.sys, &mut self.solver, &self.params);
+        let (response, velocity) = respond(&self.sys, &mut self.solver, &self.params);
+        self.velocity = if self.params.predictor {
+            velocity
+        } else {
+            Vec::new()
+        };
         let s = sample(&self.sys, self.last.step + 1, &out, response);
         let drop = self.last.shear_stress - s.shear_stress;
         let energy_drop = self.last.energy - s.energy;
@@ -330,11 +372,11 @@ fn respond<P: PairPotential>(
     sys: &System<P>,
     solver: &mut NewtonSolver,
     params: &AqsParams,
-) -> Response {
+) -> (Response, Vec<Vec2>) {
     if params.modulus {
         sys.elastic_response(solver, params.eigenvalue)
     } else {
-        Response::UNDEFINED
+        (Response::UNDEFINED, Vec::new())
     }
 }
 
@@ -355,6 +397,7 @@ pub fn preshear<P: PairPotential>(sys: System<P>, strain: f64) -> System<P> {
             steps,
             dgamma: 1e-3,
             modulus: false,
+            predictor: false,
             ..Default::default()
         },
     );

@@ -82,7 +82,9 @@ pub fn evaluate_state(state: State) -> EvalReport {
             z_nr: c.z_nr,
             rattlers: c.rattlers,
             force_norm: sys.eval.force_norm(),
-            response: sys.elastic_response(&mut crate::hessian::NewtonSolver::new(), true),
+            response: sys
+                .elastic_response(&mut crate::hessian::NewtonSolver::new(), true)
+                .0,
         },
         forces: sys.eval.forces.clone(),
         rattler_ids: (0..c.rattler.len())

@@ -100,10 +100,20 @@ impl Trace {
     }
 }
 
-/// jamflow over `steps` steps from the data file, in a rayon pool of `threads`; plain CG or
-/// the fast path. Modulus off, as LAMMPS computes none. Returns the trace and the final
-/// energies (to check thread invariance).
-fn jamflow_trace(data: &Path, steps: u64, threads: usize, fast: bool) -> Result<(Trace, Vec<u64>)> {
+/// How jamflow runs a step in the benchmark.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Mode {
+    /// CG from the affine image, no Hessian (LAMMPS's algorithm).
+    Plain,
+    /// CG from the linear-response predictor (`aqs.predictor`; needs the modulus).
+    Predictor,
+    /// The predictor and the Hessian-preconditioned CG fast path.
+    Fast,
+}
+
+/// jamflow over `steps` steps from the data file, in a rayon pool of `threads`. Returns the
+/// trace and the energies' bits (to check thread invariance).
+fn jamflow_trace(data: &Path, steps: u64, threads: usize, mode: Mode) -> Result<(Trace, Vec<u64>)> {
     let state = read_data(data)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -114,10 +124,12 @@ fn jamflow_trace(data: &Path, steps: u64, threads: usize, fast: bool) -> Result<
             minimizer: MinimizerKind::Cg,
             ..Default::default()
         };
-        params.newton.enabled = fast;
+        params.newton.enabled = mode == Mode::Fast;
+        let hessian = mode != Mode::Plain;
         let aqs_params = AqsParams {
             steps,
-            modulus: false,
+            modulus: hessian,
+            predictor: hessian,
             ..Default::default()
         };
         let mut aqs = Aqs::start(sys, Minimizer::new(params), aqs_params);
@@ -243,7 +255,10 @@ fn cpu() -> String {
                 .map(|m| m.trim().to_string())
         })
         .unwrap_or_else(|| std::env::consts::ARCH.into());
-    format!("{model}, {} cores", std::thread::available_parallelism().map_or(1, |n| n.get()))
+    format!(
+        "{model}, {} cores",
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    )
 }
 
 fn date() -> String {
@@ -274,7 +289,7 @@ fn vs_lammps(a: &BenchArgs) -> Result<()> {
     writeln!(
         md,
         "jamflow {} ({}), {}; LAMMPS: {}; {} consecutive AQS steps of 5e-5 after a pre-shear \
-         to {}, CG, |F|_2 <= 1e-12, modulus off; ratio = LAMMPS / jamflow.\n",
+         to {}, |F|_2 <= 1e-12; jamflow CG without Hessian work (as LAMMPS), then with the linear-response predictor and with the fast path (their Hessian and modulus time included); ratio = LAMMPS / jamflow.\n",
         commit(),
         cpu(),
         date(),
@@ -282,7 +297,7 @@ fn vs_lammps(a: &BenchArgs) -> Result<()> {
         steps,
         a.preshear
     )?;
-    md.push_str("| case | quantity | LAMMPS | jamflow 1 thread | ratio | jamflow 2 threads | ratio | fast path 1 thread | ratio |\n|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| case | quantity | LAMMPS | jamflow 1 thread | ratio | jamflow 2 threads | ratio | CG + predictor, 1 thread | ratio | fast path, 1 thread | ratio |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut version = String::new();
     for (n, phi) in cases {
         let t = Instant::now();
@@ -297,21 +312,23 @@ fn vs_lammps(a: &BenchArgs) -> Result<()> {
         let l = lammps_trace(&data, steps, &log)?;
         version = lammps_version(&log);
         eprintln!("bench: N={n} phi={phi}: LAMMPS {:.1} s", l.total());
-        let (j1, bits1) = jamflow_trace(&data, steps, 1, false)?;
+        let (j1, bits1) = jamflow_trace(&data, steps, 1, Mode::Plain)?;
         eprintln!("bench: N={n} phi={phi}: jamflow 1T {:.1} s", j1.total());
-        let (j2, bits2) = jamflow_trace(&data, steps, 2, false)?;
+        let (j2, bits2) = jamflow_trace(&data, steps, 2, Mode::Plain)?;
         eprintln!("bench: N={n} phi={phi}: jamflow 2T {:.1} s", j2.total());
         anyhow::ensure!(
             bits1 == bits2,
             "N={n} phi={phi}: 1 and 2 threads differ in bits"
         );
-        let (jf, _) = jamflow_trace(&data, steps, 1, true)?;
+        let (jp, _) = jamflow_trace(&data, steps, 1, Mode::Predictor)?;
+        eprintln!("bench: N={n} phi={phi}: predictor {:.1} s", jp.total());
+        let (jf, _) = jamflow_trace(&data, steps, 1, Mode::Fast)?;
         eprintln!("bench: N={n} phi={phi}: fast path {:.1} s", jf.total());
         let l_us: f64 = 1e6 * l.pair_neigh.iter().sum::<f64>() / l.evals.iter().sum::<f64>();
         let j_us = jamflow_eval_us(&data)?;
         let events = |t: &Trace| t.event.iter().filter(|&&e| e).count();
         let case = format!("N={n} phi={phi}");
-        let mut row = |q: &str, lv: f64, unit: &str, vals: [f64; 3], prec: usize| {
+        let mut row = |q: &str, lv: f64, unit: &str, vals: [f64; 4], prec: usize| {
             let r = |v: f64| {
                 if v > 0.0 {
                     format!("{:.1}x", lv / v)
@@ -321,20 +338,22 @@ fn vs_lammps(a: &BenchArgs) -> Result<()> {
             };
             let _ = writeln!(
                 md,
-                "| {case} | {q} | {lv:.prec$} {unit} | {:.prec$} {unit} | {} | {:.prec$} {unit} | {} | {:.prec$} {unit} | {} |",
+                "| {case} | {q} | {lv:.prec$} {unit} | {:.prec$} {unit} | {} | {:.prec$} {unit} | {} | {:.prec$} {unit} | {} | {:.prec$} {unit} | {} |",
                 vals[0],
                 r(vals[0]),
                 vals[1],
                 r(vals[1]),
                 vals[2],
                 r(vals[2]),
+                vals[3],
+                r(vals[3]),
             );
         };
         row(
             &format!("total wall time, {steps} steps"),
             l.total(),
             "s",
-            [j1.total(), j2.total(), jf.total()],
+            [j1.total(), j2.total(), jp.total(), jf.total()],
             2,
         );
         row(
@@ -344,6 +363,7 @@ fn vs_lammps(a: &BenchArgs) -> Result<()> {
             [
                 1e3 * median(&j1.seconds),
                 1e3 * median(&j2.seconds),
+                1e3 * median(&jp.seconds),
                 1e3 * median(&jf.seconds),
             ],
             2,
@@ -358,27 +378,37 @@ fn vs_lammps(a: &BenchArgs) -> Result<()> {
             "force evaluations per elastic step (median)",
             l_el.elastic_evals(),
             "",
-            [j1.elastic_evals(), j2.elastic_evals(), jf.elastic_evals()],
+            [
+                j1.elastic_evals(),
+                j2.elastic_evals(),
+                jp.elastic_evals(),
+                jf.elastic_evals(),
+            ],
             0,
         );
         row(
             "one force evaluation (LAMMPS: Pair+Neigh / evals)",
             l_us,
             "us",
-            [j_us, f64::NAN, f64::NAN],
+            [j_us, f64::NAN, f64::NAN, f64::NAN],
             2,
         );
         let _ = writeln!(
             md,
-            "| {case} | plastic events in the window (jamflow 1T / fast path) | | {} | | | | {} | |",
+            "| {case} | plastic events in the window | | {} | | {} | | {} | | {} | |",
             events(&j1),
+            events(&j2),
+            events(&jp),
             events(&jf)
         );
     }
     md.push_str(&format!("\nLAMMPS: {version}\n"));
     print!("{md}");
     std::fs::write(dir.join("vs_lammps.md"), &md)?;
-    eprintln!("bench: table written to {}", dir.join("vs_lammps.md").display());
+    eprintln!(
+        "bench: table written to {}",
+        dir.join("vs_lammps.md").display()
+    );
     Ok(())
 }
 
@@ -475,8 +505,12 @@ fn alone(a: &BenchArgs) -> Result<()> {
             jamflow_eval_us(&data)?,
             base.neighbors.pairs.len()
         );
-        for (label, fast) in [("CG, plain", false), ("fast path", true)] {
-            let (tr, _) = jamflow_trace(&data, a.steps, 1, fast)?;
+        for (label, mode) in [
+            ("CG, plain", Mode::Plain),
+            ("CG + predictor (default)", Mode::Predictor),
+            ("fast path", Mode::Fast),
+        ] {
+            let (tr, _) = jamflow_trace(&data, a.steps, 1, mode)?;
             println!(
                 "| {n} | AQS step, {label} | {:.2} ms, {:.0} evals per elastic step | {} steps: {:.2} s |",
                 1e3 * median(&tr.seconds),
