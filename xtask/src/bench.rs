@@ -484,7 +484,90 @@ fn scaling(a: &BenchArgs) -> Result<()> {
         / xy.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
     println!("\nlog-log slope of the single-thread time per elastic step: {slope:.2}");
     std::fs::write(dir.join("scaling.csv"), csv)?;
+    plot_scaling(&dir, &pts, slope)?;
     eprintln!("scaling: {}", dir.join("scaling.csv").display());
+    Ok(())
+}
+
+/// The log-log plot of the time per elastic step against N (1 and 2 threads), with the
+/// 1 s target at N = 10^5, as `scaling.svg` and `scaling.png`.
+fn plot_scaling(dir: &Path, pts: &[(usize, usize, f64)], slope: f64) -> Result<()> {
+    use plotters::prelude::*;
+    fn draw<DB: DrawingBackend>(
+        root: DrawingArea<DB, plotters::coord::Shift>,
+        pts: &[(usize, usize, f64)],
+        slope: f64,
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let e = |x: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("plot: {x:?}");
+        root.fill(&WHITE).map_err(e)?;
+        let (tmin, tmax) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+            (a.min(p.2), b.max(p.2))
+        });
+        let mut ch = ChartBuilder::on(&root)
+            .caption(
+                format!("AQS elastic step, phi = 0.86 (slope {slope:.2}, 1 thread)"),
+                ("sans-serif", 22),
+            )
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(
+                (500f64..2e5f64).log_scale(),
+                ((tmin / 2.0).min(0.5)..(tmax * 2.0).max(2000.0)).log_scale(),
+            )
+            .map_err(e)?;
+        ch.configure_mesh()
+            .x_desc("N (discs)")
+            .y_desc("time per elastic step (ms)")
+            .label_style(("sans-serif", 16))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v}"))
+            .draw()
+            .map_err(e)?;
+        for (threads, color) in [(1usize, BLUE), (2, RED)] {
+            let line: Vec<(f64, f64)> = pts
+                .iter()
+                .filter(|p| p.1 == threads)
+                .map(|p| (p.0 as f64, p.2))
+                .collect();
+            ch.draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))
+                .map_err(e)?
+                .label(format!("jamflow, {threads} thread(s)"))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            ch.draw_series(line.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                .map_err(e)?;
+        }
+        ch.draw_series(std::iter::once(Cross::new(
+            (1e5, 1000.0),
+            8,
+            BLACK.stroke_width(2),
+        )))
+        .map_err(e)?
+        .label("target: 1 s at N = 10^5")
+        .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK));
+        ch.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(e)?;
+        root.present().map_err(e)?;
+        Ok(())
+    }
+    draw(
+        SVGBackend::new(&dir.join("scaling.svg"), (800, 600)).into_drawing_area(),
+        pts,
+        slope,
+    )?;
+    draw(
+        BitMapBackend::new(&dir.join("scaling.png"), (800, 600)).into_drawing_area(),
+        pts,
+        slope,
+    )?;
+    eprintln!("scaling: plot {}", dir.join("scaling.svg").display());
     Ok(())
 }
 
