@@ -288,12 +288,11 @@ fn vs_lammps(a: &BenchArgs) -> Result<()> {
     let steps = a.steps;
     writeln!(
         md,
-        "jamflow {} ({}), {}; LAMMPS: {}; {} consecutive AQS steps of 5e-5 after a pre-shear \
+        "jamflow {} ({}), {}; LAMMPS: see below; {} consecutive AQS steps of 5e-5 after a pre-shear \
          to {}, |F|_2 <= 1e-12; jamflow CG without Hessian work (as LAMMPS), then with the linear-response predictor and with the fast path (their Hessian and modulus time included); ratio = LAMMPS / jamflow.\n",
         commit(),
         cpu(),
         date(),
-        "see below",
         steps,
         a.preshear
     )?;
