@@ -29,6 +29,7 @@ pub mod neighbor;
 pub mod potential;
 pub mod protocol;
 pub mod state;
+pub mod sweep;
 pub mod system;
 pub mod vec2;
 

@@ -26,6 +26,108 @@ enum Command {
     Aqs(AqsArgs),
     /// Energy, stress and contacts of one configuration, without minimizing (LAMMPS `run 0`).
     Eval(EvalArgs),
+    /// Start the job in DIR from its run.toml, or resume it from its checkpoint.
+    Run(RunArgs),
+    /// Sweeps: a workspace of jobs, run locally, with row or with a Slurm job array.
+    #[command(subcommand)]
+    Sweep(SweepCommand),
+    /// A LAMMPS job directory (data file + AQS deck) for `mpirun lmp -in job.in`.
+    ExportLammps(ExportLammpsArgs),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Job directory holding run.toml (a sweep job, or any jamflow run directory).
+    dir: PathBuf,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Expand a grid spec into job directories (adds new points, keeps existing ones).
+    Init {
+        /// Sweep spec (TOML: [grid] lists and a [base] run spec).
+        spec: PathBuf,
+        /// Workspace root (created if missing).
+        #[arg(long)]
+        workspace: PathBuf,
+    },
+    /// Run the pending jobs of a workspace on this machine, K at a time.
+    Run {
+        /// Workspace root.
+        workspace: PathBuf,
+        /// Jobs at a time.
+        #[arg(long, short = 'j', default_value_t = 1)]
+        jobs: usize,
+        /// Also run the jobs that failed before.
+        #[arg(long)]
+        retry_failed: bool,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Print a table of the jobs and their states.
+    Status {
+        /// Workspace root.
+        workspace: PathBuf,
+    },
+    /// Write a Slurm job-array script, one array task per pending job.
+    Slurm {
+        /// Workspace root.
+        workspace: PathBuf,
+        /// Script file (default WORKSPACE/sweep.sbatch).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Wall time of each task.
+        #[arg(long, default_value = "04:00:00")]
+        time: String,
+        /// Slurm partition.
+        #[arg(long)]
+        partition: Option<String>,
+        /// At most this many tasks at once.
+        #[arg(long)]
+        max_running: Option<usize>,
+        /// Also include the jobs that failed before.
+        #[arg(long)]
+        retry_failed: bool,
+    },
+}
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct ExportLammpsArgs {
+    /// Start from this LAMMPS data file instead of a random configuration.
+    #[arg(long, conflicts_with_all = ["n", "phi", "seed"])]
+    config: Option<PathBuf>,
+    /// Number of discs.
+    #[arg(long, default_value_t = 900)]
+    n: usize,
+    /// Packing fraction.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.86)]
+    phi: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Strain steps.
+    #[arg(long, default_value_t = 2000)]
+    steps: u64,
+    /// Strain step.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 5e-5)]
+    dgamma: f64,
+    /// Force tolerance |F|_2.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-12)]
+    ftol: f64,
+    /// Minimizer.
+    #[arg(long, value_enum, default_value_t = MinimizerKind::Cg)]
+    minimizer: MinimizerKind,
+    /// Job directory to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Overwrite an existing directory.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Args)]
@@ -125,6 +227,9 @@ fn main() -> ExitCode {
         Command::Prepare(a) => prepare(a),
         Command::Aqs(a) => aqs(a),
         Command::Eval(a) => eval(a),
+        Command::Run(a) => run_job(a),
+        Command::Sweep(c) => sweep(c),
+        Command::ExportLammps(a) => export_lammps(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -241,5 +346,121 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
             println!("{k:>14} {x}");
         }
     }
+    Ok(())
+}
+
+fn run_job(a: RunArgs) -> anyhow::Result<()> {
+    match jamflow::sweep::job::run_job(&a.dir, a.quiet)? {
+        jamflow::sweep::job::JobOutcome::AlreadyDone => {
+            eprintln!("{}: done already (done.json)", a.dir.display())
+        }
+        jamflow::sweep::job::JobOutcome::Finished(r) => eprintln!(
+            "{}: done, {} steps{}, {:.1} s",
+            a.dir.display(),
+            r.steps,
+            if r.resumed { " (resumed)" } else { "" },
+            r.seconds
+        ),
+    }
+    Ok(())
+}
+
+fn sweep(c: SweepCommand) -> anyhow::Result<()> {
+    use jamflow::sweep::{local, slurm, spec::SweepSpec, workspace};
+    let exe = || std::env::current_exe().context("finding the jamflow binary");
+    match c {
+        SweepCommand::Init {
+            spec,
+            workspace: ws,
+        } => {
+            let spec = SweepSpec::read(&spec)?;
+            let r = workspace::init(&spec, &ws, &exe()?)?;
+            eprintln!(
+                "{}: {} jobs created, {} existing kept{}",
+                ws.display(),
+                r.created.len(),
+                r.existing.len(),
+                if r.wrote_workflow {
+                    "; wrote workflow.toml (row)"
+                } else {
+                    ""
+                }
+            );
+        }
+        SweepCommand::Run {
+            workspace: ws,
+            jobs,
+            retry_failed,
+            quiet,
+        } => {
+            let p = local::LocalParams {
+                jobs,
+                retry_failed,
+                quiet,
+            };
+            let r = local::run(&ws, &exe()?, p)?;
+            eprintln!("{}: {}", ws.display(), r.counts);
+            if !r.failed.is_empty() {
+                anyhow::bail!(
+                    "{} jobs failed (their error.txt and job.log say why): {}",
+                    r.failed.len(),
+                    r.failed.join(" ")
+                );
+            }
+        }
+        SweepCommand::Status { workspace: ws } => {
+            let st: Vec<_> = workspace::jobs(&ws)?
+                .iter()
+                .map(workspace::status)
+                .collect();
+            print!("{}", workspace::status_table(&st));
+        }
+        SweepCommand::Slurm {
+            workspace: ws,
+            out,
+            time,
+            partition,
+            max_running,
+            retry_failed,
+        } => {
+            let p = slurm::SlurmParams {
+                time,
+                partition,
+                max_running,
+                retry_failed,
+            };
+            let (text, n) = slurm::script(&ws, &exe()?, &p)?;
+            if n == 0 {
+                eprintln!("{}: no pending jobs, no script written", ws.display());
+                return Ok(());
+            }
+            let out = out.unwrap_or_else(|| ws.join("sweep.sbatch"));
+            jamflow::io::write_atomic(&out, text.as_bytes())?;
+            eprintln!(
+                "wrote {}: {n} array tasks; submit with `sbatch {}`",
+                out.display(),
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn export_lammps(a: ExportLammpsArgs) -> anyhow::Result<()> {
+    let mut spec = AqsSpec::default();
+    spec.system.n = a.n;
+    spec.system.phi = a.phi;
+    spec.system.seed = a.seed;
+    spec.config = a.config;
+    spec.aqs.steps = a.steps;
+    spec.aqs.dgamma = a.dgamma;
+    spec.minimize.ftol = a.ftol;
+    spec.minimize.minimizer = a.minimizer;
+    jamflow::io::lammps::export_aqs_job(&spec, &a.out, a.force)?;
+    eprintln!(
+        "wrote {}: run it with `cd {} && mpirun -np 4 lmp -in job.in` (or `lmp -in job.in`)",
+        a.out.display(),
+        a.out.display()
+    );
     Ok(())
 }

@@ -267,6 +267,236 @@ pub fn dump_frame(out: &mut String, timestep: u64, state: &State) {
     }
 }
 
+/// The decks an exported LAMMPS job runs (copies of `lammps-inputs/`).
+const EXPORT_DECKS: [(&str, &str); 4] = [
+    ("aqs.in", include_str!("../../lammps-inputs/aqs.in")),
+    ("aqsrow.in", include_str!("../../lammps-inputs/aqsrow.in")),
+    ("common.in", include_str!("../../lammps-inputs/common.in")),
+    (
+        "minstats.in",
+        include_str!("../../lammps-inputs/minstats.in"),
+    ),
+];
+
+/// Files of an exported LAMMPS job directory.
+pub mod export_files {
+    /// The starting configuration (not minimized: the deck's first row minimizes it).
+    pub const START: &str = "start.data";
+    /// The top deck: `lmp -in job.in` from the directory.
+    pub const DECK: &str = "job.in";
+    /// LAMMPS's per-step CSV (aqs.in's columns).
+    pub const CSV: &str = "aqs.csv";
+    /// LAMMPS's final configuration.
+    pub const FINAL: &str = "final.data";
+}
+
+/// Writes a LAMMPS job directory `out` for the AQS run of `spec`: the starting
+/// configuration (`spec.config`, or the random one of `spec.system`, both not minimized),
+/// the decks of `lammps-inputs/`, `job.in` with the run's parameters as `index` variables
+/// (a `-var` on the command line still wins), and `run.toml` (the spec, `config` pointing
+/// at start.data), which [`import_lammps_run`] reads back. Run it with
+/// `mpirun -np K lmp -in job.in` from `out`.
+pub fn export_aqs_job(spec: &crate::io::spec::AqsSpec, out: &Path, force: bool) -> Result<()> {
+    spec.validate()?;
+    let state = match &spec.config {
+        Some(p) => read_data(p)?,
+        None => crate::protocol::prepare::random_state(
+            spec.system.n,
+            spec.system.phi,
+            spec.system.seed,
+        )?,
+    };
+    crate::io::rundir::create_run_dir(out, force)?;
+    write_data(&out.join(export_files::START), &state)?;
+    for (name, text) in EXPORT_DECKS {
+        super::write_atomic(&out.join(name), text.as_bytes())?;
+    }
+    let style = match spec.minimize.minimizer {
+        crate::minimize::MinimizerKind::Cg => "cg",
+        crate::minimize::MinimizerKind::Fire => "fire",
+    };
+    let origin = match &spec.config {
+        Some(p) => format!("from {}", p.display()),
+        None => format!(
+            "N = {}, phi = {}, seed = {}",
+            spec.system.n, spec.system.phi, spec.system.seed
+        ),
+    };
+    let deck = format!(
+        "# job.in -- written by jamflow {} export-lammps: AQS {origin}.\n\
+         # Run from this directory: lmp -in job.in   or   mpirun -np 4 lmp -in job.in\n\
+         # Output: {csv} (one row per step, aqs.in's columns), {fin}; jamflow reads them back\n\
+         # with jamflow::io::lammps::import_lammps_run (observables.csv, events.csv).\n\
+         # index variables: a -var on the command line wins over these.\n\
+         variable        deckdir    index .\n\
+         variable        data       index {start}\n\
+         variable        steps      index {steps}\n\
+         variable        dgamma     index {dgamma:e}\n\
+         variable        style      index {style}\n\
+         variable        ftol       index {ftol:e}\n\
+         variable        maxiter    index {maxiter}\n\
+         variable        maxeval    index {maxeval}\n\
+         variable        dt         index {dt}\n\
+         variable        out        index {csv}\n\
+         variable        write_data index {fin}\n\
+         include         ${{deckdir}}/aqs.in\n",
+        env!("CARGO_PKG_VERSION"),
+        start = export_files::START,
+        csv = export_files::CSV,
+        fin = export_files::FINAL,
+        steps = spec.aqs.steps,
+        dgamma = spec.aqs.dgamma,
+        ftol = spec.minimize.ftol,
+        maxiter = spec.minimize.max_iterations,
+        maxeval = spec.minimize.max_evaluations,
+        dt = spec.minimize.fire.dt,
+    );
+    super::write_atomic(&out.join(export_files::DECK), deck.as_bytes())?;
+    let mut rs = spec.clone();
+    let start = out.join(export_files::START);
+    rs.config = Some(std::path::absolute(&start).unwrap_or(start));
+    super::write_atomic(&out.join("run.toml"), rs.to_toml().as_bytes())
+}
+
+/// What [`import_lammps_run`] wrote.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImportSummary {
+    /// Rows of observables.csv (step 0 included).
+    pub rows: usize,
+    /// Plastic events found.
+    pub events: usize,
+}
+
+/// Converts the output of a LAMMPS AQS run made by an exported deck ([`export_aqs_job`])
+/// into jamflow's run-directory files in `dir`: `observables.csv` (jamflow's columns and
+/// signs: shear stress sigma = -pxy, the cumulative strain step * dgamma, never the tilt,
+/// which flips; converged = LAMMPS stopped on the force tolerance) and `events.csv` (jamflow's
+/// event rule with run.toml's `aqs.stress_drop_tol`). LAMMPS writes no per-step positions,
+/// so the events' `moved` column is empty.
+pub fn import_lammps_run(dir: &Path) -> Result<ImportSummary> {
+    use super::fmt_f64;
+    use crate::protocol::aqs::{EVENTS_HEADER, OBSERVABLES_HEADER};
+    let spec = crate::io::spec::AqsSpec::read(&dir.join("run.toml"))?;
+    let path = dir.join(export_files::CSV);
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let err = |line: usize, msg: String| Error::Parse {
+        path: path.clone(),
+        line,
+        msg,
+    };
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| err(1, "empty file".into()))?
+        .split(',')
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| err(1, format!("no `{name}` column (not aqs.in's CSV?)")))
+    };
+    let c = [
+        "step",
+        "strain",
+        "energy",
+        "pxx",
+        "pyy",
+        "pxy",
+        "contacts",
+        "z",
+        "z_nr",
+        "rattlers",
+        "iterations",
+        "force_evals",
+        "fnorm",
+        "stop",
+    ]
+    .map(col);
+    let mut idx = [0usize; 14];
+    for (i, r) in c.into_iter().enumerate() {
+        idx[i] = r?;
+    }
+    let [step, strain, energy, pxx, pyy, pxy, contacts, z, z_nr, rattlers, iterations, force_evals, fnorm, stop] =
+        idx;
+    let mut obs = format!("{OBSERVABLES_HEADER}\n");
+    let mut ev = format!("{EVENTS_HEADER}\n");
+    let (mut rows, mut events) = (0, 0);
+    let mut prev: Option<(f64, f64)> = None;
+    for (k, l) in lines.enumerate() {
+        let ln = k + 2;
+        if l.trim().is_empty() {
+            continue;
+        }
+        let t: Vec<&str> = l.split(',').collect();
+        if t.len() != header.len() {
+            return Err(err(
+                ln,
+                format!("{} fields, the header has {}", t.len(), header.len()),
+            ));
+        }
+        let f = |i: usize| -> Result<f64> {
+            t[i].trim()
+                .parse::<f64>()
+                .map_err(|_| err(ln, format!("cannot read `{}` as {}", t[i], header[i])))
+        };
+        let u = |i: usize| -> Result<u64> {
+            let v = f(i)?;
+            if v < 0.0 || v.fract() != 0.0 {
+                return Err(err(
+                    ln,
+                    format!("`{}` is not a count ({})", t[i], header[i]),
+                ));
+            }
+            Ok(v as u64)
+        };
+        let (e, x, y) = (f(energy)?, f(pxx)?, f(pyy)?);
+        let sigma = pxy_from_shear_stress(f(pxy)?); // the map is its own inverse
+        let g = f(strain)?;
+        obs.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            u(step)?,
+            fmt_f64(g),
+            fmt_f64(e),
+            fmt_f64(0.5 * (x + y)),
+            fmt_f64(sigma),
+            fmt_f64(x),
+            fmt_f64(y),
+            u(contacts)?,
+            fmt_f64(f(z)?),
+            fmt_f64(f(z_nr)?),
+            u(rattlers)?,
+            u(iterations)?,
+            u(force_evals)?,
+            fmt_f64(f(fnorm)?),
+            u8::from(t[stop].trim() == "force tolerance")
+        ));
+        if let Some((s0, e0)) = prev {
+            if crate::analysis::branches::is_event(s0, e0, sigma, e, spec.aqs.stress_drop_tol) {
+                ev.push_str(&format!(
+                    "{},{},{},{},\n",
+                    u(step)?,
+                    fmt_f64(g),
+                    fmt_f64(s0 - sigma),
+                    fmt_f64(e0 - e)
+                ));
+                events += 1;
+            }
+        }
+        prev = Some((sigma, e));
+        rows += 1;
+    }
+    super::write_atomic(
+        &dir.join(crate::protocol::aqs::files::OBSERVABLES),
+        obs.as_bytes(),
+    )?;
+    super::write_atomic(
+        &dir.join(crate::protocol::aqs::files::EVENTS),
+        ev.as_bytes(),
+    )?;
+    Ok(ImportSummary { rows, events })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -375,6 +375,23 @@ pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summa
         None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
     };
     create_run_dir(dir, force)?;
+    start_in(spec, state, dir, quiet)
+}
+
+/// Starts the AQS run of `spec` in the existing directory `dir` without removing anything
+/// else in it (a sweep's job directory, which also holds its state point): the run's own
+/// files are (re)created. Use [`run`] for a fresh directory.
+pub fn run_in_place(spec: &AqsSpec, dir: &Path, quiet: bool) -> Result<Summary> {
+    spec.validate()?;
+    let state = match &spec.config {
+        Some(p) => read_data(p)?,
+        None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
+    };
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    start_in(spec, state, dir, quiet)
+}
+
+fn start_in(spec: &AqsSpec, state: State, dir: &Path, quiet: bool) -> Result<Summary> {
     std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
     write_atomic(&dir.join(files::SPEC), spec.to_toml().as_bytes())?;
     let sys = System::new(state, Harmonic::default(), spec.neighbor);

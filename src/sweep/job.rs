@@ -1,0 +1,158 @@
+//! One job: `jamflow run DIR` starts the run of DIR/run.toml in DIR, or resumes it from its
+//! checkpoint, under an exclusive lock; `done.json` is written last, `error.txt` on failure.
+
+use super::workspace::files;
+use super::Protocol;
+use crate::error::{Error, Result};
+use crate::io::spec::AqsSpec;
+use crate::io::write_atomic;
+use crate::protocol::aqs;
+use serde::Serialize;
+use std::fs::{File, OpenOptions, TryLockError};
+use std::path::Path;
+
+/// The contents of `done.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct DoneRecord {
+    /// The protocol.
+    pub protocol: Protocol,
+    /// Steps done in total.
+    pub steps: u64,
+    /// Steps whose minimization did not reach ftol (AQS).
+    pub unconverged: u64,
+    /// Wall time of the invocation that finished the job, in s.
+    pub seconds: f64,
+    /// Whether that invocation resumed from a checkpoint.
+    pub resumed: bool,
+    /// jamflow version.
+    pub jamflow_version: String,
+}
+
+/// What [`run_job`] did.
+#[derive(Clone, Debug)]
+pub enum JobOutcome {
+    /// The job ran to its end now (`done.json` written).
+    Finished(DoneRecord),
+    /// `done.json` existed already; nothing was run.
+    AlreadyDone,
+}
+
+/// An exclusive advisory lock (flock) on `DIR/job.lock`, released when dropped or when the
+/// process dies, however it dies: a killed job never leaves a stale lock behind.
+#[derive(Debug)]
+pub struct JobLock {
+    _file: File,
+}
+
+fn open_lock(dir: &Path) -> Result<File> {
+    let p = dir.join(files::LOCK);
+    OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&p)
+        .map_err(|e| Error::io(&p, e))
+}
+
+/// Takes the job's lock, or returns None when another process holds it.
+pub fn try_lock(dir: &Path) -> Result<Option<JobLock>> {
+    if !dir.is_dir() {
+        return Err(Error::io(
+            dir,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "no such job directory"),
+        ));
+    }
+    let f = open_lock(dir)?;
+    match f.try_lock() {
+        Ok(()) => Ok(Some(JobLock { _file: f })),
+        Err(TryLockError::WouldBlock) => Ok(None),
+        Err(TryLockError::Error(e)) => Err(Error::io(dir.join(files::LOCK), e)),
+    }
+}
+
+/// True when some process holds the job's lock.
+pub fn is_running(dir: &Path) -> bool {
+    if !dir.join(files::LOCK).exists() {
+        return false;
+    }
+    match open_lock(dir) {
+        Ok(f) => matches!(f.try_lock(), Err(TryLockError::WouldBlock)),
+        Err(_) => false,
+    }
+}
+
+/// Runs the job in `dir` to its end: starts it from run.toml, or resumes it from its
+/// checkpoint. A finished job (done.json) is left alone. On failure the error goes to
+/// `error.txt` as well as to the caller.
+pub fn run_job(dir: &Path, quiet: bool) -> Result<JobOutcome> {
+    let Some(_lock) = try_lock(dir)? else {
+        return Err(Error::invalid(
+            "DIR",
+            dir.display(),
+            "another process is running this job (it holds job.lock)",
+        ));
+    };
+    if dir.join(files::DONE).exists() {
+        return Ok(JobOutcome::AlreadyDone);
+    }
+    let err_path = dir.join(files::ERROR);
+    if err_path.exists() {
+        std::fs::remove_file(&err_path).map_err(|e| Error::io(&err_path, e))?;
+    }
+    match run_unlocked(dir, quiet) {
+        Ok(rec) => {
+            let text = serde_json::to_string_pretty(&rec).expect("a record serializes");
+            write_atomic(&dir.join(files::DONE), format!("{text}\n").as_bytes())?;
+            Ok(JobOutcome::Finished(rec))
+        }
+        Err(e) => {
+            let _ = write_atomic(&err_path, format!("{e}\n").as_bytes());
+            Err(e)
+        }
+    }
+}
+
+fn run_unlocked(dir: &Path, quiet: bool) -> Result<DoneRecord> {
+    let spec_path = dir.join(aqs::files::SPEC);
+    let text = std::fs::read_to_string(&spec_path).map_err(|e| Error::io(&spec_path, e))?;
+    let protocol = Protocol::of_run_toml(&spec_path, &text)?;
+    let t0 = std::time::Instant::now();
+    let resumed = dir.join(aqs::files::CHECKPOINT).exists();
+    let (steps, unconverged) = match protocol {
+        Protocol::Aqs => {
+            let s = if resumed {
+                aqs::resume(dir, quiet)?
+            } else {
+                let spec = AqsSpec::parse(&spec_path, &text)?;
+                clear_run_files(dir)?;
+                aqs::run_in_place(&spec, dir, quiet)?
+            };
+            (s.steps, s.unconverged)
+        }
+        Protocol::Md => (super::md::run_job(dir, quiet)?, 0),
+    };
+    Ok(DoneRecord {
+        protocol,
+        steps,
+        unconverged,
+        seconds: t0.elapsed().as_secs_f64(),
+        resumed,
+        jamflow_version: env!("CARGO_PKG_VERSION").to_string(),
+    })
+}
+
+/// Removes what a run killed before its first checkpoint left, so a fresh start is clean.
+fn clear_run_files(dir: &Path) -> Result<()> {
+    use aqs::files::*;
+    for f in [OBSERVABLES, EVENTS, DUMP, INITIAL, FINAL] {
+        let p = dir.join(f);
+        if p.exists() {
+            std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+        }
+    }
+    let snaps = dir.join("snapshots");
+    if snaps.exists() {
+        std::fs::remove_dir_all(&snaps).map_err(|e| Error::io(&snaps, e))?;
+    }
+    crate::io::rundir::remove_stale_temps(dir)
+}

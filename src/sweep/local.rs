@@ -1,0 +1,253 @@
+//! Running a sweep on this machine: the pending jobs, K at a time, each as its own process
+//! `jamflow run DIR` (so a failing or killed job touches no other, and a killed sweep
+//! resumes each job from its own checkpoint).
+
+use super::workspace::{self, files, Counts, Job, JobState, JobStatus};
+use crate::error::{Error, Result};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// How to run a sweep locally.
+#[derive(Clone, Copy, Debug)]
+pub struct LocalParams {
+    /// Jobs at a time.
+    pub jobs: usize,
+    /// Also run the jobs that failed before (default: leave them).
+    pub retry_failed: bool,
+    /// No progress output.
+    pub quiet: bool,
+}
+
+impl Default for LocalParams {
+    fn default() -> Self {
+        LocalParams {
+            jobs: 1,
+            retry_failed: false,
+            quiet: false,
+        }
+    }
+}
+
+/// What a local sweep did.
+#[derive(Clone, Debug, Default)]
+pub struct SweepReport {
+    /// Jobs that finished in this sweep.
+    pub finished: usize,
+    /// Jobs that failed in this sweep (ids).
+    pub failed: Vec<String>,
+    /// Jobs already done before.
+    pub already_done: usize,
+    /// Jobs that had failed before and were left alone.
+    pub skipped_failed: usize,
+    /// Jobs another process was running.
+    pub running_elsewhere: usize,
+    /// The counts at the end.
+    pub counts: Counts,
+}
+
+/// The jobs a sweep would run now: pending ones, and failed ones with `retry_failed`.
+pub fn runnable(statuses: &[JobStatus], retry_failed: bool) -> Vec<Job> {
+    statuses
+        .iter()
+        .filter(|s| s.state == JobState::Pending || (retry_failed && s.state == JobState::Failed))
+        .map(|s| s.job.clone())
+        .collect()
+}
+
+struct Running {
+    job: Job,
+    child: Child,
+}
+
+/// Runs the runnable jobs of workspace `ws`, `params.jobs` at a time, each as the child
+/// process `jamflow run DIR` of the binary `jamflow` (stdout and stderr appended to
+/// DIR/job.log). Progress goes to stderr: jobs done, running and failed, and an ETA from
+/// the steps done so far.
+pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport> {
+    if params.jobs == 0 {
+        return Err(Error::invalid("jobs", 0, "must be at least 1"));
+    }
+    let statuses: Vec<JobStatus> = workspace::jobs(ws)?.iter().map(workspace::status).collect();
+    let before = Counts::of(&statuses);
+    let mut queue: std::collections::VecDeque<Job> =
+        runnable(&statuses, params.retry_failed).into();
+    let mut report = SweepReport {
+        already_done: before.done,
+        skipped_failed: if params.retry_failed {
+            0
+        } else {
+            before.failed
+        },
+        running_elsewhere: before.running,
+        ..Default::default()
+    };
+    let total_jobs = queue.len();
+    let steps_total: u64 = queue
+        .iter()
+        .map(|j| workspace::status(j).steps_total.unwrap_or(0))
+        .sum();
+    let all: Vec<Job> = queue.iter().cloned().collect();
+    let steps_start = steps_at(&all);
+    let log = |msg: &str| {
+        if !params.quiet {
+            eprintln!("{msg}");
+        }
+    };
+    log(&format!(
+        "sweep {}: {total_jobs} jobs to run, {} at a time ({} done already, {} failed left alone, {} running elsewhere)",
+        ws.display(),
+        params.jobs,
+        report.already_done,
+        report.skipped_failed,
+        report.running_elsewhere
+    ));
+    let t0 = Instant::now();
+    let mut running: Vec<Running> = Vec::new();
+    let mut last_report = Instant::now();
+    let mut changed = false;
+    while !queue.is_empty() || !running.is_empty() {
+        while running.len() < params.jobs {
+            let Some(job) = queue.pop_front() else { break };
+            let child = spawn(jamflow, &job)?;
+            running.push(Running { job, child });
+        }
+        // reported after the refill, so `running` counts the jobs that replaced the finished
+        if changed || last_report.elapsed() > Duration::from_secs(30) {
+            last_report = Instant::now();
+            changed = false;
+            report_progress(&ProgressLine {
+                t0,
+                all: &all,
+                steps_start,
+                steps_total,
+                total_jobs,
+                finished: report.finished,
+                running: running.len(),
+                failed: report.failed.len(),
+                pending: queue.len(),
+                quiet: params.quiet,
+            });
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        let mut i = 0;
+        while i < running.len() {
+            let status = running[i]
+                .child
+                .try_wait()
+                .map_err(|e| Error::io(&running[i].job.dir, e))?;
+            let Some(status) = status else {
+                i += 1;
+                continue;
+            };
+            let r = running.swap_remove(i);
+            changed = true;
+            if status.success() {
+                report.finished += 1;
+            } else {
+                let err = r.job.dir.join(files::ERROR);
+                if !err.exists() {
+                    // a crash (panic, signal) leaves no error.txt of its own
+                    let _ = crate::io::write_atomic(
+                        &err,
+                        format!("jamflow run exited with {status}; see job.log\n").as_bytes(),
+                    );
+                }
+                log(&format!(
+                    "job {} failed: {}",
+                    r.job.id,
+                    std::fs::read_to_string(&err)
+                        .unwrap_or_default()
+                        .lines()
+                        .next()
+                        .unwrap_or("")
+                ));
+                report.failed.push(r.job.id);
+            }
+        }
+    }
+    report_progress(&ProgressLine {
+        t0,
+        all: &all,
+        steps_start,
+        steps_total,
+        total_jobs,
+        finished: report.finished,
+        running: 0,
+        failed: report.failed.len(),
+        pending: 0,
+        quiet: params.quiet,
+    });
+    report.counts = Counts::of(
+        &workspace::jobs(ws)?
+            .iter()
+            .map(workspace::status)
+            .collect::<Vec<_>>(),
+    );
+    Ok(report)
+}
+
+fn spawn(jamflow: &Path, job: &Job) -> Result<Child> {
+    let log_path = job.dir.join(files::LOG);
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .map_err(|e| Error::io(&log_path, e))?;
+    let log2 = log.try_clone().map_err(|e| Error::io(&log_path, e))?;
+    Command::new(jamflow)
+        .arg("run")
+        .arg(&job.dir)
+        .stdin(Stdio::null())
+        .stdout(log)
+        .stderr(log2)
+        .spawn()
+        .map_err(|e| Error::io(jamflow, e))
+}
+
+fn steps_at(jobs: &[Job]) -> u64 {
+    jobs.iter()
+        .map(|j| {
+            let s = workspace::status(j);
+            s.steps_done.min(s.steps_total.unwrap_or(u64::MAX))
+        })
+        .sum()
+}
+
+struct ProgressLine<'a> {
+    t0: Instant,
+    all: &'a [Job],
+    steps_start: u64,
+    steps_total: u64,
+    total_jobs: usize,
+    finished: usize,
+    running: usize,
+    failed: usize,
+    pending: usize,
+    quiet: bool,
+}
+
+/// One progress line: jobs by state, steps over all jobs of this sweep, and an ETA from the
+/// rate of steps since the sweep began.
+fn report_progress(p: &ProgressLine) {
+    if p.quiet {
+        return;
+    }
+    let steps_now = steps_at(p.all);
+    let el = p.t0.elapsed().as_secs_f64();
+    let rate = steps_now.saturating_sub(p.steps_start) as f64 / el.max(1e-9);
+    let eta = if steps_now >= p.steps_total {
+        "0 s".to_string()
+    } else if rate > 0.0 {
+        format!(
+            "{:.0} s",
+            p.steps_total.saturating_sub(steps_now) as f64 / rate
+        )
+    } else {
+        "?".into()
+    };
+    eprintln!(
+        "[{el:.0} s] {} of {} done, {} running, {} failed, {} pending; steps {steps_now}/{}; ETA {eta}",
+        p.finished, p.total_jobs, p.running, p.failed, p.pending, p.steps_total
+    );
+}
