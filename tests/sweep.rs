@@ -1,0 +1,574 @@
+//! Sweeps: `jamflow sweep init | run | status | slurm`, `jamflow run DIR`, row's workflow,
+//! and `export-lammps` with the import of a real LAMMPS run.
+//!
+//! Every job is N = 64 with a few dozen AQS steps (about 10 ms a step), so the file runs in
+//! seconds. Tests that need an outside program (signac's Python, row, LAMMPS) print a note
+//! and return when it is missing.
+
+use assert_cmd::Command;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Output;
+use std::time::{Duration, Instant};
+
+fn jamflow(dir: &Path) -> Command {
+    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
+    c.current_dir(dir);
+    c
+}
+
+fn exe() -> PathBuf {
+    assert_cmd::cargo::cargo_bin("jamflow")
+}
+
+fn ok(dir: &Path, args: &[&str]) -> Output {
+    let out = jamflow(dir).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "`jamflow {}` failed ({:?})\nstderr: {}",
+        args.join(" "),
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn read(p: impl AsRef<Path>) -> String {
+    fs::read_to_string(p.as_ref()).unwrap_or_else(|e| panic!("{}: {e}", p.as_ref().display()))
+}
+
+const SPEC: &str = "[grid]
+protocol = \"aqs\"
+n = 64
+phi = [0.86, 0.9]
+seed = [1, 2]
+[base.aqs]
+steps = 30
+[base.output]
+checkpoint_every = 10
+dump_every = 0
+snapshot_every = 10
+";
+
+/// A workspace `ws` in `dir` made from `spec`.
+fn init(dir: &Path, spec: &str) -> PathBuf {
+    fs::write(dir.join("spec.toml"), spec).unwrap();
+    ok(dir, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
+    dir.join("ws")
+}
+
+fn job_dirs(ws: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = fs::read_dir(ws.join("workspace"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    v.sort();
+    v
+}
+
+fn status(dir: &Path) -> String {
+    String::from_utf8(ok(dir, &["sweep", "status", "ws"]).stdout).unwrap()
+}
+
+/// The ids of the jobs the status table shows in `state`.
+fn ids_in(table: &str, state: &str) -> Vec<String> {
+    table
+        .lines()
+        .skip(1)
+        .filter(|l| l.split_whitespace().nth(6) == Some(state))
+        .map(|l| l.split_whitespace().next().unwrap().to_string())
+        .collect()
+}
+
+// -------------------------------------------------------------------------------------------
+
+/// The same spec gives the same directories, byte for byte, and the ids are signac's: one
+/// pinned id computed by signac 2.4.1, and all of them re-checked by signac itself when a
+/// Python with signac is around (SIGNAC_PYTHON, else python3).
+#[test]
+fn init_is_stable_and_ids_are_signacs() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (wa, wb) = (init(a.path(), SPEC), init(b.path(), SPEC));
+    let names = |ws: &Path| -> Vec<String> {
+        job_dirs(ws)
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect()
+    };
+    assert_eq!(names(&wa).len(), 4);
+    assert_eq!(names(&wa), names(&wb));
+    for (x, y) in job_dirs(&wa).iter().zip(job_dirs(&wb)) {
+        for f in ["signac_statepoint.json", "run.toml"] {
+            assert_eq!(read(x.join(f)), read(y.join(f)), "{f}");
+        }
+    }
+    // signac 2.4.1: open_job({"protocol": "aqs", "n": 64, "phi": 0.86, "seed": 1}).id
+    let id = "6e99b0eeecdf7557ca3cda240713883b";
+    assert!(names(&wa).contains(&id.to_string()));
+    let sp: serde_json::Value = serde_json::from_str(&read(
+        wa.join("workspace").join(id).join("signac_statepoint.json"),
+    ))
+    .unwrap();
+    assert_eq!(
+        sp,
+        serde_json::json!({"protocol": "aqs", "n": 64, "phi": 0.86, "seed": 1})
+    );
+    let run: toml::Table =
+        toml::from_str(&read(wa.join("workspace").join(id).join("run.toml"))).unwrap();
+    assert_eq!(run["system"]["n"].as_integer(), Some(64));
+    assert_eq!(run["aqs"]["steps"].as_integer(), Some(30));
+
+    let py = std::env::var("SIGNAC_PYTHON").unwrap_or_else(|_| "python3".into());
+    let check = std::process::Command::new(&py)
+        .arg("-c")
+        .arg(
+            "import signac, sys\np = signac.get_project(sys.argv[1])\np.check()\n\
+             print(' '.join(sorted(j.id for j in p)))",
+        )
+        .arg(&wa)
+        .output();
+    match check {
+        Ok(o) if o.status.success() => {
+            let ids = String::from_utf8(o.stdout).unwrap();
+            assert_eq!(ids.trim(), names(&wa).join(" "), "signac's ids");
+            eprintln!("signac opened the workspace and re-hashed every state point");
+        }
+        _ => eprintln!("note: no Python with signac ({py}); only the pinned signac id was checked"),
+    }
+}
+
+/// Re-running init with more points adds only the new ones; a changed base spec for an
+/// existing point is refused (exit 2, naming the key) and changes nothing.
+#[test]
+fn reinit_adds_only_new_points() {
+    let d = tempfile::tempdir().unwrap();
+    let ws = init(d.path(), SPEC);
+    let before = job_dirs(&ws);
+    let marker = before[0].join("user-file");
+    fs::write(&marker, "kept").unwrap();
+    let mtime = fs::metadata(before[0].join("run.toml"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let more = SPEC.replace("seed = [1, 2]", "seed = [1, 2, 3]");
+    fs::write(d.path().join("spec.toml"), &more).unwrap();
+    let out = ok(
+        d.path(),
+        &["sweep", "init", "spec.toml", "--workspace", "ws"],
+    );
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(msg.contains("2 jobs created, 4 existing kept"), "{msg}");
+    let after = job_dirs(&ws);
+    assert_eq!(after.len(), 6);
+    assert!(before.iter().all(|p| after.contains(p)));
+    assert_eq!(read(&marker), "kept");
+    assert_eq!(
+        fs::metadata(before[0].join("run.toml"))
+            .unwrap()
+            .modified()
+            .unwrap(),
+        mtime
+    );
+
+    fs::write(
+        d.path().join("spec.toml"),
+        more.replace("steps = 30", "steps = 31"),
+    )
+    .unwrap();
+    let out = jamflow(d.path())
+        .args(["sweep", "init", "spec.toml", "--workspace", "ws"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("aqs.steps") && err.contains("one state point is one run"),
+        "{err}"
+    );
+    assert_eq!(job_dirs(&ws), after);
+}
+
+/// A job killed (SIGKILL) after a checkpoint resumes with `jamflow run DIR` and ends with the
+/// same observables, bit for bit, as an uninterrupted run of the same job.
+#[test]
+fn run_resumes_after_sigkill() {
+    let spec = SPEC
+        .replace("phi = [0.86, 0.9]", "phi = 0.9")
+        .replace("seed = [1, 2]", "seed = 1")
+        .replace("steps = 30", "steps = 400");
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (wa, wb) = (init(a.path(), &spec), init(b.path(), &spec));
+    let (ja, jb) = (job_dirs(&wa).remove(0), job_dirs(&wb).remove(0));
+    ok(b.path(), &["run", jb.to_str().unwrap(), "--quiet"]);
+
+    let mut killed = false;
+    for _attempt in 0..3 {
+        let mut child = std::process::Command::new(exe())
+            .args(["run", ja.to_str().unwrap(), "--quiet"])
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        let obs = ja.join("observables.csv");
+        while t0.elapsed() < Duration::from_secs(60) {
+            let rows = fs::read_to_string(&obs).map_or(0, |t| t.lines().count());
+            if rows > 50 || child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap(); // SIGKILL
+            child.wait().unwrap();
+            killed = true;
+            break;
+        }
+        // finished before the kill: start over
+        fs::remove_file(ja.join("done.json")).unwrap();
+        fs::remove_file(ja.join("checkpoint.bin")).unwrap();
+    }
+    assert!(killed, "the job always finished before it could be killed");
+    assert!(!ja.join("done.json").exists());
+    let t = status(a.path());
+    assert_eq!(
+        ids_in(&t, "pending").len(),
+        1,
+        "a killed job is pending again:\n{t}"
+    );
+    ok(a.path(), &["run", ja.to_str().unwrap(), "--quiet"]);
+    let done: serde_json::Value = serde_json::from_str(&read(ja.join("done.json"))).unwrap();
+    assert_eq!(done["resumed"], true);
+    assert_eq!(done["steps"], 400);
+    for f in [
+        "observables.csv",
+        "events.csv",
+        "final.data",
+        "snapshots/index.csv",
+    ] {
+        assert!(
+            read(ja.join(f)) == read(jb.join(f)),
+            "{f} differs after the resume"
+        );
+    }
+    // a done job is left alone
+    let out = ok(a.path(), &["run", ja.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("done already"));
+}
+
+/// One job with a broken run.toml fails (error.txt, sweep exit 1); the others finish;
+/// status counts 3 done and 1 failed; a second sweep leaves the failed job alone unless
+/// --retry-failed.
+#[test]
+fn failing_job_leaves_the_others_done() {
+    let d = tempfile::tempdir().unwrap();
+    let ws = init(d.path(), SPEC);
+    let bad = job_dirs(&ws)[1].clone();
+    let orig = read(bad.join("run.toml"));
+    fs::write(bad.join("run.toml"), "[aqs]\nsteps = \"many\"\n").unwrap();
+    let out = jamflow(d.path())
+        .args(["sweep", "run", "ws", "--jobs", "2"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("1 jobs failed") && err.contains("ETA"),
+        "{err}"
+    );
+    let e = read(bad.join("error.txt"));
+    assert!(e.contains("run.toml") && e.contains("steps"), "{e}");
+    let t = status(d.path());
+    assert!(
+        t.contains("4 jobs: 3 done, 0 running, 1 failed, 0 pending"),
+        "{t}"
+    );
+    let bad_id = bad.file_name().unwrap().to_string_lossy().into_owned();
+    assert_eq!(ids_in(&t, "failed"), vec![bad_id]);
+    for j in job_dirs(&ws).iter().filter(|j| **j != bad) {
+        assert!(j.join("done.json").exists());
+        assert_eq!(read(j.join("observables.csv")).lines().count(), 32); // header, 0..=30
+    }
+    // nothing to run: the failed job is left alone
+    let out = ok(d.path(), &["sweep", "run", "ws"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("0 jobs to run"));
+    // fixed, and retried
+    fs::write(bad.join("run.toml"), orig).unwrap();
+    ok(
+        d.path(),
+        &["sweep", "run", "ws", "--retry-failed", "--quiet"],
+    );
+    assert!(status(d.path()).contains("4 jobs: 4 done, 0 running, 0 failed, 0 pending"));
+    assert!(!bad.join("error.txt").exists());
+}
+
+/// Status tells the four states apart: a lock held by this process is "running" (and
+/// `jamflow run` refuses that job), error.txt is "failed", done.json is "done".
+#[test]
+fn status_counts_every_state() {
+    let d = tempfile::tempdir().unwrap();
+    let ws = init(d.path(), SPEC);
+    let j = job_dirs(&ws);
+    ok(d.path(), &["run", j[0].to_str().unwrap(), "--quiet"]);
+    fs::write(j[1].join("run.toml"), "[md]\n[aqs]\n").unwrap();
+    let out = jamflow(d.path())
+        .args(["run", j[1].to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let lock = fs::File::create(j[2].join("job.lock")).unwrap();
+    lock.lock().unwrap();
+    let t = status(d.path());
+    assert!(
+        t.contains("4 jobs: 1 done, 1 running, 1 failed, 1 pending"),
+        "{t}"
+    );
+    assert!(t.contains("30/30") && t.contains("0/30"), "{t}");
+    let out = jamflow(d.path())
+        .args(["run", j[2].to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("holds job.lock"));
+    drop(lock);
+    assert!(status(d.path()).contains("1 done, 0 running, 1 failed, 2 pending"));
+}
+
+/// The Slurm script passes `bash -n`, has one array task per pending job, and task k runs
+/// `jamflow run` on the k-th pending job.
+#[test]
+fn slurm_script_has_one_task_per_pending_job() {
+    let d = tempfile::tempdir().unwrap();
+    let ws = init(d.path(), SPEC);
+    ok(
+        d.path(),
+        &["run", job_dirs(&ws)[0].to_str().unwrap(), "--quiet"],
+    );
+    ok(
+        d.path(),
+        &[
+            "sweep",
+            "slurm",
+            "ws",
+            "--time",
+            "01:00:00",
+            "--max-running",
+            "2",
+        ],
+    );
+    let script = ws.join("sweep.sbatch");
+    let text = read(&script);
+    let n = std::process::Command::new("bash")
+        .arg("-n")
+        .arg(&script)
+        .status()
+        .unwrap();
+    assert!(n.success(), "bash -n failed on\n{text}");
+    assert!(text.contains("#SBATCH --array=0-2%2\n"), "{text}");
+    assert!(text.contains("#SBATCH --time=01:00:00\n"));
+    let pending = ids_in(&status(d.path()), "pending");
+    assert_eq!(pending.len(), 3);
+    for id in &pending {
+        assert_eq!(text.matches(id.as_str()).count(), 1, "{id}");
+    }
+    for (k, id) in pending.iter().enumerate() {
+        let o = std::process::Command::new("bash")
+            .arg(&script)
+            .env("JAMFLOW", "echo")
+            .env("SLURM_ARRAY_TASK_ID", k.to_string())
+            .output()
+            .unwrap();
+        let line = String::from_utf8(o.stdout).unwrap();
+        assert!(
+            line.starts_with("run /") && line.trim_end().ends_with(&format!("/workspace/{id}")),
+            "{line}"
+        );
+    }
+    let out = jamflow(d.path())
+        .args(["sweep", "slurm", "ws", "--time", "1h; rm -rf /"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
+
+/// row reads the generated workflow.toml and the state points: it lists every directory
+/// with its value, its dry-run script runs `jamflow run workspace/<id>`, and a finished job
+/// (done.json) counts as completed. Skipped when `row` is not on PATH (ROW overrides).
+#[test]
+fn row_reads_the_workflow() {
+    let row = std::env::var("ROW").unwrap_or_else(|_| "row".into());
+    if std::process::Command::new(&row)
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("note: row not found ({row}); `cargo install row` to run this test");
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let ws = init(d.path(), SPEC);
+    let j = job_dirs(&ws);
+    ok(d.path(), &["run", j[0].to_str().unwrap(), "--quiet"]);
+    let rowc = |args: &[&str]| {
+        let o = std::process::Command::new(&row)
+            .args(args)
+            .args(["--no-progress", "--color", "never"])
+            .current_dir(&ws)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "row {args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let s = rowc(&["show", "status"]);
+    let line = s.lines().find(|l| l.starts_with("run ")).expect(&s);
+    let nums: Vec<&str> = line.split_whitespace().collect();
+    assert_eq!(
+        &nums[1..4],
+        &["1", "0", "3"],
+        "completed, submitted, eligible:\n{s}"
+    );
+    let dirs = rowc(&["show", "directories", "--action", "run", "--value", "/phi"]);
+    for p in &j {
+        assert!(
+            dirs.contains(p.file_name().unwrap().to_str().unwrap()),
+            "{dirs}"
+        );
+    }
+    assert!(dirs.contains("0.86") && dirs.contains("0.9"), "{dirs}");
+    let script = rowc(&["submit", "--dry-run", "--cluster", "none"]);
+    assert!(script.contains(" run workspace/$directory"), "{script}");
+    for p in &j[1..] {
+        assert!(
+            script.contains(p.file_name().unwrap().to_str().unwrap()),
+            "{script}"
+        );
+    }
+    assert!(!script.contains(j[0].file_name().unwrap().to_str().unwrap()));
+}
+
+/// MD grids are designed in (strain rates, the state point key) but their runs are wired with
+/// protocol::md: until then init refuses them with a clear message and writes nothing.
+#[test]
+fn md_grids_wait_for_the_md_protocol() {
+    let d = tempfile::tempdir().unwrap();
+    let spec = SPEC.replace(
+        "protocol = \"aqs\"",
+        "protocol = [\"aqs\", \"md\"]\nstrain_rate = [1e-4]",
+    );
+    fs::write(d.path().join("spec.toml"), spec).unwrap();
+    let out = jamflow(d.path())
+        .args(["sweep", "init", "spec.toml", "--workspace", "ws"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("md protocol not yet wired"), "{err}");
+    assert!(!d.path().join("ws").exists());
+}
+
+/// export-lammps writes a job directory that LAMMPS runs as is; the import converts its CSV
+/// to jamflow's observables.csv and events.csv. Checked: sigma = -pxy row by row (exact: a
+/// sign flip), the cumulative strain (exact), jamflow's own stress of LAMMPS's final.data
+/// against the last imported row (1e-9 of the pressure: write_data re-wraps the discs, which
+/// moves some by an ulp, so the two agree to ~1e-14, far inside), and the events against
+/// jamflow's rule.
+#[test]
+fn lammps_export_runs_and_imports() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let lmp = root.join(".venv/bin/lmp");
+    if !lmp.exists() {
+        eprintln!("note: {} missing; LAMMPS import not tested", lmp.display());
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    ok(
+        d.path(),
+        &[
+            "export-lammps",
+            "--n",
+            "64",
+            "--phi",
+            "0.9",
+            "--seed",
+            "3",
+            "--steps",
+            "100",
+            "--dgamma",
+            "1e-3",
+            "--out",
+            "lx",
+        ],
+    );
+    let lx = d.path().join("lx");
+    let o = std::process::Command::new(&lmp)
+        .args(["-in", "job.in", "-screen", "none"])
+        .current_dir(&lx)
+        .env("LD_LIBRARY_PATH", root.join(".venv/lib"))
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "lmp: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let r = jamflow::io::lammps::import_lammps_run(&lx).unwrap();
+    assert_eq!(r.rows, 101);
+    let csv = read(lx.join("aqs.csv"));
+    let obs = read(lx.join("observables.csv"));
+    let head: Vec<&str> = obs.lines().next().unwrap().split(',').collect();
+    assert_eq!(head.join(","), jamflow::protocol::aqs::OBSERVABLES_HEADER);
+    let rows: Vec<Vec<f64>> = obs
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let lrows: Vec<Vec<String>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    for (k, (a, l)) in rows.iter().zip(&lrows).enumerate() {
+        assert_eq!(a[0], k as f64);
+        assert_eq!(a[1], l[1].parse::<f64>().unwrap(), "strain");
+        assert_eq!(a[4], -l[10].parse::<f64>().unwrap(), "sigma = -pxy");
+        assert_eq!(a[2], l[2].parse::<f64>().unwrap(), "energy");
+        assert_eq!(a[14] == 1.0, l[12] == "force tolerance", "converged");
+    }
+    // the events follow jamflow's rule on the imported series
+    let ev = read(lx.join("events.csv"));
+    let steps: Vec<usize> = ev
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    let want: Vec<usize> = (1..rows.len())
+        .filter(|&k| {
+            jamflow::analysis::branches::is_event(
+                rows[k - 1][4],
+                rows[k - 1][2],
+                rows[k][4],
+                rows[k][2],
+                1e-9,
+            )
+        })
+        .collect();
+    assert_eq!(steps, want);
+    assert_eq!(r.events, want.len());
+    assert!(
+        !want.is_empty(),
+        "100 steps of 1e-3 at phi = 0.9 have plastic events"
+    );
+    // jamflow's own evaluation of LAMMPS's final configuration: the signs agree
+    let out = ok(&lx, &["eval", "final.data", "--json"]);
+    let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let last = rows.last().unwrap();
+    let sigma = e["shear_stress"].as_f64().unwrap();
+    assert!(
+        (sigma - last[4]).abs() <= 1e-9 * last[3].abs(),
+        "{sigma} vs {}",
+        last[4]
+    );
+    assert!((e["pressure"].as_f64().unwrap() - last[3]).abs() <= 1e-9 * last[3].abs());
+}
