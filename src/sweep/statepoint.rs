@@ -103,9 +103,10 @@ fn write_string(s: &mut String, t: &str) {
     s.push('"');
 }
 
-/// Python's `repr(float)`: the shortest digits that read back to the same bits (Rust's
-/// formatting finds the same shortest, closest digits), fixed notation for
-/// 1e-4 <= |x| < 1e16 with at least one decimal (`1.0`), else `d.ddde[+-]XX`.
+/// Python's `repr(float)`: the shortest digits that read back to the same bits, ties
+/// between two shortest candidates broken to the even last digit (as Python's dtoa does;
+/// Rust's formatting rounds them up), fixed notation for 1e-4 <= |x| < 1e16 with at least
+/// one decimal (`1.0`), else `d.ddde[+-]XX`.
 pub fn python_float_repr(x: f64) -> Result<String> {
     if !x.is_finite() {
         return Err(Error::invalid(
@@ -114,18 +115,69 @@ pub fn python_float_repr(x: f64) -> Result<String> {
             "JSON has no NaN or infinity",
         ));
     }
-    let sci = format!("{x:e}");
-    let (mant, exp) = sci.split_once('e').expect("{:e} has an exponent");
-    let exp: i32 = exp.parse().expect("{:e} exponent is an integer");
-    if x != 0.0 && !(-4..16).contains(&exp) {
-        let sign = if exp < 0 { '-' } else { '+' };
-        return Ok(format!("{mant}e{sign}{:02}", exp.abs()));
+    let sign = if x.is_sign_negative() { "-" } else { "" };
+    if x == 0.0 {
+        return Ok(format!("{sign}0.0"));
     }
-    let mut f = format!("{x}");
-    if !f.contains('.') {
-        f.push_str(".0");
+    let (digits, exp) = shortest_digits(x.abs());
+    if !(-4..16).contains(&exp) {
+        let (head, tail) = digits.split_at(1);
+        let dot = if tail.is_empty() { "" } else { "." };
+        let es = if exp < 0 { '-' } else { '+' };
+        return Ok(format!("{sign}{head}{dot}{tail}e{es}{:02}", exp.abs()));
     }
-    Ok(f)
+    let n = digits.len() as i32;
+    let body = if exp >= 0 {
+        let int_len = (exp + 1) as usize;
+        if n <= exp + 1 {
+            format!("{digits}{}.0", "0".repeat(int_len - digits.len()))
+        } else {
+            format!("{}.{}", &digits[..int_len], &digits[int_len..])
+        }
+    } else {
+        format!("0.{}{digits}", "0".repeat((-exp - 1) as usize))
+    };
+    Ok(format!("{sign}{body}"))
+}
+
+/// The shortest round-trip digits of `x > 0` and the decimal exponent of the first.
+fn shortest_digits(x: f64) -> (String, i32) {
+    let split = |t: &str| -> (String, i32) {
+        let (m, e) = t.split_once('e').expect("{:e} has an exponent");
+        (m.replace('.', ""), e.parse().expect("an integer exponent"))
+    };
+    let (d, e) = split(&format!("{x:e}"));
+    // a tie: x lies exactly halfway between two shortest candidates (its exact expansion
+    // is those digits and a 5); Python takes the even one
+    let n = d.len();
+    let (exact, ee) = split(&format!("{x:.800e}"));
+    if ee == e && exact.as_bytes()[n] == b'5' && exact[n + 1..].bytes().all(|b| b == b'0') {
+        let lower = exact[..n].to_string();
+        let upper = increment(&lower);
+        for c in [lower, upper] {
+            let even = (c.as_bytes()[c.len() - 1] - b'0') % 2 == 0;
+            let back = format!("{}.{}e{e}", &c[..1], &c[1..]).parse::<f64>();
+            if even && c.len() == n && back == Ok(x) {
+                return (c.trim_end_matches('0').to_string().max("0".into()), e);
+            }
+        }
+    }
+    (d, e)
+}
+
+/// The decimal digit string `d` plus one in its last place (same length unless it carries
+/// out, which the caller rejects).
+fn increment(d: &str) -> String {
+    let mut b = d.as_bytes().to_vec();
+    for i in (0..b.len()).rev() {
+        if b[i] == b'9' {
+            b[i] = b'0';
+        } else {
+            b[i] += 1;
+            return String::from_utf8(b).expect("ascii digits");
+        }
+    }
+    format!("1{}", String::from_utf8(b).expect("ascii digits"))
 }
 
 #[cfg(test)]
@@ -183,6 +235,12 @@ mod tests {
             (1.5e-300, "1.5e-300"),
             (0.1 + 0.2, "0.30000000000000004"),
             (-2.5e100, "-2.5e+100"),
+            // exact ties x = ...25 / ...125 between two shortest candidates: Python's even one
+            (1754851680156310.25, "1754851680156310.2"),
+            (88616157324344.125, "88616157324344.12"),
+            (-110867822865415.625, "-110867822865415.62"),
+            (123.0, "123.0"),
+            (1e15, "1000000000000000.0"),
         ] {
             assert_eq!(python_float_repr(x).unwrap(), t);
         }
