@@ -155,7 +155,7 @@ fn shortest_digits(x: f64) -> (String, i32) {
         let lower = exact[..n].to_string();
         let upper = increment(&lower);
         for c in [lower, upper] {
-            let even = (c.as_bytes()[c.len() - 1] - b'0') % 2 == 0;
+            let even = (c.as_bytes()[c.len() - 1] - b'0').is_multiple_of(2);
             let back = format!("{}.{}e{e}", &c[..1], &c[1..]).parse::<f64>();
             if even && c.len() == n && back == Ok(x) {
                 return (c.trim_end_matches('0').to_string().max("0".into()), e);
@@ -236,9 +236,9 @@ mod tests {
             (0.1 + 0.2, "0.30000000000000004"),
             (-2.5e100, "-2.5e+100"),
             // exact ties x = ...25 / ...125 between two shortest candidates: Python's even one
-            (1754851680156310.25, "1754851680156310.2"),
-            (88616157324344.125, "88616157324344.12"),
-            (-110867822865415.625, "-110867822865415.62"),
+            (1754851680156310.0 + 0.25, "1754851680156310.2"),
+            (88616157324344.0 + 0.125, "88616157324344.12"),
+            (-110867822865415.0 - 0.625, "-110867822865415.62"),
             (123.0, "123.0"),
             (1e15, "1000000000000000.0"),
         ] {
