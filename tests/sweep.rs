@@ -572,3 +572,44 @@ fn lammps_export_runs_and_imports() {
     );
     assert!((e["pressure"].as_f64().unwrap() - last[3]).abs() <= 1e-9 * last[3].abs());
 }
+
+/// A sweep killed as a whole (SIGKILL to its process group: the sweep and its running
+/// jobs) resumes cleanly: the next `sweep run` finishes every job, resuming the killed ones
+/// from their checkpoints.
+#[test]
+fn killed_sweep_resumes() {
+    use std::os::unix::process::CommandExt;
+    let d = tempfile::tempdir().unwrap();
+    let ws = init(d.path(), &SPEC.replace("steps = 30", "steps = 300"));
+    let mut sweep = std::process::Command::new(exe())
+        .args(["sweep", "run", "ws", "--jobs", "2", "--quiet"])
+        .current_dir(d.path())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let started = |j: &PathBuf| {
+        j.join("checkpoint.bin").exists()
+            && fs::read_to_string(j.join("observables.csv")).is_ok_and(|t| t.lines().count() > 30)
+    };
+    while t0.elapsed() < Duration::from_secs(60) && !job_dirs(&ws).iter().any(started) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let pgid = sweep.id().to_string();
+    std::process::Command::new("kill")
+        .args(["-KILL", "--", &format!("-{pgid}")])
+        .status()
+        .unwrap();
+    sweep.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(100)); // the group's children die too
+    let t = status(d.path());
+    assert!(ids_in(&t, "done").len() < 4, "killed too late:\n{t}");
+    assert!(ids_in(&t, "running").is_empty(), "{t}");
+    ok(d.path(), &["sweep", "run", "ws", "--jobs", "2", "--quiet"]);
+    assert!(status(d.path()).contains("4 jobs: 4 done"));
+    let resumed = job_dirs(&ws)
+        .iter()
+        .filter(|j| read(j.join("done.json")).contains("\"resumed\": true"))
+        .count();
+    assert!(resumed >= 1, "no job resumed from its checkpoint");
+}
