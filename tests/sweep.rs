@@ -601,7 +601,12 @@ fn killed_sweep_resumes() {
         .status()
         .unwrap();
     sweep.wait().unwrap();
-    std::thread::sleep(Duration::from_millis(100)); // the group's children die too
+    // the group's children die too, and the kernel drops their locks as they go
+    let t1 = Instant::now();
+    while !ids_in(&status(d.path()), "running").is_empty() && t1.elapsed() < Duration::from_secs(10)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let t = status(d.path());
     assert!(ids_in(&t, "done").len() < 4, "killed too late:\n{t}");
     assert!(ids_in(&t, "running").is_empty(), "{t}");
