@@ -533,4 +533,42 @@ mod tests {
         let e = parse_data(&PathBuf::from("bad.data"), &lines.join("\n")).unwrap_err();
         assert!(e.to_string().contains("ends after"), "{e}");
     }
+
+    #[test]
+    fn lammps_csv_imports_with_jamflow_signs_and_names_bad_lines() {
+        let d = tempfile::tempdir().unwrap();
+        let spec = crate::io::spec::AqsSpec::default();
+        std::fs::write(d.path().join("run.toml"), spec.to_toml()).unwrap();
+        let head = "step,strain,energy,pressure,shear_stress,pxx,pyy,iterations,force_evals,fnorm,pxy,xy,stop,contacts,z,z_nr,rattlers";
+        // step 2 drops sigma by 1e-3 and E: an event; step 1 is elastic
+        let rows = [
+            "0,0,1.0,0.1,0.002,0.1,0.1,10,20,1e-13,-0.002,0,force tolerance,100,3.125,3.125,0",
+            "1,5.0000000000000002e-05,1.1,0.1,0.003,0.1,0.1,10,20,1e-13,-0.003,0.4,force tolerance,100,3.125,3.125,0",
+            "2,0.0001,1.05,0.1,0.002,0.1,0.1,10,20,2e-12,-0.002,0.4,max iterations,100,3.125,3.125,0",
+        ];
+        let csv = format!("{head}\n{}\n", rows.join("\n"));
+        std::fs::write(d.path().join(export_files::CSV), &csv).unwrap();
+        let r = import_lammps_run(d.path()).unwrap();
+        assert_eq!(r, ImportSummary { rows: 3, events: 1 });
+        let obs = std::fs::read_to_string(d.path().join("observables.csv")).unwrap();
+        let l: Vec<&str> = obs.lines().collect();
+        assert_eq!(l[0], crate::protocol::aqs::OBSERVABLES_HEADER);
+        assert_eq!(
+            l[2],
+            "1,5e-5,1.1,0.1,0.003,0.1,0.1,100,3.125,3.125,0,10,20,1e-13,1"
+        );
+        assert!(l[3].ends_with(",2e-12,0"), "{}", l[3]);
+        let ev = std::fs::read_to_string(d.path().join("events.csv")).unwrap();
+        assert_eq!(
+            ev.lines().nth(1),
+            Some("2,0.0001,0.001,0.050000000000000044,")
+        );
+        std::fs::write(
+            d.path().join(export_files::CSV),
+            csv.replace(",1.05,", ",x,"),
+        )
+        .unwrap();
+        let e = import_lammps_run(d.path()).unwrap_err().to_string();
+        assert!(e.contains("aqs.csv:4") && e.contains("energy"), "{e}");
+    }
 }
