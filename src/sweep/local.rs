@@ -144,6 +144,9 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
             changed = true;
             if status.success() {
                 report.finished += 1;
+            } else if super::job::is_running(&r.job.dir) {
+                // another process took the job between the scan and the spawn
+                report.running_elsewhere += 1;
             } else {
                 let err = r.job.dir.join(files::ERROR);
                 if !err.exists() {
