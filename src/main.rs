@@ -26,6 +26,8 @@ enum Command {
     Aqs(AqsArgs),
     /// Energy, stress and contacts of one configuration, without minimizing (LAMMPS `run 0`).
     Eval(EvalArgs),
+    /// Dynamical susceptibility chi4(a, gamma) of run directories (paper Eqs. 6-7).
+    Chi4(Chi4Args),
 }
 
 #[derive(Args)]
@@ -119,12 +121,55 @@ struct EvalArgs {
     rattlers: Option<PathBuf>,
 }
 
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct Chi4Args {
+    /// Run directories (snapshots/ with unwrapped positions, or an in-run chi4.json).
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// Write one result averaged over all runs into this directory (default: one result
+    /// per run, into each run directory).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Where the sums come from.
+    #[arg(long, value_enum, default_value_t = jamflow::analysis::chi4::Chi4Input::Auto)]
+    source: jamflow::analysis::chi4::Chi4Input,
+    /// Skip window origins below this cumulative strain (default 0).
+    #[arg(long, allow_hyphen_values = true)]
+    transient: Option<f64>,
+    /// Smallest probing length a, in d [default 1e-3].
+    #[arg(long, allow_hyphen_values = true)]
+    a_min: Option<f64>,
+    /// Largest probing length a, in d [default 1].
+    #[arg(long, allow_hyphen_values = true)]
+    a_max: Option<f64>,
+    /// Number of log-spaced a [default 31].
+    #[arg(long)]
+    na: Option<usize>,
+    /// Shortest strain window [default 5e-5].
+    #[arg(long, allow_hyphen_values = true)]
+    gamma_min: Option<f64>,
+    /// Longest strain window [default 2e-2].
+    #[arg(long, allow_hyphen_values = true)]
+    gamma_max: Option<f64>,
+    /// Number of log-spaced windows [default 25].
+    #[arg(long)]
+    ngamma: Option<usize>,
+    /// Mean elastic branch length, instead of the one from observables.csv and events.csv.
+    #[arg(long, allow_hyphen_values = true)]
+    dgamma_avg: Option<f64>,
+    /// Box side L in d, instead of the one from initial.data.
+    #[arg(long, allow_hyphen_values = true)]
+    box_length: Option<f64>,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Prepare(a) => prepare(a),
         Command::Aqs(a) => aqs(a),
         Command::Eval(a) => eval(a),
+        Command::Chi4(a) => chi4(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -239,6 +284,66 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
         let v = serde_json::to_value(&r.summary)?;
         for (k, x) in v.as_object().into_iter().flatten() {
             println!("{k:>14} {x}");
+        }
+    }
+    Ok(())
+}
+
+fn chi4(a: Chi4Args) -> anyhow::Result<()> {
+    use jamflow::analysis::chi4::{analyze_run, analyze_runs, Chi4Options, Chi4Result};
+    let mut p = jamflow::analysis::chi4::Chi4Params::default();
+    a.transient.inspect(|&v| p.transient = v);
+    a.a_min.inspect(|&v| p.a_min = v);
+    a.a_max.inspect(|&v| p.a_max = v);
+    a.na.inspect(|&v| p.na = v);
+    a.gamma_min.inspect(|&v| p.gamma_min = v);
+    a.gamma_max.inspect(|&v| p.gamma_max = v);
+    a.ngamma.inspect(|&v| p.ngamma = v);
+    p.validate("--")?;
+    for (name, v) in [
+        ("--dgamma-avg", a.dgamma_avg),
+        ("--box-length", a.box_length),
+    ] {
+        if let Some(x) = v.filter(|x| !(x.is_finite() && *x > 0.0)) {
+            return Err(jamflow::Error::invalid(name, x, "must be positive").into());
+        }
+    }
+    let opts = Chi4Options {
+        params: p,
+        transient_set: a.transient.is_some(),
+        input: a.source,
+        dgamma_avg: a.dgamma_avg,
+        box_length: a.box_length,
+    };
+    let show = |where_: &std::path::Path, r: &Chi4Result| {
+        match &r.peak {
+            Some(k) => eprintln!(
+                "{}: N={} {} windows; max chi4 h={:.4} (h/N={:.3e}) at gamma={:.3e}, a*={:.3e}; xi/L={}",
+                where_.display(),
+                r.sums.n,
+                r.windows.len(),
+                k.h,
+                k.h_over_n,
+                k.gamma,
+                k.a,
+                k.xi_over_l.map_or("?".into(), |x| format!("{x:.3}"))
+            ),
+            None => eprintln!("{}: no complete window", where_.display()),
+        }
+    };
+    match &a.out {
+        Some(out) => {
+            let r = analyze_runs(&a.runs, &opts)?;
+            std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+            r.write(out)?;
+            show(out, &r);
+        }
+        None => {
+            for dir in &a.runs {
+                let r = analyze_run(dir, &opts)?;
+                r.write(dir)?;
+                show(dir, &r);
+            }
         }
     }
     Ok(())

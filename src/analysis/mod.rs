@@ -3,4 +3,6 @@
 //! here touches the engine.
 
 pub mod branches;
+pub mod chi4;
+pub mod d2min;
 pub mod stats;

@@ -1,6 +1,8 @@
 //! The AQS run spec (`run.toml`): every parameter of a run, with defaults. Command-line flags
 //! override it; the fully resolved spec is written into the run directory.
 
+use crate::analysis::chi4::Chi4Params;
+use crate::analysis::d2min::EventDumpParams;
 use crate::error::{Error, Result};
 use crate::minimize::MinimizeParams;
 use crate::neighbor::NeighborParams;
@@ -56,6 +58,12 @@ pub struct AqsSpec {
     /// Output intervals.
     #[serde(default)]
     pub output: OutputParams,
+    /// chi4 accumulated during the run (off by default).
+    #[serde(default)]
+    pub chi4: Chi4Params,
+    /// The per-event dump with non-affine displacements and D2min.
+    #[serde(default)]
+    pub event_dump: EventDumpParams,
 }
 
 fn version() -> String {
@@ -72,6 +80,8 @@ impl Default for AqsSpec {
             minimize: MinimizeParams::default(),
             neighbor: NeighborParams::default(),
             output: OutputParams::default(),
+            chi4: Chi4Params::default(),
+            event_dump: EventDumpParams::default(),
         }
     }
 }
@@ -103,6 +113,8 @@ impl AqsSpec {
         }
         self.aqs.validate("aqs.")?;
         self.minimize.validate("minimize.")?;
+        self.chi4.validate("chi4.")?;
+        self.event_dump.validate("event_dump.")?;
         let skin = self.neighbor.skin;
         if !(skin.is_finite() && skin > 0.0) {
             return Err(Error::invalid("neighbor.skin", skin, "must be positive"));

@@ -1,11 +1,13 @@
 //! Athermal quasistatic shear: affine step, minimize, sample; a plain loop that writes a run
 //! directory, checkpoints, and resumes to the same bits.
 
+use crate::analysis::chi4::{dgamma_avg_of_run, Chi4Accumulator, Chi4Source};
+use crate::analysis::d2min::{d2min, nonaffine_displacements, Lattice};
 use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
 use crate::force::Stress;
 use crate::io::checkpoint;
-use crate::io::lammps::{dump_frame, read_data, write_data};
+use crate::io::lammps::{dump_frame, dump_frame_with_columns, read_data, write_data};
 use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
 use crate::io::spec::AqsSpec;
 use crate::io::{fmt_f64, write_atomic, Progress};
@@ -314,6 +316,10 @@ struct AqsCheckpoint {
     /// Lengths of observables.csv, events.csv, snapshots/index.csv and trajectory.lammpstrj.
     lengths: [u64; 4],
     unconverged: u64,
+    /// Length of events.lammpstrj (0 when the event dump is off).
+    event_dump_len: u64,
+    /// The in-run chi4 sums and ring buffer.
+    chi4: Option<Chi4Accumulator>,
 }
 
 /// Files of a run directory.
@@ -328,6 +334,8 @@ pub mod files {
     pub const SNAPSHOT_INDEX: &str = "snapshots/index.csv";
     /// LAMMPS dump trajectory.
     pub const DUMP: &str = "trajectory.lammpstrj";
+    /// One LAMMPS dump frame per plastic event, with non-affine displacements and D2min.
+    pub const EVENT_DUMP: &str = "events.lammpstrj";
     /// The checkpoint.
     pub const CHECKPOINT: &str = "checkpoint.bin";
     /// The starting minimum.
@@ -354,10 +362,15 @@ struct Outputs {
     events: AppendFile,
     index: AppendFile,
     dump: AppendFile,
+    event_dump: Option<AppendFile>,
+    chi4: Option<Chi4Accumulator>,
 }
 
 impl Outputs {
     fn sync(&mut self) -> Result<[u64; 4]> {
+        if let Some(e) = &mut self.event_dump {
+            e.sync()?;
+        }
         Ok([
             self.observables.sync()?,
             self.events.sync()?,
@@ -377,6 +390,17 @@ pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summa
     create_run_dir(dir, force)?;
     std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
     write_atomic(&dir.join(files::SPEC), spec.to_toml().as_bytes())?;
+    if spec.event_dump.enabled {
+        // the tilt leaves the box width between L and L / sqrt(1.25)
+        let half = 0.5 * state.cell.lx.min(state.cell.ly) / 1.25f64.sqrt();
+        if spec.event_dump.d2min_cutoff >= half {
+            return Err(Error::invalid(
+                "event_dump.d2min_cutoff",
+                spec.event_dump.d2min_cutoff,
+                &format!("must stay below half the sheared box width ({half:.3} d) for one minimum image per pair; lower it or set event_dump.enabled = false"),
+            ));
+        }
+    }
     let sys = System::new(state, Harmonic::default(), spec.neighbor);
     let mut aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
     write_data(&dir.join(files::INITIAL), &aqs.sys.state)?;
@@ -385,10 +409,20 @@ pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summa
         events: AppendFile::create(&dir.join(files::EVENTS), Some(EVENTS_HEADER))?,
         index: AppendFile::create(&dir.join(files::SNAPSHOT_INDEX), Some("step,strain,file"))?,
         dump: AppendFile::create(&dir.join(files::DUMP), None)?,
+        event_dump: spec
+            .event_dump
+            .enabled
+            .then(|| AppendFile::create(&dir.join(files::EVENT_DUMP), None))
+            .transpose()?,
+        chi4: spec
+            .chi4
+            .enabled
+            .then(|| Chi4Accumulator::new(aqs.sys.state.len(), &spec.chi4, spec.aqs.dgamma))
+            .transpose()?,
     };
     let unconverged = u64::from(!aqs.last.converged);
     write_outputs(spec, dir, &aqs, &mut out, None)?;
-    checkpoint_now(dir, &mut aqs, &mut out, unconverged)?;
+    checkpoint_now(spec, dir, &mut aqs, &mut out, unconverged)?;
     drive(spec, dir, aqs, out, unconverged, quiet)
 }
 
@@ -411,6 +445,12 @@ pub fn resume(dir: &Path, quiet: bool) -> Result<Summary> {
         events: AppendFile::reopen(&dir.join(files::EVENTS), ck.lengths[1])?,
         index: AppendFile::reopen(&dir.join(files::SNAPSHOT_INDEX), ck.lengths[2])?,
         dump: AppendFile::reopen(&dir.join(files::DUMP), ck.lengths[3])?,
+        event_dump: spec
+            .event_dump
+            .enabled
+            .then(|| AppendFile::reopen(&dir.join(files::EVENT_DUMP), ck.event_dump_len))
+            .transpose()?,
+        chi4: ck.chi4,
     };
     let sys = System::from_parts(ck.state, ck.neighbors, Harmonic::default());
     let mut minimizer = Minimizer::new(spec.minimize);
@@ -449,7 +489,7 @@ fn drive<P: PairPotential>(
         }
         write_outputs(spec, dir, &aqs, &mut out, event)?;
         if every(spec.output.checkpoint_every, s.step) || s.step == total {
-            checkpoint_now(dir, &mut aqs, &mut out, unconverged)?;
+            checkpoint_now(spec, dir, &mut aqs, &mut out, unconverged)?;
         }
         progress.set(s.step, || {
             format!("sigma {:.3e}  evals {}", s.shear_stress, s.force_evals)
@@ -457,6 +497,9 @@ fn drive<P: PairPotential>(
     }
     progress.finish();
     write_data(&dir.join(files::FINAL), &aqs.sys.state)?;
+    if let Some(acc) = &out.chi4 {
+        write_chi4(spec, dir, &aqs, acc)?;
+    }
     if unconverged > 0 {
         eprintln!(
             "warning: {unconverged} of {total} steps did not reach ftol = {:e}",
@@ -484,6 +527,14 @@ fn write_outputs<P: PairPotential>(
     if let Some(e) = event {
         out.events.write_line(&e.csv_row())?;
         out.events.flush()?;
+        if let Some(f) = &mut out.event_dump {
+            f.write(&event_frame(spec, aqs, e.step)?)?;
+            f.flush()?;
+        }
+    }
+    if let Some(acc) = &mut out.chi4 {
+        let y: Vec<f64> = aqs.sys.state.unwrapped().iter().map(|p| p.y).collect();
+        acc.push(s.step, s.strain, &y)?;
     }
     let every = |n: u64| n > 0 && s.step.is_multiple_of(n);
     if every(spec.output.snapshot_every) {
@@ -506,20 +557,70 @@ fn write_outputs<P: PairPotential>(
 /// Writes the checkpoint, then makes the minimizer forget its kept factorization, so that
 /// the next step depends on the checkpointed state alone (as it does after a resume).
 fn checkpoint_now<P: PairPotential>(
+    spec: &AqsSpec,
     dir: &Path,
     aqs: &mut Aqs<P>,
     out: &mut Outputs,
     unconverged: u64,
 ) -> Result<()> {
+    let lengths = out.sync()?;
     let ck = AqsCheckpoint {
         state: aqs.sys.state.clone(),
         neighbors: aqs.sys.neighbors.clone(),
         line_step: aqs.minimizer.line_step(),
         last: aqs.last,
-        lengths: out.sync()?,
+        lengths,
         unconverged,
+        event_dump_len: out.event_dump.as_mut().map_or(Ok(0), |f| f.flush())?,
+        chi4: out.chi4.clone(),
     };
     checkpoint::save(&dir.join(files::CHECKPOINT), &ck)?;
+    if let Some(acc) = &out.chi4 {
+        write_chi4(spec, dir, aqs, acc)?;
+    }
     aqs.minimizer.forget();
     Ok(())
+}
+
+/// The in-run chi4 so far as `chi4.json` (+ tables), with dgamma_avg from the tables
+/// written so far.
+fn write_chi4<P: PairPotential>(
+    spec: &AqsSpec,
+    dir: &Path,
+    aqs: &Aqs<P>,
+    acc: &Chi4Accumulator,
+) -> Result<()> {
+    let l = aqs.sys.state.cell.area().sqrt();
+    let dgamma_avg = dgamma_avg_of_run(dir, spec.chi4.transient)?;
+    acc.result(
+        Chi4Source::InRun,
+        vec![dir.to_path_buf()],
+        Some(l),
+        dgamma_avg,
+    )
+    .write(dir)
+}
+
+/// The dump frame of the event at `step`: the state after the event, with the non-affine
+/// displacement (ux, uy, u = |u|, in d) and D2min (in d^2) of every disc over the step.
+fn event_frame<P: PairPotential>(spec: &AqsSpec, aqs: &Aqs<P>, step: u64) -> Result<String> {
+    let now = aqs.sys.state.unwrapped();
+    let dg = aqs.params.dgamma;
+    let u = nonaffine_displacements(&aqs.before, &now, dg);
+    let lat1 = Lattice::of(&aqs.sys.state);
+    let lat0 = Lattice {
+        shear: lat1.shear - dg,
+        ..lat1
+    };
+    let d2 = d2min(&aqs.before, &now, lat0, lat1, spec.event_dump.d2min_cutoff)?;
+    let (ux, uy): (Vec<f64>, Vec<f64>) = u.iter().map(|v| (v.x, v.y)).unzip();
+    let un: Vec<f64> = u.iter().map(|v| v.norm()).collect();
+    let mut frame = String::new();
+    dump_frame_with_columns(
+        &mut frame,
+        step,
+        &aqs.sys.state,
+        &[("ux", &ux), ("uy", &uy), ("u", &un), ("d2min", &d2)],
+    );
+    Ok(frame)
 }
