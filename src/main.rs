@@ -161,6 +161,10 @@ struct Chi4Args {
     /// Box side L in d, instead of the one from initial.data.
     #[arg(long, allow_hyphen_values = true)]
     box_length: Option<f64>,
+    /// Also draw figures 7 (chi4 against a) and 8 (h/N against gamma/dgamma_avg, one curve
+    /// per run) as PNG and SVG next to chi4.json (of the first run without --out).
+    #[arg(long)]
+    plot: bool,
 }
 
 fn main() -> ExitCode {
@@ -290,7 +294,7 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
 }
 
 fn chi4(a: Chi4Args) -> anyhow::Result<()> {
-    use jamflow::analysis::chi4::{analyze_run, analyze_runs, Chi4Options, Chi4Result};
+    use jamflow::analysis::chi4::{analyze_run, Chi4Options, Chi4Result};
     let mut p = jamflow::analysis::chi4::Chi4Params::default();
     a.transient.inspect(|&v| p.transient = v);
     a.a_min.inspect(|&v| p.a_min = v);
@@ -331,19 +335,69 @@ fn chi4(a: Chi4Args) -> anyhow::Result<()> {
             None => eprintln!("{}: no complete window", where_.display()),
         }
     };
-    match &a.out {
+    let per_run = a
+        .runs
+        .iter()
+        .map(|d| analyze_run(d, &opts))
+        .collect::<Result<Vec<_>, _>>()?;
+    let labels: Vec<String> = a
+        .runs
+        .iter()
+        .map(|d| jamflow::analysis::chi4::run_label(d))
+        .collect();
+    let (fig_dir, combined) = match &a.out {
         Some(out) => {
-            let r = analyze_runs(&a.runs, &opts)?;
+            let r = Chi4Result::merge(&per_run)?;
             std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
             r.write(out)?;
             show(out, &r);
+            (out.clone(), r)
         }
         None => {
-            for dir in &a.runs {
-                let r = analyze_run(dir, &opts)?;
+            for (dir, r) in a.runs.iter().zip(&per_run) {
                 r.write(dir)?;
-                show(dir, &r);
+                show(dir, r);
             }
+            (a.runs[0].clone(), per_run[0].clone())
+        }
+    };
+    if a.plot {
+        use jamflow::figures::chi4::{draw, Labeled};
+        let label7 = if a.out.is_some() && a.runs.len() > 1 {
+            format!("{} runs", a.runs.len())
+        } else {
+            labels[0].clone()
+        };
+        // figure 8: one curve per state point, the runs of each (label, N) averaged
+        let mut groups: Vec<(String, Vec<Chi4Result>)> = Vec::new();
+        for (l, r) in labels.iter().zip(&per_run) {
+            let key = format!("{l}, N = {}", r.sums.n);
+            match groups.iter_mut().find(|g| g.0 == key) {
+                Some(g) => g.1.push(r.clone()),
+                None => groups.push((key, vec![r.clone()])),
+            }
+        }
+        let merged: Vec<(String, Chi4Result)> = groups
+            .into_iter()
+            .map(|(k, rs)| Ok((k, Chi4Result::merge(&rs)?)))
+            .collect::<anyhow::Result<_>>()?;
+        let fig8: Vec<Labeled> = merged
+            .iter()
+            .map(|(l, r)| Labeled {
+                label: l,
+                result: r,
+            })
+            .collect();
+        let files = draw(
+            &fig_dir,
+            Labeled {
+                label: &label7,
+                result: &combined,
+            },
+            &fig8,
+        )?;
+        for f in files {
+            eprintln!("wrote {}", f.display());
         }
     }
     Ok(())

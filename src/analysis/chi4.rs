@@ -35,7 +35,10 @@ use std::path::{Path, PathBuf};
 pub struct Chi4Params {
     /// Compute chi4 during an AQS run (in-run path; off by default). Ignored offline.
     pub enabled: bool,
-    /// Smallest probing length a, in d.
+    /// Smallest probing length a, in d (the paper's grid: about 1e-3..1). Windows of a
+    /// few steps have a second, elastic maximum near a ~ dgamma d, below 1e-3 at the
+    /// paper's dgamma; their a* then sits at this edge ([`Chi4Window::peak_at_edge`]), and
+    /// a_min = 1e-4 resolves it.
     pub a_min: f64,
     /// Largest probing length a, in d.
     pub a_max: f64,
@@ -69,9 +72,16 @@ impl Default for Chi4Params {
 }
 
 impl Chi4Params {
-    /// Checks ranges; `prefix` names the TOML table (or flag family) in errors.
+    /// Checks ranges; `prefix` names the TOML table in errors (`chi4.a_min`), or is `--`
+    /// for the command-line flags (`--a-min`).
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let f = |k: &str| format!("{prefix}{k}");
+        let f = |k: &str| {
+            if prefix == "--" {
+                format!("--{}", k.replace('_', "-"))
+            } else {
+                format!("{prefix}{k}")
+            }
+        };
         let pos = |v: f64| v.is_finite() && v > 0.0;
         if !pos(self.a_min) {
             return Err(Error::invalid(&f("a_min"), self.a_min, "must be positive"));
@@ -450,6 +460,9 @@ pub struct Chi4Window {
     pub a_star: f64,
     /// h(gamma) = chi4(a*, gamma).
     pub h: f64,
+    /// True when a* is the first or last grid value: the true peak may lie outside the
+    /// grid, and h is then a lower bound.
+    pub peak_at_edge: bool,
 }
 
 /// The absolute maximum of chi4 over a and gamma.
@@ -505,6 +518,7 @@ impl Chi4Result {
                     q_mean: w.sum_q.iter().map(|q| q / m).collect(),
                     a_star: sums.a[k],
                     h,
+                    peak_at_edge: sums.a.len() > 1 && (k == 0 || k + 1 == sums.a.len()),
                     chi4,
                 }
             })
@@ -619,12 +633,12 @@ impl Chi4Result {
         let opt = |x: Option<f64>| x.map(fmt_f64).unwrap_or_default();
         let n = self.sums.n as f64;
         let mut p = String::from(
-            "lag,gamma,samples,a_star,h,h_over_n,gamma_over_dgamma_avg,xi,xi_over_l\n",
+            "lag,gamma,samples,a_star,h,h_over_n,gamma_over_dgamma_avg,xi,xi_over_l,peak_at_edge\n",
         );
         for w in &self.windows {
             let xi = w.h.max(0.0).sqrt();
             p.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{},{}\n",
                 w.lag,
                 f(w.gamma),
                 w.samples,
@@ -634,6 +648,7 @@ impl Chi4Result {
                 opt(self.sums.dgamma_avg.map(|d| w.gamma / d)),
                 f(xi),
                 opt(self.sums.box_length.map(|l| xi / l)),
+                u8::from(w.peak_at_edge),
             ));
         }
         write_atomic(&dir.join(files::PEAKS), p.as_bytes())
@@ -933,6 +948,19 @@ pub fn analyze_run(dir: &Path, opts: &Chi4Options) -> Result<Chi4Result> {
         None => dgamma_avg_of_run(dir, sums.transient)?,
     };
     Ok(Chi4Result::from_sums(sums))
+}
+
+/// A legend label for a run directory: "phi = <phi>" from its `run.toml` when it has one,
+/// else the directory's name.
+pub fn run_label(dir: &Path) -> String {
+    let name = dir
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| dir.display().to_string());
+    match crate::io::spec::AqsSpec::read(&dir.join("run.toml")) {
+        Ok(s) if s.config.is_none() => format!("φ = {}", s.system.phi),
+        _ => name,
+    }
 }
 
 /// chi4 averaged over several run directories of one N (their sums added).

@@ -387,9 +387,6 @@ pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summa
         Some(p) => read_data(p)?,
         None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
     };
-    create_run_dir(dir, force)?;
-    std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
-    write_atomic(&dir.join(files::SPEC), spec.to_toml().as_bytes())?;
     if spec.event_dump.enabled {
         // the tilt leaves the box width between L and L / sqrt(1.25)
         let half = 0.5 * state.cell.lx.min(state.cell.ly) / 1.25f64.sqrt();
@@ -401,6 +398,9 @@ pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summa
             ));
         }
     }
+    create_run_dir(dir, force)?;
+    std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
+    write_atomic(&dir.join(files::SPEC), spec.to_toml().as_bytes())?;
     let sys = System::new(state, Harmonic::default(), spec.neighbor);
     let mut aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
     write_data(&dir.join(files::INITIAL), &aqs.sys.state)?;

@@ -1,0 +1,306 @@
+//! Command-line tests of chi4 and of the per-event dump on a small real AQS run: the in-run
+//! and the offline (snapshot) path give the same bits, a run killed and resumed gives the
+//! same chi4.json and events.lammpstrj, the dump's displacement columns equal the snapshot
+//! differences, bad input exits with code 2, and --plot draws figures 7 and 8.
+
+use assert_cmd::Command;
+use serde_json::Value;
+use std::fs;
+use std::path::Path;
+use std::process::Output;
+use std::time::{Duration, Instant};
+
+fn jamflow(dir: &Path) -> Command {
+    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
+    c.current_dir(dir);
+    c
+}
+
+fn ok(dir: &Path, args: &[&str]) -> Output {
+    let out = jamflow(dir).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "`jamflow {}` failed ({:?})\nstderr: {}",
+        args.join(" "),
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn input_error(dir: &Path, args: &[&str], needle: &str) {
+    let out = jamflow(dir).args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "`jamflow {}`: {err}",
+        args.join(" ")
+    );
+    assert!(err.contains(needle), "`jamflow {}`: {err}", args.join(" "));
+}
+
+fn json(p: &Path) -> Value {
+    serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// chi4.json without the run paths (which name the directory).
+fn without_runs(mut v: Value) -> Value {
+    v["sums"].as_object_mut().unwrap().remove("runs");
+    v
+}
+
+const SPEC: &str = "[chi4]\nenabled = true\ngamma_max = 5e-3\ntransient = 0.002\n";
+
+/// N = 64 at phi = 0.9, 300 steps of 1e-4 (a few plastic events), positions at every step.
+const RUN: &[&str] = &[
+    "aqs",
+    "--spec",
+    "spec.toml",
+    "--n",
+    "64",
+    "--phi",
+    "0.9",
+    "--seed",
+    "3",
+    "--steps",
+    "300",
+    "--dgamma",
+    "1e-4",
+    "--snapshot-every",
+    "1",
+    "--checkpoint-every",
+    "25",
+    "--quiet",
+    "--out",
+];
+
+fn count_lines(p: &Path) -> usize {
+    fs::read_to_string(p)
+        .map(|t| t.lines().count())
+        .unwrap_or(0)
+}
+
+/// Reads an (N, 2) float64 NPY written by jamflow (little-endian, C order).
+fn read_xy(p: &Path) -> Vec<[f64; 2]> {
+    let b = fs::read(p).unwrap();
+    let hlen = u16::from_le_bytes([b[8], b[9]]) as usize;
+    b[10 + hlen..]
+        .chunks_exact(16)
+        .map(|c| {
+            [
+                f64::from_le_bytes(c[..8].try_into().unwrap()),
+                f64::from_le_bytes(c[8..].try_into().unwrap()),
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn in_run_and_snapshot_chi4_agree_to_the_bit_and_survive_a_kill() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    fs::write(p.join("spec.toml"), SPEC).unwrap();
+    ok(p, &[RUN, &["A"]].concat());
+    let inrun = json(&p.join("A/chi4.json"));
+    assert_eq!(inrun["sums"]["source"], "in-run");
+    assert_eq!(inrun["sums"]["n"], 64);
+
+    // offline: stream the 301 snapshots with the same grids and transient
+    ok(
+        p,
+        &[
+            "chi4",
+            "A",
+            "--source",
+            "snapshots",
+            "--transient",
+            "0.002",
+            "--gamma-max",
+            "5e-3",
+            "--out",
+            "off",
+        ],
+    );
+    let off = json(&p.join("off/chi4.json"));
+    assert_eq!(off["sums"]["source"], "snapshots");
+    assert_eq!(off["sums"]["frame_dgamma"], inrun["sums"]["frame_dgamma"]);
+    assert_eq!(
+        off["sums"]["windows"], inrun["sums"]["windows"],
+        "sums differ"
+    );
+    assert_eq!(off["windows"], inrun["windows"]);
+    assert_eq!(off["peak"], inrun["peak"]);
+    // the windows: 1 step (1e-4) up to 50 steps (5e-3), origins from strain 0.002
+    let w = inrun["windows"].as_array().unwrap();
+    assert_eq!(w[0]["lag"], 1);
+    assert_eq!(w.last().unwrap()["lag"], 50);
+    assert_eq!(w[0]["samples"], 300 - 20);
+    // chi4 is a variance: >= 0 (up to rounding), and a real run has a positive peak
+    let peak = &inrun["peak"];
+    assert!(peak["h"].as_f64().unwrap() > 0.0);
+    let xi_l = peak["xi_over_l"].as_f64().unwrap();
+    assert!(xi_l > 0.0 && xi_l < 1.0, "xi/L = {xi_l}");
+    for win in w {
+        for c in win["chi4"].as_array().unwrap() {
+            assert!(c.as_f64().unwrap() > -1e-9);
+        }
+    }
+
+    // auto keeps the in-run sums (and adds nothing new here)
+    ok(p, &["chi4", "A", "--out", "auto"]);
+    assert_eq!(
+        without_runs(json(&p.join("auto/chi4.json"))),
+        without_runs(inrun.clone())
+    );
+    // the in-run sums cannot be re-cut
+    input_error(
+        p,
+        &["chi4", "A", "--source", "in-run", "--transient", "0.01"],
+        "transient",
+    );
+
+    // killed once and resumed: the same chi4.json and events.lammpstrj
+    let obs = p.join("B/observables.csv");
+    let bin = assert_cmd::cargo::cargo_bin("jamflow");
+    let mut child = std::process::Command::new(bin)
+        .args([RUN, &["B"]].concat())
+        .current_dir(p)
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let mut killed = false;
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if count_lines(&obs) > 140 {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            killed = true;
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60));
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    if !killed {
+        eprintln!("note: the run finished before the kill");
+    }
+    ok(p, &["aqs", "--resume", "B", "--quiet"]);
+    assert_eq!(
+        without_runs(json(&p.join("B/chi4.json"))),
+        without_runs(inrun)
+    );
+    for f in [
+        "events.lammpstrj",
+        "chi4.csv",
+        "chi4_peaks.csv",
+        "checkpoint.bin",
+    ] {
+        assert!(
+            fs::read(p.join("A").join(f)).unwrap() == fs::read(p.join("B").join(f)).unwrap(),
+            "{f} differs after kill and resume"
+        );
+    }
+}
+
+#[test]
+fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    fs::write(p.join("spec.toml"), "").unwrap();
+    ok(p, &[RUN, &["A"]].concat());
+    let events: Vec<(u64, usize)> = fs::read_to_string(p.join("A/events.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[4].parse().unwrap())
+        })
+        .collect();
+    assert!(!events.is_empty(), "the run should have plastic events");
+    assert!(!p.join("A/chi4.json").exists(), "chi4 is off by default");
+    let dump = fs::read_to_string(p.join("A/events.lammpstrj")).unwrap();
+    let lines: Vec<&str> = dump.lines().collect();
+    let frames: Vec<usize> = (0..lines.len())
+        .filter(|&k| lines[k] == "ITEM: TIMESTEP")
+        .collect();
+    assert_eq!(frames.len(), events.len(), "one frame per event");
+    let dgamma = 1e-4;
+    for (&k, &(step, moved)) in frames.iter().zip(&events) {
+        assert_eq!(lines[k + 1].parse::<u64>().unwrap(), step);
+        assert_eq!(lines[k + 3], "64");
+        assert_eq!(
+            lines[k + 8],
+            "ITEM: ATOMS id type x y z radius ux uy u d2min"
+        );
+        // the displacement columns against the snapshots before and after the event step
+        let s = |t: u64| read_xy(&p.join(format!("A/snapshots/pos_{t:08}.npy")));
+        let (b, a) = (s(step - 1), s(step));
+        let mut d2 = Vec::new();
+        let mut n_moved = 0;
+        for i in 0..64 {
+            let f: Vec<f64> = lines[k + 9 + i]
+                .split(' ')
+                .map(|x| x.parse().unwrap())
+                .collect();
+            let (ux, uy) = (a[i][0] - b[i][0] - dgamma * b[i][1], a[i][1] - b[i][1]);
+            // the same f64 operations on the same bits: exact up to the last ulp
+            assert!(
+                (f[6] - ux).abs() < 1e-14 && (f[7] - uy).abs() < 1e-14,
+                "disc {i}"
+            );
+            assert!((f[8] - ux.hypot(uy)).abs() < 1e-14);
+            n_moved += usize::from(f[8] > 0.01);
+            assert!(f[9] >= 0.0);
+            d2.push(f[9]);
+        }
+        // events.csv counts discs that moved more than 0.01 d (moved_threshold)
+        assert_eq!(n_moved, moved, "step {step}");
+        // an event is non-affine: the largest D2min is far above an elastic step's
+        // (displacements ~ dgamma ~ 1e-4 d give D2min ~ 1e-8 d^2)
+        let max = d2.iter().cloned().fold(0.0, f64::max);
+        assert!(max > 1e-6, "step {step}: max D2min {max}");
+    }
+}
+
+#[test]
+fn chi4_bad_input_and_plots() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    input_error(p, &["chi4", "nope"], "nope");
+    fs::create_dir(p.join("empty")).unwrap();
+    input_error(p, &["chi4", "empty"], "index.csv");
+    input_error(p, &["chi4", "empty", "--a-min", "-1"], "--a-min");
+    input_error(p, &["chi4", "empty", "--na", "0"], "--na");
+    input_error(p, &["chi4", "empty", "--dgamma-avg", "0"], "--dgamma-avg");
+
+    fs::write(p.join("spec.toml"), "[event_dump]\nenabled = false\n").unwrap();
+    let mut args = RUN.to_vec();
+    args[12] = "120"; // steps
+    ok(p, &[&args[..], &["A"]].concat());
+    assert!(!p.join("A/events.lammpstrj").exists());
+    ok(
+        p,
+        &["chi4", "A", "--gamma-max", "5e-3", "--na", "11", "--plot"],
+    );
+    let r = json(&p.join("A/chi4.json"));
+    assert_eq!(r["sums"]["a"].as_array().unwrap().len(), 11);
+    for f in ["fig7_chi4.png", "fig7_chi4.svg", "fig8_h.png", "fig8_h.svg"] {
+        let len = fs::metadata(p.join("A").join(f))
+            .map(|m| m.len())
+            .unwrap_or(0);
+        assert!(len > 1000, "{f}: {len} bytes");
+    }
+    let csv = fs::read_to_string(p.join("A/chi4.csv")).unwrap();
+    assert!(csv.starts_with("lag,gamma,samples,a,q_mean,chi4\n"));
+    assert_eq!(
+        csv.lines().count(),
+        1 + 11 * r["windows"].as_array().unwrap().len()
+    );
+    // a too large D2min cutoff is refused before the run starts
+    fs::write(p.join("spec.toml"), "[event_dump]\nd2min_cutoff = 9.0\n").unwrap();
+    input_error(p, &[RUN, &["C"]].concat(), "event_dump.d2min_cutoff");
+    assert!(!p.join("C").exists(), "nothing written");
+}
