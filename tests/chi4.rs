@@ -278,7 +278,8 @@ fn chi4_bad_input_and_plots() {
 
     fs::write(p.join("spec.toml"), "[event_dump]\nenabled = false\n").unwrap();
     let mut args = RUN.to_vec();
-    args[12] = "120"; // steps
+    let k = args.iter().position(|a| *a == "--steps").unwrap();
+    args[k + 1] = "120";
     ok(p, &[&args[..], &["A"]].concat());
     assert!(!p.join("A/events.lammpstrj").exists());
     ok(

@@ -135,7 +135,8 @@ fn chi4_vs_a<DB: DrawingBackend>(
     let r = fig.result;
     let picks = figure7_windows(r);
     let a = &r.sums.a;
-    let (x0, x1) = (a[0], a[a.len() - 1]);
+    // a little room on both sides, so that the end ticks (1e-3, 1) get their labels
+    let (x0, x1) = (a[0] / 1.15, a[a.len() - 1] * 1.15);
     let ys = picks
         .iter()
         .flat_map(|&k| r.windows[k].chi4.iter().copied());
