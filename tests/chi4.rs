@@ -300,6 +300,11 @@ fn chi4_bad_input_and_plots() {
         csv.lines().count(),
         1 + 11 * r["windows"].as_array().unwrap().len()
     );
+    // bad [chi4] keys name the key
+    fs::write(p.join("spec.toml"), "[chi4]\nenabled = true\na_min = -1\n").unwrap();
+    input_error(p, &[RUN, &["C"]].concat(), "chi4.a_min");
+    fs::write(p.join("spec.toml"), "[chi4]\nenabeld = true\n").unwrap();
+    input_error(p, &[RUN, &["C"]].concat(), "enabeld");
     // a too large D2min cutoff is refused before the run starts
     fs::write(p.join("spec.toml"), "[event_dump]\nd2min_cutoff = 9.0\n").unwrap();
     input_error(p, &[RUN, &["C"]].concat(), "event_dump.d2min_cutoff");

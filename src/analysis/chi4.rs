@@ -1168,6 +1168,37 @@ mod tests {
     }
 
     #[test]
+    fn the_a_slice_and_its_peak_for_the_md_figures() {
+        // windows of lag 1 and 2 with mobile fractions whose chi4 plateaus differ: the
+        // slice at a = 0.01 (on the 10-per-decade grid) returns one value per window
+        let n = 100;
+        let p = Chi4Params {
+            a_min: 1e-3,
+            a_max: 1.0,
+            na: 31,
+            gamma_max: 2.0,
+            ..params(31, 2)
+        };
+        let mut acc = Chi4Accumulator::new(n, &p, 1.0).unwrap();
+        for (t, y) in frames(n, &[0, 40, 0, 40, 0, 40], 1.0).iter().enumerate() {
+            acc.push(t as u64, t as f64, y).unwrap();
+        }
+        let r = acc.result(Chi4Source::Snapshots, vec![], None, None);
+        assert!((r.sums.a[r.nearest_a(0.01)] - 0.01).abs() < 1e-15);
+        let s = r.slice_at_a(0.01);
+        assert_eq!(s.len(), 2);
+        // lag 1: f alternates 0, 0.4 -> var 0.04, chi4 = 4; lag 2: every window moves the
+        // same 40 discs by 1 -> chi4 = 0
+        assert!((s[0].1 - 4.0).abs() < 1e-9 && s[1].1.abs() < 1e-9, "{s:?}");
+        let (g, c) = r.chi_m_at_a(0.01).unwrap();
+        assert!((g - 1.0).abs() < 1e-12 && (c - 4.0).abs() < 1e-9);
+        // the plateau: (1 - e)^2 = 1 to rounding for every a <= 0.05 (e <= exp(-200))
+        for (k, &a) in r.sums.a.iter().enumerate().filter(|p| *p.1 <= 0.05) {
+            assert!((r.windows[0].chi4[k] - 4.0).abs() < 1e-9, "a = {a}");
+        }
+    }
+
+    #[test]
     fn lag_grid_rounds_to_whole_frames() {
         assert_eq!(lag_grid(5e-5, 2e-2, 25, 5e-5)[0], 1);
         assert_eq!(*lag_grid(5e-5, 2e-2, 25, 5e-5).last().unwrap(), 400);
