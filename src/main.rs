@@ -162,7 +162,8 @@ struct Chi4Args {
     #[arg(long, allow_hyphen_values = true)]
     box_length: Option<f64>,
     /// Also draw figures 7 (chi4 against a) and 8 (h/N against gamma/dgamma_avg, one curve
-    /// per run) as PNG and SVG next to chi4.json (of the first run without --out).
+    /// per phi and N, its runs averaged) as PNG and SVG next to chi4.json (of the first run
+    /// without --out).
     #[arg(long)]
     plot: bool,
 }

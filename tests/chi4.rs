@@ -310,3 +310,29 @@ fn chi4_bad_input_and_plots() {
     input_error(p, &[RUN, &["C"]].concat(), "event_dump.d2min_cutoff");
     assert!(!p.join("C").exists(), "nothing written");
 }
+
+#[test]
+fn chi4_help_documents_every_flag() {
+    let d = tempfile::tempdir().unwrap();
+    let out = ok(d.path(), &["chi4", "--help"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for f in [
+        "<RUNS>...",
+        "--out",
+        "--source",
+        "--transient",
+        "--a-min",
+        "--a-max",
+        "--na",
+        "--gamma-min",
+        "--gamma-max",
+        "--ngamma",
+        "--dgamma-avg",
+        "--box-length",
+        "--plot",
+    ] {
+        assert!(text.contains(f), "`jamflow chi4 --help` lacks {f}:\n{text}");
+    }
+    let top = ok(d.path(), &["--help"]);
+    assert!(String::from_utf8_lossy(&top.stdout).contains("chi4"));
+}
