@@ -295,7 +295,7 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
 }
 
 fn chi4(a: Chi4Args) -> anyhow::Result<()> {
-    use jamflow::analysis::chi4::{analyze_run, Chi4Options, Chi4Result};
+    use jamflow::analysis::chi4::{analyze_run, Chi4Options, Chi4Result, Chi4Source};
     let mut p = jamflow::analysis::chi4::Chi4Params::default();
     a.transient.inspect(|&v| p.transient = v);
     a.a_min.inspect(|&v| p.a_min = v);
@@ -355,6 +355,21 @@ fn chi4(a: Chi4Args) -> anyhow::Result<()> {
             (out.clone(), r)
         }
         None => {
+            for (dir, r) in a.runs.iter().zip(&per_run) {
+                // in-run sums cannot be made again: never replace them with a snapshot result
+                let json = dir.join(jamflow::analysis::chi4::files::JSON);
+                if r.sums.source == Chi4Source::Snapshots && json.exists() {
+                    let old = Chi4Result::read(&json)?;
+                    if old.sums.source == Chi4Source::InRun {
+                        return Err(jamflow::Error::invalid(
+                            "--source",
+                            "snapshots",
+                            &format!("{} holds the run's in-run sums; pass --out DIR to write the snapshot result elsewhere", json.display()),
+                        )
+                        .into());
+                    }
+                }
+            }
             for (dir, r) in a.runs.iter().zip(&per_run) {
                 r.write(dir)?;
                 show(dir, r);

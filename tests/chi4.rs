@@ -159,6 +159,9 @@ fn in_run_and_snapshot_chi4_agree_to_the_bit_and_survive_a_kill() {
         &["chi4", "A", "--source", "in-run", "--transient", "0.01"],
         "transient",
     );
+    // nor replaced by a snapshot result (the in-run sums cannot be made again)
+    input_error(p, &["chi4", "A", "--source", "snapshots"], "in-run sums");
+    assert_eq!(json(&p.join("A/chi4.json")), inrun);
 
     // killed once and resumed: the same chi4.json and events.lammpstrj
     let obs = p.join("B/observables.csv");
