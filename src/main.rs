@@ -393,10 +393,11 @@ fn chi4(a: Chi4Args) -> anyhow::Result<()> {
                 None => groups.push((key, vec![r.clone()])),
             }
         }
-        let merged: Vec<(String, Chi4Result)> = groups
+        let mut merged: Vec<(String, Chi4Result)> = groups
             .into_iter()
             .map(|(k, rs)| Ok((k, Chi4Result::merge(&rs)?)))
             .collect::<anyhow::Result<_>>()?;
+        merged.sort_by(|x, y| x.1.sums.n.cmp(&y.1.sums.n).then(x.0.cmp(&y.0)));
         let fig8: Vec<Labeled> = merged
             .iter()
             .map(|(l, r)| Labeled {

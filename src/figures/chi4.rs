@@ -20,7 +20,7 @@ pub struct Labeled<'a> {
 }
 
 /// Pixel size of both PNGs and SVGs.
-const SIZE: (u32, u32) = (900, 650);
+const SIZE: (u32, u32) = (1050, 650);
 
 /// Draws figure 7 from `fig7` (one run set, e.g. phi = 0.9) and figure 8 from `fig8` (one
 /// entry per phi and N) into `dir` as `fig7_chi4.{png,svg}` and `fig8_h.{png,svg}`.
@@ -55,11 +55,44 @@ fn render<DB: DrawingBackend>(
     fig8: &[Labeled<'_>],
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
-    if which == 7 {
-        chi4_vs_a(root, fig7)
+    // the legend goes in a column right of the plot, where no curve can hide it
+    let (plot, side) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
+    let entries = if which == 7 {
+        chi4_vs_a(&plot, fig7)?
     } else {
-        h_vs_gamma(root, fig8)
+        h_vs_gamma(&plot, fig8)?
+    };
+    side_legend(&side, &entries)
+}
+
+/// Width of the legend column, in pixels.
+const LEGEND_WIDTH: u32 = 260;
+
+/// A legend entry's symbol.
+#[derive(Clone, Copy)]
+enum Mark {
+    Line(RGBColor),
+    Dot(RGBColor),
+    Ring(RGBColor),
+}
+
+fn side_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(String, Mark)],
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let font = ("sans-serif", 18).into_font().color(&BLACK);
+    for (k, (text, mark)) in entries.iter().enumerate() {
+        let y = 80 + 30 * k as i32;
+        match *mark {
+            Mark::Line(c) => {
+                area.draw(&PathElement::new(vec![(6, y), (34, y)], c.stroke_width(3)))?
+            }
+            Mark::Dot(c) => area.draw(&Circle::new((20, y), 6, c.filled()))?,
+            Mark::Ring(c) => area.draw(&Circle::new((20, y), 6, c.stroke_width(2)))?,
+        }
+        area.draw(&Text::new(text.clone(), (44, y - 9), font.clone()))?;
     }
+    Ok(())
 }
 
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
@@ -128,10 +161,13 @@ pub fn figure7_windows(r: &Chi4Result) -> Vec<usize> {
     out
 }
 
+type Entries = Vec<(String, Mark)>;
+
 fn chi4_vs_a<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     fig: Labeled<'_>,
-) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+) -> std::result::Result<Entries, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut entries = Entries::new();
     let r = fig.result;
     let picks = figure7_windows(r);
     let a = &r.sums.a;
@@ -171,10 +207,8 @@ fn chi4_vs_a<DB: DrawingBackend>(
             .map(|(&x, &y)| (x, y))
             .filter(|p| p.1 >= y0)
             .collect();
-        chart
-            .draw_series(LineSeries::new(pts, col.stroke_width(2)))?
-            .label(format!("γ = {}", sci(w.gamma)))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+        chart.draw_series(LineSeries::new(pts, col.stroke_width(2)))?;
+        entries.push((format!("γ = {}", sci(w.gamma)), Mark::Line(col)));
     }
     let peaks = |edge: bool| -> Vec<(f64, f64)> {
         picks
@@ -184,32 +218,21 @@ fn chi4_vs_a<DB: DrawingBackend>(
             .map(|w| (w.a_star, w.h))
             .collect()
     };
-    chart
-        .draw_series(
-            peaks(false)
-                .into_iter()
-                .map(|p| Circle::new(p, 6, BLACK.filled())),
-        )?
-        .label("peak h(γ) at a*(γ)")
-        .legend(|(x, y)| Circle::new((x + 10, y), 5, BLACK.filled()));
+    chart.draw_series(
+        peaks(false)
+            .into_iter()
+            .map(|p| Circle::new(p, 6, BLACK.filled())),
+    )?;
+    entries.push(("peak h(γ) at a*(γ)".into(), Mark::Dot(BLACK)));
     let edge = peaks(true);
     if !edge.is_empty() {
-        chart
-            .draw_series(
-                edge.into_iter()
-                    .map(|p| Circle::new(p, 6, BLACK.stroke_width(2))),
-            )?
-            .label("maximum at the grid edge")
-            .legend(|(x, y)| Circle::new((x + 10, y), 5, BLACK.stroke_width(2)));
+        chart.draw_series(
+            edge.into_iter()
+                .map(|p| Circle::new(p, 6, BLACK.stroke_width(2))),
+        )?;
+        entries.push(("max. at the a-grid edge".into(), Mark::Ring(BLACK)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 18))
-        .draw()?;
-    Ok(())
+    Ok(entries)
 }
 
 /// gamma in the legend: 5e-5, 2e-4, 0.005, ...
@@ -221,7 +244,8 @@ fn sci(g: f64) -> String {
 fn h_vs_gamma<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     series: &[Labeled<'_>],
-) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+) -> std::result::Result<Entries, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut entries = Entries::new();
     // rescale by dgamma_avg when every set has it; otherwise plain gamma (the x label says so)
     let rescale = !series.is_empty() && series.iter().all(|s| s.result.sums.dgamma_avg.is_some());
     let xy = |s: &Labeled<'_>| -> Vec<(f64, f64)> {
@@ -266,22 +290,13 @@ fn h_vs_gamma<DB: DrawingBackend>(
         let col = color(c);
         let pts = xy(s);
         chart.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?;
-        chart
-            .draw_series(
-                pts.into_iter()
-                    .map(move |p| Circle::new(p, 4, col.filled())),
-            )?
-            .label(s.label)
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, col.filled()));
+        chart.draw_series(
+            pts.into_iter()
+                .map(move |p| Circle::new(p, 4, col.filled())),
+        )?;
+        entries.push((s.label.to_string(), Mark::Dot(col)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 18))
-        .draw()?;
-    Ok(())
+    Ok(entries)
 }
 
 #[cfg(test)]
