@@ -10,9 +10,9 @@
 //! coordinate, whatever the boundaries (Lees-Edwards in AQS, walls in MD: the paper takes
 //! the y displacement "irrespective of the distance to the wall"). Then
 //!
-//! chi4(a, gamma) = N (<Q^2> - <Q>^2)                                        (paper Eq. 7)
+//! `chi4(a, gamma) = N (<Q^2> - <Q>^2)`                                      (paper Eq. 7)
 //!
-//! where <.> averages over window origins in steady state and over runs (population
+//! where `<.>` averages over window origins in steady state and over runs (population
 //! moments: every window is one sample). For each gamma the peak over a gives a*(gamma) and
 //! the height h(gamma) = chi4(a*, gamma); the paper relates it to a length by xi^2 = h and
 //! reports xi / L.
@@ -154,7 +154,7 @@ pub fn overlap(u2: &[f64], a: f64) -> f64 {
     u2.iter().map(|&u| (c * u).exp()).sum::<f64>() / u2.len() as f64
 }
 
-/// chi4 = N (<Q^2> - <Q>^2) from the sums of Q and Q^2 over `samples` windows (paper Eq. 7).
+/// `chi4 = N (<Q^2> - <Q>^2)` from the sums of Q and Q^2 over `samples` windows (paper Eq. 7).
 pub fn chi4_from_sums(n: usize, samples: u64, sum_q: f64, sum_q2: f64) -> f64 {
     if samples == 0 {
         return f64::NAN;
@@ -609,7 +609,7 @@ impl Chi4Result {
         Ok(Chi4Result::from_sums(s))
     }
 
-    /// Writes `chi4.json`, `chi4.csv` (gamma, a, <Q>, chi4 per row) and `chi4_peaks.csv`
+    /// Writes `chi4.json`, `chi4.csv` (gamma, a, `<Q>`, chi4 per row) and `chi4_peaks.csv`
     /// (gamma, a*, h, h/N, gamma/dgamma_avg, xi, xi/L per window) into `dir`, atomically.
     pub fn write(&self, dir: &Path) -> Result<()> {
         let json = serde_json::to_string_pretty(self).expect("a chi4 result always serializes");
@@ -950,7 +950,7 @@ pub fn analyze_run(dir: &Path, opts: &Chi4Options) -> Result<Chi4Result> {
     Ok(Chi4Result::from_sums(sums))
 }
 
-/// A legend label for a run directory: "phi = <phi>" from its `run.toml` when it has one,
+/// A legend label for a run directory: `φ = 0.9` (its phi) from its `run.toml` when it has one,
 /// else the directory's name.
 pub fn run_label(dir: &Path) -> String {
     let name = dir
