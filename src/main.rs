@@ -26,6 +26,64 @@ enum Command {
     Aqs(AqsArgs),
     /// Energy, stress and contacts of one configuration, without minimizing (LAMMPS `run 0`).
     Eval(EvalArgs),
+    /// Dissipative MD at a finite strain rate, between rough walls or in a Lees-Edwards box.
+    Md(MdArgs),
+}
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct MdArgs {
+    /// Run spec (TOML); flags below override it.
+    #[arg(long)]
+    spec: Option<PathBuf>,
+    /// Continue the killed or finished run in this directory (takes no other flags).
+    #[arg(long, conflicts_with_all = ["spec", "out", "n", "phi", "seed", "boundary", "strain_rate", "steps", "dt", "damping", "mass", "sample_every", "snapshot_every", "checkpoint_every", "force"])]
+    resume: Option<PathBuf>,
+    /// Number of mobile discs N.
+    #[arg(long)]
+    n: Option<usize>,
+    /// Packing fraction (over the whole box, walls included).
+    #[arg(long, allow_hyphen_values = true)]
+    phi: Option<f64>,
+    /// Seed of the quench.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Boundary conditions.
+    #[arg(long, value_enum)]
+    boundary: Option<jamflow::protocol::md::Boundary>,
+    /// Strain rate gamma_dot (top wall at V = gamma_dot * gap).
+    #[arg(long, allow_hyphen_values = true)]
+    strain_rate: Option<f64>,
+    /// Timesteps.
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Timestep (default t_c/50).
+    #[arg(long, allow_hyphen_values = true)]
+    dt: Option<f64>,
+    /// Damping coefficient b.
+    #[arg(long, allow_hyphen_values = true)]
+    damping: Option<f64>,
+    /// Disc mass.
+    #[arg(long, allow_hyphen_values = true)]
+    mass: Option<f64>,
+    /// Steps averaged into one output row.
+    #[arg(long)]
+    sample_every: Option<u64>,
+    /// Steps between position snapshots.
+    #[arg(long)]
+    snapshot_every: Option<u64>,
+    /// Steps between checkpoints.
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
+    /// Run directory (default runs/md_N<n>_phi<phi>_rate<rate>_seed<seed>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overwrite an existing run directory.
+    #[arg(long)]
+    force: bool,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -125,6 +183,7 @@ fn main() -> ExitCode {
         Command::Prepare(a) => prepare(a),
         Command::Aqs(a) => aqs(a),
         Command::Eval(a) => eval(a),
+        Command::Md(a) => md(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -216,6 +275,51 @@ fn report(dir: &std::path::Path, s: &jamflow::protocol::aqs::Summary) -> anyhow:
         s.force_evals,
         s.unconverged
     );
+    Ok(())
+}
+
+fn md(a: MdArgs) -> anyhow::Result<()> {
+    let report = |dir: &std::path::Path, s: &jamflow::protocol::md::MdSummary| {
+        eprintln!(
+            "{}: {} steps, {:.1} s, {:.1} us/step",
+            dir.display(),
+            s.steps,
+            s.seconds,
+            1e6 * s.seconds / (s.steps_now.max(1) as f64)
+        );
+    };
+    if let Some(dir) = a.resume {
+        let s = jamflow::protocol::md::resume(&dir, a.quiet)?;
+        report(&dir, &s);
+        return Ok(());
+    }
+    let mut spec = match &a.spec {
+        Some(p) => jamflow::io::spec::MdSpec::read(p)?,
+        None => jamflow::io::spec::MdSpec::default(),
+    };
+    let sys = &mut spec.system;
+    a.n.inspect(|&v| sys.n = v);
+    a.phi.inspect(|&v| sys.phi = v);
+    a.seed.inspect(|&v| sys.seed = v);
+    let md = &mut spec.md;
+    a.boundary.inspect(|&v| md.boundary = v);
+    a.strain_rate.inspect(|&v| md.strain_rate = v);
+    a.steps.inspect(|&v| md.steps = v);
+    a.dt.inspect(|&v| md.dt = Some(v));
+    a.damping.inspect(|&v| md.damping = v);
+    a.mass.inspect(|&v| md.mass = v);
+    let o = &mut spec.output;
+    a.sample_every.inspect(|&v| o.sample_every = v);
+    a.snapshot_every.inspect(|&v| o.snapshot_every = v);
+    a.checkpoint_every.inspect(|&v| o.checkpoint_every = v);
+    let dir = a.out.unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!(
+            "md_N{}_phi{}_rate{}_seed{}",
+            spec.system.n, spec.system.phi, spec.md.strain_rate, spec.system.seed
+        ))
+    });
+    let s = jamflow::protocol::md::run(&spec, &dir, a.force, a.quiet)?;
+    report(&dir, &s);
     Ok(())
 }
 

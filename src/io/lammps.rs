@@ -240,6 +240,72 @@ pub fn parse_data(path: &Path, text: &str) -> Result<State> {
     State::new(cell, pos, species).map_err(|e| err(1, e.to_string()))
 }
 
+/// LAMMPS atom type of a disc in an MD data file: 1/2 mobile small/large, 3/4 bottom-wall
+/// small/large, 5/6 top-wall small/large (`lammps-inputs/md.in` groups the walls by type).
+pub fn md_atom_type(species: Species, role: crate::protocol::md::Role) -> u32 {
+    use crate::protocol::md::Role;
+    let base = match role {
+        Role::Mobile => 0,
+        Role::BottomWall => 2,
+        Role::TopWall => 4,
+    };
+    base + species.lammps_type()
+}
+
+/// Text of a LAMMPS data file (atom_style sphere: `id type diameter density x y z`, then a
+/// `Velocities` section `id vx vy vz wx wy wz`) of an MD run, six atom types (see
+/// [`md_atom_type`]). The density column is 1; the deck sets the masses explicitly, since
+/// LAMMPS would take them from a 3D sphere volume. Positions are wrapped into the box
+/// (unchanged bits for a disc inside it), velocities are lab-frame.
+pub fn md_data_file_text<P: crate::potential::PairPotential>(
+    md: &crate::protocol::md::Md<P>,
+) -> String {
+    let state = &md.state;
+    let c = &state.cell;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "LAMMPS data file written by jamflow {} md (step {}, strain {}, mobile {}, bottom wall {}, top wall {})\n",
+        env!("CARGO_PKG_VERSION"),
+        md.step,
+        state.strain,
+        md.n_mobile,
+        md.n_bottom,
+        state.len() - md.n_mobile - md.n_bottom
+    );
+    let _ = writeln!(s, "{} atoms\n6 atom types\n", state.len());
+    let _ = writeln!(s, "0 {} xlo xhi", c.lx);
+    let _ = writeln!(s, "0 {} ylo yhi", c.ly);
+    let _ = writeln!(s, "-0.5 0.5 zlo zhi");
+    let _ = writeln!(s, "{} 0 0 xy xz yz\n", c.tilt_length());
+    let _ = writeln!(s, "Atoms # sphere\n");
+    for (i, p) in state.wrapped_positions().iter().enumerate() {
+        let t = md_atom_type(state.species[i], md.role(i));
+        let _ = writeln!(
+            s,
+            "{} {} {} 1 {} {} 0",
+            i + 1,
+            t,
+            2.0 * state.radius[i],
+            p.x,
+            p.y
+        );
+    }
+    let _ = writeln!(s, "\nVelocities\n");
+    for (i, v) in md.vel.iter().enumerate() {
+        let _ = writeln!(s, "{} {} {} 0 0 0 0", i + 1, v.x, v.y);
+    }
+    s
+}
+
+/// Writes an MD data file ([`md_data_file_text`]), atomically.
+pub fn write_md_data<P: crate::potential::PairPotential>(
+    path: &Path,
+    md: &crate::protocol::md::Md<P>,
+) -> Result<()> {
+    super::write_atomic(path, md_data_file_text(md).as_bytes())
+}
+
 /// Appends one LAMMPS dump frame (id type x y z radius; z = 0) of `state` to `out`, with
 /// the bounding-box bounds LAMMPS writes for a triclinic box. `timestep` is the AQS step.
 pub fn dump_frame(out: &mut String, timestep: u64, state: &State) {

@@ -137,3 +137,107 @@ mod tests {
         );
     }
 }
+
+/// A complete MD run (`jamflow md`): N mobile discs, phi and seed of the quench, the MD
+/// protocol, the wall geometry, the quench's minimizer, the neighbor list and the outputs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MdSpec {
+    /// jamflow version that resolved the spec (informational).
+    #[serde(default = "version")]
+    pub jamflow_version: String,
+    /// N (mobile discs), phi (over the whole box, walls included) and seed of the quench.
+    #[serde(default)]
+    pub system: SystemParams,
+    /// Boundary, strain rate, steps, dt, damping, mass.
+    #[serde(default)]
+    pub md: crate::protocol::md::MdParams,
+    /// Gap and wall thickness (walls only).
+    #[serde(default)]
+    pub walls: crate::protocol::walls::WallParams,
+    /// The minimizer of the initial quench.
+    #[serde(default)]
+    pub minimize: MinimizeParams,
+    /// The neighbor list.
+    #[serde(default)]
+    pub neighbor: NeighborParams,
+    /// Output intervals.
+    #[serde(default)]
+    pub output: crate::protocol::md::MdOutputParams,
+}
+
+impl Default for MdSpec {
+    fn default() -> Self {
+        MdSpec {
+            jamflow_version: version(),
+            system: SystemParams::default(),
+            md: Default::default(),
+            walls: Default::default(),
+            minimize: MinimizeParams::default(),
+            neighbor: NeighborParams::default(),
+            output: Default::default(),
+        }
+    }
+}
+
+impl MdSpec {
+    /// Reads a spec; unknown or mistyped keys are errors naming the key, line and column.
+    pub fn read(path: &Path) -> Result<MdSpec> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses spec text; `path` is used in messages only.
+    pub fn parse(path: &Path, text: &str) -> Result<MdSpec> {
+        toml::from_str(text).map_err(|e| Error::Spec {
+            path: path.to_path_buf(),
+            msg: e.to_string().trim_end().to_string(),
+        })
+    }
+
+    /// The spec as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a spec always serializes")
+    }
+
+    /// Checks every parameter's range; errors name the TOML key.
+    pub fn validate(&self) -> Result<()> {
+        self.system.validate("system.")?;
+        self.md.validate("md.")?;
+        if self.md.boundary == crate::protocol::md::Boundary::Walls {
+            self.walls.validate("walls.")?;
+        }
+        self.minimize.validate("minimize.")?;
+        self.output.validate("output.")?;
+        let skin = self.neighbor.skin;
+        if !(skin.is_finite() && skin > 0.0 && skin < 2.0) {
+            return Err(Error::invalid(
+                "neighbor.skin",
+                skin,
+                "must lie in (0, 2) (the walls' y margin is 4 d)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod md_spec_tests {
+    use super::*;
+
+    #[test]
+    fn md_spec_round_trips_and_names_bad_keys() {
+        let s = MdSpec::default();
+        assert_eq!(MdSpec::parse(Path::new("m.toml"), &s.to_toml()).unwrap(), s);
+        let e = MdSpec::parse(
+            Path::new("m.toml"),
+            "[md]
+strain_rat = 1e-3\n",
+        )
+        .unwrap_err();
+        let m = e.to_string();
+        assert!(m.starts_with("m.toml:") && m.contains("strain_rat"), "{m}");
+        let e = MdSpec::parse(Path::new("m.toml"), "[md]\nboundary = \"pbc\"\n").unwrap_err();
+        assert!(e.to_string().contains("line 2"), "{e}");
+    }
+}

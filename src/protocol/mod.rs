@@ -2,7 +2,9 @@
 //! shear.
 
 pub mod aqs;
+pub mod md;
 pub mod prepare;
+pub mod walls;
 
 use crate::contacts::contact_stats;
 use crate::neighbor::NeighborParams;

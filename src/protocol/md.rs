@@ -1,0 +1,1008 @@
+//! Dissipative molecular dynamics at a finite strain rate, on the AQS engine's state, cell,
+//! neighbor list and force kernel, between rough walls (the paper) or in a Lees-Edwards box.
+//!
+//! **Forces.** The harmonic contact forces of eq. (1) ([`crate::force::evaluate`]) plus the
+//! dissipative pair force of eq. (2), F_ij = -b [(v_i - v_j) . r_hat_ij] r_hat_ij, for every
+//! pair in contact ([`damping_force`]).
+//!
+//! **Integrator.** Velocity Verlet in the order of LAMMPS `fix nve`: half kick
+//! v += (dt/2) F/m, drift x += dt v, forces from the new positions *and the half-step
+//! velocities*, half kick. Since the damping force switches on when a contact forms and is
+//! evaluated from half-step velocities, the scheme is first order in dt (not second): the
+//! damping force lags the velocity by dt/2 at every step, and jumps from 0 to b v_n at an
+//! unresolved instant inside a step whenever a contact forms.
+//!
+//! **Timestep.** A binary contact of two discs of mass m is a spring 2k on the reduced mass
+//! m/2: it lasts t_c = pi / omega_0 with omega_0 = sqrt(4k/m), t_c = (pi/2) sqrt(m/k) (1.571
+//! at m = k = 1). The default dt is t_c / 50 ([`default_timestep`]).
+//!
+//! **Driving.** With walls, the top wall moves at V = gamma_dot * gap in x, the bottom wall
+//! is fixed, and the nominal strain is gamma = gamma_dot t. In a Lees-Edwards box the tilt
+//! advances by gamma_dot dt each step and an image n boxes up moves at n gamma_dot L_y
+//! relative to its original (velocities are lab-frame; a disc wrapped through the y boundary
+//! has its x velocity shifted by the same amount).
+
+use crate::cell::Cell;
+use crate::contacts::contact_stats;
+use crate::error::{Error, Result};
+use crate::force::{evaluate, Evaluation};
+use crate::io::checkpoint;
+use crate::io::lammps::write_md_data;
+use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
+use crate::io::spec::MdSpec;
+use crate::io::{fmt_f64, write_atomic, Progress};
+use crate::neighbor::Neighbors;
+use crate::potential::{Harmonic, PairPotential};
+use crate::protocol::walls::{build_walls, WallParams, WalledState};
+use crate::state::State;
+use crate::vec2::Vec2;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Boundary conditions of an MD run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Boundary {
+    /// Rough walls of frozen discs at both y-ends, periodic in x (the paper's MD).
+    Walls,
+    /// Lees-Edwards periodic box with the tilt advanced at gamma_dot (the AQS boundaries).
+    LeesEdwards,
+}
+
+/// What a disc does in a walled run (LAMMPS types: see [`crate::io::lammps::md_atom_type`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Role {
+    /// Integrated with velocity Verlet.
+    Mobile,
+    /// Frozen, at rest.
+    BottomWall,
+    /// Frozen, moving at V in x.
+    TopWall,
+}
+
+/// The MD protocol's parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MdParams {
+    /// Walls (the paper) or Lees-Edwards.
+    pub boundary: Boundary,
+    /// Nominal strain rate gamma_dot, in 1/time (time unit sqrt(m/k)); V = gamma_dot * gap.
+    pub strain_rate: f64,
+    /// Number of timesteps.
+    pub steps: u64,
+    /// Timestep, in sqrt(m/k); unset means [`default_timestep`] (t_c / 50).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// Damping coefficient b of eq. (2), in sqrt(m k) (the paper: 1).
+    pub damping: f64,
+    /// Mass of every disc, in m (1 by default, both species).
+    pub mass: f64,
+}
+
+impl Default for MdParams {
+    fn default() -> Self {
+        MdParams {
+            boundary: Boundary::Walls,
+            strain_rate: 1e-3,
+            steps: 10_000,
+            dt: None,
+            damping: 1.0,
+            mass: 1.0,
+        }
+    }
+}
+
+/// Contact time t_c = (pi/2) sqrt(m/k) of two discs of mass `mass` (a spring 2k on the
+/// reduced mass m/2), in sqrt(m/k).
+pub fn contact_time(mass: f64, k: f64) -> f64 {
+    0.5 * std::f64::consts::PI * (mass / k).sqrt()
+}
+
+/// The default timestep t_c / 50 (0.0314 at m = k = 1).
+pub fn default_timestep(mass: f64, k: f64) -> f64 {
+    contact_time(mass, k) / 50.0
+}
+
+impl MdParams {
+    /// The timestep in use.
+    pub fn timestep(&self) -> f64 {
+        self.dt.unwrap_or_else(|| default_timestep(self.mass, 1.0))
+    }
+
+    /// Checks ranges; `prefix` names the TOML table in errors.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let f = |k: &str| format!("{prefix}{k}");
+        if !(self.strain_rate.is_finite() && self.strain_rate >= 0.0 && self.strain_rate <= 0.1) {
+            return Err(Error::invalid(
+                &f("strain_rate"),
+                self.strain_rate,
+                "the strain rate must lie in [0, 0.1] (the paper: 1e-5 to 1e-2)",
+            ));
+        }
+        if !(self.mass.is_finite() && self.mass > 0.0) {
+            return Err(Error::invalid(&f("mass"), self.mass, "must be positive"));
+        }
+        if !(self.damping.is_finite() && self.damping >= 0.0) {
+            return Err(Error::invalid(&f("damping"), self.damping, "must be >= 0"));
+        }
+        if let Some(dt) = self.dt {
+            let tc = contact_time(self.mass, 1.0);
+            if !(dt.is_finite() && dt > 0.0 && dt <= tc / 10.0) {
+                return Err(Error::invalid(
+                    &f("dt"),
+                    dt,
+                    &format!(
+                        "the timestep must be positive and resolve a contact (<= t_c/10 = {:.4})",
+                        tc / 10.0
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Output intervals of an MD run, in timesteps.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MdOutputParams {
+    /// Steps averaged into one row of observables.csv and profile.csv.
+    pub sample_every: u64,
+    /// Steps between position snapshots (0: never).
+    pub snapshot_every: u64,
+    /// Steps between checkpoints (a multiple of `sample_every`; 0: only at the end).
+    pub checkpoint_every: u64,
+    /// Bins of the velocity profile v_x(y) across the gap (walls) or the box (Lees-Edwards).
+    pub profile_bins: usize,
+}
+
+impl Default for MdOutputParams {
+    fn default() -> Self {
+        MdOutputParams {
+            sample_every: 100,
+            snapshot_every: 1000,
+            checkpoint_every: 10_000,
+            profile_bins: 24,
+        }
+    }
+}
+
+impl MdOutputParams {
+    /// Checks ranges; `prefix` names the TOML table in errors.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        if self.sample_every == 0 {
+            return Err(Error::invalid(
+                &format!("{prefix}sample_every"),
+                0,
+                "must be >= 1",
+            ));
+        }
+        if !self.checkpoint_every.is_multiple_of(self.sample_every) {
+            return Err(Error::invalid(
+                &format!("{prefix}checkpoint_every"),
+                self.checkpoint_every,
+                "must be a multiple of sample_every (checkpoints fall between averaging windows)",
+            ));
+        }
+        if !(1..=10_000).contains(&self.profile_bins) {
+            return Err(Error::invalid(
+                &format!("{prefix}profile_bins"),
+                self.profile_bins,
+                "must lie in 1..=10000",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The dissipative pair force of eq. (2) on disc j, -b [(v_j - v_i) . r_hat] r_hat, for a pair
+/// at separation `d` = r_j - r_i (any length > 0) with relative velocity `dv` = v_j - v_i.
+/// The force on i is its negative. In k d when b is in sqrt(m k) and v in d sqrt(k/m).
+///
+/// ```
+/// use jamflow::protocol::md::damping_force;
+/// use jamflow::vec2::Vec2;
+/// // j approaches i head-on along x at speed 2: pushed back with b v_n = 2
+/// let f = damping_force(Vec2::new(1.0, 0.0), Vec2::new(-2.0, 0.5), 1.0);
+/// assert_eq!(f, Vec2::new(2.0, 0.0)); // the tangential part 0.5 is not damped
+/// ```
+#[inline(always)]
+pub fn damping_force(d: Vec2, dv: Vec2, b: f64) -> Vec2 {
+    let vn = dv.dot(d) / d.norm2();
+    d * (-b * vn)
+}
+
+/// Pair sums of one force evaluation over the pairs that involve a mobile disc.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PairSums {
+    /// Virial W_ab = sum r_ij,a f_ij,b of contact + damping forces (LAMMPS sign), in k d^2.
+    pub wxx: f64,
+    /// See `wxx`.
+    pub wyy: f64,
+    /// See `wxx`.
+    pub wxy: f64,
+    /// Dissipated power sum b v_n^2 over the contacts, in k d^2 / time.
+    pub dissipated: f64,
+    /// Power injected through the Lees-Edwards boundary, -gamma_dot L_y sum_pairs n f_j,x.
+    pub boundary_power: f64,
+    /// Contacts with at least one mobile disc.
+    pub contacts: usize,
+    /// Contact ends on mobile discs (2 per mobile-mobile contact, 1 per mobile-wall one).
+    pub mobile_ends: usize,
+}
+
+/// An MD run in memory.
+#[derive(Clone, Debug)]
+pub struct Md<P: PairPotential> {
+    /// Positions, species, box, cumulative strain.
+    pub state: State,
+    /// Velocities (lab frame), in d sqrt(k/m).
+    pub vel: Vec<Vec2>,
+    /// The neighbor list.
+    pub neighbors: Neighbors,
+    /// The contact potential.
+    pub potential: P,
+    /// The latest evaluation: `forces` holds contact + damping forces.
+    pub eval: Evaluation,
+    /// The latest pair sums.
+    pub sums: PairSums,
+    /// Mobile discs (indices 0..n_mobile).
+    pub n_mobile: usize,
+    /// Bottom-wall discs (the next n_bottom indices); the rest are the top wall.
+    pub n_bottom: usize,
+    /// Unwrapped x of each top-wall disc at step 0 (it moves to x0 + V t, as LAMMPS `fix move`).
+    pub wall_x0: Vec<f64>,
+    /// Parameters (dt resolved).
+    pub params: MdParams,
+    /// Wall geometry (for V and the gap).
+    pub walls: WallParams,
+    /// Timesteps done.
+    pub step: u64,
+    /// Work done by the driving since step 0, sum P_inj dt, in k d^2.
+    pub work_injected: f64,
+    /// Energy dissipated since step 0, sum P_diss dt, in k d^2.
+    pub work_dissipated: f64,
+}
+
+/// Instantaneous observables of one step (averaged into an [`MdSample`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct StepObs {
+    sigma_wall: f64,
+    sigma_bottom: f64,
+    normal_wall: f64,
+    sigma_virial: f64,
+    pressure: f64,
+    pxx: f64,
+    pyy: f64,
+    contacts: f64,
+    ends: f64,
+    p_inj: f64,
+    p_diss: f64,
+}
+
+/// One row of `observables.csv`: means over the steps of the output interval (kinetic and
+/// potential energy and the cumulative works are taken at its last step).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MdSample {
+    /// Timestep at the end of the interval.
+    pub step: u64,
+    /// Time t = step dt, in sqrt(m/k).
+    pub time: f64,
+    /// Nominal strain gamma_dot t (walls) or the cumulative tilt strain (Lees-Edwards).
+    pub strain: f64,
+    /// Shear stress from the force on the top wall, -F_x / L_x, in k (NaN for Lees-Edwards).
+    pub shear_stress_wall: f64,
+    /// Shear stress from the force on the bottom wall, F_x / L_x, in k (NaN for Lees-Edwards).
+    pub shear_stress_bottom: f64,
+    /// Normal stress on the top wall, F_y / L_x, in k (NaN for Lees-Edwards).
+    pub normal_stress_wall: f64,
+    /// Shear stress from the virial of the pairs with a mobile disc, -W_xy / A, in k; A is
+    /// L_x gap (walls) or the box area (Lees-Edwards). Kinetic stress not included.
+    pub shear_stress_virial: f64,
+    /// Pressure (W_xx + W_yy) / 2A from the same virial, in k.
+    pub pressure: f64,
+    /// W_xx / A, in k.
+    pub pxx: f64,
+    /// W_yy / A, in k.
+    pub pyy: f64,
+    /// Kinetic energy of the mobile discs, sum m v^2 / 2 (lab frame), in k d^2.
+    pub kinetic_energy: f64,
+    /// Potential energy of all contacts, walls included, in k d^2.
+    pub potential_energy: f64,
+    /// Mean number of contacts that involve a mobile disc.
+    pub contacts: f64,
+    /// z = (2 mobile-mobile + mobile-wall contacts) / N_mobile, interval mean (contact ends
+    /// on mobile discs per mobile disc).
+    pub z: f64,
+    /// Power injected by the driving (V times the force the driver exerts on the top wall,
+    /// or the Lees-Edwards boundary power), in k d^2 / time.
+    pub power_injected: f64,
+    /// Power dissipated by eq. (2), sum b v_n^2, in k d^2 / time.
+    pub power_dissipated: f64,
+    /// Cumulative injected work since step 0, in k d^2.
+    pub work_injected: f64,
+    /// Cumulative dissipated energy since step 0, in k d^2.
+    pub work_dissipated: f64,
+}
+
+/// Header of the MD `observables.csv`.
+pub const MD_OBSERVABLES_HEADER: &str = "step,time,strain,shear_stress_wall,shear_stress_bottom,normal_stress_wall,shear_stress_virial,pressure,pxx,pyy,kinetic_energy,potential_energy,contacts,z,power_injected,power_dissipated,work_injected,work_dissipated";
+
+/// Header of `profile.csv`: one row per bin per output interval.
+pub const PROFILE_HEADER: &str = "step,strain,bin,y,vx,samples";
+
+impl MdSample {
+    /// The CSV row (round-trip precision).
+    pub fn csv_row(&self) -> String {
+        let f = fmt_f64;
+        [
+            self.step.to_string(),
+            f(self.time),
+            f(self.strain),
+            f(self.shear_stress_wall),
+            f(self.shear_stress_bottom),
+            f(self.normal_stress_wall),
+            f(self.shear_stress_virial),
+            f(self.pressure),
+            f(self.pxx),
+            f(self.pyy),
+            f(self.kinetic_energy),
+            f(self.potential_energy),
+            f(self.contacts),
+            f(self.z),
+            f(self.power_injected),
+            f(self.power_dissipated),
+            f(self.work_injected),
+            f(self.work_dissipated),
+        ]
+        .join(",")
+    }
+}
+
+/// Running sums over one output interval (always empty at a checkpoint).
+#[derive(Clone, Debug, Default)]
+pub struct Accumulator {
+    steps: u64,
+    sum: StepObs,
+    profile_vx: Vec<f64>,
+    profile_n: Vec<u64>,
+}
+
+impl<P: PairPotential> Md<P> {
+    /// A walled run from a [`WalledState`]: mobile discs start on the affine profile
+    /// v_x = gamma_dot (y - thickness), the top wall at V. Evaluates the forces once.
+    pub fn walled(
+        ws: WalledState,
+        potential: P,
+        params: MdParams,
+        walls: WallParams,
+        skin: f64,
+    ) -> Md<P> {
+        let WalledState {
+            mut state,
+            n_mobile,
+            n_bottom,
+        } = ws;
+        let v = params.strain_rate * walls.gap;
+        let vel = (0..state.len())
+            .map(|i| {
+                if i < n_mobile {
+                    Vec2::new(params.strain_rate * (state.pos[i].y - walls.thickness), 0.0)
+                } else if i < n_mobile + n_bottom {
+                    Vec2::ZERO
+                } else {
+                    Vec2::new(v, 0.0)
+                }
+            })
+            .collect();
+        let mut neighbors = Neighbors::new(crate::neighbor::NeighborParams { skin });
+        neighbors.build(&mut state);
+        let wall_x0 = state.unwrapped()[n_mobile + n_bottom..]
+            .iter()
+            .map(|p| p.x)
+            .collect();
+        let mut md = Md {
+            state,
+            vel,
+            neighbors,
+            potential,
+            eval: Evaluation::default(),
+            sums: PairSums::default(),
+            n_mobile,
+            n_bottom,
+            wall_x0,
+            params: MdParams {
+                dt: Some(params.timestep()),
+                ..params
+            },
+            walls,
+            step: 0,
+            work_injected: 0.0,
+            work_dissipated: 0.0,
+        };
+        md.compute_forces();
+        md
+    }
+
+    /// A Lees-Edwards run: every disc mobile, starting on the affine profile
+    /// v_x = gamma_dot (y - L_y/2). Evaluates the forces once.
+    pub fn lees_edwards(mut state: State, potential: P, params: MdParams, skin: f64) -> Md<P> {
+        let ly = state.cell.ly;
+        let vel = state
+            .pos
+            .iter()
+            .map(|p| Vec2::new(params.strain_rate * (p.y - 0.5 * ly), 0.0))
+            .collect();
+        let mut neighbors = Neighbors::new(crate::neighbor::NeighborParams { skin });
+        neighbors.build(&mut state);
+        let n = state.len();
+        let mut md = Md {
+            state,
+            vel,
+            neighbors,
+            potential,
+            eval: Evaluation::default(),
+            sums: PairSums::default(),
+            n_mobile: n,
+            n_bottom: 0,
+            wall_x0: Vec::new(),
+            params: MdParams {
+                boundary: Boundary::LeesEdwards,
+                dt: Some(params.timestep()),
+                ..params
+            },
+            walls: WallParams::default(),
+            step: 0,
+            work_injected: 0.0,
+            work_dissipated: 0.0,
+        };
+        md.compute_forces();
+        md
+    }
+
+    /// Role of disc `i`.
+    pub fn role(&self, i: usize) -> Role {
+        if i < self.n_mobile {
+            Role::Mobile
+        } else if i < self.n_mobile + self.n_bottom {
+            Role::BottomWall
+        } else {
+            Role::TopWall
+        }
+    }
+
+    /// The timestep.
+    pub fn dt(&self) -> f64 {
+        self.params.timestep()
+    }
+
+    /// Top-wall velocity V = gamma_dot gap (walls), in d sqrt(k/m).
+    pub fn wall_speed(&self) -> f64 {
+        self.params.strain_rate * self.walls.gap
+    }
+
+    /// Rebuilds the list if stale (shifting the x velocity of discs wrapped through a
+    /// Lees-Edwards y boundary), evaluates the contact forces with [`evaluate`], then adds the
+    /// damping forces of eq. (2) from the current (half-step) velocities.
+    pub fn compute_forces(&mut self) {
+        let le = self.params.boundary == Boundary::LeesEdwards;
+        if self.neighbors.is_stale(&self.state) {
+            let before: Vec<i64> = if le {
+                self.state.image.iter().map(|im| im[1]).collect()
+            } else {
+                Vec::new()
+            };
+            self.neighbors.build(&mut self.state);
+            if le {
+                let bdot = self.params.strain_rate * self.state.cell.ly;
+                for ((v, im), n0) in self.vel.iter_mut().zip(&self.state.image).zip(before) {
+                    v.x -= (im[1] - n0) as f64 * bdot;
+                }
+            }
+        }
+        let st = &self.state;
+        evaluate(
+            &st.pos,
+            &st.radius,
+            &st.cell,
+            &self.neighbors,
+            &self.potential,
+            &mut self.eval,
+        );
+        let bdot = if le {
+            self.params.strain_rate * st.cell.ly
+        } else {
+            0.0
+        };
+        self.sums = damping_pass(
+            st,
+            &self.vel,
+            &self.neighbors,
+            &self.potential,
+            self.params.damping,
+            self.n_mobile,
+            bdot,
+            &mut self.eval.forces,
+        );
+    }
+
+    /// One velocity-Verlet step in LAMMPS `fix nve` order (see the module docs).
+    pub fn advance(&mut self) {
+        let dt = self.dt();
+        let h = 0.5 * dt / self.params.mass;
+        let nm = self.n_mobile;
+        for ((v, p), f) in self.vel[..nm]
+            .iter_mut()
+            .zip(&mut self.state.pos[..nm])
+            .zip(&self.eval.forces[..nm])
+        {
+            *v += *f * h;
+            *p += *v * dt;
+        }
+        self.step += 1;
+        let rate = self.params.strain_rate;
+        match self.params.boundary {
+            Boundary::Walls => {
+                let t = self.step as f64 * dt;
+                self.state.strain = rate * t;
+                let (v, lx) = (self.wall_speed(), self.state.cell.lx);
+                let first = nm + self.n_bottom;
+                for (k, x0) in self.wall_x0.iter().enumerate() {
+                    let i = first + k;
+                    self.state.pos[i].x = x0 + v * t - self.state.image[i][0] as f64 * lx;
+                }
+            }
+            Boundary::LeesEdwards => {
+                let dg = rate * dt;
+                self.state.strain += dg;
+                self.state.flips += self.state.cell.shear(dg);
+            }
+        }
+        self.compute_forces();
+        for (v, f) in self.vel[..nm].iter_mut().zip(&self.eval.forces[..nm]) {
+            *v += *f * h;
+        }
+        let (pi, pd) = (self.power_injected(), self.sums.dissipated);
+        self.work_injected += pi * dt;
+        self.work_dissipated += pd * dt;
+    }
+
+    /// Force on the top and the bottom wall (sums over their discs; the walls' internal
+    /// forces cancel), in k d.
+    pub fn wall_forces(&self) -> (Vec2, Vec2) {
+        let f = &self.eval.forces;
+        let b = self.n_mobile + self.n_bottom;
+        let sum = |s: &[Vec2]| s.iter().fold(Vec2::ZERO, |a, &x| a + x);
+        (sum(&f[b..]), sum(&f[self.n_mobile..b]))
+    }
+
+    /// Power injected by the driving at the latest evaluation: -V F_top,x (the driver holds
+    /// the wall against the discs' drag), or the Lees-Edwards boundary power.
+    pub fn power_injected(&self) -> f64 {
+        match self.params.boundary {
+            Boundary::Walls => -self.wall_speed() * self.wall_forces().0.x,
+            Boundary::LeesEdwards => self.sums.boundary_power,
+        }
+    }
+
+    /// Area over which the virial stress is averaged: L_x gap (walls) or the box (LE).
+    pub fn stress_area(&self) -> f64 {
+        match self.params.boundary {
+            Boundary::Walls => self.state.cell.lx * self.walls.gap,
+            Boundary::LeesEdwards => self.state.cell.area(),
+        }
+    }
+
+    /// Kinetic energy of the mobile discs, in k d^2.
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * self.params.mass
+            * self.vel[..self.n_mobile]
+                .iter()
+                .map(|v| v.norm2())
+                .sum::<f64>()
+    }
+
+    fn step_obs(&self) -> StepObs {
+        let a = self.stress_area();
+        let s = &self.sums;
+        let walls = self.params.boundary == Boundary::Walls;
+        let (ft, fb) = self.wall_forces();
+        let lx = self.state.cell.lx;
+        let nan = f64::NAN;
+        StepObs {
+            sigma_wall: if walls { -ft.x / lx } else { nan },
+            sigma_bottom: if walls { fb.x / lx } else { nan },
+            normal_wall: if walls { ft.y / lx } else { nan },
+            sigma_virial: -s.wxy / a,
+            pressure: 0.5 * (s.wxx + s.wyy) / a,
+            pxx: s.wxx / a,
+            pyy: s.wyy / a,
+            contacts: s.contacts as f64,
+            ends: s.mobile_ends as f64,
+            p_inj: self.power_injected(),
+            p_diss: s.dissipated,
+        }
+    }
+
+    /// Profile bin range (lo, hi) in y: the gap (walls) or the box (Lees-Edwards), in d.
+    pub fn profile_range(&self) -> (f64, f64) {
+        match self.params.boundary {
+            Boundary::Walls => (self.walls.thickness, self.walls.thickness + self.walls.gap),
+            Boundary::LeesEdwards => (0.0, self.state.cell.ly),
+        }
+    }
+
+    fn accumulate(&self, acc: &mut Accumulator, bins: usize) {
+        let o = self.step_obs();
+        let s = &mut acc.sum;
+        s.sigma_wall += o.sigma_wall;
+        s.sigma_bottom += o.sigma_bottom;
+        s.normal_wall += o.normal_wall;
+        s.sigma_virial += o.sigma_virial;
+        s.pressure += o.pressure;
+        s.pxx += o.pxx;
+        s.pyy += o.pyy;
+        s.contacts += o.contacts;
+        s.ends += o.ends;
+        s.p_inj += o.p_inj;
+        s.p_diss += o.p_diss;
+        acc.steps += 1;
+        acc.profile_vx.resize(bins, 0.0);
+        acc.profile_n.resize(bins, 0);
+        let (lo, hi) = self.profile_range();
+        let le = self.params.boundary == Boundary::LeesEdwards;
+        let (ly, bdot) = (
+            self.state.cell.ly,
+            self.params.strain_rate * self.state.cell.ly,
+        );
+        for (p, v) in self.state.pos[..self.n_mobile].iter().zip(&self.vel) {
+            let (mut y, mut vx) = (p.y, v.x);
+            if le {
+                let n = (y / ly).floor();
+                y -= n * ly;
+                vx -= n * bdot;
+            }
+            let k = ((y - lo) / (hi - lo) * bins as f64).floor();
+            if k >= 0.0 && k < bins as f64 {
+                acc.profile_vx[k as usize] += vx;
+                acc.profile_n[k as usize] += 1;
+            }
+        }
+    }
+
+    fn sample(&self, acc: &Accumulator) -> MdSample {
+        let n = acc.steps.max(1) as f64;
+        let s = &acc.sum;
+        let contacts = s.contacts / n;
+        MdSample {
+            step: self.step,
+            time: self.step as f64 * self.dt(),
+            strain: self.state.strain,
+            shear_stress_wall: s.sigma_wall / n,
+            shear_stress_bottom: s.sigma_bottom / n,
+            normal_stress_wall: s.normal_wall / n,
+            shear_stress_virial: s.sigma_virial / n,
+            pressure: s.pressure / n,
+            pxx: s.pxx / n,
+            pyy: s.pyy / n,
+            kinetic_energy: self.kinetic_energy(),
+            potential_energy: self.eval.energy,
+            contacts,
+            z: s.ends / n / self.n_mobile as f64,
+            power_injected: s.p_inj / n,
+            power_dissipated: s.p_diss / n,
+            work_injected: self.work_injected,
+            work_dissipated: self.work_dissipated,
+        }
+    }
+
+    /// Contact statistics (z, z_nr, rattlers) of all discs of the current configuration.
+    pub fn contact_stats(&self) -> crate::contacts::ContactStats {
+        let c = crate::force::contact_pairs(
+            &self.state.pos,
+            &self.state.radius,
+            &self.state.cell,
+            &self.neighbors,
+        );
+        contact_stats(self.state.len(), &c)
+    }
+}
+
+/// The damping pass: for every pair with a mobile disc in contact, adds the force of
+/// eq. (2) to `forces` and sums the virial (contact + damping), the dissipated power and the
+/// Lees-Edwards boundary power. `bdot` = gamma_dot L_y is the x velocity of the image one box
+/// up (0 with walls). Pairs of two frozen discs move rigidly and are skipped.
+#[allow(clippy::too_many_arguments)]
+pub fn damping_pass<P: PairPotential>(
+    state: &State,
+    vel: &[Vec2],
+    neighbors: &Neighbors,
+    potential: &P,
+    b: f64,
+    n_mobile: usize,
+    bdot: f64,
+    forces: &mut [Vec2],
+) -> PairSums {
+    let (pos, radius, cell): (&[Vec2], &[f64], &Cell) = (&state.pos, &state.radius, &state.cell);
+    let nm = n_mobile as u32;
+    let mut s = PairSums::default();
+    for (&[i, j], &im) in neighbors.pairs.iter().zip(&neighbors.images) {
+        if i >= nm && j >= nm {
+            continue;
+        }
+        let (i, j) = (i as usize, j as usize);
+        let d = cell.separation(pos[i], pos[j], im);
+        let rc = radius[i] + radius[j];
+        let r2 = d.norm2();
+        if !(r2 < rc * rc && r2 > 0.0) {
+            continue;
+        }
+        let r = r2.sqrt();
+        let shift = im[1] as f64 * bdot;
+        let dv = vel[j] - vel[i] + Vec2::new(shift, 0.0);
+        let fd = damping_force(d, dv, b);
+        forces[j] += fd;
+        forces[i] -= fd;
+        let vn = dv.dot(d) / r;
+        s.dissipated += b * vn * vn;
+        let f = d * (potential.force(r, rc) / r) + fd;
+        s.wxx += d.x * f.x;
+        s.wyy += d.y * f.y;
+        s.wxy += d.x * f.y;
+        s.boundary_power -= shift * f.x;
+        s.contacts += 1;
+        s.mobile_ends += 1 + usize::from(i < n_mobile && j < n_mobile);
+    }
+    s
+}
+
+/// Everything a resumed MD run needs (written between two averaging windows).
+#[derive(Serialize, Deserialize)]
+struct MdCheckpoint {
+    state: State,
+    vel: Vec<Vec2>,
+    forces: Vec<Vec2>,
+    neighbors: Neighbors,
+    n_mobile: usize,
+    n_bottom: usize,
+    wall_x0: Vec<f64>,
+    step: u64,
+    work_injected: f64,
+    work_dissipated: f64,
+    /// Lengths of observables.csv, profile.csv and snapshots/index.csv.
+    lengths: [u64; 3],
+}
+
+/// Files of an MD run directory (besides those of [`crate::protocol::aqs::files`]).
+pub mod files {
+    /// The binned velocity profile.
+    pub const PROFILE: &str = "profile.csv";
+}
+
+/// What a finished MD run reports.
+#[derive(Clone, Debug, Serialize)]
+pub struct MdSummary {
+    /// Timesteps done in total.
+    pub steps: u64,
+    /// Wall time of this invocation, in s.
+    pub seconds: f64,
+    /// Timesteps of this invocation.
+    pub steps_now: u64,
+}
+
+struct MdOutputs {
+    observables: AppendFile,
+    profile: AppendFile,
+    index: AppendFile,
+}
+
+impl MdOutputs {
+    fn sync(&mut self) -> Result<[u64; 3]> {
+        Ok([
+            self.observables.sync()?,
+            self.profile.sync()?,
+            self.index.sync()?,
+        ])
+    }
+}
+
+/// The starting configuration of `spec` (walls quenched from a liquid, or a quenched
+/// Lees-Edwards box), with the forces evaluated once.
+pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
+    spec.validate()?;
+    let sp = &spec.system;
+    Ok(match spec.md.boundary {
+        Boundary::Walls => {
+            let ws = build_walls(sp.n, sp.phi, sp.seed, spec.walls, spec.minimize)?;
+            Md::walled(
+                ws,
+                Harmonic::default(),
+                spec.md,
+                spec.walls,
+                spec.neighbor.skin,
+            )
+        }
+        Boundary::LeesEdwards => {
+            let (state, _) =
+                crate::protocol::prepare::prepare(sp.n, sp.phi, sp.seed, spec.minimize)?;
+            Md::lees_edwards(state, Harmonic::default(), spec.md, spec.neighbor.skin)
+        }
+    })
+}
+
+/// Runs the MD run of `spec` in directory `dir` (a fresh one, or `force` to overwrite).
+pub fn run(spec: &MdSpec, dir: &Path, force: bool, quiet: bool) -> Result<MdSummary> {
+    spec.validate()?;
+    create_run_dir(dir, force)?;
+    let md = start(spec)?;
+    let mut spec = spec.clone();
+    spec.md.dt = Some(md.dt());
+    std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
+    write_atomic(&dir.join("run.toml"), spec.to_toml().as_bytes())?;
+    write_md_data(&dir.join("initial.data"), &md)?;
+    let mut out = MdOutputs {
+        observables: AppendFile::create(&dir.join("observables.csv"), Some(MD_OBSERVABLES_HEADER))?,
+        profile: AppendFile::create(&dir.join(files::PROFILE), Some(PROFILE_HEADER))?,
+        index: AppendFile::create(&dir.join("snapshots/index.csv"), Some("step,strain,file"))?,
+    };
+    let mut acc = Accumulator::default();
+    md.accumulate(&mut acc, spec.output.profile_bins);
+    write_sample(&spec, dir, &md, &mut acc, &mut out)?;
+    checkpoint_now(dir, &md, &mut out)?;
+    drive(&spec, dir, md, out, quiet)
+}
+
+/// Continues the MD run in `dir` from its checkpoint, bit-identically.
+pub fn resume(dir: &Path, quiet: bool) -> Result<MdSummary> {
+    let spec = MdSpec::read(&dir.join("run.toml"))?;
+    spec.validate()?;
+    let ck_path = dir.join("checkpoint.bin");
+    if !ck_path.exists() {
+        return Err(Error::Checkpoint {
+            path: ck_path,
+            msg: "missing: the run was stopped before its first checkpoint; start it again with --force".into(),
+        });
+    }
+    let ck: MdCheckpoint = checkpoint::load(&ck_path)?;
+    remove_stale_temps(dir)?;
+    let out = MdOutputs {
+        observables: AppendFile::reopen(&dir.join("observables.csv"), ck.lengths[0])?,
+        profile: AppendFile::reopen(&dir.join(files::PROFILE), ck.lengths[1])?,
+        index: AppendFile::reopen(&dir.join("snapshots/index.csv"), ck.lengths[2])?,
+    };
+    let mut eval = Evaluation::default();
+    eval.forces = ck.forces;
+    let mut md = Md {
+        state: ck.state,
+        vel: ck.vel,
+        neighbors: ck.neighbors,
+        potential: Harmonic::default(),
+        eval,
+        sums: PairSums::default(),
+        n_mobile: ck.n_mobile,
+        n_bottom: ck.n_bottom,
+        wall_x0: ck.wall_x0,
+        params: spec.md,
+        walls: spec.walls,
+        step: ck.step,
+        work_injected: ck.work_injected,
+        work_dissipated: ck.work_dissipated,
+    };
+    md.params.dt = Some(md.dt());
+    drive(&spec, dir, md, out, quiet)
+}
+
+fn drive(
+    spec: &MdSpec,
+    dir: &Path,
+    mut md: Md<Harmonic>,
+    mut out: MdOutputs,
+    quiet: bool,
+) -> Result<MdSummary> {
+    let t0 = std::time::Instant::now();
+    let step0 = md.step;
+    let total = spec.md.steps;
+    let o = spec.output;
+    let mut progress = Progress::new(total, md.step, quiet);
+    let mut acc = Accumulator::default();
+    while md.step < total {
+        md.advance();
+        md.accumulate(&mut acc, o.profile_bins);
+        // before a checkpoint at this step, so a resumed run never skips it
+        if o.snapshot_every > 0 && md.step.is_multiple_of(o.snapshot_every) {
+            write_snapshot(dir, &md, &mut out)?;
+        }
+        if md.step.is_multiple_of(o.sample_every) || md.step == total {
+            let s = write_sample(spec, dir, &md, &mut acc, &mut out)?;
+            if (o.checkpoint_every > 0 && md.step.is_multiple_of(o.checkpoint_every))
+                || md.step == total
+            {
+                checkpoint_now(dir, &md, &mut out)?;
+            }
+            progress.set(md.step, || {
+                format!(
+                    "sigma_wall {:.3e}  sigma_vir {:.3e}  KE {:.3e}",
+                    s.shear_stress_wall, s.shear_stress_virial, s.kinetic_energy
+                )
+            });
+        }
+    }
+    progress.finish();
+    write_md_data(&dir.join("final.data"), &md)?;
+    Ok(MdSummary {
+        steps: md.step,
+        seconds: t0.elapsed().as_secs_f64(),
+        steps_now: md.step - step0,
+    })
+}
+
+fn write_snapshot(dir: &Path, md: &Md<Harmonic>, out: &mut MdOutputs) -> Result<()> {
+    let name = format!("pos_{:08}.npy", md.step);
+    let u = md.state.unwrapped();
+    write_npy_xy(&dir.join("snapshots").join(&name), &u[..md.n_mobile])?;
+    out.index.write_line(&format!(
+        "{},{},{}",
+        md.step,
+        fmt_f64(md.state.strain),
+        name
+    ))?;
+    out.index.flush()?;
+    Ok(())
+}
+
+fn write_sample(
+    spec: &MdSpec,
+    dir: &Path,
+    md: &Md<Harmonic>,
+    acc: &mut Accumulator,
+    out: &mut MdOutputs,
+) -> Result<MdSample> {
+    let s = md.sample(acc);
+    out.observables.write_line(&s.csv_row())?;
+    out.observables.flush()?;
+    let (lo, hi) = md.profile_range();
+    let bins = spec.output.profile_bins;
+    let mut text = String::new();
+    for k in 0..bins {
+        let n = acc.profile_n.get(k).copied().unwrap_or(0);
+        let vx = if n > 0 {
+            acc.profile_vx[k] / n as f64
+        } else {
+            f64::NAN
+        };
+        let y = lo + (k as f64 + 0.5) * (hi - lo) / bins as f64;
+        text.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            s.step,
+            fmt_f64(s.strain),
+            k,
+            fmt_f64(y),
+            fmt_f64(vx),
+            n
+        ));
+    }
+    out.profile.write(&text)?;
+    out.profile.flush()?;
+    if s.step == 0 && spec.output.snapshot_every > 0 {
+        write_snapshot(dir, md, out)?;
+    }
+    *acc = Accumulator::default();
+    Ok(s)
+}
+
+fn checkpoint_now(dir: &Path, md: &Md<Harmonic>, out: &mut MdOutputs) -> Result<()> {
+    let ck = MdCheckpoint {
+        state: md.state.clone(),
+        vel: md.vel.clone(),
+        forces: md.eval.forces.clone(),
+        neighbors: md.neighbors.clone(),
+        n_mobile: md.n_mobile,
+        n_bottom: md.n_bottom,
+        wall_x0: md.wall_x0.clone(),
+        step: md.step,
+        work_injected: md.work_injected,
+        work_dissipated: md.work_dissipated,
+        lengths: out.sync()?,
+    };
+    checkpoint::save(&dir.join("checkpoint.bin"), &ck)
+}
