@@ -277,8 +277,11 @@ pub fn md_data_file_text<P: crate::potential::PairPotential>(
     let _ = writeln!(s, "0 {} xlo xhi", c.lx);
     let _ = writeln!(s, "0 {} ylo yhi", c.ly);
     let _ = writeln!(s, "-0.5 0.5 zlo zhi");
-    let _ = writeln!(s, "{} 0 0 xy xz yz\n", c.tilt_length());
-    let _ = writeln!(s, "Atoms # sphere\n");
+    // walled boxes stay orthogonal (LAMMPS bins chunks in box units only then)
+    if md.params.boundary == crate::protocol::md::Boundary::LeesEdwards {
+        let _ = writeln!(s, "{} 0 0 xy xz yz", c.tilt_length());
+    }
+    let _ = writeln!(s, "\nAtoms # sphere\n");
     for (i, p) in state.wrapped_positions().iter().enumerate() {
         let t = md_atom_type(state.species[i], md.role(i));
         let _ = writeln!(
