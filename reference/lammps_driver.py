@@ -12,6 +12,7 @@ Run it with the project venv (which has `lammps[mpi]` and numpy):
     .venv/bin/python reference/lammps_driver.py aqs --data init.data --steps 300 --out aqs.csv
     .venv/bin/python reference/lammps_driver.py aqs --data chunk1.data --steps 500 --first-step 500 --out chunk2.csv
     .venv/bin/python reference/lammps_driver.py rattlers --data min.data --out rattlers.json
+    .venv/bin/python reference/lammps_driver.py md --data initial.data --V 0.0528 --dt 0.0314 --steps 1000 --out md.csv
     .venv/bin/python reference/lammps_driver.py random-data --n 64 --phi 0.9 --seed 1 --out r.data
 """
 
@@ -263,6 +264,79 @@ def cmd_aqs(a):
         _write_json(a.meta, meta)
 
 
+MD_COLUMNS = ("step,time,shear_stress_wall,shear_stress_bottom,normal_stress_wall,"
+              "shear_stress_virial,pressure,kinetic_energy")
+
+
+def cmd_md(a):
+    """Walled dissipative MD (md.in) from a jamflow MD data file.
+
+    Writes a CSV of interval means (the columns of jamflow's observables.csv that LAMMPS
+    computes, same definitions), a profile CSV (step,bin,y,vx,samples) and optionally the
+    final id,xu,yu,vx,vy.  '#' header lines carry the LAMMPS version, deck, parameters and
+    the note (the tolerance the file is checked with).
+    """
+    if a.steps < 0 or a.every < 1 or a.steps % a.every:
+        raise SystemExit("--steps must be a non-negative multiple of --every >= 1")
+    params = {"data": os.path.abspath(a.data), "V": a.V, "dt": a.dt, "steps": a.steps,
+              "damping": a.damping, "mass": a.mass, "every": a.every, "bins": a.bins,
+              "ylo": a.ylo, "yhi": a.yhi, "gap": a.yhi - a.ylo}
+    v = {k: params[k] for k in ("data", "V", "dt", "damping", "mass", "every", "bins",
+                                "ylo", "yhi")}
+    D = Deck("md.in", v, a.lammps_log).run()
+    C = D.lammps
+    L = D.L
+    try:
+        meta = _header(D, "md.in", params)
+        lx = D.box()["lx"]
+        area = lx * (a.yhi - a.ylo)
+        rows, prof = [], []
+        for k in range(a.steps // a.every):
+            L.command(f"run {a.every}" + (" pre no post no" if k else ""))
+            step = (k + 1) * a.every
+            f = [L.extract_fix("avt", C.LMP_STYLE_GLOBAL, C.LMP_TYPE_VECTOR, i) for i in range(7)]
+            ke = L.extract_compute("ke", C.LMP_STYLE_GLOBAL, C.LMP_TYPE_SCALAR)
+            # stress/atom sums are -(virial): sigma = -W_xy / A = sum S_xy / A
+            rows.append([step, step * a.dt, -f[0] / lx, f[2] / lx, f[1] / lx,
+                         f[6] / area, -(f[4] + f[5]) / (2 * area), ke])
+            for b in range(a.bins):
+                # columns: Coord1, Ncount (mean per step), vx
+                y = L.extract_fix("avp", C.LMP_STYLE_GLOBAL, C.LMP_TYPE_ARRAY, b, 0)
+                n = L.extract_fix("avp", C.LMP_STYLE_GLOBAL, C.LMP_TYPE_ARRAY, b, 1)
+                vx = L.extract_fix("avp", C.LMP_STYLE_GLOBAL, C.LMP_TYPE_ARRAY, b, 2)
+                prof.append([step, b, y, vx, n * a.every])
+        final = None
+        if a.final:
+            nlocal = int(L.extract_global("nlocal"))
+            get = L.numpy.extract_atom
+            ids = get("id")[:nlocal].astype(int)
+            x, vel, img = get("x"), get("v"), get("image")[:nlocal].astype("int64")
+            ix = ((img & 1023) - 512)
+            final = sorted([int(ids[i]), float(x[i, 0] + ix[i] * lx), float(x[i, 1]),
+                            float(vel[i, 0]), float(vel[i, 1])] for i in range(nlocal))
+    finally:
+        D.close()
+    head = [f"# lammps_version: {meta['lammps_version']} ({meta.get('lammps_python_package', '')})",
+            "# deck: lammps-inputs/md.in (pair granular hooke 2.0 b damping velocity)",
+            "# parameters: " + json.dumps({**params, "data": os.path.basename(a.data)})]
+    if a.note:
+        head.append("# " + a.note)
+    with open(a.out, "w") as fh:
+        fh.write("\n".join(head) + "\n" + MD_COLUMNS + "\n")
+        for r in rows:
+            fh.write(",".join(repr(float(x)) if i else str(x) for i, x in enumerate(r)) + "\n")
+    if a.profile:
+        with open(a.profile, "w") as fh:
+            fh.write("\n".join(head) + "\nstep,bin,y,vx,samples\n")
+            for r in prof:
+                fh.write(f"{r[0]},{r[1]},{r[2]!r},{r[3]!r},{r[4]!r}\n")
+    if a.final:
+        with open(a.final, "w") as fh:
+            fh.write("id,x,y,vx,vy\n")
+            for r in final:
+                fh.write(f"{r[0]},{r[1]!r},{r[2]!r},{r[3]!r},{r[4]!r}\n")
+
+
 def cmd_rattlers(a):
     params = {"data": os.path.abspath(a.data), "minimize": a.minimize, "zmin": a.zmin,
               "ntries": a.ntries}
@@ -392,6 +466,22 @@ def main(argv=None):
                     help="max removal rounds (default natoms+1: always converges)")
     minopts(sp, style=False)
     sp.set_defaults(func=cmd_rattlers)
+
+    sp = sub.add_parser("md", help="walled dissipative MD (md.in); CSV of interval means")
+    common(sp, "output CSV")
+    sp.add_argument("--V", type=float, required=True, help="top-wall speed")
+    sp.add_argument("--dt", type=float, required=True)
+    sp.add_argument("--steps", type=int, required=True)
+    sp.add_argument("--every", type=int, default=100, help="steps per output interval")
+    sp.add_argument("--damping", type=float, default=1.0, help="b")
+    sp.add_argument("--mass", type=float, default=1.0)
+    sp.add_argument("--bins", type=int, default=24)
+    sp.add_argument("--ylo", type=float, default=4.2, help="inner edge of the bottom wall")
+    sp.add_argument("--yhi", type=float, default=57.0, help="inner edge of the top wall")
+    sp.add_argument("--profile", default=None, help="also write the v_x(y) profile CSV")
+    sp.add_argument("--final", default=None, help="also write final id,x,y,vx,vy")
+    sp.add_argument("--note", default=None, help="a '#' line for the headers (tolerance)")
+    sp.set_defaults(func=cmd_md)
 
     sp = sub.add_parser("random-data", help="random overlapping configuration (test data)")
     sp.add_argument("--n", type=int, required=True)

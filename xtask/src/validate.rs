@@ -204,6 +204,14 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         crate::t4::t4(&mut cx.rows, &cx.py, &cx.work, a.quick)?;
         timed("T4", t0);
     }
+    if want("t6") {
+        crate::md::t6(&mut cx.rows, &cx.py, &cx.work)?;
+        timed("T6", t0);
+    }
+    if want("t7") {
+        crate::md::t7(&mut cx.rows, &cx.py, &cx.work, a.quick)?;
+        timed("T7", t0);
+    }
     report(
         &cx.rows,
         &root().join(&a.out),

@@ -1,0 +1,441 @@
+//! MD against LAMMPS: T6 (deterministic, 1000 steps from the same state), T7 (flow curve at
+//! three strain rates, steady-state means within 3 combined standard errors, with a wrong-b
+//! self-check that must fail) and the MD benchmark (us per step, jamflow vs `lmp`).
+//!
+//! Both engines start from the `initial.data` jamflow writes (`lammps-inputs/md.in` reads
+//! it); the LAMMPS side of the full T7 is committed in `reference/t7/`.
+
+use crate::lammps::{driver, read_csv, root};
+use crate::validate::Row;
+use anyhow::{Context, Result};
+use jamflow::analysis::stats::blocked_mean;
+use jamflow::io::lammps::write_md_data;
+use jamflow::io::spec::MdSpec;
+use jamflow::potential::Harmonic;
+use jamflow::protocol::md::{start, Md, MdParams};
+use jamflow::protocol::prepare::SystemParams;
+use std::path::{Path, PathBuf};
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 paths")
+}
+
+/// The walled spec of the MD tiers: N mobile discs at phi = 0.9, the paper's walls.
+fn spec(n: usize, rate: f64, steps: u64, every: u64, damping: f64) -> MdSpec {
+    let mut sp = MdSpec {
+        system: SystemParams {
+            n,
+            phi: 0.9,
+            seed: 1,
+        },
+        md: MdParams {
+            strain_rate: rate,
+            steps,
+            damping,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    sp.minimize.ftol = 1e-10;
+    sp.output.sample_every = every;
+    sp.output.snapshot_every = 0;
+    sp.output.checkpoint_every = 0;
+    sp
+}
+
+/// Runs LAMMPS on `data` for the run of `md` (`steps` steps, `every` per row).
+#[allow(clippy::too_many_arguments)]
+fn lammps_md(
+    py: &Path,
+    md: &Md<Harmonic>,
+    data: &Path,
+    steps: u64,
+    every: u64,
+    out: &Path,
+    profile: Option<&Path>,
+    final_: Option<&Path>,
+    note: &str,
+) -> Result<()> {
+    let w = md.walls;
+    let (v, dt, b) = (md.wall_speed(), md.dt(), md.params.damping);
+    let (ylo, yhi) = (w.thickness, w.thickness + w.gap);
+    let strs = [
+        v.to_string(),
+        dt.to_string(),
+        steps.to_string(),
+        every.to_string(),
+        b.to_string(),
+        ylo.to_string(),
+        yhi.to_string(),
+    ];
+    let mut args = vec![
+        "--data",
+        s(data),
+        "--V",
+        &strs[0],
+        "--dt",
+        &strs[1],
+        "--steps",
+        &strs[2],
+        "--every",
+        &strs[3],
+        "--damping",
+        &strs[4],
+        "--ylo",
+        &strs[5],
+        "--yhi",
+        &strs[6],
+        "--out",
+        s(out),
+        "--note",
+        note,
+    ];
+    if let Some(p) = profile {
+        args.extend(["--profile", s(p)]);
+    }
+    if let Some(p) = final_ {
+        args.extend(["--final", s(p)]);
+    }
+    driver(py, "md", &args)
+}
+
+/// T6: 1000 steps of walled MD from the same state; positions and velocities agree to 1e-9.
+pub fn t6(rows: &mut Vec<Row>, py: &Path, work: &Path) -> Result<()> {
+    let dir = work.join("t6");
+    std::fs::create_dir_all(&dir)?;
+    for &(n, rate) in &[(400usize, 1e-3), (400, 1e-2)] {
+        let sp = spec(n, rate, 1000, 100, 1.0);
+        let mut md = start(&sp)?;
+        let data = dir.join(format!("initial_{n}_{rate}.data"));
+        write_md_data(&data, &md)?;
+        let (out, fin) = (dir.join("lammps.csv"), dir.join("final.csv"));
+        lammps_md(py, &md, &data, 1000, 100, &out, None, Some(&fin), "T6")?;
+        for _ in 0..1000 {
+            md.advance();
+        }
+        let u = md.state.unwrapped();
+        let lx = md.state.cell.lx;
+        let l = read_csv(&fin)?;
+        let (mut dx, mut dv) = (0.0f64, 0.0f64);
+        for r in &l {
+            let i = r["id"] as usize - 1;
+            let mut ddx = u[i].x - r["x"];
+            ddx -= lx * (ddx / lx).round();
+            dx = dx.max(ddx.abs()).max((u[i].y - r["y"]).abs());
+            dv = dv
+                .max((md.vel[i].x - r["vx"]).abs())
+                .max((md.vel[i].y - r["vy"]).abs());
+        }
+        let case = format!("walls N={n} phi=0.9 rate={rate:e}, 1000 steps");
+        rows.push(Row::new(
+            "T6",
+            &case,
+            "max abs position difference",
+            dx,
+            0.0,
+            dx,
+            1e-9,
+        ));
+        rows.push(Row::new(
+            "T6",
+            &case,
+            "max abs velocity difference",
+            dv,
+            0.0,
+            dv,
+            1e-9,
+        ));
+    }
+    Ok(())
+}
+
+/// One T7 ensemble: strain rate, steps of transient discarded, steps measured.
+struct Rate {
+    rate: f64,
+    transient: u64,
+    measured: u64,
+    every: u64,
+}
+
+fn rates(quick: bool) -> Vec<Rate> {
+    let dt = jamflow::protocol::md::default_timestep(1.0, 1.0);
+    // strains: transient and window, converted to steps at the default dt
+    let (gt, gw) = if quick { (0.1, 0.3) } else { (0.3, 2.0) };
+    [1e-2, 1e-3, 1e-4]
+        .into_iter()
+        .map(|rate: f64| {
+            let steps = |g: f64| ((g / rate / dt / 1000.0).round() as u64) * 1000;
+            let every = (steps(gw) / 200).max(100) / 100 * 100;
+            Rate {
+                rate,
+                transient: steps(gt) / every * every,
+                measured: steps(gw) / every * every,
+                every,
+            }
+        })
+        .collect()
+}
+
+const T7_N: usize = 400;
+const T7_NOTE: &str = "tolerance: steady-state means (after the transient) within 3 combined standard errors (Flyvbjerg-Petersen blocked)";
+
+/// Means after the transient of the T7 columns, from jamflow's samples.
+fn jamflow_t7(rate: &Rate, damping: f64) -> Result<(Vec<Vec<f64>>, Vec<(f64, f64)>)> {
+    let total = rate.transient + rate.measured;
+    let sp = spec(T7_N, rate.rate, total, rate.every, damping);
+    let dir = std::env::temp_dir().join(format!(
+        "jamflow-t7-{}-{}-{damping}",
+        std::process::id(),
+        rate.rate
+    ));
+    jamflow::protocol::md::run(&sp, &dir, true, true)?;
+    let obs = read_csv(&dir.join("observables.csv"))?;
+    let cols = columns(&obs, rate);
+    let prof = profile_means(&read_csv(&dir.join("profile.csv"))?, rate);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok((cols, prof))
+}
+
+const T7_QUANTITIES: [&str; 4] = [
+    "shear_stress_wall",
+    "normal_stress_wall",
+    "shear_stress_virial",
+    "pressure",
+];
+
+fn columns(rows: &[std::collections::HashMap<String, f64>], rate: &Rate) -> Vec<Vec<f64>> {
+    T7_QUANTITIES
+        .iter()
+        .map(|q| {
+            rows.iter()
+                .filter(|r| r["step"] as u64 > rate.transient)
+                .map(|r| r[*q])
+                .collect()
+        })
+        .collect()
+}
+
+/// Per bin: mean v_x after the transient and its standard error over the output rows.
+fn profile_means(rows: &[std::collections::HashMap<String, f64>], rate: &Rate) -> Vec<(f64, f64)> {
+    let bins = rows.iter().map(|r| r["bin"] as usize).max().unwrap_or(0) + 1;
+    (0..bins)
+        .map(|b| {
+            let x: Vec<f64> = rows
+                .iter()
+                .filter(|r| r["bin"] as usize == b && r["step"] as u64 > rate.transient)
+                .filter_map(|r| r.get("vx").copied().filter(|v| v.is_finite()))
+                .collect();
+            let m = blocked_mean(&x);
+            (m.mean, m.stderr)
+        })
+        .collect()
+}
+
+fn reference_files(dir: &Path, rate: &Rate) -> (PathBuf, PathBuf) {
+    (
+        dir.join(format!("lammps_rate{:e}.csv", rate.rate)),
+        dir.join(format!("lammps_rate{:e}_profile.csv", rate.rate)),
+    )
+}
+
+/// Makes the LAMMPS side of T7 into `dir` (fresh in `--quick`, `reference/t7/` otherwise).
+pub fn t7_reference(py: &Path, dir: &Path, quick: bool) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    for r in rates(quick) {
+        let total = r.transient + r.measured;
+        let sp = spec(T7_N, r.rate, total, r.every, 1.0);
+        let md = start(&sp)?;
+        let data = dir.join(format!("initial_rate{:e}.data", r.rate));
+        write_md_data(&data, &md)?;
+        let (csv, prof) = reference_files(dir, &r);
+        let note = format!(
+            "{T7_NOTE}; transient {} steps, measured {} steps, N = {T7_N} mobile, phi = 0.9, seed 1",
+            r.transient, r.measured
+        );
+        lammps_md(
+            py,
+            &md,
+            &data,
+            total,
+            r.every,
+            &csv,
+            Some(&prof),
+            None,
+            &note,
+        )?;
+    }
+    Ok(())
+}
+
+/// Compares one ensemble; returns the rows and how many comparisons failed.
+fn compare(rate: &Rate, dir: &Path, damping: f64, tier: &str) -> Result<(Vec<Row>, usize)> {
+    let (j, jp) = jamflow_t7(rate, damping)?;
+    let (csv, prof) = reference_files(dir, rate);
+    let l = read_csv(&csv)
+        .with_context(|| format!("{}: run `cargo xtask reference` first", csv.display()))?;
+    let lc = columns(&l, rate);
+    let lp = profile_means(&read_csv(&prof)?, rate);
+    let case = format!(
+        "walls N={T7_N} phi=0.9 rate={:e}{}",
+        rate.rate,
+        if damping != 1.0 {
+            format!(" (jamflow b={damping})")
+        } else {
+            String::new()
+        }
+    );
+    let mut rows = Vec::new();
+    let mut failed = 0;
+    for (k, q) in T7_QUANTITIES.iter().enumerate() {
+        let (a, b) = (blocked_mean(&j[k]), blocked_mean(&lc[k]));
+        let se = (a.stderr.powi(2) + b.stderr.powi(2)).sqrt();
+        let d = (a.mean - b.mean).abs();
+        failed += usize::from(!(d <= 3.0 * se));
+        rows.push(Row::new(
+            tier,
+            &case,
+            &format!("mean {q} (diff in k; tol 3 SE)"),
+            a.mean,
+            b.mean,
+            d,
+            3.0 * se,
+        ));
+    }
+    // the profile: the worst bin, in units of its combined standard error
+    let mut worst: (f64, usize, f64, f64) = (0.0, 0, 0.0, 0.0);
+    for (k, (a, b)) in jp.iter().zip(&lp).enumerate() {
+        let se = (a.1.powi(2) + b.1.powi(2)).sqrt();
+        let z = (a.0 - b.0).abs() / se.max(1e-300);
+        if z > worst.0 {
+            worst = (z, k, a.0, b.0);
+        }
+    }
+    failed += usize::from(!(worst.0 <= 3.0));
+    rows.push(Row::new(
+        tier,
+        &case,
+        &format!(
+            "v_x profile, worst of {} bins (bin {}; diff in SE)",
+            jp.len(),
+            worst.1
+        ),
+        worst.2,
+        worst.3,
+        worst.0,
+        3.0,
+    ));
+    Ok((rows, failed))
+}
+
+/// T7 and its self-check: the flow curve against LAMMPS (committed reference data, or a fresh
+/// short run with `quick`), then jamflow with b = 3 at the highest rate, which must fail.
+pub fn t7(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()> {
+    let dir = if quick {
+        let d = work.join("t7");
+        t7_reference(py, &d, true)?;
+        d
+    } else {
+        root().join("reference/t7")
+    };
+    let rs = rates(quick);
+    for r in &rs {
+        rows.extend(compare(r, &dir, 1.0, "T7")?.0);
+    }
+    // the check can fail: a wrong damping coefficient must be caught
+    let (bad, failed) = compare(&rs[0], &dir, 3.0, "T7 sabotage")?;
+    let nbad = bad.len();
+    eprintln!("T7 self-check rows (expected to FAIL):");
+    for r in &bad {
+        eprintln!("  {r:?}");
+    }
+    rows.push(Row::new(
+        "T7 self-check",
+        &format!("rate={:e}, jamflow b=3 vs LAMMPS b=1", rs[0].rate),
+        "comparisons that FAIL (must be >= 1)",
+        failed as f64,
+        nbad as f64,
+        if failed >= 1 { 0.0 } else { 1.0 },
+        0.5,
+    ));
+    Ok(())
+}
+
+/// One line of the MD benchmark.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct MdBench {
+    /// Mobile discs.
+    pub n: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// jamflow, us per step.
+    pub jamflow_us: f64,
+    /// LAMMPS (`lmp`, its "Loop time"), us per step.
+    pub lammps_us: f64,
+    /// lammps_us / jamflow_us (> 1: jamflow faster).
+    pub ratio: f64,
+}
+
+/// Microseconds per walled MD step at rate 1e-3 for each N, jamflow vs `lmp` on the same
+/// deck and start state, in the same run (single thread both).
+pub fn bench_md(ns: &[usize], steps: u64) -> Result<Vec<MdBench>> {
+    let dir = root().join("target/bench-md");
+    std::fs::create_dir_all(&dir)?;
+    let lmp = root().join(".venv/bin/lmp");
+    let mut out = Vec::new();
+    for &n in ns {
+        let sp = spec(n, 1e-3, steps, 100, 1.0);
+        let mut md = start(&sp)?;
+        let data = dir.join(format!("initial_{n}.data"));
+        write_md_data(&data, &md)?;
+        let t0 = std::time::Instant::now();
+        for _ in 0..steps {
+            md.advance();
+        }
+        let jus = t0.elapsed().as_secs_f64() * 1e6 / steps as f64;
+        let o = std::process::Command::new(&lmp)
+            .current_dir(&dir)
+            .env("LD_LIBRARY_PATH", root().join(".venv/lib"))
+            .env("OMP_NUM_THREADS", "1")
+            .args([
+                "-in",
+                s(&root().join("lammps-inputs/md.in")),
+                "-log",
+                "none",
+            ])
+            .args(["-var", "data", s(&data)])
+            .args(["-var", "V", &md.wall_speed().to_string()])
+            .args(["-var", "dt", &md.dt().to_string()])
+            .args(["-var", "steps", &steps.to_string()])
+            .output()
+            .context("running lmp")?;
+        let text = String::from_utf8_lossy(&o.stdout);
+        let loop_s: f64 = text
+            .lines()
+            .find_map(|l| l.strip_prefix("Loop time of "))
+            .and_then(|l| l.split_whitespace().next())
+            .and_then(|x| x.parse().ok())
+            .with_context(|| format!("no `Loop time` in lmp output:\n{text}"))?;
+        let lus = loop_s * 1e6 / steps as f64;
+        out.push(MdBench {
+            n,
+            steps,
+            jamflow_us: jus,
+            lammps_us: lus,
+            ratio: lus / jus,
+        });
+    }
+    Ok(out)
+}
+
+/// `cargo xtask bench-md`: prints the MD benchmark table (until `bench --vs-lammps` has it).
+pub fn bench_md_report(ns: &[usize], steps: u64) -> Result<()> {
+    println!("| N | steps | jamflow us/step | LAMMPS us/step | LAMMPS / jamflow |");
+    println!("|---|---|---|---|---|");
+    for b in bench_md(ns, steps)? {
+        println!(
+            "| {} | {} | {:.1} | {:.1} | {:.2} |",
+            b.n, b.steps, b.jamflow_us, b.lammps_us, b.ratio
+        );
+    }
+    Ok(())
+}
