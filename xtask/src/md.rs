@@ -164,8 +164,17 @@ fn rates(quick: bool) -> Vec<Rate> {
     [1e-2, 1e-3, 1e-4]
         .into_iter()
         .map(|rate: f64| {
-            let steps = |g: f64| ((g / rate / dt / 1000.0).round() as u64) * 1000;
-            let every = (steps(gw) / 200).max(100) / 100 * 100;
+            // fast rates are cheap per unit strain and noisy per sample: longer windows
+            let scale = if rate >= 1e-2 {
+                5.0
+            } else if rate >= 1e-3 {
+                2.0
+            } else {
+                1.0
+            };
+            let steps = |g: f64| ((scale * g / rate / dt / 1000.0).round() as u64) * 1000;
+            // about 200 rows in the window, enough for the blocked error
+            let every = (steps(gw) / 200).max(10) / 10 * 10;
             Rate {
                 rate,
                 transient: steps(gt) / every * every,
@@ -305,7 +314,13 @@ fn compare(rate: &Rate, dir: &Path, damping: f64, tier: &str) -> Result<(Vec<Row
     let mut worst: (f64, usize, f64, f64) = (0.0, 0, 0.0, 0.0);
     for (k, (a, b)) in jp.iter().zip(&lp).enumerate() {
         let se = (a.1.powi(2) + b.1.powi(2)).sqrt();
-        let z = (a.0 - b.0).abs() / se.max(1e-300);
+        let d = (a.0 - b.0).abs();
+        // identical trajectories (a short window from the same start) have se = d = 0
+        let z = if d <= 1e-12 * a.0.abs().max(1e-12) {
+            0.0
+        } else {
+            d / se
+        };
         if z > worst.0 {
             worst = (z, k, a.0, b.0);
         }
