@@ -189,7 +189,10 @@ const T7_N: usize = 400;
 const T7_NOTE: &str = "tolerance: steady-state means (after the transient) within 3 combined standard errors (Flyvbjerg-Petersen blocked)";
 
 /// Means after the transient of the T7 columns, from jamflow's samples.
-fn jamflow_t7(rate: &Rate, damping: f64) -> Result<(Vec<Vec<f64>>, Vec<(f64, f64)>)> {
+/// Per-quantity series after the transient, and the profile's (mean, SE) per bin.
+type Series = (Vec<Vec<f64>>, Vec<(f64, f64)>);
+
+fn jamflow_t7(rate: &Rate, damping: f64) -> Result<Series> {
     let total = rate.transient + rate.measured;
     let sp = spec(T7_N, rate.rate, total, rate.every, damping);
     let dir = std::env::temp_dir().join(format!(
@@ -299,7 +302,7 @@ fn compare(rate: &Rate, dir: &Path, damping: f64, tier: &str) -> Result<(Vec<Row
         let (a, b) = (blocked_mean(&j[k]), blocked_mean(&lc[k]));
         let se = (a.stderr.powi(2) + b.stderr.powi(2)).sqrt();
         let d = (a.mean - b.mean).abs();
-        failed += usize::from(!(d <= 3.0 * se));
+        failed += if d <= 3.0 * se { 0 } else { 1 };
         rows.push(Row::new(
             tier,
             &case,
@@ -325,7 +328,7 @@ fn compare(rate: &Rate, dir: &Path, damping: f64, tier: &str) -> Result<(Vec<Row
             worst = (z, k, a.0, b.0);
         }
     }
-    failed += usize::from(!(worst.0 <= 3.0));
+    failed += if worst.0 <= 3.0 { 0 } else { 1 };
     rows.push(Row::new(
         tier,
         &case,
