@@ -243,6 +243,31 @@ fn profile_means(rows: &[std::collections::HashMap<String, f64>], rate: &Rate) -
         .collect()
 }
 
+/// The z at which the worst of `m` independent normal bins exceeds it with the probability
+/// that one value exceeds 3 (0.27%, two-sided): the 3 SE rule for one quantity, applied to a
+/// profile of m bins without m-fold false alarms (m = 24: z = 3.86).
+fn bonferroni_z(m: usize) -> f64 {
+    // two-sided tail 2 Q(z) = erfc(z / sqrt 2); erfc by Abramowitz-Stegun 7.1.26 (|err| < 1.5e-7)
+    let erfc = |x: f64| {
+        let t = 1.0 / (1.0 + 0.3275911 * x);
+        let poly = t
+            * (0.254829592
+                + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
+        poly * (-x * x).exp()
+    };
+    let target = erfc(3.0 / std::f64::consts::SQRT_2) / m.max(1) as f64;
+    let (mut lo, mut hi) = (3.0, 8.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if erfc(mid / std::f64::consts::SQRT_2) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 fn reference_files(dir: &Path, rate: &Rate) -> (PathBuf, PathBuf) {
     (
         dir.join(format!("lammps_rate{:e}.csv", rate.rate)),
@@ -328,19 +353,20 @@ fn compare(rate: &Rate, dir: &Path, damping: f64, tier: &str) -> Result<(Vec<Row
             worst = (z, k, a.0, b.0);
         }
     }
-    failed += if worst.0 <= 3.0 { 0 } else { 1 };
+    let zc = bonferroni_z(jp.len());
+    failed += if worst.0 <= zc { 0 } else { 1 };
     rows.push(Row::new(
         tier,
         &case,
         &format!(
-            "v_x profile, worst of {} bins (bin {}; diff in SE)",
+            "v_x profile, worst of {} bins (bin {}; diff in SE, tol 3 SE Bonferroni-corrected)",
             jp.len(),
             worst.1
         ),
         worst.2,
         worst.3,
         worst.0,
-        3.0,
+        zc,
     ));
     Ok((rows, failed))
 }
@@ -456,4 +482,17 @@ pub fn bench_md_report(ns: &[usize], steps: u64) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn bonferroni_threshold_is_3_for_one_bin_and_3_86_for_24() {
+        assert!((super::bonferroni_z(1) - 3.0).abs() < 1e-3);
+        assert!(
+            (super::bonferroni_z(24) - 3.86).abs() < 0.01,
+            "{}",
+            super::bonferroni_z(24)
+        );
+    }
 }
