@@ -1257,4 +1257,59 @@ mod tests {
         }
         assert!(u[..md.n_mobile].iter().all(|p| p.y > 0.0 && p.y < 18.0));
     }
+
+    fn le_pair(rate: f64) -> Md<Harmonic> {
+        // disc 1 sits just above the top of the box, disc 0 just above the bottom: they touch
+        // through the y boundary (disc 0's image one box up is at y = 10.4)
+        let cell = Cell::new(10.0, 10.0, 0.0).unwrap();
+        let pos = vec![Vec2::new(5.3, 0.4), Vec2::new(5.0, 9.6)];
+        let st = State::new(cell, pos, vec![Species::Small, Species::Small]).unwrap();
+        let params = MdParams {
+            boundary: Boundary::LeesEdwards,
+            strain_rate: rate,
+            dt: Some(1e-3),
+            ..Default::default()
+        };
+        let mut md = Md::lees_edwards(st, Harmonic::default(), params, 0.3);
+        md.vel = vec![Vec2::ZERO; 2];
+        md.compute_forces();
+        md
+    }
+
+    #[test]
+    fn lees_edwards_images_move_at_gamma_dot_ly() {
+        // at rest in the lab frame, the image of disc 0 above disc 1 moves at +gamma_dot L_y:
+        // disc 1 feels the damping of that relative velocity, plus the same contact force
+        let rate = 1e-2;
+        let (md, md0) = (le_pair(rate), le_pair(0.0));
+        let d = Vec2::new(0.3, 0.8); // r_0(image) - r_1
+        let want = damping_force(d, Vec2::new(rate * 10.0, 0.0), 1.0);
+        let f_damp = md.eval.forces[1] - md0.eval.forces[1];
+        // the pair is stored as (0, 1): disc 1 is j, so its image shift is n = -1 relative
+        // to disc 0, and the force on disc 1 is minus the force on the image of disc 0
+        assert!((f_damp + want).norm() < 1e-15, "{f_damp:?} vs {want:?}");
+        // with both discs at rest, d(K + U)/dt = dU/dt = bdot f_c,x (f_c the contact force on
+        // the image-side disc), so the boundary power is that plus the dissipation b v_n^2
+        let bdot = rate * 10.0;
+        let du = bdot * md0.eval.forces[1].x;
+        let p = md.sums.boundary_power;
+        assert!(md.sums.dissipated > 0.0);
+        assert!(
+            (p - (du + md.sums.dissipated)).abs() < 1e-15,
+            "{p} vs {du} + dissipation"
+        );
+    }
+
+    #[test]
+    fn a_disc_wrapped_through_the_top_changes_its_lab_velocity_by_gamma_dot_ly() {
+        let rate = 1e-2;
+        let mut md = le_pair(rate);
+        md.vel[1] = Vec2::new(0.0, 1.0);
+        md.state.pos[1].y = 10.2; // past the top: the next build wraps it to the bottom
+        md.state.pos[1].x += 0.5; // and stale (moved more than skin/2)
+        md.compute_forces();
+        assert!(md.state.pos[1].y < 1.0);
+        assert_eq!(md.state.image[1][1], 1);
+        assert!((md.vel[1].x + rate * 10.0).abs() < 1e-15, "{:?}", md.vel[1]);
+    }
 }
