@@ -4,7 +4,8 @@
 //! - `--vs-lammps`: LAMMPS (`lmp`, serial, `lammps-inputs/bench.in`) and jamflow one after the
 //!   other in the same run, from the same steady-state data file, with the same stopping rule
 //!   (|F|_2 <= ftol), over the same consecutive steps; ratios of total wall time, median step,
-//!   force evaluations and cost per evaluation; jamflow on 1 and 2 threads;
+//!   force evaluations and cost per evaluation; jamflow on 1 and 2 threads; then walled MD,
+//!   microseconds per step against `lmp` on `lammps-inputs/md.in`;
 //! - `--scaling`: time per elastic AQS step for N = 900 to 10^5 (ftol = 1e-12 sqrt(N/2500)
 //!   above N = 2500), a CSV and the log-log slope.
 
@@ -42,6 +43,9 @@ pub struct BenchArgs {
     /// Cases N:phi for --vs-lammps (default the three of the issue).
     #[arg(long, value_delimiter = ',')]
     case: Vec<String>,
+    /// MD steps timed per N in --vs-lammps (walled MD at rate 1e-3, N = 900 and 2500).
+    #[arg(long, default_value_t = 2000)]
+    md_steps: u64,
     /// Time elastic steps for N = 900 to 10^5 instead.
     #[arg(long)]
     scaling: bool,
@@ -402,6 +406,18 @@ fn vs_lammps(a: &BenchArgs) -> Result<()> {
         );
     }
     md.push_str(&format!("\nLAMMPS: {version}\n"));
+    md.push_str(
+        "\nDissipative MD with rough walls (rate 1e-3, phi 0.9, dt t_c/50, same deck \
+         `lammps-inputs/md.in` and start state, one thread each):\n\n\
+         | N mobile | steps | jamflow us/step | LAMMPS us/step | ratio |\n|---|---|---|---|---|\n",
+    );
+    for b in crate::md::bench_md(&[900, 2500], a.md_steps)? {
+        writeln!(
+            md,
+            "| {} | {} | {:.1} | {:.1} | {:.1}x |",
+            b.n, b.steps, b.jamflow_us, b.lammps_us, b.ratio
+        )?;
+    }
     print!("{md}");
     std::fs::write(dir.join("vs_lammps.md"), &md)?;
     eprintln!(

@@ -471,19 +471,6 @@ pub fn bench_md(ns: &[usize], steps: u64) -> Result<Vec<MdBench>> {
     Ok(out)
 }
 
-/// `cargo xtask bench-md`: prints the MD benchmark table (until `bench --vs-lammps` has it).
-pub fn bench_md_report(ns: &[usize], steps: u64) -> Result<()> {
-    println!("| N | steps | jamflow us/step | LAMMPS us/step | LAMMPS / jamflow |");
-    println!("|---|---|---|---|---|");
-    for b in bench_md(ns, steps)? {
-        println!(
-            "| {} | {} | {:.1} | {:.1} | {:.2} |",
-            b.n, b.steps, b.jamflow_us, b.lammps_us, b.ratio
-        );
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     #[test]
