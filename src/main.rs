@@ -26,6 +26,10 @@ enum Command {
     Aqs(AqsArgs),
     /// Energy, stress and contacts of one configuration, without minimizing (LAMMPS `run 0`).
     Eval(EvalArgs),
+    /// The paper's quasistatic observables of AQS runs: analysis.json + histogram tables.
+    Analyze(AnalyzeArgs),
+    /// Scaling laws, collapses and phi_c across analyzed runs: scaling.json + tables.
+    Scaling(ScalingArgs),
 }
 
 #[derive(Args)]
@@ -119,12 +123,48 @@ struct EvalArgs {
     rattlers: Option<PathBuf>,
 }
 
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct AnalyzeArgs {
+    /// AQS run directories.
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// Write into DIR/<run name>/ instead of into each run directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Strain to discard as transient (default: automatic, the first minimum whose stress
+    /// reaches the mean of the run's second half).
+    #[arg(long, allow_hyphen_values = true)]
+    transient: Option<f64>,
+    /// Bins per histogram.
+    #[arg(long, default_value_t = 30)]
+    bins: usize,
+    /// Lower cut-off of the stress-drop fit, in k (default: minimum KS distance).
+    #[arg(long, allow_hyphen_values = true)]
+    fit_xmin: Option<f64>,
+    /// Pressure (k) at or below which a minimum counts as freely flowing.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-7)]
+    zero_pressure: f64,
+}
+
+#[derive(Args)]
+struct ScalingArgs {
+    /// Analyzed run directories (each with an analysis.json; see `jamflow analyze`).
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// Output directory for scaling.json and the collapse tables.
+    #[arg(long, default_value = "scaling")]
+    out: PathBuf,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Prepare(a) => prepare(a),
         Command::Aqs(a) => aqs(a),
         Command::Eval(a) => eval(a),
+        Command::Analyze(a) => analyze(a),
+        Command::Scaling(a) => scaling(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -240,6 +280,63 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
         for (k, x) in v.as_object().into_iter().flatten() {
             println!("{k:>14} {x}");
         }
+    }
+    Ok(())
+}
+
+fn analyze(a: AnalyzeArgs) -> anyhow::Result<()> {
+    use jamflow::analysis::steady::Transient;
+    use jamflow::analysis::summary::{analyze_run, AnalysisParams};
+    let params = AnalysisParams {
+        transient: a.transient.map_or(Transient::Auto, Transient::Strain),
+        bins: a.bins,
+        fit_x_min: a.fit_xmin,
+        zero_pressure: a.zero_pressure,
+    };
+    params.validate()?;
+    for run in &a.runs {
+        let out = a.out.as_ref().map(|o| {
+            o.join(
+                run.canonicalize()
+                    .unwrap_or_else(|_| run.clone())
+                    .file_name()
+                    .unwrap_or_default(),
+            )
+        });
+        let r = analyze_run(run, out.as_deref(), &params)?;
+        eprintln!(
+            "{}: N={} phi={} {} events, <sigma> {:.4e}, <p> {:.4e}, g_avg {:.4e}, dsigma_avg {:.3e}, dgamma_avg {:.3e} -> {}",
+            run.display(),
+            r.run.n,
+            r.run.phi,
+            r.run.events,
+            r.stress.mean.value,
+            r.pressure.mean.value,
+            r.g.mean.value,
+            r.plasticity.stress_drop.mean.value,
+            r.plasticity.branch_length.mean.value,
+            out.as_deref().unwrap_or(run).join("analysis.json").display()
+        );
+        for w in &r.warnings {
+            eprintln!("  warning: {w}");
+        }
+    }
+    Ok(())
+}
+
+fn scaling(a: ScalingArgs) -> anyhow::Result<()> {
+    use jamflow::analysis::scaling;
+    let analyses = scaling::read_analyses(&a.runs)?;
+    let s = scaling::scaling(scaling::state_points(&analyses));
+    scaling::write_scaling(&a.out, &s)?;
+    eprintln!(
+        "{} runs, {} state points -> {}",
+        analyses.len(),
+        s.points.len(),
+        a.out.join("scaling.json").display()
+    );
+    for n in &s.notes {
+        eprintln!("  note: {n}");
     }
     Ok(())
 }

@@ -3,4 +3,10 @@
 //! here touches the engine.
 
 pub mod branches;
+pub mod distribution;
+pub mod fit;
+pub mod rundata;
+pub mod scaling;
 pub mod stats;
+pub mod steady;
+pub mod summary;

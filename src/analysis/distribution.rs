@@ -1,0 +1,317 @@
+//! Histograms (probability densities) and the moments of a sample with blocked errors.
+
+use crate::analysis::stats::{blocked_mean, BlockedMean};
+use serde::{Deserialize, Serialize};
+
+/// How the bins of a [`Histogram`] are spaced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Binning {
+    /// Equal widths between the smallest and the largest sample.
+    Linear,
+    /// Equal widths in log x (positive samples only), for the log-log plots of the paper.
+    Log,
+}
+
+/// An estimate of a probability density P(x): counts in bins, normalized so that
+/// sum density * width = 1 over the samples inside the range.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Histogram {
+    /// Bin edges, ascending (bins + 1 values), in the sample's unit.
+    pub edges: Vec<f64>,
+    /// Samples in each bin.
+    pub counts: Vec<u64>,
+    /// counts / (n * width): the density, in 1 / (the sample's unit).
+    pub density: Vec<f64>,
+}
+
+impl Histogram {
+    /// Bins `x` into `bins` bins spaced by `binning` over [min, max] of the (finite; for
+    /// `Log`, positive) samples. Empty input gives an empty histogram.
+    pub fn new(x: &[f64], bins: usize, binning: Binning) -> Histogram {
+        let keep: Vec<f64> = x
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite() && (binning == Binning::Linear || *v > 0.0))
+            .collect();
+        if keep.is_empty() || bins == 0 {
+            return Histogram {
+                edges: Vec::new(),
+                counts: Vec::new(),
+                density: Vec::new(),
+            };
+        }
+        let lo = keep.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut hi = keep.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if hi <= lo {
+            hi = lo + lo.abs().max(1e-300);
+        }
+        let mut edges: Vec<f64> = match binning {
+            Binning::Linear => (0..=bins)
+                .map(|k| lo + (hi - lo) * k as f64 / bins as f64)
+                .collect(),
+            Binning::Log => {
+                let (a, b) = (lo.ln(), hi.ln());
+                (0..=bins)
+                    .map(|k| (a + (b - a) * k as f64 / bins as f64).exp())
+                    .collect()
+            }
+        };
+        // exp(ln x) need not give x back: pin the ends so the extreme samples count
+        edges[0] = lo;
+        edges[bins] = hi;
+        Histogram::with_edges(&keep, edges)
+    }
+
+    /// Bins `x` into the given ascending `edges`; samples outside them are left out of the
+    /// counts but not of the normalization (so a cut-off tail lowers the density honestly).
+    pub fn with_edges(x: &[f64], edges: Vec<f64>) -> Histogram {
+        let bins = edges.len().saturating_sub(1);
+        let mut counts = vec![0u64; bins];
+        let n = x.iter().filter(|v| v.is_finite()).count();
+        for &v in x {
+            if bins == 0 || !v.is_finite() || v < edges[0] || v > edges[bins] {
+                continue;
+            }
+            // first edge above v, minus one; the last edge is inclusive
+            let k = edges
+                .partition_point(|&e| e <= v)
+                .saturating_sub(1)
+                .min(bins - 1);
+            counts[k] += 1;
+        }
+        let density = (0..bins)
+            .map(|k| counts[k] as f64 / (n.max(1) as f64 * (edges[k + 1] - edges[k])))
+            .collect();
+        Histogram {
+            edges,
+            counts,
+            density,
+        }
+    }
+
+    /// Bin centres: arithmetic for linear bins, geometric when all edges are positive and
+    /// the ratio of consecutive widths is constant (log bins).
+    pub fn centers(&self) -> Vec<f64> {
+        let log = self.edges.len() > 2
+            && self.edges[0] > 0.0
+            && ((self.edges[2] - self.edges[1]) / (self.edges[1] - self.edges[0]) - 1.0).abs()
+                > 1e-9;
+        self.edges
+            .windows(2)
+            .map(|w| {
+                if log {
+                    (w[0] * w[1]).sqrt()
+                } else {
+                    0.5 * (w[0] + w[1])
+                }
+            })
+            .collect()
+    }
+
+    /// The table `lo,hi,center,count,density`, one row per bin.
+    pub fn to_csv(&self) -> String {
+        let f = crate::io::fmt_f64;
+        let mut t = String::from("lo,hi,center,count,density\n");
+        for (k, c) in self.centers().iter().enumerate() {
+            t.push_str(&format!(
+                "{},{},{},{},{}\n",
+                f(self.edges[k]),
+                f(self.edges[k + 1]),
+                f(*c),
+                self.counts[k],
+                f(self.density[k])
+            ));
+        }
+        t
+    }
+
+    /// Reads a table written by [`Histogram::to_csv`].
+    pub fn from_csv(text: &str) -> Option<Histogram> {
+        let mut edges = Vec::new();
+        let mut counts = Vec::new();
+        let mut density = Vec::new();
+        for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+            let v: Vec<&str> = line.split(',').collect();
+            if v.len() != 5 {
+                return None;
+            }
+            if edges.is_empty() {
+                edges.push(v[0].parse().ok()?);
+            }
+            edges.push(v[1].parse().ok()?);
+            counts.push(v[3].parse().ok()?);
+            density.push(v[4].parse().ok()?);
+        }
+        Some(Histogram {
+            edges,
+            counts,
+            density,
+        })
+    }
+}
+
+/// Mean and width of a (possibly correlated, ordered) sample, each with a blocked standard
+/// error.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Moments {
+    /// Number of samples.
+    pub n: usize,
+    /// The mean <x> with its Flyvbjerg-Petersen error.
+    pub mean: Estimate,
+    /// The variance <(x - <x>)^2>, its error blocked like the mean's (the series of squared
+    /// deviations is as correlated as the series itself).
+    pub variance: Estimate,
+    /// The width sqrt(variance) (the paper's Delta g, Delta z), error propagated from the
+    /// variance's: se_std = se_var / (2 std).
+    pub std: Estimate,
+}
+
+/// Serde for an f64 that may be NaN: JSON has no NaN, so it is written as null and read
+/// back from null (`#[serde(with = "nullable")]`).
+pub mod nullable {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Writes NaN and infinities as null.
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if x.is_finite() {
+            s.serialize_f64(*x)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    /// Reads null as NaN.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
+/// A number with its standard error.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// The value (null in JSON when undefined, e.g. the mean of no samples).
+    #[serde(with = "nullable")]
+    pub value: f64,
+    /// Its standard error (null in JSON when it cannot be estimated).
+    #[serde(with = "nullable")]
+    pub stderr: f64,
+    /// Block size (samples) of the Flyvbjerg-Petersen error, when blocked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub block: Option<usize>,
+    /// False when the blocked error had not reached its plateau (the series is too short for
+    /// its correlation time, so `stderr` is a lower bound).
+    #[serde(default = "yes")]
+    pub converged: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Estimate {
+    /// A value with an error that is not blocked.
+    pub fn new(value: f64, stderr: f64) -> Estimate {
+        Estimate {
+            value,
+            stderr,
+            block: None,
+            converged: true,
+        }
+    }
+
+    /// From a blocked mean.
+    pub fn blocked(b: BlockedMean) -> Estimate {
+        Estimate {
+            value: b.mean,
+            stderr: b.stderr,
+            block: Some(b.block),
+            converged: b.converged,
+        }
+    }
+
+    /// a / b with the errors combined as if independent: for two means of one sample (the
+    /// usual case here) they correlate positively, so this overstates the error.
+    pub fn ratio(self, b: Estimate) -> Estimate {
+        let r = self.value / b.value;
+        let e =
+            r.abs() * ((self.stderr / self.value).powi(2) + (b.stderr / b.value).powi(2)).sqrt();
+        Estimate {
+            value: r,
+            stderr: e,
+            block: None,
+            converged: self.converged && b.converged,
+        }
+    }
+}
+
+impl Moments {
+    /// Moments of the ordered series `x`. Fewer than 2 samples give NaN errors.
+    pub fn of(x: &[f64]) -> Moments {
+        let n = x.len();
+        if n == 0 {
+            let nan = Estimate::new(f64::NAN, f64::NAN);
+            return Moments {
+                n,
+                mean: nan,
+                variance: nan,
+                std: nan,
+            };
+        }
+        let mean = blocked_mean(x);
+        let dev: Vec<f64> = x.iter().map(|v| (v - mean.mean).powi(2)).collect();
+        let mut var = blocked_mean(&dev);
+        // unbiased variance, so a sample of two has its textbook spread
+        if n > 1 {
+            let c = n as f64 / (n - 1) as f64;
+            var.mean *= c;
+            var.stderr *= c;
+        }
+        let sd = var.mean.sqrt();
+        Moments {
+            n,
+            mean: Estimate::blocked(mean),
+            variance: Estimate::blocked(var),
+            std: Estimate {
+                value: sd,
+                stderr: var.stderr / (2.0 * sd),
+                block: Some(var.block),
+                converged: var.converged,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_histogram_integrates_to_one_and_counts_every_sample() {
+        let x: Vec<f64> = (0..1000).map(|k| (k as f64 * 0.37).sin()).collect();
+        for b in [Binning::Linear, Binning::Log] {
+            let h = Histogram::new(&x, 17, b);
+            let kept = x
+                .iter()
+                .filter(|v| b == Binning::Linear || **v > 0.0)
+                .count();
+            assert_eq!(h.counts.iter().sum::<u64>() as usize, kept);
+            let area: f64 = (0..17)
+                .map(|k| h.density[k] * (h.edges[k + 1] - h.edges[k]))
+                .sum();
+            assert!((area - 1.0).abs() < 1e-12, "{area}");
+            let back = Histogram::from_csv(&h.to_csv()).unwrap();
+            assert_eq!(back, h);
+        }
+    }
+
+    #[test]
+    fn moments_of_a_known_sample() {
+        // 1..=100: mean 50.5, unbiased variance 100 * 101 / 12 = 841.666...
+        let x: Vec<f64> = (1..=100).map(f64::from).collect();
+        let m = Moments::of(&x);
+        assert!((m.mean.value - 50.5).abs() < 1e-12);
+        assert!((m.variance.value - 841.0 - 2.0 / 3.0).abs() < 1e-9);
+        assert!((m.std.value - (841.0f64 + 2.0 / 3.0).sqrt()).abs() < 1e-9);
+    }
+}

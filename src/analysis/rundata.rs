@@ -1,0 +1,158 @@
+//! Reading an AQS run directory back: `observables.csv` by column name (so added columns,
+//! such as the analytic `shear_modulus`, are picked up when present and ignored otherwise),
+//! `events.csv`, `run.toml` and the starting minimum for N, phi and L.
+
+use crate::error::{Error, Result};
+use crate::io::spec::AqsSpec;
+use crate::protocol::aqs::files;
+use std::path::{Path, PathBuf};
+
+/// The recorded series of one AQS run, one entry per minimum (index 0: the starting minimum).
+#[derive(Clone, Debug, Default)]
+pub struct RunData {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Number of discs N.
+    pub n: usize,
+    /// Packing fraction phi.
+    pub phi: f64,
+    /// Box length L (square box), in d.
+    pub box_length: f64,
+    /// Strain step Delta gamma.
+    pub dgamma: f64,
+    /// The event rule's stress tolerance, in k (from run.toml).
+    pub stress_drop_tol: f64,
+    /// Cumulative strain gamma.
+    pub strain: Vec<f64>,
+    /// Energy E, in k d^2.
+    pub energy: Vec<f64>,
+    /// Pressure p, in k.
+    pub pressure: Vec<f64>,
+    /// Shear stress sigma, in k.
+    pub stress: Vec<f64>,
+    /// Contact number z = 2 contacts / N (rattlers included).
+    pub z: Vec<f64>,
+    /// Contact number of the non-rattlers.
+    pub z_nr: Vec<f64>,
+    /// The analytic shear modulus G (Hessian, Maloney-Lemaitre), in k, when recorded.
+    pub shear_modulus: Option<Vec<f64>>,
+    /// Rows of events.csv (the engine's own event list, for a cross-check).
+    pub events_csv: usize,
+}
+
+fn parse_err(path: &Path, line: usize, msg: String) -> Error {
+    Error::Parse {
+        path: path.to_path_buf(),
+        line,
+        msg,
+    }
+}
+
+/// Reads the columns `names` of a CSV table with a header line; missing optional columns
+/// (`optional[i]`) come back as None.
+fn read_columns(path: &Path, names: &[&str], optional: &[bool]) -> Result<Vec<Option<Vec<f64>>>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| parse_err(path, 1, "empty file, expected a header line".into()))?
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let mut idx = Vec::new();
+    for (k, name) in names.iter().enumerate() {
+        let i = header.iter().position(|h| h == name);
+        if i.is_none() && !optional[k] {
+            return Err(parse_err(path, 1, format!("missing column `{name}`")));
+        }
+        idx.push(i);
+    }
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    for (ln, line) in lines.enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != header.len() {
+            return Err(parse_err(
+                path,
+                ln + 2,
+                format!("{} fields, the header has {}", f.len(), header.len()),
+            ));
+        }
+        for (k, i) in idx.iter().enumerate() {
+            if let Some(i) = *i {
+                let v: f64 = f[i].trim().parse().map_err(|_| {
+                    parse_err(
+                        path,
+                        ln + 2,
+                        format!("column `{}`: `{}` is not a number", names[k], f[i]),
+                    )
+                })?;
+                cols[k].push(v);
+            }
+        }
+    }
+    Ok(idx.iter().zip(cols).map(|(i, c)| i.map(|_| c)).collect())
+}
+
+impl RunData {
+    /// Reads the run directory `dir`.
+    pub fn read(dir: &Path) -> Result<RunData> {
+        let spec = AqsSpec::read(&dir.join(files::SPEC))?;
+        let obs = dir.join(files::OBSERVABLES);
+        let names = [
+            "strain",
+            "energy",
+            "pressure",
+            "shear_stress",
+            "z",
+            "z_nr",
+            "shear_modulus",
+        ];
+        let mut c = read_columns(
+            &obs,
+            &names,
+            &[false, false, false, false, false, false, true],
+        )?;
+        let take = |c: &mut Vec<Option<Vec<f64>>>, k: usize| c[k].take().unwrap_or_default();
+        let strain = take(&mut c, 0);
+        if strain.len() < 2 {
+            return Err(parse_err(
+                &obs,
+                strain.len() + 1,
+                "fewer than two minima: nothing to analyze".into(),
+            ));
+        }
+        let events_path = dir.join(files::EVENTS);
+        let events_csv = match std::fs::read_to_string(&events_path) {
+            Ok(t) => t.lines().skip(1).filter(|l| !l.trim().is_empty()).count(),
+            Err(_) => 0,
+        };
+        // N, phi and L from the starting minimum (right also for runs started from a file)
+        let (n, phi, box_length) = match crate::io::lammps::read_data(&dir.join(files::INITIAL)) {
+            Ok(st) => (st.len(), st.packing_fraction(), st.cell.lx),
+            Err(_) => {
+                let s = &spec.system;
+                let area: f64 = s.n as f64 / 2.0 * std::f64::consts::PI * (0.25 + 0.49);
+                (s.n, s.phi, (area / s.phi).sqrt())
+            }
+        };
+        Ok(RunData {
+            dir: dir.to_path_buf(),
+            n,
+            phi,
+            box_length,
+            dgamma: spec.aqs.dgamma,
+            stress_drop_tol: spec.aqs.stress_drop_tol,
+            energy: take(&mut c, 1),
+            pressure: take(&mut c, 2),
+            stress: take(&mut c, 3),
+            z: take(&mut c, 4),
+            z_nr: take(&mut c, 5),
+            shear_modulus: c[6].take(),
+            strain,
+            events_csv,
+        })
+    }
+}

@@ -1,0 +1,669 @@
+//! `jamflow scaling`: the paper's scaling laws across runs at several phi and N, with fit
+//! errors, the collapses of the distributions, and phi_c from the count of jamming events.
+//! Where the runs cannot support a number, the output says so (a `notes` entry) instead of
+//! giving one.
+
+use crate::analysis::distribution::{Estimate, Histogram};
+use crate::analysis::fit::{fit_line, fit_power_law, LineFit, PowerLawFit};
+use crate::analysis::summary::{read_table, Analysis, PAPER_BETA_G, PAPER_BETA_Z};
+use crate::error::{Error, Result};
+use crate::io::{fmt_f64, write_atomic};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The paper's phi_c (0.8433), used for delta phi only when the runs cannot estimate it.
+pub const PAPER_PHI_C: f64 = 0.8433;
+
+/// One (N, phi) state point: its runs combined.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StatePoint {
+    /// Number of discs.
+    pub n: usize,
+    /// Packing fraction.
+    pub phi: f64,
+    /// Box length L, in d.
+    pub box_length: f64,
+    /// Runs combined (inverse-variance weighted means).
+    pub runs: usize,
+    /// Plastic events in all runs.
+    pub events: usize,
+    /// <p>, in k.
+    pub pressure: Estimate,
+    /// sigma_y, in k.
+    pub yield_stress: Estimate,
+    /// <sigma>, in k.
+    pub stress: Estimate,
+    /// <(sigma - <sigma>)^2>, in k^2.
+    pub stress_variance: Estimate,
+    /// z_avg.
+    pub z: Estimate,
+    /// z_nr avg.
+    pub z_nr: Estimate,
+    /// Delta z (std of z).
+    pub delta_z: Estimate,
+    /// g_avg, in k.
+    pub g: Estimate,
+    /// Delta g, in k.
+    pub delta_g: Estimate,
+    /// dsigma_avg, in k.
+    pub mean_drop: Estimate,
+    /// dgamma_avg.
+    pub mean_branch: Estimate,
+    /// std / mean of the drops (the width of P(dsigma / dsigma_avg)).
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub drop_cv: f64,
+    /// std / mean of the branch lengths.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub branch_cv: f64,
+    /// sigma_L / dsigma_avg.
+    pub sigma_l_over_mean_drop: Option<Estimate>,
+    /// Jamming events per unit strain.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub jamming_rate: f64,
+    /// Fraction of freely flowing minima.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub unjammed_fraction: f64,
+    /// The analysis directories combined.
+    pub sources: Vec<PathBuf>,
+}
+
+/// phi_c(L) of one size, from the maximum of the jamming-event rate over phi.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PhiCOfL {
+    /// N.
+    pub n: usize,
+    /// L, in d.
+    pub box_length: f64,
+    /// phi at the maximum (a parabola through the top three points when the maximum is
+    /// inside the grid); the error is half the local grid spacing.
+    pub phi_c: Estimate,
+    /// The largest rate, per unit strain.
+    pub max_rate: f64,
+}
+
+/// Everything `jamflow scaling` reports (`scaling.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scaling {
+    /// "jamflow-scaling/1".
+    pub schema: String,
+    /// The state points, by N then phi.
+    pub points: Vec<StatePoint>,
+    /// phi_c(L) per size with jamming events.
+    pub phi_c_of_l: Vec<PhiCOfL>,
+    /// phi_c(L -> inf) from phi_c(L) = phi_c + a / L (needs two sizes; an error needs three).
+    pub phi_c: Option<Estimate>,
+    /// The phi_c used for delta phi, and where it came from ("jamming count" or "paper").
+    pub phi_c_used: (f64, String),
+    /// p = c delta phi^b, all points.
+    pub pressure_vs_dphi: Option<PowerLawFit>,
+    /// z = z0 + A p^1/2 (intercept z0, slope A), all points.
+    pub z_vs_sqrt_p: Option<LineFit>,
+    /// z_nr = z0 + A p^1/2.
+    pub z_nr_vs_sqrt_p: Option<LineFit>,
+    /// g_avg = c p^b.
+    pub g_vs_p: Option<PowerLawFit>,
+    /// Delta g N^1/2 = c p^beta (the paper: beta = 0.25).
+    pub delta_g_vs_p: Option<PowerLawFit>,
+    /// Delta z N^1/2 = c p^beta (the paper: beta = -0.35).
+    pub delta_z_vs_p: Option<PowerLawFit>,
+    /// sigma_y = c delta phi^b.
+    pub yield_vs_dphi: Option<PowerLawFit>,
+    /// sigma_y = c p^b (the paper's effective exponent 0.95).
+    pub yield_vs_p: Option<PowerLawFit>,
+    /// sigma_y / p over all points, inverse-variance weighted (the paper: about 0.1).
+    pub yield_over_p: Option<Estimate>,
+    /// sigma_L / dsigma_avg over all points (the paper: about 5).
+    pub sigma_l_over_mean_drop: Option<Estimate>,
+    /// dsigma_avg = c p^b for each N (the paper: b = 0.8-0.9).
+    pub mean_drop_vs_p: BTreeMap<usize, PowerLawFit>,
+    /// dgamma_avg = c p^b for each N.
+    pub mean_branch_vs_p: BTreeMap<usize, PowerLawFit>,
+    /// dsigma_avg = c N^b at each phi (the paper: b weaker than -1/2).
+    pub mean_drop_vs_n: BTreeMap<String, PowerLawFit>,
+    /// dgamma_avg = c N^b at each phi.
+    pub mean_branch_vs_n: BTreeMap<String, PowerLawFit>,
+    /// Collapse readings: name -> (the rescaled widths of each point, their relative spread).
+    pub collapses: BTreeMap<String, Collapse>,
+    /// What the runs cannot support.
+    pub notes: Vec<String>,
+}
+
+/// How well one family of distributions collapses: after the paper's rescaling each
+/// distribution should have the same width.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Collapse {
+    /// The rescaling applied.
+    pub rescaling: String,
+    /// Rescaled width of each point, in the order of `points`.
+    pub widths: Vec<f64>,
+    /// std / mean of the rescaled widths (0 for a perfect collapse).
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub spread: f64,
+    /// The collapsed table written beside scaling.json.
+    pub table: String,
+}
+
+fn combine(xs: &[Estimate]) -> Estimate {
+    let good: Vec<&Estimate> = xs
+        .iter()
+        .filter(|e| e.value.is_finite() && e.stderr.is_finite() && e.stderr > 0.0)
+        .collect();
+    if good.len() == xs.len() && !good.is_empty() {
+        let w: f64 = good.iter().map(|e| 1.0 / (e.stderr * e.stderr)).sum();
+        let m = good
+            .iter()
+            .map(|e| e.value / (e.stderr * e.stderr))
+            .sum::<f64>()
+            / w;
+        Estimate::new(m, w.sqrt().recip())
+    } else {
+        let v: Vec<f64> = xs
+            .iter()
+            .map(|e| e.value)
+            .filter(|v| v.is_finite())
+            .collect();
+        let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let se = if v.len() == 1 {
+            xs[0].stderr
+        } else {
+            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>()
+                / (v.len() - 1).max(1) as f64
+                / v.len() as f64)
+                .sqrt()
+        };
+        Estimate::new(m, se)
+    }
+}
+
+fn key(phi: f64) -> String {
+    format!("{phi:.4}")
+}
+
+/// Groups analyses (with the directory each was read from) into state points.
+pub fn state_points(analyses: &[(PathBuf, Analysis)]) -> Vec<StatePoint> {
+    let mut groups: BTreeMap<(usize, String), Vec<&(PathBuf, Analysis)>> = BTreeMap::new();
+    for a in analyses {
+        groups
+            .entry((a.1.run.n, key(a.1.run.phi)))
+            .or_default()
+            .push(a);
+    }
+    groups
+        .values()
+        .map(|g| {
+            let c = |f: &dyn Fn(&Analysis) -> Estimate| {
+                combine(&g.iter().map(|a| f(&a.1)).collect::<Vec<_>>())
+            };
+            let mean = |f: &dyn Fn(&Analysis) -> f64| {
+                g.iter().map(|a| f(&a.1)).sum::<f64>() / g.len() as f64
+            };
+            let a0 = &g[0].1;
+            let ratios: Vec<Estimate> = g
+                .iter()
+                .filter_map(|a| a.1.plasticity.sigma_l_over_mean_drop)
+                .collect();
+            StatePoint {
+                n: a0.run.n,
+                phi: mean(&|a| a.run.phi),
+                box_length: a0.run.box_length,
+                runs: g.len(),
+                events: g.iter().map(|a| a.1.run.events).sum(),
+                pressure: c(&|a| a.pressure.mean),
+                yield_stress: c(&|a| a.plasticity.yield_stress.mean),
+                stress: c(&|a| a.stress.mean),
+                stress_variance: c(&|a| a.stress.variance),
+                z: c(&|a| a.z.mean),
+                z_nr: c(&|a| a.z_nr.mean),
+                delta_z: c(&|a| a.z.std),
+                g: c(&|a| a.g.mean),
+                delta_g: c(&|a| a.g.std),
+                mean_drop: c(&|a| a.plasticity.stress_drop.mean),
+                mean_branch: c(&|a| a.plasticity.branch_length.mean),
+                drop_cv: mean(&|a| {
+                    a.plasticity.stress_drop.std.value / a.plasticity.stress_drop.mean.value
+                }),
+                branch_cv: mean(&|a| {
+                    a.plasticity.branch_length.std.value / a.plasticity.branch_length.mean.value
+                }),
+                sigma_l_over_mean_drop: (!ratios.is_empty()).then(|| combine(&ratios)),
+                jamming_rate: mean(&|a| a.jamming.rate),
+                unjammed_fraction: mean(&|a| a.jamming.unjammed_fraction),
+                sources: g.iter().map(|a| a.0.clone()).collect(),
+            }
+        })
+        .collect()
+}
+
+fn power(
+    pts: &[&StatePoint],
+    x: impl Fn(&StatePoint) -> f64,
+    y: impl Fn(&StatePoint) -> Estimate,
+) -> Option<PowerLawFit> {
+    let xs: Vec<f64> = pts.iter().map(|p| x(p)).collect();
+    let ys: Vec<Estimate> = pts.iter().map(|p| y(p)).collect();
+    if xs.iter().filter(|v| **v > 0.0).count() < 2 {
+        return None;
+    }
+    fit_power_law(
+        &xs,
+        &ys.iter().map(|e| e.value).collect::<Vec<_>>(),
+        Some(&ys.iter().map(|e| e.stderr).collect::<Vec<_>>()),
+    )
+}
+
+/// phi_c(L) of each size from the jamming-event rates.
+pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
+    let mut by_n: BTreeMap<usize, Vec<&StatePoint>> = BTreeMap::new();
+    for p in points {
+        by_n.entry(p.n).or_default().push(p);
+    }
+    let mut out = Vec::new();
+    for (n, mut ps) in by_n {
+        ps.sort_by(|a, b| a.phi.total_cmp(&b.phi));
+        let Some((k, best)) = ps
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.jamming_rate.total_cmp(&b.1.jamming_rate))
+        else {
+            continue;
+        };
+        if !(best.jamming_rate > 0.0) {
+            continue;
+        }
+        let (phi, err) = if k > 0 && k + 1 < ps.len() {
+            let (x0, x1, x2) = (ps[k - 1].phi, ps[k].phi, ps[k + 1].phi);
+            let (y0, y1, y2) = (
+                ps[k - 1].jamming_rate,
+                ps[k].jamming_rate,
+                ps[k + 1].jamming_rate,
+            );
+            // vertex of the parabola through three points
+            let num = (x1 - x0).powi(2) * (y1 - y2) - (x1 - x2).powi(2) * (y1 - y0);
+            let den = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0);
+            let v = if den.abs() > 0.0 {
+                x1 - 0.5 * num / den
+            } else {
+                x1
+            };
+            (v.clamp(x0, x2), 0.25 * (x2 - x0))
+        } else {
+            let h = if ps.len() > 1 {
+                (ps[1].phi - ps[0].phi)
+                    .abs()
+                    .max((ps[ps.len() - 1].phi - ps[ps.len() - 2].phi).abs())
+            } else {
+                f64::NAN
+            };
+            (best.phi, 0.5 * h)
+        };
+        out.push(PhiCOfL {
+            n,
+            box_length: best.box_length,
+            phi_c: Estimate::new(phi, err),
+            max_rate: best.jamming_rate,
+        });
+    }
+    out
+}
+
+/// The scaling analysis of `points`; `out` is where the collapse tables will go (their
+/// names are recorded, [`write_scaling`] writes them).
+pub fn scaling(points: Vec<StatePoint>) -> Scaling {
+    let mut notes = Vec::new();
+    let pcl = phi_c_of_l(&points);
+    let interior = |p: &PhiCOfL| {
+        let ps: Vec<f64> = points
+            .iter()
+            .filter(|q| q.n == p.n)
+            .map(|q| q.phi)
+            .collect();
+        let lo = ps.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = ps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        p.phi_c.value > lo && p.phi_c.value < hi
+    };
+    if pcl.is_empty() {
+        notes.push(
+            "phi_c: no run has jamming events (passages free -> jammed -> free); runs in the \
+             intermittent regime near phi_c are needed"
+                .into(),
+        );
+    }
+    for p in &pcl {
+        if !interior(p) {
+            notes.push(format!(
+                "phi_c(L) at N = {}: the largest jamming rate is at the edge of the phi grid, \
+                 so the maximum is not bracketed (phi_c(L) is a bound, not an estimate)",
+                p.n
+            ));
+        }
+    }
+    let good: Vec<&PhiCOfL> = pcl.iter().filter(|p| interior(p)).collect();
+    let phi_c = if good.len() >= 2 {
+        let x: Vec<f64> = good.iter().map(|p| 1.0 / p.box_length).collect();
+        let y: Vec<f64> = good.iter().map(|p| p.phi_c.value).collect();
+        let s: Vec<f64> = good.iter().map(|p| p.phi_c.stderr).collect();
+        let f = fit_line(&x, &y, Some(&s));
+        if good.len() == 2 {
+            notes.push("phi_c(L -> inf) from two sizes: no check of the 1/L form".into());
+        }
+        f.map(|f| f.intercept)
+    } else {
+        if !pcl.is_empty() {
+            notes.push("phi_c(L -> inf) needs bracketed maxima at two sizes or more".into());
+        }
+        None
+    };
+    let phi_c_used = match phi_c {
+        Some(e) => (e.value, "jamming count".to_string()),
+        None => {
+            notes.push(format!(
+                "delta phi uses the paper's phi_c = {PAPER_PHI_C} (not estimated from these runs)"
+            ));
+            (PAPER_PHI_C, "paper".to_string())
+        }
+    };
+    // the jammed points (no freely flowing minima) carry the scaling laws
+    let jammed: Vec<&StatePoint> = points
+        .iter()
+        .filter(|p| p.unjammed_fraction == 0.0 && p.pressure.value > 0.0)
+        .collect();
+    if jammed.len() < points.len() {
+        notes.push(format!(
+            "{} intermittent state point(s) (freely flowing minima) left out of the fits",
+            points.len() - jammed.len()
+        ));
+    }
+    if jammed.len() < 3 {
+        notes.push(format!(
+            "only {} jammed state point(s): fits across phi have no error or none at all",
+            jammed.len()
+        ));
+    }
+    let pc = phi_c_used.0;
+    let dphi = |p: &StatePoint| p.phi - pc;
+    let sqrt_p: Vec<f64> = jammed.iter().map(|p| p.pressure.value.sqrt()).collect();
+    let line = |y: &dyn Fn(&StatePoint) -> Estimate| {
+        fit_line(
+            &sqrt_p,
+            &jammed.iter().map(|p| y(p).value).collect::<Vec<_>>(),
+            Some(&jammed.iter().map(|p| y(p).stderr).collect::<Vec<_>>()),
+        )
+    };
+    let root_n = |p: &StatePoint| (p.n as f64).sqrt();
+    let scaled = |e: Estimate, f: f64| Estimate::new(e.value * f, e.stderr * f);
+    let ns: Vec<usize> = {
+        let mut v: Vec<usize> = jammed.iter().map(|p| p.n).collect();
+        v.dedup();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let phis: Vec<String> = {
+        let mut v: Vec<String> = jammed.iter().map(|p| key(p.phi)).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let mut mean_drop_vs_p = BTreeMap::new();
+    let mut mean_branch_vs_p = BTreeMap::new();
+    for &n in &ns {
+        let pts: Vec<&StatePoint> = jammed.iter().copied().filter(|p| p.n == n).collect();
+        if let Some(f) = power(&pts, |p| p.pressure.value, |p| p.mean_drop) {
+            mean_drop_vs_p.insert(n, f);
+        }
+        if let Some(f) = power(&pts, |p| p.pressure.value, |p| p.mean_branch) {
+            mean_branch_vs_p.insert(n, f);
+        }
+    }
+    let mut mean_drop_vs_n = BTreeMap::new();
+    let mut mean_branch_vs_n = BTreeMap::new();
+    for k in &phis {
+        let pts: Vec<&StatePoint> = jammed
+            .iter()
+            .copied()
+            .filter(|p| &key(p.phi) == k)
+            .collect();
+        if let Some(f) = power(&pts, |p| p.n as f64, |p| p.mean_drop) {
+            mean_drop_vs_n.insert(k.clone(), f);
+        }
+        if let Some(f) = power(&pts, |p| p.n as f64, |p| p.mean_branch) {
+            mean_branch_vs_n.insert(k.clone(), f);
+        }
+    }
+    if ns.len() < 2 {
+        notes.push("one system size: no N dependence of dsigma_avg, dgamma_avg".into());
+    }
+    let ratio = |f: &dyn Fn(&StatePoint) -> Option<Estimate>| {
+        let v: Vec<Estimate> = jammed.iter().filter_map(|p| f(p)).collect();
+        (!v.is_empty()).then(|| combine(&v))
+    };
+    let mut collapses = BTreeMap::new();
+    let width_spread = |w: &[f64]| {
+        let m = w.iter().sum::<f64>() / w.len().max(1) as f64;
+        let v = w.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (w.len().max(2) - 1) as f64;
+        v.sqrt() / m
+    };
+    for (name, rescaling, widths) in [
+        (
+            "g",
+            format!("(g - g_avg) / (p^{PAPER_BETA_G} N^-1/2)"),
+            points
+                .iter()
+                .map(|p| p.delta_g.value / (p.pressure.value.powf(PAPER_BETA_G) / root_n(p)))
+                .collect::<Vec<f64>>(),
+        ),
+        (
+            "z",
+            format!("(z - z_avg) / (p^{PAPER_BETA_Z} N^-1/2)"),
+            points
+                .iter()
+                .map(|p| p.delta_z.value / (p.pressure.value.powf(PAPER_BETA_Z) / root_n(p)))
+                .collect(),
+        ),
+        (
+            "stress_drop",
+            "dsigma / dsigma_avg".to_string(),
+            points.iter().map(|p| p.drop_cv).collect(),
+        ),
+        (
+            "branch_length",
+            "dgamma / dgamma_avg".to_string(),
+            points.iter().map(|p| p.branch_cv).collect(),
+        ),
+    ] {
+        let spread = width_spread(&widths);
+        collapses.insert(
+            name.to_string(),
+            Collapse {
+                rescaling,
+                widths,
+                spread,
+                table: format!("collapse_{name}.csv"),
+            },
+        );
+    }
+    Scaling {
+        schema: "jamflow-scaling/1".into(),
+        pressure_vs_dphi: power(&jammed, dphi, |p| p.pressure),
+        z_vs_sqrt_p: line(&|p| p.z),
+        z_nr_vs_sqrt_p: line(&|p| p.z_nr),
+        g_vs_p: power(&jammed, |p| p.pressure.value, |p| p.g),
+        delta_g_vs_p: power(
+            &jammed,
+            |p| p.pressure.value,
+            |p| scaled(p.delta_g, root_n(p)),
+        ),
+        delta_z_vs_p: power(
+            &jammed,
+            |p| p.pressure.value,
+            |p| scaled(p.delta_z, root_n(p)),
+        ),
+        yield_vs_dphi: power(&jammed, dphi, |p| p.yield_stress),
+        yield_vs_p: power(&jammed, |p| p.pressure.value, |p| p.yield_stress),
+        yield_over_p: ratio(&|p| Some(p.yield_stress.ratio(p.pressure))),
+        sigma_l_over_mean_drop: ratio(&|p| p.sigma_l_over_mean_drop),
+        mean_drop_vs_p,
+        mean_branch_vs_p,
+        mean_drop_vs_n,
+        mean_branch_vs_n,
+        collapses,
+        phi_c_of_l: pcl,
+        phi_c,
+        phi_c_used,
+        points,
+        notes,
+    }
+}
+
+/// Reads the analyses in `dirs` (each holds an analysis.json).
+pub fn read_analyses(dirs: &[PathBuf]) -> Result<Vec<(PathBuf, Analysis)>> {
+    dirs.iter()
+        .map(|d| {
+            let p = d.join("analysis.json");
+            if !p.exists() {
+                return Err(Error::invalid(
+                    "RUN_DIR",
+                    d.display(),
+                    "has no analysis.json: run `jamflow analyze` on it first",
+                ));
+            }
+            Ok((d.clone(), crate::analysis::summary::read_analysis(&p)?))
+        })
+        .collect()
+}
+
+/// The collapsed tables: for each state point the rescaled histogram, as rows
+/// `n,phi,x,density`.
+pub fn collapse_tables(s: &Scaling) -> BTreeMap<String, String> {
+    let mut out = BTreeMap::new();
+    for (name, table) in [
+        ("g", "g_collapse"),
+        ("z", "z_collapse"),
+        ("stress_drop", "stress_drop_scaled"),
+        ("branch_length", "branch_length_scaled"),
+    ] {
+        let mut t = String::from("n,phi,x,density\n");
+        for p in &s.points {
+            for src in &p.sources {
+                let Ok(a) = crate::analysis::summary::read_analysis(&src.join("analysis.json"))
+                else {
+                    continue;
+                };
+                let Some(h): Option<Histogram> = read_table(src, &a, table) else {
+                    continue;
+                };
+                for (x, d) in h.centers().iter().zip(&h.density) {
+                    t.push_str(&format!(
+                        "{},{},{},{}\n",
+                        p.n,
+                        fmt_f64(p.phi),
+                        fmt_f64(*x),
+                        fmt_f64(*d)
+                    ));
+                }
+            }
+        }
+        out.insert(s.collapses[name].table.clone(), t);
+    }
+    out
+}
+
+/// Writes scaling.json and the collapse tables into `out`, atomically.
+pub fn write_scaling(out: &Path, s: &Scaling) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    for (f, t) in collapse_tables(s) {
+        write_atomic(&out.join(f), t.as_bytes())?;
+    }
+    let json = serde_json::to_string_pretty(s).expect("scaling serializes");
+    write_atomic(&out.join("scaling.json"), json.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(n: usize, phi: f64, rate: f64) -> StatePoint {
+        let e = |v: f64| Estimate::new(v, 0.01 * v.abs().max(1e-12));
+        // a jammed point built on the paper's laws: p = 0.1 dphi^1.1, z = 3.8 + 2 sqrt(p),
+        // g = 0.5 sqrt(p), Delta g = 0.3 p^0.25 / sqrt(N), Delta z = 0.2 p^-0.35 / sqrt(N)
+        let p = 0.1 * (phi - PAPER_PHI_C).powf(1.1);
+        let rn = (n as f64).sqrt();
+        StatePoint {
+            n,
+            phi,
+            box_length: (n as f64).sqrt() * 1.1,
+            runs: 1,
+            events: 100,
+            pressure: e(p),
+            yield_stress: e(0.1 * p),
+            stress: e(0.09 * p),
+            stress_variance: e(1e-8),
+            z: e(3.8 + 2.0 * p.sqrt()),
+            z_nr: e(4.0 + 2.0 * p.sqrt()),
+            delta_z: e(0.2 * p.powf(-0.35) / rn),
+            g: e(0.5 * p.sqrt()),
+            delta_g: e(0.3 * p.powf(0.25) / rn),
+            mean_drop: e(0.01 * p.powf(0.85) * (n as f64).powf(-0.4)),
+            mean_branch: e(0.02 * p.powf(0.35) * (n as f64).powf(-0.4)),
+            drop_cv: 1.2,
+            branch_cv: 0.9,
+            sigma_l_over_mean_drop: Some(e(5.0)),
+            jamming_rate: rate,
+            unjammed_fraction: 0.0,
+            sources: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_known_collapse_and_known_laws_are_recovered() {
+        let mut pts = Vec::new();
+        for n in [400, 900] {
+            for phi in [0.846, 0.85, 0.86, 0.9] {
+                pts.push(point(n, phi, 0.0));
+            }
+        }
+        let s = scaling(pts);
+        let z = s.z_vs_sqrt_p.unwrap();
+        assert!((z.intercept.value - 3.8).abs() < 1e-9, "{z:?}");
+        assert!((s.g_vs_p.unwrap().exponent.value - 0.5).abs() < 1e-9);
+        assert!((s.delta_g_vs_p.unwrap().exponent.value - 0.25).abs() < 1e-9);
+        assert!((s.delta_z_vs_p.unwrap().exponent.value + 0.35).abs() < 1e-9);
+        // delta phi uses the paper's phi_c here (no jamming events), so p ~ dphi^1.1 exactly
+        assert_eq!(s.phi_c_used.1, "paper");
+        assert!((s.pressure_vs_dphi.unwrap().exponent.value - 1.1).abs() < 1e-9);
+        assert!((s.yield_over_p.unwrap().value - 0.1).abs() < 1e-9);
+        assert!((s.mean_drop_vs_p[&900].exponent.value - 0.85).abs() < 1e-9);
+        assert!((s.mean_drop_vs_n["0.9000"].exponent.value + 0.4).abs() < 1e-9);
+        // the paper's rescaling collapses these widths exactly
+        assert!(s.collapses["g"].spread < 1e-9 && s.collapses["z"].spread < 1e-9);
+        assert!(s.phi_c.is_none() && s.notes.iter().any(|n| n.starts_with("phi_c")));
+    }
+
+    #[test]
+    fn phi_c_comes_from_the_jamming_maximum_and_extrapolates_in_one_over_l() {
+        // rates peak at phi_c(L) = 0.8433 + 0.3 / L on each grid (a parabola in phi)
+        let mut pts = Vec::new();
+        for n in [400usize, 900, 1600] {
+            let l = (n as f64).sqrt() * 1.1;
+            let peak = 0.8433 + 0.3 / l;
+            for k in 0..9 {
+                let phi = 0.838 + 0.003 * k as f64;
+                let rate = (100.0 - 1e6 * (phi - peak).powi(2)).max(0.0);
+                let mut p = point(n, phi.max(0.8434), rate);
+                p.phi = phi;
+                p.box_length = l;
+                pts.push(p);
+            }
+        }
+        let s = scaling(pts);
+        assert_eq!(s.phi_c_of_l.len(), 3);
+        for p in &s.phi_c_of_l {
+            let want = 0.8433 + 0.3 / p.box_length;
+            assert!((p.phi_c.value - want).abs() < 1e-9, "{p:?}");
+        }
+        let pc = s.phi_c.unwrap();
+        assert!((pc.value - 0.8433).abs() < 1e-6, "{pc:?}");
+        assert_eq!(s.phi_c_used.1, "jamming count");
+    }
+}

@@ -1,0 +1,574 @@
+//! `jamflow analyze`: the paper's quasistatic observables of one AQS run (section
+//! "Quasistatic simulations", figs. 1-6), every mean with a blocked standard error, written as
+//! `analysis.json` plus histogram tables.
+
+use crate::analysis::branches::Segmentation;
+use crate::analysis::distribution::{Binning, Estimate, Histogram, Moments};
+use crate::analysis::fit::{fit_cutoff_power_law, CutoffPowerLawFit};
+use crate::analysis::rundata::RunData;
+use crate::analysis::steady::{steady_window, SteadyWindow, Transient};
+use crate::error::{Error, Result};
+use crate::io::write_atomic;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The version tag of `analysis.json`.
+pub const SCHEMA: &str = "jamflow-analysis/1";
+
+/// The paper's rescaling of the width of P(g): Delta g ~ p^0.25 N^-1/2 (fig. 3).
+pub const PAPER_BETA_G: f64 = 0.25;
+/// The paper's rescaling of the width of P(z): Delta z ~ p^-0.35 N^-1/2 (fig. 4).
+pub const PAPER_BETA_Z: f64 = -0.35;
+
+/// The choices of an analysis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AnalysisParams {
+    /// How much strain to discard.
+    pub transient: Transient,
+    /// Bins of each histogram.
+    pub bins: usize,
+    /// Lower cut-off of the stress-drop fit, in k; None: chosen by minimizing the
+    /// Kolmogorov-Smirnov distance over candidates in the lower half of the drops (Clauset,
+    /// Shalizi & Newman, SIAM Rev. 51, 661 (2009)).
+    pub fit_x_min: Option<f64>,
+    /// A minimum is "freely flowing" (unjammed) when its pressure is at or below this, in k.
+    /// An unjammed minimum at ftol = 1e-12 has p ~ 1e-13; the jammed states of the paper's
+    /// runs have p >= 1e-4, so 1e-7 separates the two by decades on either side.
+    pub zero_pressure: f64,
+}
+
+impl Default for AnalysisParams {
+    fn default() -> Self {
+        AnalysisParams {
+            transient: Transient::Auto,
+            bins: 30,
+            fit_x_min: None,
+            zero_pressure: 1e-7,
+        }
+    }
+}
+
+impl AnalysisParams {
+    /// Checks ranges (flag names in the errors).
+    pub fn validate(&self) -> Result<()> {
+        if let Transient::Strain(g) = self.transient {
+            if !(g.is_finite() && g >= 0.0) {
+                return Err(Error::invalid("transient", g, "must be a strain >= 0"));
+            }
+        }
+        if self.bins < 2 {
+            return Err(Error::invalid("bins", self.bins, "must be >= 2"));
+        }
+        if let Some(x) = self.fit_x_min {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(Error::invalid("fit-xmin", x, "must be a positive stress"));
+            }
+        }
+        if !(self.zero_pressure.is_finite() && self.zero_pressure >= 0.0) {
+            return Err(Error::invalid(
+                "zero-pressure",
+                self.zero_pressure,
+                "must be a pressure >= 0",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The run an analysis describes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Number of discs N.
+    pub n: usize,
+    /// Packing fraction phi.
+    pub phi: f64,
+    /// Box length L, in d.
+    pub box_length: f64,
+    /// Strain step Delta gamma.
+    pub dgamma: f64,
+    /// Strain steps recorded.
+    pub steps: usize,
+    /// Total strain.
+    pub strain: f64,
+    /// The event rule's stress tolerance, in k.
+    pub stress_drop_tol: f64,
+    /// Events in the steady window by the segmentation here, and rows of events.csv over
+    /// the whole run (the engine's rule; the same when the run was not cut).
+    pub events: usize,
+    /// Rows of events.csv.
+    pub events_csv: usize,
+}
+
+/// Plastic events and elastic branches.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plasticity {
+    /// Branch lengths Delta gamma (elastic strain between consecutive events: the strain
+    /// from the minimum after one event to the minimum before the next), dimensionless.
+    pub branch_length: Moments,
+    /// Mean strain between consecutive events (branch length + the event step), with error.
+    pub event_spacing: Estimate,
+    /// Stress drops Delta sigma, in k.
+    pub stress_drop: Moments,
+    /// Energy drops Delta E, in k d^2.
+    pub energy_drop: Moments,
+    /// The yield stress sigma_y: the stress at the top of each branch (just before each
+    /// event), in k (fig. 2).
+    pub yield_stress: Moments,
+    /// The fit P(dsigma) ~ dsigma^-1 exp(-dsigma / sigma_L) (fig. 5), when there are enough
+    /// drops.
+    pub drop_fit: Option<CutoffPowerLawFit>,
+    /// sigma_L / dsigma_avg (the paper: about 5).
+    pub sigma_l_over_mean_drop: Option<Estimate>,
+    /// dsigma_avg / dgamma_avg, a modulus to compare with g_avg (fig. 6 caption).
+    pub mean_drop_over_mean_branch: Estimate,
+    /// (dsigma_avg / dgamma_avg) / g_avg: 1 when branches are straight and every drop is
+    /// resolved.
+    pub consistency_ratio: Estimate,
+}
+
+/// Intermittency: passages between freely flowing (p <= threshold) and jammed minima.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Jamming {
+    /// The pressure threshold, in k.
+    pub zero_pressure: f64,
+    /// Fraction of steady minima that are freely flowing.
+    pub unjammed_fraction: f64,
+    /// Jamming events: passages free -> jammed that return to free within the window.
+    pub events: usize,
+    /// Jamming events per unit strain.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub rate: f64,
+}
+
+/// Everything `jamflow analyze` reports for one run (`analysis.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Analysis {
+    /// [`SCHEMA`].
+    pub schema: String,
+    /// jamflow version.
+    pub jamflow_version: String,
+    /// The run.
+    pub run: RunInfo,
+    /// The choices made.
+    pub params: AnalysisParams,
+    /// The steady window.
+    pub steady: SteadyWindow,
+    /// Shear stress sigma over the steady minima, in k: its variance is the paper's stress
+    /// fluctuation <(sigma - <sigma>)^2>.
+    pub stress: Moments,
+    /// Pressure p, in k.
+    pub pressure: Moments,
+    /// Energy per disc E / N, in k d^2.
+    pub energy_per_disc: Moments,
+    /// Contact number z (rattlers included, the paper's fig. 4).
+    pub z: Moments,
+    /// Contact number of the non-rattlers z_nr.
+    pub z_nr: Moments,
+    /// The local slope g = d sigma / d gamma on elastic steps (the paper's nonlinear modulus,
+    /// fig. 3), in k; g_avg = mean, Delta g = std.
+    pub g: Moments,
+    /// The analytic shear modulus G of each steady minimum, when observables.csv has a
+    /// `shear_modulus` column, in k.
+    pub g_analytic: Option<Moments>,
+    /// Plastic events and branches.
+    pub plasticity: Plasticity,
+    /// Intermittency near phi_c.
+    pub jamming: Jamming,
+    /// Table name -> file name of the histograms written beside analysis.json.
+    pub tables: BTreeMap<String, String>,
+    /// Things the reader should know (too few events, no steady state, ...).
+    pub warnings: Vec<String>,
+}
+
+/// Histogram tables of an analysis, by name.
+pub type Tables = BTreeMap<String, Histogram>;
+
+/// Histogram edges for a quantity on a lattice of spacing `step` (z = 2 contacts / N takes
+/// values 2k/N): one bin per lattice value, grouped `group` at a time, so bins never alias.
+fn lattice_edges(x: &[f64], step: f64, max_bins: usize) -> Vec<f64> {
+    let lo = x.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Vec::new();
+    }
+    let values = ((hi - lo) / step).round() as usize + 1;
+    let group = values.div_ceil(max_bins.max(1)).max(1);
+    let bins = values.div_ceil(group);
+    (0..=bins)
+        .map(|k| lo - 0.5 * step + (k * group) as f64 * step)
+        .collect()
+}
+
+/// The lower cut-off minimizing the KS distance of the fit, over up to 60 candidates among
+/// the lower half of the samples.
+pub(crate) fn choose_x_min(drops: &[f64]) -> Option<f64> {
+    let mut s: Vec<f64> = drops.iter().copied().filter(|v| *v > 0.0).collect();
+    s.sort_by(f64::total_cmp);
+    let half = s.len() / 2;
+    if half < 3 {
+        return s.first().copied();
+    }
+    let stride = half.div_ceil(60).max(1);
+    (0..half)
+        .step_by(stride)
+        .filter_map(|i| fit_cutoff_power_law(&s, s[i]).map(|f| (s[i], f.ks_distance)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(x, _)| x)
+}
+
+/// Counts jamming events in the pressure series: maximal runs of jammed minimum
+/// (p > threshold) with a free minimum on both sides.
+pub fn count_jamming_events(pressure: &[f64], threshold: f64) -> usize {
+    let mut events = 0;
+    let mut seen_free = false;
+    let mut in_jam = false;
+    for &p in pressure {
+        let free = p <= threshold;
+        if free {
+            if in_jam && seen_free {
+                events += 1;
+            }
+            in_jam = false;
+            seen_free = true;
+        } else {
+            in_jam = true;
+        }
+    }
+    events
+}
+
+/// Analyzes one run: the result and its histogram tables.
+pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tables)> {
+    let mut warnings = Vec::new();
+    let nmin = data.strain.len();
+    let w = steady_window(&data.strain, &data.stress, params.transient);
+    if w.samples < 2 {
+        return Err(Error::invalid(
+            "transient",
+            w.transient_strain,
+            &format!(
+                "leaves fewer than two minima of {} ({})",
+                nmin,
+                data.dir.display()
+            ),
+        ));
+    }
+    if !w.reached {
+        warnings.push(
+            "no steady state: the stress did not reach its second-half mean in the first half \
+             of the run (or the transient cuts everything); statistics are of a transient"
+                .into(),
+        );
+    }
+    let from = w.first;
+    let seg = Segmentation::new(&data.stress, &data.energy, data.stress_drop_tol);
+    // an event at k uses the minimum k - 1 (the top of its branch): keep k - 1 >= from
+    let from_ev = from + 1;
+    let slopes = seg.elastic_slopes(&data.strain, &data.stress, from_ev);
+    let branches = seg.branch_lengths(&data.strain, from_ev);
+    let drops = seg.stress_drops(&data.stress, from_ev);
+    let edrops = seg.energy_drops(&data.energy, from_ev);
+    let tops = seg.yield_stresses(&data.stress, from_ev);
+    let events: Vec<usize> = seg
+        .events
+        .iter()
+        .copied()
+        .filter(|&k| k >= from_ev)
+        .collect();
+    let spacing: Vec<f64> = events
+        .windows(2)
+        .map(|p| data.strain[p[1]] - data.strain[p[0]])
+        .collect();
+    if events.len() < 10 {
+        warnings.push(format!(
+            "only {} plastic events in the steady window: event statistics are rough",
+            events.len()
+        ));
+    }
+    let win = |v: &[f64]| v[from..].to_vec();
+    let stress = Moments::of(&win(&data.stress));
+    let pressure = Moments::of(&win(&data.pressure));
+    let epd: Vec<f64> = win(&data.energy)
+        .iter()
+        .map(|e| e / data.n as f64)
+        .collect();
+    let z = Moments::of(&win(&data.z));
+    let z_nr = Moments::of(&win(&data.z_nr));
+    let g = Moments::of(&slopes);
+    let g_analytic = data.shear_modulus.as_ref().map(|gm| Moments::of(&win(gm)));
+    let branch_length = Moments::of(&branches);
+    let stress_drop = Moments::of(&drops);
+    let x_min = params.fit_x_min.or_else(|| choose_x_min(&drops));
+    let drop_fit = x_min.and_then(|x| fit_cutoff_power_law(&drops, x));
+    if drop_fit.is_none() {
+        warnings.push("too few stress drops for the fit of P(dsigma)".into());
+    }
+    let mean_drop_over_mean_branch = stress_drop.mean.ratio(branch_length.mean);
+    let free = data.pressure[from..]
+        .iter()
+        .filter(|&&p| p <= params.zero_pressure)
+        .count();
+    let jam_events = count_jamming_events(&data.pressure[from..], params.zero_pressure);
+    let window_strain = data.strain[nmin - 1] - data.strain[from];
+    if free > 0 {
+        warnings.push(format!(
+            "{free} freely flowing minima (p <= {:e}): the run is in the intermittent regime; \
+             g, z and event statistics mix jammed and unjammed states",
+            params.zero_pressure
+        ));
+    }
+    let plasticity = Plasticity {
+        event_spacing: Moments::of(&spacing).mean,
+        energy_drop: Moments::of(&edrops),
+        yield_stress: Moments::of(&tops),
+        sigma_l_over_mean_drop: drop_fit.map(|f| f.scale.ratio(stress_drop.mean)),
+        consistency_ratio: mean_drop_over_mean_branch.ratio(g.mean),
+        mean_drop_over_mean_branch,
+        drop_fit,
+        branch_length,
+        stress_drop,
+    };
+    // tables
+    let b = params.bins;
+    let mut t = Tables::new();
+    let scaled = |x: &[f64], m: f64| x.iter().map(|v| v / m).collect::<Vec<f64>>();
+    t.insert(
+        "stress_drop".into(),
+        Histogram::new(&drops, b, Binning::Linear),
+    );
+    t.insert(
+        "stress_drop_log".into(),
+        Histogram::new(&drops, b, Binning::Log),
+    );
+    let md = plasticity.stress_drop.mean.value;
+    t.insert(
+        "stress_drop_scaled".into(),
+        Histogram::new(&scaled(&drops, md), b, Binning::Linear),
+    );
+    t.insert(
+        "stress_drop_scaled_log".into(),
+        Histogram::new(&scaled(&drops, md), b, Binning::Log),
+    );
+    t.insert(
+        "energy_drop_log".into(),
+        Histogram::new(&edrops, b, Binning::Log),
+    );
+    t.insert(
+        "branch_length".into(),
+        Histogram::new(&branches, b, Binning::Linear),
+    );
+    let mb = plasticity.branch_length.mean.value;
+    t.insert(
+        "branch_length_scaled".into(),
+        Histogram::new(&scaled(&branches, mb), b, Binning::Linear),
+    );
+    t.insert(
+        "yield_stress".into(),
+        Histogram::new(&tops, b, Binning::Linear),
+    );
+    t.insert("g".into(), Histogram::new(&slopes, b, Binning::Linear));
+    if let Some(gm) = &data.shear_modulus {
+        t.insert(
+            "g_analytic".into(),
+            Histogram::new(&win(gm), b, Binning::Linear),
+        );
+    }
+    let zs = win(&data.z);
+    let zstep = 2.0 / data.n as f64;
+    t.insert(
+        "z".into(),
+        Histogram::with_edges(&zs, lattice_edges(&zs, zstep, b)),
+    );
+    let zn = win(&data.z_nr);
+    // z_nr = 2 C / (N - rattlers) is not on one lattice: plain bins
+    t.insert("z_nr".into(), Histogram::new(&zn, b, Binning::Linear));
+    // the paper's collapses: x = (q - q_avg) / (p^beta N^-1/2), P scaled by the same factor
+    let p = pressure.mean.value;
+    let nf = data.n as f64;
+    for (name, q, m, beta, hist) in [
+        ("g_collapse", &slopes, g.mean.value, PAPER_BETA_G, None),
+        (
+            "z_collapse",
+            &zs,
+            z.mean.value,
+            PAPER_BETA_Z,
+            Some(lattice_edges(&zs, zstep, b)),
+        ),
+    ] {
+        let s = p.powf(beta) / nf.sqrt();
+        let x: Vec<f64> = q.iter().map(|v| (v - m) / s).collect();
+        let h = match hist {
+            Some(e) => Histogram::with_edges(&x, e.iter().map(|v| (v - m) / s).collect()),
+            None => Histogram::new(&x, b, Binning::Linear),
+        };
+        t.insert(name.into(), h);
+    }
+    let tables = t
+        .keys()
+        .map(|k| (k.clone(), format!("hist_{k}.csv")))
+        .collect();
+    let a = Analysis {
+        schema: SCHEMA.into(),
+        jamflow_version: env!("CARGO_PKG_VERSION").into(),
+        run: RunInfo {
+            dir: std::path::absolute(&data.dir).unwrap_or_else(|_| data.dir.clone()),
+            n: data.n,
+            phi: data.phi,
+            box_length: data.box_length,
+            dgamma: data.dgamma,
+            steps: nmin - 1,
+            strain: data.strain[nmin - 1] - data.strain[0],
+            stress_drop_tol: data.stress_drop_tol,
+            events: events.len(),
+            events_csv: data.events_csv,
+        },
+        params: *params,
+        steady: w,
+        stress,
+        pressure,
+        energy_per_disc: Moments::of(&epd),
+        z,
+        z_nr,
+        g,
+        g_analytic,
+        plasticity,
+        jamming: Jamming {
+            zero_pressure: params.zero_pressure,
+            unjammed_fraction: free as f64 / w.samples as f64,
+            events: jam_events,
+            rate: if window_strain > 0.0 {
+                jam_events as f64 / window_strain
+            } else {
+                f64::NAN
+            },
+        },
+        tables,
+        warnings,
+    };
+    Ok((a, t))
+}
+
+/// Writes `analysis.json` and the tables into `out` (created if needed), atomically.
+pub fn write_analysis(out: &Path, a: &Analysis, t: &Tables) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    for (k, h) in t {
+        write_atomic(&out.join(&a.tables[k]), h.to_csv().as_bytes())?;
+    }
+    let json = serde_json::to_string_pretty(a).expect("analysis serializes");
+    write_atomic(&out.join("analysis.json"), json.as_bytes())
+}
+
+/// Reads an `analysis.json` written by [`write_analysis`].
+pub fn read_analysis(path: &Path) -> Result<Analysis> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let a: Analysis = serde_json::from_str(&text).map_err(|e| Error::Parse {
+        path: path.to_path_buf(),
+        line: e.line(),
+        msg: e.to_string(),
+    })?;
+    if a.schema != SCHEMA {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            line: 1,
+            msg: format!("schema `{}`, expected `{SCHEMA}`", a.schema),
+        });
+    }
+    Ok(a)
+}
+
+/// Reads a histogram table of an analysis in `dir`.
+pub fn read_table(dir: &Path, a: &Analysis, name: &str) -> Option<Histogram> {
+    let f = a.tables.get(name)?;
+    Histogram::from_csv(&std::fs::read_to_string(dir.join(f)).ok()?)
+}
+
+/// Reads, analyzes and writes one run; `out` None writes into the run directory.
+pub fn analyze_run(dir: &Path, out: Option<&Path>, params: &AnalysisParams) -> Result<Analysis> {
+    let data = RunData::read(dir)?;
+    let (a, t) = analyze(&data, params)?;
+    write_analysis(out.unwrap_or(dir), &a, &t)?;
+    Ok(a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sawtooth: teeth of slope g0 with `k` elastic steps each, then a drop to 0; the energy
+    /// rises on elastic steps and falls at events, as it does for a real run.
+    fn sawtooth(teeth: usize, k: usize, g0: f64, dg: f64) -> RunData {
+        let mut d = RunData {
+            n: 100,
+            phi: 0.9,
+            box_length: 10.0,
+            dgamma: dg,
+            stress_drop_tol: 1e-9,
+            ..Default::default()
+        };
+        let (mut s, mut e) = (0.0, 0.0);
+        for i in 0..=teeth * (k + 1) {
+            if i > 0 && i % (k + 1) == 0 {
+                s = 0.0;
+                e -= 1.0;
+            } else if i > 0 {
+                s += g0 * dg;
+                e += 0.01;
+            }
+            d.strain.push(i as f64 * dg);
+            d.stress.push(s);
+            d.energy.push(e);
+            d.pressure.push(0.01);
+            d.z.push(4.0 + 0.02 * (i % 3) as f64);
+            d.z_nr.push(4.1);
+        }
+        d
+    }
+
+    #[test]
+    fn a_sawtooth_gives_its_branches_drops_slopes_and_yield_stress() {
+        let (teeth, k, g0, dg) = (40, 19, 0.5, 1e-4);
+        let d = sawtooth(teeth, k, g0, dg);
+        let p = AnalysisParams {
+            transient: Transient::Strain(0.0),
+            ..Default::default()
+        };
+        let (a, t) = analyze(&d, &p).unwrap();
+        assert_eq!(a.run.events, teeth);
+        let pl = &a.plasticity;
+        // every tooth climbs k steps of g0 dg: drop = k g0 dg, branch = k dg of elastic
+        // strain from the minimum after one drop to the one before the next
+        let drop = k as f64 * g0 * dg;
+        assert!((pl.stress_drop.mean.value - drop).abs() < 1e-12);
+        assert!(pl.stress_drop.std.value < 1e-12);
+        assert!((pl.yield_stress.mean.value - drop).abs() < 1e-12);
+        assert!((pl.branch_length.mean.value - k as f64 * dg).abs() < 1e-12);
+        assert!((pl.event_spacing.value - (k + 1) as f64 * dg).abs() < 1e-12);
+        assert!((a.g.mean.value - g0).abs() < 1e-9 && a.g.std.value < 1e-9);
+        // straight branches, every drop resolved: dsigma_avg / dgamma_avg = g_avg
+        assert!((pl.consistency_ratio.value - 1.0).abs() < 1e-9);
+        assert_eq!(t["stress_drop"].counts.iter().sum::<u64>(), teeth as u64);
+        assert_eq!(
+            t["branch_length"].counts.iter().sum::<u64>(),
+            teeth as u64 - 1
+        );
+        // mean stress of a sawtooth: g0 dg k (k+1)/2 / (k+1) over each period
+        assert!((a.stress.mean.value - g0 * dg * k as f64 / 2.0).abs() < 1e-5);
+        assert_eq!(a.jamming.events, 0);
+        assert_eq!(a.jamming.unjammed_fraction, 0.0);
+        // z alternates 4, 4.02, 4.04 on the 2/N = 0.02 lattice: three full bins
+        let hz = &t["z"];
+        assert_eq!(hz.counts.iter().filter(|&&c| c > 0).count(), 3);
+    }
+
+    #[test]
+    fn jamming_events_are_passages_from_free_to_jammed_and_back() {
+        let th = 1e-7;
+        let p = [0.0, 1e-3, 1e-3, 0.0, 0.0, 2e-3, 0.0, 5e-3, 5e-3];
+        // free, jam, free, jam, free, jam (not closed): 2 complete events
+        assert_eq!(count_jamming_events(&p, th), 2);
+        assert_eq!(count_jamming_events(&[1e-3; 5], th), 0);
+    }
+}
