@@ -21,6 +21,7 @@ pub mod analysis;
 pub mod cell;
 pub mod contacts;
 pub mod error;
+pub mod figures;
 pub mod force;
 pub mod hessian;
 pub mod io;

@@ -30,6 +30,8 @@ enum Command {
     Analyze(AnalyzeArgs),
     /// Scaling laws, collapses and phi_c across analyzed runs: scaling.json + tables.
     Scaling(ScalingArgs),
+    /// The paper's figures 1-6 (PNG and SVG) from analyzed runs.
+    Figures(FiguresArgs),
 }
 
 #[derive(Args)]
@@ -157,6 +159,16 @@ struct ScalingArgs {
     out: PathBuf,
 }
 
+#[derive(Args)]
+struct FiguresArgs {
+    /// Analyzed run directories, or directories holding them one level below.
+    #[arg(long, num_args = 1.., default_value = ".")]
+    analysis: Vec<PathBuf>,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -165,6 +177,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval(a),
         Command::Analyze(a) => analyze(a),
         Command::Scaling(a) => scaling(a),
+        Command::Figures(a) => figures(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -338,5 +351,17 @@ fn scaling(a: ScalingArgs) -> anyhow::Result<()> {
     for n in &s.notes {
         eprintln!("  note: {n}");
     }
+    Ok(())
+}
+
+fn figures(a: FiguresArgs) -> anyhow::Result<()> {
+    let d = jamflow::figures::load(&a.analysis)?;
+    let files = jamflow::figures::draw_all(&d, &a.out)?;
+    eprintln!(
+        "{} runs -> {} files in {}",
+        d.runs.len(),
+        files.len(),
+        a.out.display()
+    );
     Ok(())
 }

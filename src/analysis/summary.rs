@@ -331,60 +331,60 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         branch_length,
         stress_drop,
     };
-    // tables
-    let b = params.bins;
+    // tables: about sqrt(n) bins (5 at least, `bins` at most), so sparse samples stay readable
+    let nb = |n: usize| ((n as f64).sqrt().round() as usize).clamp(5, params.bins.max(5));
     let mut t = Tables::new();
     let scaled = |x: &[f64], m: f64| x.iter().map(|v| v / m).collect::<Vec<f64>>();
     t.insert(
         "stress_drop".into(),
-        Histogram::new(&drops, b, Binning::Linear),
+        Histogram::new(&drops, nb(drops.len()), Binning::Linear),
     );
     t.insert(
         "stress_drop_log".into(),
-        Histogram::new(&drops, b, Binning::Log),
+        Histogram::new(&drops, nb(drops.len()), Binning::Log),
     );
     let md = plasticity.stress_drop.mean.value;
     t.insert(
         "stress_drop_scaled".into(),
-        Histogram::new(&scaled(&drops, md), b, Binning::Linear),
+        Histogram::new(&scaled(&drops, md), nb(drops.len()), Binning::Linear),
     );
     t.insert(
         "stress_drop_scaled_log".into(),
-        Histogram::new(&scaled(&drops, md), b, Binning::Log),
+        Histogram::new(&scaled(&drops, md), nb(drops.len()), Binning::Log),
     );
     t.insert(
         "energy_drop_log".into(),
-        Histogram::new(&edrops, b, Binning::Log),
+        Histogram::new(&edrops, nb(edrops.len()), Binning::Log),
     );
     t.insert(
         "branch_length".into(),
-        Histogram::new(&branches, b, Binning::Linear),
+        Histogram::new(&branches, nb(branches.len()), Binning::Linear),
     );
     let mb = plasticity.branch_length.mean.value;
     t.insert(
         "branch_length_scaled".into(),
-        Histogram::new(&scaled(&branches, mb), b, Binning::Linear),
+        Histogram::new(&scaled(&branches, mb), nb(branches.len()), Binning::Linear),
     );
     t.insert(
         "yield_stress".into(),
-        Histogram::new(&tops, b, Binning::Linear),
+        Histogram::new(&tops, nb(tops.len()), Binning::Linear),
     );
-    t.insert("g".into(), Histogram::new(&slopes, b, Binning::Linear));
+    t.insert("g".into(), Histogram::new(&slopes, nb(slopes.len()), Binning::Linear));
     if let Some(gm) = &data.shear_modulus {
         t.insert(
             "g_analytic".into(),
-            Histogram::new(&win(gm), b, Binning::Linear),
+            Histogram::new(&win(gm), nb(gm.len() - from), Binning::Linear),
         );
     }
     let zs = win(&data.z);
     let zstep = 2.0 / data.n as f64;
     t.insert(
         "z".into(),
-        Histogram::with_edges(&zs, lattice_edges(&zs, zstep, b)),
+        Histogram::with_edges(&zs, lattice_edges(&zs, zstep, params.bins)),
     );
     let zn = win(&data.z_nr);
     // z_nr = 2 C / (N - rattlers) is not on one lattice: plain bins
-    t.insert("z_nr".into(), Histogram::new(&zn, b, Binning::Linear));
+    t.insert("z_nr".into(), Histogram::new(&zn, nb(zn.len()), Binning::Linear));
     // the paper's collapses: x = (q - q_avg) / (p^beta N^-1/2), P scaled by the same factor
     let p = pressure.mean.value;
     let nf = data.n as f64;
@@ -395,14 +395,14 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
             &zs,
             z.mean.value,
             PAPER_BETA_Z,
-            Some(lattice_edges(&zs, zstep, b)),
+            Some(lattice_edges(&zs, zstep, params.bins)),
         ),
     ] {
         let s = p.powf(beta) / nf.sqrt();
         let x: Vec<f64> = q.iter().map(|v| (v - m) / s).collect();
         let h = match hist {
             Some(e) => Histogram::with_edges(&x, e.iter().map(|v| (v - m) / s).collect()),
-            None => Histogram::new(&x, b, Binning::Linear),
+            None => Histogram::new(&x, nb(x.len()), Binning::Linear),
         };
         t.insert(name.into(), h);
     }

@@ -1,0 +1,273 @@
+//! One plot panel: points with error bars, lines, histograms as steps, on linear or log
+//! axes. Log axes are drawn as log10 of the data on a linear axis with tick labels written
+//! back as powers (so one code path serves every combination of axes).
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// What drawing returns: plotters' backend errors, boxed (figures are not a hot loop).
+pub type DrawResult = std::result::Result<(), Box<dyn std::error::Error + Send + Sync>>;
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Style {
+    /// Markers (with error bars when given).
+    Points,
+    /// A polyline.
+    Line,
+    /// A dashed reference line (fits, the paper's forms).
+    Dashed,
+}
+
+/// One series of a panel.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend text ("" for none).
+    pub label: String,
+    /// (x, y) in data units.
+    pub points: Vec<(f64, f64)>,
+    /// Standard errors of y (empty for none).
+    pub yerr: Vec<f64>,
+    /// Colour.
+    pub color: RGBColor,
+    /// Style.
+    pub style: Style,
+}
+
+/// Where a panel's legend goes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Legend {
+    /// Upper left corner (rising data).
+    #[default]
+    UpperLeft,
+    /// Upper right corner (peaked or falling data).
+    UpperRight,
+    /// Lower right corner.
+    LowerRight,
+    /// No legend.
+    Hidden,
+}
+
+/// Axes and labels of a panel.
+#[derive(Clone, Debug, Default)]
+pub struct Panel {
+    /// Title above the panel.
+    pub title: String,
+    /// x-axis label with its symbol.
+    pub xlabel: String,
+    /// y-axis label with its symbol.
+    pub ylabel: String,
+    /// Log x axis.
+    pub logx: bool,
+    /// Log y axis.
+    pub logy: bool,
+    /// Legend placement.
+    pub legend: Legend,
+    /// Fixed x range (data units), instead of the data's extent.
+    pub xrange: Option<(f64, f64)>,
+}
+
+/// The colour of the k-th series (a qualitative palette readable on white).
+pub fn color(k: usize) -> RGBColor {
+    const C: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(255, 127, 14),
+        RGBColor(23, 190, 207),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+    ];
+    C[k % C.len()]
+}
+
+fn tf(v: f64, log: bool) -> Option<f64> {
+    if log {
+        (v > 0.0 && v.is_finite()).then(|| v.log10())
+    } else {
+        v.is_finite().then_some(v)
+    }
+}
+
+fn tick(v: f64, log: bool) -> String {
+    if log {
+        let x = 10f64.powf(v);
+        if (v - v.round()).abs() < 1e-9 {
+            format!("1e{}", v.round() as i64)
+        } else {
+            format!("{x:.1e}")
+        }
+    } else if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 1e-2 && v.abs() < 1e4 {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.1e}")
+    }
+}
+
+/// Draws `series` into `area`. An empty panel says "no data" instead of failing.
+pub fn draw<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    p: &Panel,
+    series: &[Series],
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    for s in series {
+        for (k, &(x, y)) in s.points.iter().enumerate() {
+            if let (Some(a), Some(b)) = (tf(x, p.logx), tf(y, p.logy)) {
+                xs.push(a);
+                ys.push(b);
+                if let Some(&e) = s.yerr.get(k) {
+                    if e.is_finite() && s.style == Style::Points {
+                        if let Some(hi) = tf(y + e, p.logy) {
+                            ys.push(hi);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let range = |v: &[f64]| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let pad = if hi > lo {
+            0.06 * (hi - lo)
+        } else {
+            0.5 * lo.abs().max(1.0)
+        };
+        (lo - pad)..(hi + pad)
+    };
+    if xs.is_empty() {
+        area.titled(&p.title, ("sans-serif", 18))?.draw(&Text::new(
+            "no data",
+            (40, 40),
+            ("sans-serif", 16).into_font(),
+        ))?;
+        return Ok(());
+    }
+    if let Some((a, b)) = p.xrange {
+        if let (Some(a), Some(b)) = (tf(a, p.logx), tf(b, p.logx)) {
+            // the y range follows the points inside the x range
+            let keep: Vec<usize> = (0..xs.len())
+                .filter(|&i| xs[i] >= a && xs[i] <= b)
+                .collect();
+            ys = keep.iter().map(|&i| ys[i]).collect();
+            xs = vec![a, b];
+        }
+    }
+    if ys.is_empty() {
+        ys.push(0.0);
+    }
+    let (xr, yr) = (range(&xs), range(&ys));
+    let mut chart = ChartBuilder::on(area)
+        .caption(&p.title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(70)
+        .build_cartesian_2d(xr.clone(), yr.clone())?;
+    let (lx, ly) = (p.logx, p.logy);
+    let fx = move |v: &f64| tick(*v, lx);
+    let fy = move |v: &f64| tick(*v, ly);
+    chart
+        .configure_mesh()
+        .x_desc(p.xlabel.as_str())
+        .y_desc(p.ylabel.as_str())
+        .x_labels(7)
+        .y_labels(7)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    let mut any_label = false;
+    for s in series {
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .filter_map(|&(x, y)| Some((tf(x, lx)?, tf(y, ly)?)))
+            .filter(|(x, y)| xr.contains(x) && yr.contains(y))
+            .collect();
+        let c = s.color;
+        let anno = match s.style {
+            Style::Points => {
+                for (k, &(x, y)) in s.points.iter().enumerate() {
+                    let (Some(tx), Some(ty)) = (tf(x, lx), tf(y, ly)) else {
+                        continue;
+                    };
+                    if let Some(&e) = s.yerr.get(k) {
+                        if e.is_finite() && e > 0.0 {
+                            let lo = tf(y - e, ly).unwrap_or(yr.start).max(yr.start);
+                            let hi = tf(y + e, ly).unwrap_or(ty).min(yr.end);
+                            chart.draw_series(std::iter::once(PathElement::new(
+                                vec![(tx, lo), (tx, hi)],
+                                c.stroke_width(1),
+                            )))?;
+                        }
+                    }
+                }
+                chart.draw_series(pts.iter().map(|&q| Circle::new(q, 4, c.filled())))?
+            }
+            Style::Line => chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?,
+            // solid: a dashed pattern restarts at every vertex of a dense curve
+            Style::Dashed => chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?,
+        };
+        if !s.label.is_empty() {
+            any_label = true;
+            let style = s.style;
+            anno.label(s.label.as_str()).legend(move |(x, y)| {
+                let e: DynElement<DB, (i32, i32)> = match style {
+                    Style::Points => Circle::new((x + 8, y), 4, c.filled()).into_dyn(),
+                    _ => PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)).into_dyn(),
+                };
+                e
+            });
+        }
+    }
+    let pos = match p.legend {
+        Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+        Legend::UpperRight => SeriesLabelPosition::UpperRight,
+        Legend::LowerRight => SeriesLabelPosition::LowerRight,
+        Legend::Hidden => return Ok(()),
+    };
+    if any_label {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .label_font(("sans-serif", 13))
+            .position(pos)
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// A histogram as points at its bin centres; `log` leaves empty bins out (for log axes).
+pub fn histogram_points(centers: &[f64], density: &[f64], log: bool) -> Vec<(f64, f64)> {
+    centers
+        .iter()
+        .zip(density)
+        .filter(|(_, d)| !log || **d > 0.0)
+        .map(|(c, d)| (*c, *d))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_ticks_read_as_powers() {
+        assert_eq!(tick(-3.0, true), "1e-3");
+        assert_eq!(tick(0.5, false), "0.5");
+        assert_eq!(tick(2.5e-5, false), "2.5e-5");
+        assert!(tf(-1.0, true).is_none());
+    }
+}

@@ -1,0 +1,489 @@
+//! The paper's figures 1-6 (section "Quasistatic simulations") from analyzed runs.
+
+use crate::analysis::distribution::Histogram;
+use crate::analysis::rundata::RunData;
+use crate::analysis::scaling::{Scaling, StatePoint};
+use crate::analysis::summary::{read_table, Analysis, PAPER_BETA_G, PAPER_BETA_Z};
+use crate::figures::panel::{
+    color, draw, histogram_points, DrawResult, Legend, Panel, Series, Style,
+};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// What the figures are drawn from.
+#[derive(Clone, Debug)]
+pub struct FigureData {
+    /// The analyses, each with the directory it was read from.
+    pub runs: Vec<(PathBuf, Analysis)>,
+    /// The scaling analysis of those runs.
+    pub scaling: Scaling,
+}
+
+fn by_n(points: &[StatePoint]) -> BTreeMap<usize, Vec<&StatePoint>> {
+    let mut m: BTreeMap<usize, Vec<&StatePoint>> = BTreeMap::new();
+    for p in points {
+        m.entry(p.n).or_default().push(p);
+    }
+    for v in m.values_mut() {
+        v.sort_by(|a, b| a.pressure.value.total_cmp(&b.pressure.value));
+    }
+    m
+}
+
+/// One series per N of y(p) against x(p), with errors.
+fn per_n(
+    d: &FigureData,
+    x: impl Fn(&StatePoint) -> f64,
+    y: impl Fn(&StatePoint) -> (f64, f64),
+) -> Vec<Series> {
+    by_n(&d.scaling.points)
+        .iter()
+        .enumerate()
+        .map(|(k, (n, ps))| Series {
+            label: format!("N = {n}"),
+            points: ps.iter().map(|p| (x(p), y(p).0)).collect(),
+            yerr: ps.iter().map(|p| y(p).1).collect(),
+            color: color(k),
+            style: Style::Points,
+        })
+        .collect()
+}
+
+/// A curve y = f(x) on log-spaced x between the extremes of `xs`.
+fn curve(label: &str, xs: &[f64], f: impl Fn(f64) -> f64, log: bool) -> Series {
+    let lo = xs
+        .iter()
+        .copied()
+        .filter(|v| !log || *v > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let points = if lo.is_finite() && hi > lo {
+        (0..=40)
+            .map(|k| {
+                let t = k as f64 / 40.0;
+                let x = if log {
+                    (lo.ln() + t * (hi.ln() - lo.ln())).exp()
+                } else {
+                    lo + t * (hi - lo)
+                };
+                (x, f(x))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    Series {
+        label: label.into(),
+        points,
+        yerr: Vec::new(),
+        color: BLACK,
+        style: Style::Dashed,
+    }
+}
+
+fn label(a: &Analysis) -> String {
+    format!("N = {}, φ = {:.3}", a.run.n, a.run.phi)
+}
+
+/// Runs ordered by (N, phi), for stable colours and legends.
+fn sorted_runs(d: &FigureData) -> Vec<&(PathBuf, Analysis)> {
+    let mut r: Vec<&(PathBuf, Analysis)> = d.runs.iter().collect();
+    r.sort_by(|a, b| {
+        (a.1.run.n, a.1.run.phi)
+            .partial_cmp(&(b.1.run.n, b.1.run.phi))
+            .unwrap()
+    });
+    r
+}
+
+fn collapse_series(d: &FigureData, table: &str, log: bool) -> Vec<Series> {
+    sorted_runs(d)
+        .iter()
+        .enumerate()
+        .filter_map(|(k, (dir, a))| {
+            let h: Histogram = read_table(dir, a, table)?;
+            Some(Series {
+                label: label(a),
+                points: histogram_points(&h.centers(), &h.density, log),
+                yerr: Vec::new(),
+                color: color(k),
+                style: Style::Line,
+            })
+        })
+        .collect()
+}
+
+fn gaussian(label: &str, sd: f64, span: f64) -> Series {
+    Series {
+        label: label.into(),
+        points: (0..=80)
+            .map(|k| {
+                let x = -span + 2.0 * span * k as f64 / 80.0;
+                (
+                    x,
+                    (-(x * x) / (2.0 * sd * sd)).exp() / (sd * (2.0 * std::f64::consts::PI).sqrt()),
+                )
+            })
+            .collect(),
+        yerr: Vec::new(),
+        color: BLACK,
+        style: Style::Dashed,
+    }
+}
+
+fn halves<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    vertical: bool,
+) -> (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>) {
+    let (w, h) = root.dim_in_pixel();
+    if vertical {
+        root.split_vertically(h / 2)
+    } else {
+        root.split_horizontally(w / 2)
+    }
+}
+
+/// Fig. 1: stress-strain curves of the run nearest phi = 0.847 and of the lowest-phi run
+/// (nearest phi_c).
+pub fn fig1<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (top, bottom) = halves(root, true);
+    let runs = sorted_runs(d);
+    let pick = |target: f64| {
+        runs.iter()
+            .min_by(|a, b| {
+                ((a.1.run.phi - target).abs(), a.1.run.n)
+                    .partial_cmp(&((b.1.run.phi - target).abs(), b.1.run.n))
+                    .unwrap()
+            })
+            .copied()
+    };
+    let low = runs
+        .iter()
+        .min_by(|a, b| a.1.run.phi.total_cmp(&b.1.run.phi))
+        .copied();
+    for (area, run, what) in [
+        (&top, pick(0.847), "φ ≈ 0.847"),
+        (&bottom, low, "lowest φ (nearest φc)"),
+    ] {
+        let mut series = Vec::new();
+        let mut title = format!("Stress-strain, {what}");
+        if let Some((_, a)) = run {
+            title = format!("Stress-strain, {}", label(a));
+            if let Ok(rd) = RunData::read(&a.run.dir) {
+                series.push(Series {
+                    label: String::new(),
+                    points: rd
+                        .strain
+                        .iter()
+                        .copied()
+                        .zip(rd.stress.iter().copied())
+                        .collect(),
+                    yerr: Vec::new(),
+                    color: color(0),
+                    style: Style::Line,
+                });
+            }
+        }
+        draw(
+            area,
+            &Panel {
+                title,
+                xlabel: "strain γ".into(),
+                ylabel: "shear stress σ [k]".into(),
+                logx: false,
+                logy: false,
+                ..Default::default()
+            },
+            &series,
+        )?;
+    }
+    Ok(())
+}
+
+/// Fig. 2: the yield stress against delta phi (left) and p (right), log-log.
+pub fn fig2<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (left, right) = halves(root, false);
+    let pc = d.scaling.phi_c_used.0;
+    let sy = |p: &StatePoint| (p.yield_stress.value, p.yield_stress.stderr);
+    let mut s1 = per_n(d, |p| p.phi - pc, sy);
+    if let Some(f) = d.scaling.yield_vs_dphi {
+        let xs: Vec<f64> = d.scaling.points.iter().map(|p| p.phi - pc).collect();
+        s1.push(curve(
+            &format!("fit ∝ δφ^{:.2}", f.exponent.value),
+            &xs,
+            |x| f.prefactor.value * x.powf(f.exponent.value),
+            true,
+        ));
+    }
+    draw(
+        &left,
+        &Panel {
+            title: format!(
+                "Yield stress vs δφ (φc = {pc:.4}, {})",
+                d.scaling.phi_c_used.1
+            ),
+            xlabel: "δφ = φ - φc".into(),
+            ylabel: "σy [k]".into(),
+            logx: true,
+            logy: true,
+            ..Default::default()
+        },
+        &s1,
+    )?;
+    let mut s2 = per_n(d, |p| p.pressure.value, sy);
+    let ps: Vec<f64> = d.scaling.points.iter().map(|p| p.pressure.value).collect();
+    s2.push(curve("σy = 0.1 p (paper)", &ps, |x| 0.1 * x, true));
+    draw(
+        &right,
+        &Panel {
+            title: "Yield stress vs pressure".into(),
+            xlabel: "pressure p [k]".into(),
+            ylabel: "σy [k]".into(),
+            logx: true,
+            logy: true,
+            ..Default::default()
+        },
+        &s2,
+    )?;
+    Ok(())
+}
+
+fn spread_width(d: &FigureData, name: &str) -> f64 {
+    let w = &d.scaling.collapses[name].widths;
+    let v: Vec<f64> = w.iter().copied().filter(|x| x.is_finite()).collect();
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// Fig. 3: g_avg against p (top) and the P(g) collapse (bottom).
+pub fn fig3<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (top, bottom) = halves(root, true);
+    let mut s = per_n(d, |p| p.pressure.value, |p| (p.g.value, p.g.stderr));
+    let ps: Vec<f64> = d.scaling.points.iter().map(|p| p.pressure.value).collect();
+    if let Some(f) = d.scaling.g_vs_p {
+        s.push(curve(
+            &format!("fit ∝ p^{:.2}", f.exponent.value),
+            &ps,
+            |x| f.prefactor.value * x.powf(f.exponent.value),
+            true,
+        ));
+    }
+    draw(
+        &top,
+        &Panel {
+            title: "Nonlinear shear modulus g_avg vs pressure".into(),
+            xlabel: "pressure p [k]".into(),
+            ylabel: "g_avg [k]".into(),
+            logx: true,
+            logy: true,
+            ..Default::default()
+        },
+        &s,
+    )?;
+    let mut c = collapse_series(d, "g_collapse", false);
+    let sd = spread_width(d, "g");
+    if sd.is_finite() && sd > 0.0 {
+        c.push(gaussian("Gaussian", sd, 4.0 * sd));
+    }
+    draw(
+        &bottom,
+        &Panel {
+            title: format!("P(g) collapse, Δg = p^{PAPER_BETA_G} N^-1/2"),
+            xlabel: "(g - g_avg) / Δg".into(),
+            ylabel: "Δg P(g)".into(),
+            logx: false,
+            logy: false,
+            legend: Legend::UpperRight,
+            xrange: (sd > 0.0).then_some((-6.0 * sd, 6.0 * sd)),
+        },
+        &c,
+    )?;
+    Ok(())
+}
+
+/// Fig. 4: z against p with the fit z0 + A p^1/2 (top) and the P(z) collapse (bottom).
+pub fn fig4<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (top, bottom) = halves(root, true);
+    let mut s = per_n(d, |p| p.pressure.value, |p| (p.z.value, p.z.stderr));
+    let ps: Vec<f64> = d.scaling.points.iter().map(|p| p.pressure.value).collect();
+    if let Some(f) = d.scaling.z_vs_sqrt_p {
+        s.push(curve(
+            &format!(
+                "z0 + A p^1/2, z0 = {:.3} ± {:.3}",
+                f.intercept.value, f.intercept.stderr
+            ),
+            &ps,
+            |x| f.intercept.value + f.slope.value * x.sqrt(),
+            true,
+        ));
+    }
+    draw(
+        &top,
+        &Panel {
+            title: "Contact number z vs pressure".into(),
+            xlabel: "pressure p [k]".into(),
+            ylabel: "z".into(),
+            logx: true,
+            logy: false,
+            ..Default::default()
+        },
+        &s,
+    )?;
+    let mut c = collapse_series(d, "z_collapse", false);
+    let sd = spread_width(d, "z");
+    if sd.is_finite() && sd > 0.0 {
+        c.push(gaussian("Gaussian", sd, 4.0 * sd));
+    }
+    draw(
+        &bottom,
+        &Panel {
+            title: format!("P(z) collapse, Δz = p^{PAPER_BETA_Z} N^-1/2"),
+            xlabel: "(z - z_avg) / Δz".into(),
+            ylabel: "Δz P(z)".into(),
+            logx: false,
+            logy: false,
+            legend: Legend::UpperRight,
+            xrange: (sd > 0.0).then_some((-6.0 * sd, 6.0 * sd)),
+        },
+        &c,
+    )?;
+    Ok(())
+}
+
+/// Fig. 5: P(dsigma / dsigma_avg), linear with a log-log inset and the fitted form, and
+/// dsigma_avg against p.
+pub fn fig5<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (top, bottom) = halves(root, true);
+    let c = collapse_series(d, "stress_drop_scaled", false);
+    draw(
+        &top,
+        &Panel {
+            title: "P(Δσ / Δσ_avg)".into(),
+            xlabel: "Δσ / Δσ_avg".into(),
+            ylabel: "P".into(),
+            logx: false,
+            logy: false,
+            legend: Legend::UpperRight,
+            ..Default::default()
+        },
+        &c,
+    )?;
+    // the inset: upper right quarter of the top panel
+    let (w, h) = top.dim_in_pixel();
+    // below the legend, right of the peak at small drops
+    let inset = top.shrink(
+        ((w as f64 * 0.45) as u32, (h as f64 * 0.36) as u32),
+        ((w as f64 * 0.52) as u32, (h as f64 * 0.46) as u32),
+    );
+    inset.fill(&WHITE)?;
+    let mut cl = collapse_series(d, "stress_drop_scaled_log", true);
+    for s in &mut cl {
+        s.label.clear();
+    }
+    if let Some(r) = d.scaling.sigma_l_over_mean_drop {
+        // x^-1 exp(-x / r), normalized over the plotted range of the pooled data
+        let xs: Vec<f64> = cl
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .collect();
+        let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
+        if lo.is_finite() && lo > 0.0 {
+            let z = crate::analysis::fit::exp_integral_e1(lo / r.value);
+            let mut f = curve("", &xs, |x| (-x / r.value).exp() / x / z, true);
+            f.label = format!("x^-1 exp(-x/{:.1})", r.value);
+            cl.push(f);
+        }
+    }
+    draw(
+        &inset,
+        &Panel {
+            title: "log-log".into(),
+            xlabel: "Δσ / Δσ_avg".into(),
+            ylabel: "P".into(),
+            logx: true,
+            logy: true,
+            legend: Legend::UpperRight,
+            ..Default::default()
+        },
+        &cl,
+    )?;
+    let s = per_n(
+        d,
+        |p| p.pressure.value,
+        |p| (p.mean_drop.value, p.mean_drop.stderr),
+    );
+    draw(
+        &bottom,
+        &Panel {
+            title: "Mean stress drop vs pressure".into(),
+            xlabel: "pressure p [k]".into(),
+            ylabel: "Δσ_avg [k]".into(),
+            logx: true,
+            logy: true,
+            ..Default::default()
+        },
+        &s,
+    )?;
+    Ok(())
+}
+
+/// Fig. 6: P(dgamma / dgamma_avg) and dgamma_avg against p.
+pub fn fig6<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (top, bottom) = halves(root, true);
+    draw(
+        &top,
+        &Panel {
+            title: "P(Δγ / Δγ_avg), elastic branch lengths".into(),
+            xlabel: "Δγ / Δγ_avg".into(),
+            ylabel: "P".into(),
+            logx: false,
+            logy: false,
+            legend: Legend::UpperRight,
+            ..Default::default()
+        },
+        &collapse_series(d, "branch_length_scaled", false),
+    )?;
+    let s = per_n(
+        d,
+        |p| p.pressure.value,
+        |p| (p.mean_branch.value, p.mean_branch.stderr),
+    );
+    draw(
+        &bottom,
+        &Panel {
+            title: "Mean branch length vs pressure".into(),
+            xlabel: "pressure p [k]".into(),
+            ylabel: "Δγ_avg".into(),
+            logx: true,
+            logy: true,
+            ..Default::default()
+        },
+        &s,
+    )?;
+    Ok(())
+}
