@@ -369,7 +369,10 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         "yield_stress".into(),
         Histogram::new(&tops, nb(tops.len()), Binning::Linear),
     );
-    t.insert("g".into(), Histogram::new(&slopes, nb(slopes.len()), Binning::Linear));
+    t.insert(
+        "g".into(),
+        Histogram::new(&slopes, nb(slopes.len()), Binning::Linear),
+    );
     if let Some(gm) = &data.shear_modulus {
         t.insert(
             "g_analytic".into(),
@@ -384,7 +387,10 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     );
     let zn = win(&data.z_nr);
     // z_nr = 2 C / (N - rattlers) is not on one lattice: plain bins
-    t.insert("z_nr".into(), Histogram::new(&zn, nb(zn.len()), Binning::Linear));
+    t.insert(
+        "z_nr".into(),
+        Histogram::new(&zn, nb(zn.len()), Binning::Linear),
+    );
     // the paper's collapses: x = (q - q_avg) / (p^beta N^-1/2), P scaled by the same factor
     let p = pressure.mean.value;
     let nf = data.n as f64;
