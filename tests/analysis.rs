@@ -1,0 +1,227 @@
+//! CLI tests of `jamflow analyze`, `scaling` and `figures` on small real AQS runs (N = 64,
+//! a few hundred coarse steps, about a second each), cross-checked against the engine's own
+//! `events.csv`, plus the input errors (exit code 2, the file and line named).
+
+use assert_cmd::Command;
+use serde_json::Value;
+use std::fs;
+use std::path::Path;
+use std::sync::OnceLock;
+
+fn jamflow(dir: &Path) -> Command {
+    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
+    c.current_dir(dir);
+    c
+}
+
+/// Two small runs (phi 0.86 and 0.9), made once for all tests of this file.
+fn runs() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let t = tempfile::tempdir().unwrap();
+        for (phi, name) in [("0.86", "r086"), ("0.9", "r090")] {
+            let out = jamflow(t.path())
+                .args([
+                    "aqs",
+                    "--n",
+                    "64",
+                    "--phi",
+                    phi,
+                    "--seed",
+                    "3",
+                    "--steps",
+                    "600",
+                    "--dgamma",
+                    "2e-4",
+                    "--snapshot-every",
+                    "0",
+                    "--dump-every",
+                    "0",
+                    "--quiet",
+                    "--out",
+                    name,
+                ])
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        t
+    })
+    .path()
+}
+
+fn json(p: &Path) -> Value {
+    serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+#[test]
+fn analyze_scaling_and_figures_on_real_runs() {
+    let dir = runs();
+    let t = tempfile::tempdir().unwrap();
+    let an = t.path().join("an");
+    let out = jamflow(dir)
+        .args(["analyze", "r086", "r090", "--transient", "0.02", "--out"])
+        .arg(&an)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in ["r086", "r090"] {
+        let a = json(&an.join(name).join("analysis.json"));
+        assert_eq!(a["schema"], "jamflow-analysis/1");
+        assert_eq!(a["run"]["n"], 64);
+        let first = a["steady"]["first"].as_u64().unwrap();
+        // 0.02 / 2e-4 = 100 steps discarded (to rounding of the cumulative strain)
+        assert!((99..=101).contains(&first), "{first}");
+        // the segmentation must find exactly the engine's events after the window start,
+        // with the same mean drop (events.csv is written by the engine at run time)
+        let ev = fs::read_to_string(dir.join(name).join("events.csv")).unwrap();
+        let drops: Vec<f64> = ev
+            .lines()
+            .skip(1)
+            .filter_map(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                (c[0].parse::<u64>().unwrap() > first).then(|| c[2].parse().unwrap())
+            })
+            .collect();
+        assert!(drops.len() >= 3, "{name}: only {} events", drops.len());
+        assert_eq!(a["run"]["events"].as_u64().unwrap() as usize, drops.len());
+        let m = drops.iter().sum::<f64>() / drops.len() as f64;
+        let pl = &a["plasticity"];
+        assert!((f(&pl["stress_drop"]["mean"]["value"]) / m - 1.0).abs() < 1e-12);
+        // every histogram table is there and counts its samples
+        for (k, file) in a["tables"].as_object().unwrap() {
+            let text = fs::read_to_string(an.join(name).join(file.as_str().unwrap())).unwrap();
+            assert!(text.starts_with("lo,hi,center,count,density"), "{k}");
+        }
+        let h = fs::read_to_string(an.join(name).join("hist_stress_drop.csv")).unwrap();
+        let counted: u64 = h
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(3).unwrap().parse::<u64>().unwrap())
+            .sum();
+        assert_eq!(counted as usize, drops.len());
+        // physical sanity at phi well above phi_c: jammed, z above isostatic-with-rattlers
+        assert!(f(&a["pressure"]["mean"]["value"]) > 1e-3);
+        assert!(f(&a["z_nr"]["mean"]["value"]) > 4.0);
+        assert_eq!(a["jamming"]["events"], 0);
+        // (sigma_y itself may still be near 0 in 0.1 strain of a 64-disc box: only finite)
+        assert!(f(&a["plasticity"]["yield_stress"]["mean"]["value"]).is_finite());
+    }
+    let sc = t.path().join("sc");
+    let out = jamflow(dir)
+        .args(["scaling"])
+        .arg(an.join("r086"))
+        .arg(an.join("r090"))
+        .arg("--out")
+        .arg(&sc)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = json(&sc.join("scaling.json"));
+    assert_eq!(s["points"].as_array().unwrap().len(), 2);
+    // two phi values: the pressure rises with phi, a power law is fitted, phi_c is not
+    // estimated (no intermittent run) and the notes say so
+    let p0 = f(&s["points"][0]["pressure"]["value"]);
+    let p1 = f(&s["points"][1]["pressure"]["value"]);
+    assert!(p1 > p0);
+    assert!(s["g_vs_p"]["exponent"]["value"].is_number());
+    assert!(s["phi_c"].is_null());
+    assert!(s["notes"].to_string().contains("phi_c"));
+    assert!(fs::read_to_string(sc.join("collapse_g.csv"))
+        .unwrap()
+        .starts_with("n,phi,x,density"));
+    let figs = t.path().join("figs");
+    let out = jamflow(dir)
+        .args(["figures", "--analysis"])
+        .arg(&an)
+        .arg("--out")
+        .arg(&figs)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for k in 1..=6 {
+        let png: Vec<_> = fs::read_dir(&figs)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(&format!("fig{k}_")))
+            .collect();
+        assert_eq!(png.len(), 2, "fig{k}: {png:?}");
+        for n in png {
+            let bytes = fs::read(figs.join(&n)).unwrap();
+            // a drawn figure with axes and text, not an empty canvas (an empty 900 x 1100
+            // PNG or SVG is well under 2 kB)
+            assert!(bytes.len() > 4_000, "{n}: {} bytes", bytes.len());
+            if n.ends_with(".png") {
+                assert_eq!(&bytes[1..4], b"PNG");
+            } else {
+                assert!(String::from_utf8_lossy(&bytes).contains("<svg"));
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_input_names_the_file_and_line() {
+    let dir = runs();
+    let t = tempfile::tempdir().unwrap();
+    // a missing run directory
+    let out = jamflow(t.path())
+        .args(["analyze", "nope"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nope"));
+    // a corrupted observables.csv: the message names the file, the line and the column
+    let bad = t.path().join("bad");
+    fs::create_dir(&bad).unwrap();
+    for f in ["run.toml", "initial.data", "events.csv"] {
+        fs::copy(dir.join("r090").join(f), bad.join(f)).unwrap();
+    }
+    let obs = fs::read_to_string(dir.join("r090").join("observables.csv")).unwrap();
+    let mut lines: Vec<String> = obs.lines().map(String::from).collect();
+    lines[5] = lines[5].replacen(',', ",x", 2);
+    fs::write(bad.join("observables.csv"), lines.join("\n")).unwrap();
+    let out = jamflow(t.path()).args(["analyze", "bad"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("observables.csv:6") && err.contains("column"),
+        "{err}"
+    );
+    // scaling on a run that was never analyzed
+    let out = jamflow(dir)
+        .args(["scaling", "r090", "--out"])
+        .arg(t.path().join("s"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("jamflow analyze"));
+    // a negative transient
+    let out = jamflow(dir)
+        .args(["analyze", "r090", "--transient", "-1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("transient"));
+}
