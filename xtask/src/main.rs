@@ -2,6 +2,7 @@
 
 mod bench;
 mod lammps;
+mod paper;
 mod t4;
 mod validate;
 
@@ -22,6 +23,8 @@ enum Task {
     Validate(validate::ValidateArgs),
     /// Regenerate the committed LAMMPS reference data (resumable; two LAMMPS runs at a time).
     Reference,
+    /// The paper's quasistatic results: AQS runs, analyze, scaling, figures and a report.
+    Paper(paper::PaperArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -29,5 +32,6 @@ fn main() -> anyhow::Result<()> {
         Task::Bench(a) => bench::run(a),
         Task::Validate(a) => validate::run(a),
         Task::Reference => t4::reference(&lammps::python()?),
+        Task::Paper(a) => paper::run(a),
     }
 }

@@ -1,0 +1,484 @@
+//! `cargo xtask paper --quick|--full`: the paper's quasistatic results from scratch. AQS runs
+//! through the built `jamflow` binary (two at a time, each resumable from its own
+//! checkpoint), then `jamflow analyze`, `scaling` and `figures`, then a report with the
+//! figures and one table of the paper's numbers beside jamflow's.
+//!
+//! Sizing of `--quick` (measured on this 2-core VM, CG at ftol 1e-12, dgamma 5e-5): about
+//! 12-20 ms per step at N = 400 and 30-50 ms at N = 900, more near phi_c and under load. The
+//! quick set is 4 + 1 runs at N = 400 (4000 steps) and 4 at N = 900 (3000 steps): about
+//! 700-900 core-seconds, 6-15 minutes on two cores.
+
+use crate::lammps::root;
+use anyhow::{bail, Context, Result};
+use jamflow::analysis::branches::Segmentation;
+use jamflow::analysis::distribution::Estimate;
+use jamflow::analysis::rundata::RunData;
+use jamflow::analysis::scaling::Scaling;
+use jamflow::analysis::stats::ks_two_sample;
+use jamflow::analysis::steady::{steady_window, Transient};
+use std::collections::VecDeque;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+/// Arguments of `cargo xtask paper`.
+#[derive(clap::Args)]
+pub struct PaperArgs {
+    /// The quick set (N = 400 and 900 at phi 0.846-0.9, short strains; ~15 min on 2 cores).
+    #[arg(long, conflicts_with = "full", required_unless_present = "full")]
+    quick: bool,
+    /// The paper's set (N = 900, 1600, 2500; the runs near phi_c; the strain-step study).
+    #[arg(long)]
+    full: bool,
+    /// Working directory (runs, analyses, figures); re-running resumes.
+    #[arg(long, default_value = "target/paper")]
+    dir: PathBuf,
+    /// Where the report goes (its figures are copied beside it, into figures/).
+    #[arg(long, default_value = "target/paper/report.md")]
+    report: PathBuf,
+    /// AQS runs at a time.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+}
+
+/// What a run is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Group {
+    /// The scaling set (jammed, outside the intermittent regime).
+    Main,
+    /// Near phi_c: figure 1's intermittent curve and the jamming-event count.
+    NearPhiC,
+    /// The strain-step study (same N, phi and strain, three dgamma).
+    Convergence,
+}
+
+#[derive(Clone, Debug)]
+struct RunSpec {
+    n: usize,
+    phi: f64,
+    seed: u64,
+    steps: u64,
+    dgamma: f64,
+    group: Group,
+}
+
+impl RunSpec {
+    fn name(&self) -> String {
+        format!(
+            "N{}_phi{}_dg{:e}_seed{}",
+            self.n, self.phi, self.dgamma, self.seed
+        )
+    }
+}
+
+fn plan(full: bool) -> Vec<RunSpec> {
+    let mut v = Vec::new();
+    let mut add = |n, phi, steps, dgamma, group| {
+        v.push(RunSpec {
+            n,
+            phi,
+            seed: 1,
+            steps,
+            dgamma,
+            group,
+        })
+    };
+    if full {
+        // strain 1.0 at 5e-5 per run; phi 0.847 for figure 1
+        for n in [900, 1600, 2500] {
+            for phi in [0.846, 0.848, 0.85, 0.86, 0.9] {
+                add(n, phi, 20_000, 5e-5, Group::Main);
+            }
+            for phi in [0.838, 0.84, 0.842, 0.844] {
+                add(n, phi, 20_000, 5e-5, Group::NearPhiC);
+            }
+        }
+        add(900, 0.847, 20_000, 5e-5, Group::Main);
+        // the strain-step study: the same strain 0.5 at N = 900, phi = 0.86
+        for (dg, steps) in [(2.5e-5, 20_000), (5e-5, 10_000), (1e-4, 5_000)] {
+            add(900, 0.86, steps, dg, Group::Convergence);
+        }
+    } else {
+        for phi in [0.846, 0.85, 0.86, 0.9] {
+            add(400, phi, 4000, 5e-5, Group::Main);
+            add(900, phi, 3000, 5e-5, Group::Main);
+        }
+        add(400, 0.843, 4000, 5e-5, Group::NearPhiC);
+    }
+    v
+}
+
+fn jamflow_bin() -> Result<PathBuf> {
+    let st = Command::new("cargo")
+        .args(["build", "--release", "--bin", "jamflow"])
+        .current_dir(root())
+        .status()
+        .context("cargo build --release --bin jamflow")?;
+    if !st.success() {
+        bail!("building jamflow failed");
+    }
+    Ok(root().join("target/release/jamflow"))
+}
+
+fn run_cmd(c: &mut Command, what: &str) -> Result<()> {
+    let out = c.output().with_context(|| what.to_string())?;
+    if !out.status.success() {
+        bail!("{what} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    }
+    Ok(())
+}
+
+/// Runs (or resumes, or leaves alone when complete) one AQS run.
+fn aqs(bin: &Path, dir: &Path, r: &RunSpec) -> Result<()> {
+    let what = format!("jamflow aqs {}", dir.display());
+    if dir.join("checkpoint.bin").exists() {
+        // finished runs resume to their last step at once
+        return run_cmd(
+            Command::new(bin)
+                .arg("aqs")
+                .arg("--resume")
+                .arg(dir)
+                .arg("--quiet"),
+            &what,
+        );
+    }
+    run_cmd(
+        Command::new(bin)
+            .args(["aqs", "--quiet", "--force", "--dump-every", "1000"])
+            .args(["--n", &r.n.to_string(), "--phi", &r.phi.to_string()])
+            .args([
+                "--seed",
+                &r.seed.to_string(),
+                "--steps",
+                &r.steps.to_string(),
+            ])
+            .args(["--dgamma", &r.dgamma.to_string()])
+            // every 10 steps: windows of 5e-4 and up for chi4 from snapshots
+            .args(["--snapshot-every", "10"])
+            .arg("--out")
+            .arg(dir),
+        &what,
+    )
+}
+
+/// Runs `runs` with `jobs` workers.
+fn run_all(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<()> {
+    let queue = Mutex::new(runs.iter().cloned().collect::<VecDeque<_>>());
+    let errors = Mutex::new(Vec::new());
+    let t0 = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1) {
+            s.spawn(|| loop {
+                let Some(r) = queue.lock().unwrap().pop_front() else {
+                    break;
+                };
+                let dir = base.join(r.name());
+                let t = std::time::Instant::now();
+                match aqs(bin, &dir, &r) {
+                    Ok(()) => eprintln!(
+                        "paper: {} done in {:.0} s (total {:.0} s)",
+                        r.name(),
+                        t.elapsed().as_secs_f64(),
+                        t0.elapsed().as_secs_f64()
+                    ),
+                    Err(e) => errors.lock().unwrap().push(format!("{e:#}")),
+                }
+            });
+        }
+    });
+    let e = errors.into_inner().unwrap();
+    if !e.is_empty() {
+        bail!("{} run(s) failed:\n{}", e.len(), e.join("\n"));
+    }
+    Ok(())
+}
+
+fn est(e: Option<Estimate>) -> String {
+    match e {
+        Some(e) if e.value.is_finite() => {
+            if e.stderr.is_finite() {
+                format!("{:.3} ± {:.3}", e.value, e.stderr)
+            } else {
+                format!("{:.3} (no error)", e.value)
+            }
+        }
+        _ => "n/a".into(),
+    }
+}
+
+fn table(s: &Scaling, quick: bool, conv: &str) -> String {
+    let q = |why: &str| {
+        if quick {
+            format!(" — quick: {why}")
+        } else {
+            String::new()
+        }
+    };
+    let dphi_note = if s.phi_c_used.1 == "paper" {
+        " (δφ from the paper's φc)"
+    } else {
+        ""
+    };
+    let exp = |f: Option<jamflow::analysis::fit::PowerLawFit>| est(f.map(|f| f.exponent));
+    let mut drop_exps: Vec<String> = s
+        .mean_drop_vs_p
+        .iter()
+        .map(|(n, f)| format!("N={n}: {}", est(Some(f.exponent))))
+        .collect();
+    if drop_exps.is_empty() {
+        drop_exps.push("n/a".into());
+    }
+    let z0 = s.z_vs_sqrt_p.map(|f| f.intercept);
+    let rows = [
+        (
+            "p ∝ δφ^x".to_string(),
+            "1.1".to_string(),
+            format!("{}{dphi_note}", exp(s.pressure_vs_dphi)),
+            q("δφ needs φc, which needs runs near φc"),
+        ),
+        (
+            "g_avg ∝ p^x".into(),
+            "0.5".into(),
+            exp(s.g_vs_p),
+            String::new(),
+        ),
+        (
+            "Δg = c p^β N^-1/2, β".into(),
+            "0.25".into(),
+            exp(s.delta_g_vs_p),
+            q("two sizes and short runs: widths are rough"),
+        ),
+        (
+            "Δz = c p^β N^-1/2, β".into(),
+            "-0.35".into(),
+            exp(s.delta_z_vs_p),
+            q("two sizes and short runs: widths are rough"),
+        ),
+        (
+            "σy ∝ p^x".into(),
+            "0.95".into(),
+            exp(s.yield_vs_p),
+            String::new(),
+        ),
+        (
+            "Δσ_avg ∝ p^x (per N)".into(),
+            "0.8–0.9".into(),
+            drop_exps.join("; "),
+            String::new(),
+        ),
+        (
+            "σy / p".into(),
+            "≈ 0.1".into(),
+            est(s.yield_over_p),
+            String::new(),
+        ),
+        (
+            "σL / Δσ_avg".into(),
+            "≈ 5".into(),
+            est(s.sigma_l_over_mean_drop),
+            q("tens of events per run: large errors"),
+        ),
+        (
+            "z0 (z = z0 + A p^1/2, rattlers counted)".into(),
+            "< 4 (fitted, not stated)".into(),
+            est(z0),
+            String::new(),
+        ),
+        (
+            "ξ / L (χ4)".into(),
+            "≈ 0.3".into(),
+            "not in this report yet (the chi4 step)".into(),
+            String::new(),
+        ),
+        (
+            "φc".into(),
+            "0.8433".into(),
+            est(s.phi_c),
+            q("cannot estimate: needs runs in the intermittent regime at several sizes"),
+        ),
+    ];
+    let mut t = String::from("| quantity | paper | jamflow | note |\n| --- | --- | --- | --- |\n");
+    for (a, b, c, d) in rows {
+        let _ = writeln!(t, "| {a} | {b} | {c} | {d} |");
+    }
+    t.push_str(conv);
+    t
+}
+
+/// The strain-step study: dsigma_avg, dgamma_avg and the KS test of P(dsigma) against the
+/// dgamma = 5e-5 run.
+fn convergence(base: &Path, runs: &[RunSpec]) -> Result<String> {
+    let conv: Vec<&RunSpec> = runs
+        .iter()
+        .filter(|r| r.group == Group::Convergence)
+        .collect();
+    if conv.is_empty() {
+        return Ok("\nStrain-step study: not part of `--quick` (it runs in `--full`).\n".into());
+    }
+    let mut rows = Vec::new();
+    for r in &conv {
+        let d = RunData::read(&base.join(r.name()))?;
+        let w = steady_window(&d.strain, &d.stress, Transient::Auto);
+        let seg = Segmentation::new(&d.stress, &d.energy, d.stress_drop_tol);
+        let drops = seg.stress_drops(&d.stress, w.first + 1);
+        let br = seg.branch_lengths(&d.strain, w.first + 1);
+        rows.push((r.dgamma, drops, br));
+    }
+    let reference = rows
+        .iter()
+        .find(|r| (r.0 - 5e-5).abs() < 1e-12)
+        .map(|r| r.1.clone())
+        .unwrap_or_default();
+    let mut t = String::from(
+        "\nStrain-step study (N = 900, phi = 0.86, the same strain):\n\n| dgamma | events | dsigma_avg | dgamma_avg | KS p of P(dsigma) vs 5e-5 |\n| --- | --- | --- | --- | --- |\n",
+    );
+    for (dg, drops, br) in rows {
+        let m = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let ks = if reference.is_empty() || drops.is_empty() {
+            f64::NAN
+        } else {
+            ks_two_sample(&drops, &reference).1
+        };
+        let _ = writeln!(
+            t,
+            "| {dg:e} | {} | {:.3e} | {:.3e} | {ks:.3} |",
+            drops.len(),
+            m(&drops),
+            m(&br)
+        );
+    }
+    Ok(t)
+}
+
+/// `cargo xtask paper`.
+pub fn run(a: PaperArgs) -> Result<()> {
+    let t0 = std::time::Instant::now();
+    let mode = if a.full { "--full" } else { "--quick" };
+    let base = root().join(&a.dir);
+    let runs_dir = base.join("runs");
+    std::fs::create_dir_all(&runs_dir)?;
+    let bin = jamflow_bin()?;
+    let runs = plan(a.full);
+    run_all(&bin, &runs_dir, &runs, a.jobs)?;
+    let dirs = |g: Group| -> Vec<PathBuf> {
+        runs.iter()
+            .filter(|r| r.group == g)
+            .map(|r| runs_dir.join(r.name()))
+            .collect()
+    };
+    let analysis = base.join("analysis");
+    let mut scaled: Vec<PathBuf> = dirs(Group::Main);
+    scaled.extend(dirs(Group::NearPhiC));
+    run_cmd(
+        Command::new(&bin)
+            .arg("analyze")
+            .args(&scaled)
+            .arg("--out")
+            .arg(&analysis),
+        "jamflow analyze",
+    )?;
+    if !dirs(Group::Convergence).is_empty() {
+        run_cmd(
+            Command::new(&bin)
+                .arg("analyze")
+                .args(dirs(Group::Convergence))
+                .arg("--out")
+                .arg(base.join("convergence")),
+            "jamflow analyze (strain-step study)",
+        )?;
+    }
+    // ------------------------------------------------------------------------------------
+    // CHI4 HOOK (lead): run `jamflow chi4 RUN_DIR...` here on `scaled` (one chi4.json per
+    // run), before `figures`, so that figures 7 and 8 and xi / L can be drawn and reported.
+    // ------------------------------------------------------------------------------------
+    let an_dirs: Vec<PathBuf> = scaled
+        .iter()
+        .map(|d| analysis.join(d.file_name().unwrap()))
+        .collect();
+    let sc_dir = base.join("scaling");
+    run_cmd(
+        Command::new(&bin)
+            .arg("scaling")
+            .args(&an_dirs)
+            .arg("--out")
+            .arg(&sc_dir),
+        "jamflow scaling",
+    )?;
+    let figs = base.join("figures");
+    run_cmd(
+        Command::new(&bin)
+            .arg("figures")
+            .arg("--analysis")
+            .arg(&analysis)
+            .arg("--out")
+            .arg(&figs),
+        "jamflow figures",
+    )?;
+    let s: Scaling = serde_json::from_str(&std::fs::read_to_string(sc_dir.join("scaling.json"))?)?;
+    // the report, with its figures copied beside it
+    let report = if a.report.is_absolute() {
+        a.report.clone()
+    } else {
+        root().join(&a.report)
+    };
+    let rdir = report.parent().unwrap_or(Path::new(".")).to_path_buf();
+    std::fs::create_dir_all(rdir.join("figures"))?;
+    let mut figure_md = String::new();
+    let mut names: Vec<String> = std::fs::read_dir(&figs)?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".png") || n.ends_with(".svg"))
+        .collect();
+    names.sort();
+    for n in &names {
+        if figs != rdir.join("figures") {
+            std::fs::copy(figs.join(n), rdir.join("figures").join(n))?;
+        }
+        if n.ends_with(".png") {
+            let _ = writeln!(figure_md, "![{n}](figures/{n})\n");
+        }
+    }
+    let conv = convergence(&runs_dir, &runs)?;
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# jamflow: the paper's quasistatic results\n\nMade by `cargo xtask paper {mode}` \
+         (jamflow {}), {} runs, {:.0} s. Paper: Heussinger, Chaudhuri & Barrat, Soft Matter \
+         2010, section \"Quasistatic simulations\".\n",
+        env!("CARGO_PKG_VERSION"),
+        runs.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    let _ = writeln!(
+        md,
+        "## Runs\n\n| N | phi | dgamma | steps | group |\n| --- | --- | --- | --- | --- |"
+    );
+    for r in &runs {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:e} | {} | {:?} |",
+            r.n, r.phi, r.dgamma, r.steps, r.group
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n## The paper's numbers beside jamflow's\n\nErrors are one standard error (blocked \
+         means; fit errors scaled by sqrt(chi2_red) when it exceeds 1).\n\n{}",
+        table(&s, !a.full, &conv)
+    );
+    if !s.notes.is_empty() {
+        let _ = writeln!(md, "\nWhat these runs cannot support:\n");
+        for n in &s.notes {
+            let _ = writeln!(md, "- {n}");
+        }
+    }
+    let _ = writeln!(md, "\n## Figures\n\n{figure_md}");
+    jamflow::io::write_atomic(&report, md.as_bytes())?;
+    eprintln!(
+        "paper {mode}: {} in {:.0} s",
+        report.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
