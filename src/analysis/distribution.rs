@@ -63,6 +63,26 @@ impl Histogram {
         Histogram::with_edges(&keep, edges)
     }
 
+    /// Linear bins between the `q` and `1 - q` quantiles of `x`: for distributions with far
+    /// tails (the slopes g, whose soft steps before an instability reach far below g_avg),
+    /// so the core is resolved; the tails stay in the normalization, not in the bins.
+    pub fn core(x: &[f64], bins: usize, q: f64) -> Histogram {
+        let mut s: Vec<f64> = x.iter().copied().filter(|v| v.is_finite()).collect();
+        if s.len() < 2 || bins == 0 {
+            return Histogram::new(x, bins, Binning::Linear);
+        }
+        s.sort_by(f64::total_cmp);
+        let at = |f: f64| s[((s.len() - 1) as f64 * f).round() as usize];
+        let (lo, hi) = (at(q), at(1.0 - q));
+        if !(hi > lo) {
+            return Histogram::new(x, bins, Binning::Linear);
+        }
+        let edges = (0..=bins)
+            .map(|k| lo + (hi - lo) * k as f64 / bins as f64)
+            .collect();
+        Histogram::with_edges(x, edges)
+    }
+
     /// Bins `x` into the given ascending `edges`; samples outside them are left out of the
     /// counts but not of the normalization (so a cut-off tail lowers the density honestly).
     pub fn with_edges(x: &[f64], edges: Vec<f64>) -> Histogram {

@@ -371,7 +371,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     );
     t.insert(
         "g".into(),
-        Histogram::new(&slopes, nb(slopes.len()), Binning::Linear),
+        Histogram::core(&slopes, nb(slopes.len()), 0.005),
     );
     if let Some(gm) = &data.shear_modulus {
         t.insert(
@@ -408,7 +408,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         let x: Vec<f64> = q.iter().map(|v| (v - m) / s).collect();
         let h = match hist {
             Some(e) => Histogram::with_edges(&x, e.iter().map(|v| (v - m) / s).collect()),
-            None => Histogram::new(&x, nb(x.len()), Binning::Linear),
+            None => Histogram::core(&x, nb(x.len()), 0.005),
         };
         t.insert(name.into(), h);
     }
