@@ -3,10 +3,12 @@
 //! checkpoint), then `jamflow analyze`, `scaling` and `figures`, then a report with the
 //! figures and one table of the paper's numbers beside jamflow's.
 //!
-//! Sizing of `--quick` (measured on this 2-core VM, CG at ftol 1e-12, dgamma 5e-5): about
-//! 12-20 ms per step at N = 400 and 30-50 ms at N = 900, more near phi_c and under load. The
-//! quick set is 4 + 1 runs at N = 400 (4000 steps) and 4 at N = 900 (3000 steps): about
-//! 700-900 core-seconds, 6-15 minutes on two cores.
+//! Sizing of `--quick`, measured: CG at ftol 1e-12 and dgamma 5e-5 costs per step about
+//! 4700 force evaluations at N = 400, phi = 0.843; 2000 at 0.846; 1600 at 0.85; 1100 at 0.86;
+//! 740 at 0.9; and 3100 at N = 900, phi = 0.846. At 9 us (N = 400) and 20 us (N = 900) per
+//! evaluation that is about 850 core-seconds for the quick set (5 runs of 4000 steps at
+//! N = 400, 4 of 3000 at N = 900), 8-12 minutes on two free cores; on a machine shared with
+//! other jobs it takes several times longer (seen: 0.2 s per step at N = 400, phi = 0.846).
 
 use crate::lammps::root;
 use anyhow::{bail, Context, Result};
@@ -40,6 +42,10 @@ pub struct PaperArgs {
     /// AQS runs at a time.
     #[arg(long, default_value_t = 2)]
     jobs: usize,
+    /// A smoke test of the whole pipeline in seconds (N = 64, coarse steps; with --quick):
+    /// its numbers mean nothing.
+    #[arg(long, hide = true)]
+    tiny: bool,
 }
 
 /// What a run is for.
@@ -66,13 +72,13 @@ struct RunSpec {
 impl RunSpec {
     fn name(&self) -> String {
         format!(
-            "N{}_phi{}_dg{:e}_seed{}",
-            self.n, self.phi, self.dgamma, self.seed
+            "N{}_phi{}_dg{:e}_steps{}_seed{}",
+            self.n, self.phi, self.dgamma, self.steps, self.seed
         )
     }
 }
 
-fn plan(full: bool) -> Vec<RunSpec> {
+fn plan(full: bool, tiny: bool) -> Vec<RunSpec> {
     let mut v = Vec::new();
     let mut add = |n, phi, steps, dgamma, group| {
         v.push(RunSpec {
@@ -84,7 +90,15 @@ fn plan(full: bool) -> Vec<RunSpec> {
             group,
         })
     };
-    if full {
+    if tiny {
+        for phi in [0.86, 0.9] {
+            add(64, phi, 500, 2e-4, Group::Main);
+        }
+        add(64, 0.84, 300, 2e-4, Group::NearPhiC);
+        for (dg, steps) in [(1e-4, 600), (2e-4, 300), (4e-4, 150)] {
+            add(64, 0.9, steps, dg, Group::Convergence);
+        }
+    } else if full {
         // strain 1.0 at 5e-5 per run; phi 0.847 for figure 1
         for n in [900, 1600, 2500] {
             for phi in [0.846, 0.848, 0.85, 0.86, 0.9] {
@@ -328,10 +342,14 @@ fn convergence(base: &Path, runs: &[RunSpec]) -> Result<String> {
     let reference = rows
         .iter()
         .find(|r| (r.0 - 5e-5).abs() < 1e-12)
+        .or(rows.get(rows.len() / 2))
         .map(|r| r.1.clone())
         .unwrap_or_default();
-    let mut t = String::from(
-        "\nStrain-step study (N = 900, phi = 0.86, the same strain):\n\n| dgamma | events | dsigma_avg | dgamma_avg | KS p of P(dsigma) vs 5e-5 |\n| --- | --- | --- | --- | --- |\n",
+    let mut t = format!(
+        "\nStrain-step study (N = {}, phi = {}, the same strain; KS p-value of P(dsigma) \
+         against dgamma = 5e-5, or the middle step):\n\n| dgamma | events | dsigma_avg | \
+         dgamma_avg | KS p of P(dsigma) |\n| --- | --- | --- | --- | --- |\n",
+        conv[0].n, conv[0].phi
     );
     for (dg, drops, br) in rows {
         let m = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
@@ -354,12 +372,16 @@ fn convergence(base: &Path, runs: &[RunSpec]) -> Result<String> {
 /// `cargo xtask paper`.
 pub fn run(a: PaperArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
-    let mode = if a.full { "--full" } else { "--quick" };
+    let mode = match (a.full, a.tiny) {
+        (true, _) => "--full",
+        (false, true) => "--quick --tiny (smoke test: numbers meaningless)",
+        _ => "--quick",
+    };
     let base = root().join(&a.dir);
     let runs_dir = base.join("runs");
     std::fs::create_dir_all(&runs_dir)?;
     let bin = jamflow_bin()?;
-    let runs = plan(a.full);
+    let runs = plan(a.full, a.tiny);
     run_all(&bin, &runs_dir, &runs, a.jobs)?;
     let dirs = |g: Group| -> Vec<PathBuf> {
         runs.iter()
