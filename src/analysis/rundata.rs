@@ -156,3 +156,41 @@ impl RunData {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_added_shear_modulus_column_is_read_and_its_absence_is_fine() {
+        let t = tempfile::tempdir().unwrap();
+        let d = t.path();
+        std::fs::write(d.join(files::SPEC), AqsSpec::default().to_toml()).unwrap();
+        let head = "step,strain,energy,pressure,shear_stress,z,z_nr";
+        let rows = ["0,0,1,0.01,0.001,4.1,4.2", "1,5e-5,1.1,0.011,0.002,4.1,4.2"];
+        std::fs::write(
+            d.join(files::OBSERVABLES),
+            format!("{head}\n{}\n", rows.join("\n")),
+        )
+        .unwrap();
+        let r = RunData::read(d).unwrap();
+        assert!(r.shear_modulus.is_none());
+        assert_eq!(r.stress, vec![0.001, 0.002]);
+        assert_eq!(r.n, 900); // no initial.data: N from the spec
+        let with: Vec<String> = rows.iter().map(|l| format!("{l},0.05")).collect();
+        std::fs::write(
+            d.join(files::OBSERVABLES),
+            format!("{head},shear_modulus\n{}\n", with.join("\n")),
+        )
+        .unwrap();
+        let r = RunData::read(d).unwrap();
+        assert_eq!(r.shear_modulus, Some(vec![0.05, 0.05]));
+        // a missing required column names itself
+        std::fs::write(d.join(files::OBSERVABLES), "step,strain\n0,0\n").unwrap();
+        let e = RunData::read(d).unwrap_err().to_string();
+        assert!(
+            e.contains("observables.csv:1") && e.contains("`energy`"),
+            "{e}"
+        );
+    }
+}

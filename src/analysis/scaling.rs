@@ -46,6 +46,9 @@ pub struct StatePoint {
     pub g: Estimate,
     /// Delta g, in k.
     pub delta_g: Estimate,
+    /// The mean analytic shear modulus G (Hessian), in k, when the runs recorded it.
+    #[serde(default)]
+    pub g_analytic: Option<Estimate>,
     /// dsigma_avg, in k.
     pub mean_drop: Estimate,
     /// dgamma_avg.
@@ -218,6 +221,13 @@ pub fn state_points(analyses: &[(PathBuf, Analysis)]) -> Vec<StatePoint> {
                 delta_z: c(&|a| a.z.std),
                 g: c(&|a| a.g.mean),
                 delta_g: c(&|a| a.g.std),
+                g_analytic: {
+                    let v: Vec<Estimate> = g
+                        .iter()
+                        .filter_map(|a| a.1.g_analytic.map(|m| m.mean))
+                        .collect();
+                    (v.len() == g.len()).then(|| combine(&v))
+                },
                 mean_drop: c(&|a| a.plasticity.stress_drop.mean),
                 mean_branch: c(&|a| a.plasticity.branch_length.mean),
                 drop_cv: mean(&|a| {
@@ -604,6 +614,7 @@ mod tests {
             delta_z: e(0.2 * p.powf(-0.35) / rn),
             g: e(0.5 * p.sqrt()),
             delta_g: e(0.3 * p.powf(0.25) / rn),
+            g_analytic: None,
             mean_drop: e(0.01 * p.powf(0.85) * (n as f64).powf(-0.4)),
             mean_branch: e(0.02 * p.powf(0.35) * (n as f64).powf(-0.4)),
             drop_cv: 1.2,

@@ -95,10 +95,9 @@ pub struct RunInfo {
     pub strain: f64,
     /// The event rule's stress tolerance, in k.
     pub stress_drop_tol: f64,
-    /// Events in the steady window by the segmentation here, and rows of events.csv over
-    /// the whole run (the engine's rule; the same when the run was not cut).
+    /// Plastic events in the steady window, by the segmentation here (the engine's rule).
     pub events: usize,
-    /// Rows of events.csv.
+    /// Rows of events.csv (the engine's events over the whole run, transient included).
     pub events_csv: usize,
 }
 

@@ -273,6 +273,24 @@ where
     let (top, bottom) = halves(root, true);
     let mut s = per_n(d, |p| p.pressure.value, |p| (p.g.value, p.g.stderr));
     let ps: Vec<f64> = d.scaling.points.iter().map(|p| p.pressure.value).collect();
+    // the analytic G of the Hessian beside the slopes, when the runs recorded it
+    let k0 = s.len();
+    for (k, (n, pts)) in by_n(&d.scaling.points).iter().enumerate() {
+        let with: Vec<&&StatePoint> = pts.iter().filter(|p| p.g_analytic.is_some()).collect();
+        if with.is_empty() {
+            continue;
+        }
+        s.push(Series {
+            label: format!("G (Hessian), N = {n}"),
+            points: with
+                .iter()
+                .map(|p| (p.pressure.value, p.g_analytic.unwrap().value))
+                .collect(),
+            yerr: with.iter().map(|p| p.g_analytic.unwrap().stderr).collect(),
+            color: color(k0 + k),
+            style: Style::Points,
+        });
+    }
     if let Some(f) = d.scaling.g_vs_p {
         s.push(curve(
             &format!("fit ∝ p^{:.2}", f.exponent.value),
