@@ -215,6 +215,11 @@ where
                 }
                 chart.draw_series(pts.iter().map(|&q| Circle::new(q, 4, c.filled())))?
             }
+            // dense curves: one pixel wide (the bitmap backend's thick-line joins throw
+            // spikes across the panel at near-vertical segments)
+            Style::Line if pts.len() > 400 => {
+                chart.draw_series(LineSeries::new(decimate(&pts, 400), c.stroke_width(1)))?
+            }
             Style::Line => chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?,
             // solid: a dashed pattern restarts at every vertex of a dense curve
             Style::Dashed => chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?,
@@ -249,6 +254,45 @@ where
     Ok(())
 }
 
+/// Thins a dense polyline to the first, lowest, highest and last point of each of `bins`
+/// equal slices in x, in their original order: the envelope survives, and the bitmap
+/// backend is spared thousands of sub-pixel segments (which it rasterized as stray spikes
+/// across panels).
+pub fn decimate(pts: &[(f64, f64)], bins: usize) -> Vec<(f64, f64)> {
+    if pts.len() <= 4 * bins {
+        return pts.to_vec();
+    }
+    let lo = pts.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let hi = pts.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+    let w = (hi - lo) / bins as f64;
+    let mut keep: Vec<usize> = Vec::new();
+    let mut start = 0;
+    while start < pts.len() {
+        let b = ((pts[start].0 - lo) / w).floor();
+        let mut end = start;
+        while end + 1 < pts.len() && ((pts[end + 1].0 - lo) / w).floor() == b {
+            end += 1;
+        }
+        let slice = start..=end;
+        let imin = slice
+            .clone()
+            .min_by(|&i, &j| pts[i].1.total_cmp(&pts[j].1))
+            .unwrap_or(start);
+        let imax = slice
+            .max_by(|&i, &j| pts[i].1.total_cmp(&pts[j].1))
+            .unwrap_or(start);
+        let mut idx = [start, imin, imax, end];
+        idx.sort_unstable();
+        for i in idx {
+            if keep.last() != Some(&i) {
+                keep.push(i);
+            }
+        }
+        start = end + 1;
+    }
+    keep.into_iter().map(|i| pts[i]).collect()
+}
+
 /// A histogram as points at its bin centres; `log` leaves empty bins out (for log axes).
 pub fn histogram_points(centers: &[f64], density: &[f64], log: bool) -> Vec<(f64, f64)> {
     centers
@@ -262,6 +306,28 @@ pub fn histogram_points(centers: &[f64], density: &[f64], log: bool) -> Vec<(f64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn decimation_keeps_the_envelope_and_the_ends() {
+        let pts: Vec<(f64, f64)> = (0..10_000)
+            .map(|k| {
+                (
+                    k as f64,
+                    if k == 4321 {
+                        5.0
+                    } else {
+                        (k as f64 * 0.1).sin()
+                    },
+                )
+            })
+            .collect();
+        let d = decimate(&pts, 100);
+        assert!(d.len() <= 400 && d.len() >= 200);
+        assert_eq!(d[0], pts[0]);
+        assert_eq!(*d.last().unwrap(), pts[9999]);
+        assert!(d.contains(&(4321.0, 5.0)));
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+    }
 
     #[test]
     fn log_ticks_read_as_powers() {
