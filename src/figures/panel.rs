@@ -69,7 +69,7 @@ pub struct Panel {
 
 /// The colour of the k-th series (a qualitative palette readable on white).
 pub fn color(k: usize) -> RGBColor {
-    const C: [RGBColor; 8] = [
+    const C: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
         RGBColor(44, 160, 44),
@@ -78,6 +78,8 @@ pub fn color(k: usize) -> RGBColor {
         RGBColor(23, 190, 207),
         RGBColor(140, 86, 75),
         RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
     ];
     C[k % C.len()]
 }

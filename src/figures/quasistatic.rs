@@ -258,10 +258,33 @@ where
     Ok(())
 }
 
-fn spread_width(d: &FigureData, name: &str) -> f64 {
-    let w = &d.scaling.collapses[name].widths;
-    let v: Vec<f64> = w.iter().copied().filter(|x| x.is_finite()).collect();
-    v.iter().sum::<f64>() / v.len().max(1) as f64
+/// The Gaussian width of a collapse: the median over runs of IQR / 1.349 read off each
+/// collapsed histogram, so the far tails (soft steps before instabilities) do not widen it.
+fn core_width(d: &FigureData, table: &str) -> f64 {
+    let mut w: Vec<f64> = sorted_runs(d)
+        .iter()
+        .filter_map(|(dir, a)| {
+            let h = read_table(dir, a, table)?;
+            let total: f64 = (0..h.counts.len())
+                .map(|k| h.density[k] * (h.edges[k + 1] - h.edges[k]))
+                .sum();
+            let q = |f: f64| {
+                let mut acc = 0.0;
+                for k in 0..h.counts.len() {
+                    let m = h.density[k] * (h.edges[k + 1] - h.edges[k]) / total;
+                    if acc + m >= f && m > 0.0 {
+                        return Some(h.edges[k] + (f - acc) / m * (h.edges[k + 1] - h.edges[k]));
+                    }
+                    acc += m;
+                }
+                None
+            };
+            let iqr = q(0.75)? - q(0.25)?;
+            (iqr > 0.0).then_some(iqr / 1.349)
+        })
+        .collect();
+    w.sort_by(f64::total_cmp);
+    w.get(w.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 /// Fig. 3: g_avg against p (top) and the P(g) collapse (bottom).
@@ -312,9 +335,13 @@ where
         &s,
     )?;
     let mut c = collapse_series(d, "g_collapse", false);
-    let sd = spread_width(d, "g");
+    let sd = core_width(d, "g_collapse");
     if sd.is_finite() && sd > 0.0 {
-        c.push(gaussian("Gaussian", sd, 4.0 * sd));
+        c.push(gaussian(
+            "Gaussian (width: median IQR / 1.349)",
+            sd,
+            4.0 * sd,
+        ));
     }
     draw(
         &bottom,
@@ -365,9 +392,13 @@ where
         &s,
     )?;
     let mut c = collapse_series(d, "z_collapse", false);
-    let sd = spread_width(d, "z");
+    let sd = core_width(d, "z_collapse");
     if sd.is_finite() && sd > 0.0 {
-        c.push(gaussian("Gaussian", sd, 4.0 * sd));
+        c.push(gaussian(
+            "Gaussian (width: median IQR / 1.349)",
+            sd,
+            4.0 * sd,
+        ));
     }
     draw(
         &bottom,
@@ -420,16 +451,23 @@ where
         s.label.clear();
     }
     if let Some(r) = d.scaling.sigma_l_over_mean_drop {
-        // x^-1 exp(-x / r), normalized over the plotted range of the pooled data
+        // the fitted shape x^-1 exp(-x / r), r = sigma_L / dsigma_avg, matched to the
+        // pooled data between x = 0.5 and 2 (each run's fit holds above its own x_min)
         let xs: Vec<f64> = cl
             .iter()
             .flat_map(|s| s.points.iter().map(|p| p.0))
             .collect();
-        let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
-        if lo.is_finite() && lo > 0.0 {
-            let z = crate::analysis::fit::exp_integral_e1(lo / r.value);
-            let mut f = curve("", &xs, |x| (-x / r.value).exp() / x / z, true);
-            f.label = format!("x^-1 exp(-x/{:.1})", r.value);
+        let shape = |x: f64| (-x / r.value).exp() / x;
+        let logs: Vec<f64> = cl
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|p| p.0 > 0.5 && p.0 < 2.0 && p.1 > 0.0)
+            .map(|p| (p.1 / shape(p.0)).ln())
+            .collect();
+        if !logs.is_empty() {
+            let a = (logs.iter().sum::<f64>() / logs.len() as f64).exp();
+            let mut f = curve("", &xs, |x| a * shape(x), true);
+            f.label = format!("∝ x^-1 exp(-x/{:.1})", r.value);
             cl.push(f);
         }
     }

@@ -466,8 +466,9 @@ pub fn run(a: PaperArgs) -> Result<()> {
     let _ = writeln!(
         md,
         "# jamflow: the paper's quasistatic results\n\nMade by `cargo xtask paper {mode}` \
-         (jamflow {}), {} runs, {:.0} s. Paper: Heussinger, Chaudhuri & Barrat, Soft Matter \
-         2010, section \"Quasistatic simulations\".\n",
+         (jamflow {}), {} runs; this invocation took {:.0} s (runs finished by an earlier \
+         invocation are only resumed, so a re-run is quick). Paper: Heussinger, Chaudhuri & \
+         Barrat, Soft Matter 2010, section \"Quasistatic simulations\".\n",
         env!("CARGO_PKG_VERSION"),
         runs.len(),
         t0.elapsed().as_secs_f64()
