@@ -37,6 +37,12 @@ enum Command {
     Chi4(Chi4Args),
     /// Dissipative MD at a finite strain rate, between rough walls or in a Lees-Edwards box.
     Md(MdArgs),
+    /// The paper's quasistatic observables of AQS runs: analysis.json + histogram tables.
+    Analyze(AnalyzeArgs),
+    /// Scaling laws, collapses and phi_c across analyzed runs: scaling.json + tables.
+    Scaling(ScalingArgs),
+    /// The paper's figures 1-6 (PNG and SVG) from analyzed runs.
+    Figures(FiguresArgs),
 }
 
 #[derive(Args)]
@@ -328,6 +334,50 @@ struct MdArgs {
     quiet: bool,
 }
 
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct AnalyzeArgs {
+    /// AQS run directories.
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// Write into DIR/<run name>/ instead of into each run directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Strain to discard as transient (default: automatic, the first minimum whose stress
+    /// reaches the mean of the run's second half).
+    #[arg(long, allow_hyphen_values = true)]
+    transient: Option<f64>,
+    /// Bins per histogram.
+    #[arg(long, default_value_t = 30)]
+    bins: usize,
+    /// Lower cut-off of the stress-drop fit, in k (default: minimum KS distance).
+    #[arg(long, allow_hyphen_values = true)]
+    fit_xmin: Option<f64>,
+    /// Pressure (k) at or below which a minimum counts as freely flowing.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-7)]
+    zero_pressure: f64,
+}
+
+#[derive(Args)]
+struct ScalingArgs {
+    /// Analyzed run directories (each with an analysis.json; see `jamflow analyze`).
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// Output directory for scaling.json and the collapse tables.
+    #[arg(long, default_value = "scaling")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct FiguresArgs {
+    /// Analyzed run directories, or directories holding them one level below.
+    #[arg(long, num_args = 1.., default_value = ".")]
+    analysis: Vec<PathBuf>,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -339,6 +389,9 @@ fn main() -> ExitCode {
         Command::ExportLammps(a) => export_lammps(a),
         Command::Chi4(a) => chi4(a),
         Command::Md(a) => md(a),
+        Command::Analyze(a) => analyze(a),
+        Command::Scaling(a) => scaling(a),
+        Command::Figures(a) => figures(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -658,40 +711,20 @@ fn chi4(a: Chi4Args) -> anyhow::Result<()> {
         }
     };
     if a.plot {
-        use jamflow::figures::chi4::{draw, Labeled};
+        use jamflow::figures::chi4::{draw_grouped, Labeled};
         let label7 = if a.out.is_some() && a.runs.len() > 1 {
             format!("{} runs", a.runs.len())
         } else {
             labels[0].clone()
         };
-        // figure 8: one curve per state point, the runs of each (label, N) averaged
-        let mut groups: Vec<(String, Vec<Chi4Result>)> = Vec::new();
-        for (l, r) in labels.iter().zip(&per_run) {
-            let key = format!("{l}, N = {}", r.sums.n);
-            match groups.iter_mut().find(|g| g.0 == key) {
-                Some(g) => g.1.push(r.clone()),
-                None => groups.push((key, vec![r.clone()])),
-            }
-        }
-        let mut merged: Vec<(String, Chi4Result)> = groups
-            .into_iter()
-            .map(|(k, rs)| Ok((k, Chi4Result::merge(&rs)?)))
-            .collect::<anyhow::Result<_>>()?;
-        merged.sort_by(|x, y| x.1.sums.n.cmp(&y.1.sums.n).then(x.0.cmp(&y.0)));
-        let fig8: Vec<Labeled> = merged
-            .iter()
-            .map(|(l, r)| Labeled {
-                label: l,
-                result: r,
-            })
-            .collect();
-        let files = draw(
+        let runs: Vec<(String, Chi4Result)> = labels.iter().cloned().zip(per_run).collect();
+        let files = draw_grouped(
             &fig_dir,
-            Labeled {
+            Some(Labeled {
                 label: &label7,
                 result: &combined,
-            },
-            &fig8,
+            }),
+            &runs,
         )?;
         for f in files {
             eprintln!("wrote {}", f.display());
@@ -742,5 +775,74 @@ fn md(a: MdArgs) -> anyhow::Result<()> {
     });
     let s = jamflow::protocol::md::run(&spec, &dir, a.force, a.quiet)?;
     report(&dir, &s);
+    Ok(())
+}
+
+fn analyze(a: AnalyzeArgs) -> anyhow::Result<()> {
+    use jamflow::analysis::steady::Transient;
+    use jamflow::analysis::summary::{analyze_run, AnalysisParams};
+    let params = AnalysisParams {
+        transient: a.transient.map_or(Transient::Auto, Transient::Strain),
+        bins: a.bins,
+        fit_x_min: a.fit_xmin,
+        zero_pressure: a.zero_pressure,
+    };
+    params.validate()?;
+    for run in &a.runs {
+        let out = a.out.as_ref().map(|o| {
+            o.join(
+                run.canonicalize()
+                    .unwrap_or_else(|_| run.clone())
+                    .file_name()
+                    .unwrap_or_default(),
+            )
+        });
+        let r = analyze_run(run, out.as_deref(), &params)?;
+        eprintln!(
+            "{}: N={} phi={} {} events, <sigma> {:.4e}, <p> {:.4e}, g_avg {:.4e}, dsigma_avg {:.3e}, dgamma_avg {:.3e} -> {}",
+            run.display(),
+            r.run.n,
+            r.run.phi,
+            r.run.events,
+            r.stress.mean.value,
+            r.pressure.mean.value,
+            r.g.mean.value,
+            r.plasticity.stress_drop.mean.value,
+            r.plasticity.branch_length.mean.value,
+            out.as_deref().unwrap_or(run).join("analysis.json").display()
+        );
+        for w in &r.warnings {
+            eprintln!("  warning: {w}");
+        }
+    }
+    Ok(())
+}
+
+fn scaling(a: ScalingArgs) -> anyhow::Result<()> {
+    use jamflow::analysis::scaling;
+    let analyses = scaling::read_analyses(&a.runs)?;
+    let s = scaling::scaling(scaling::state_points(&analyses));
+    scaling::write_scaling(&a.out, &s)?;
+    eprintln!(
+        "{} runs, {} state points -> {}",
+        analyses.len(),
+        s.points.len(),
+        a.out.join("scaling.json").display()
+    );
+    for n in &s.notes {
+        eprintln!("  note: {n}");
+    }
+    Ok(())
+}
+
+fn figures(a: FiguresArgs) -> anyhow::Result<()> {
+    let d = jamflow::figures::load(&a.analysis)?;
+    let files = jamflow::figures::draw_all(&d, &a.out)?;
+    eprintln!(
+        "{} runs -> {} files in {}",
+        d.runs.len(),
+        files.len(),
+        a.out.display()
+    );
     Ok(())
 }

@@ -571,6 +571,13 @@ fn lammps_export_runs_and_imports() {
         last[4]
     );
     assert!((e["pressure"].as_f64().unwrap() - last[3]).abs() <= 1e-9 * last[3].abs());
+    // `jamflow analyze` accepts the LAMMPS job directory as it is: it imports aqs.csv itself
+    fs::remove_file(lx.join("observables.csv")).unwrap();
+    fs::remove_file(lx.join("events.csv")).unwrap();
+    ok(d.path(), &["analyze", "lx", "--transient", "0"]);
+    assert_eq!(read(lx.join("observables.csv")), obs, "the same import");
+    let a: serde_json::Value = serde_json::from_str(&read(lx.join("analysis.json"))).unwrap();
+    assert_eq!(a["run"]["events"].as_u64(), Some(want.len() as u64), "{a}");
 }
 
 /// A sweep killed as a whole (SIGKILL to its process group: the sweep and its running

@@ -5,4 +5,10 @@
 pub mod branches;
 pub mod chi4;
 pub mod d2min;
+pub mod distribution;
+pub mod fit;
+pub mod rundata;
+pub mod scaling;
 pub mod stats;
+pub mod steady;
+pub mod summary;

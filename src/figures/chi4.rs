@@ -22,6 +22,40 @@ pub struct Labeled<'a> {
 /// Pixel size of both PNGs and SVGs.
 const SIZE: (u32, u32) = (1050, 650);
 
+/// Draws figures 7 and 8 from per-run results labelled by state point (e.g. "φ = 0.9"):
+/// figure 8 gets one curve per (label, N), its runs merged; figure 7 shows `fig7` if given,
+/// else the merged group with the largest N. Returns the files written.
+pub fn draw_grouped(
+    dir: &Path,
+    fig7: Option<Labeled<'_>>,
+    runs: &[(String, Chi4Result)],
+) -> Result<Vec<PathBuf>> {
+    let mut groups: Vec<(String, Vec<Chi4Result>)> = Vec::new();
+    for (l, r) in runs {
+        let key = format!("{l}, N = {}", r.sums.n);
+        match groups.iter_mut().find(|g| g.0 == key) {
+            Some(g) => g.1.push(r.clone()),
+            None => groups.push((key, vec![r.clone()])),
+        }
+    }
+    let mut merged: Vec<(String, Chi4Result)> = groups
+        .into_iter()
+        .map(|(k, rs)| Ok((k, Chi4Result::merge(&rs)?)))
+        .collect::<Result<_>>()?;
+    merged.sort_by(|x, y| x.1.sums.n.cmp(&y.1.sums.n).then(x.0.cmp(&y.0)));
+    let fig8: Vec<Labeled> = merged
+        .iter()
+        .map(|(l, r)| Labeled {
+            label: l,
+            result: r,
+        })
+        .collect();
+    let Some(largest) = fig8.last().copied() else {
+        return Ok(Vec::new());
+    };
+    draw(dir, fig7.unwrap_or(largest), &fig8)
+}
+
 /// Draws figure 7 from `fig7` (one run set, e.g. phi = 0.9) and figure 8 from `fig8` (one
 /// entry per phi and N) into `dir` as `fig7_chi4.{png,svg}` and `fig8_h.{png,svg}`.
 /// Returns the files written.

@@ -550,7 +550,8 @@ pub fn import_lammps_run(dir: &Path) -> Result<ImportSummary> {
         let sigma = pxy_from_shear_stress(f(pxy)?); // the map is its own inverse
         let g = f(strain)?;
         obs.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            // LAMMPS gives no Hessian response: born_modulus, shear_modulus, lowest_eigenvalue
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},NaN,NaN,NaN\n",
             u(step)?,
             fmt_f64(g),
             fmt_f64(e),

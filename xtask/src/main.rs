@@ -3,6 +3,7 @@
 mod bench;
 mod lammps;
 mod md;
+mod paper;
 mod t4;
 mod validate;
 
@@ -25,6 +26,8 @@ enum Task {
     Reference,
     /// Regenerate the committed LAMMPS side of T7 (walled MD flow curve) in reference/t7/.
     ReferenceMd,
+    /// The paper's quasistatic results: AQS runs, analyze, scaling, figures and a report.
+    Paper(paper::PaperArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -37,5 +40,6 @@ fn main() -> anyhow::Result<()> {
             &lammps::root().join("reference/t7"),
             false,
         ),
+        Task::Paper(a) => paper::run(a),
     }
 }
