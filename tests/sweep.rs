@@ -1,8 +1,8 @@
 //! Sweeps: `jamflow sweep init | run | status | slurm`, `jamflow run DIR`, row's workflow,
 //! and `export-lammps` with the import of a real LAMMPS run.
 //!
-//! Every job is N = 64 with a few dozen AQS steps (about 10 ms a step), so the file runs in
-//! seconds. Tests that need an outside program (signac's Python, row, LAMMPS) print a note
+//! Every AQS job is N = 64 with a few dozen AQS steps (about 10 ms a step), every MD job
+//! N = 120 for 20000 timesteps (about half a second), so the file runs in seconds. Tests that need an outside program (signac's Python, row, LAMMPS) print a note
 //! and return when it is missing.
 
 use assert_cmd::Command;
@@ -448,24 +448,190 @@ fn row_reads_the_workflow() {
     assert!(!script.contains(j[0].file_name().unwrap().to_str().unwrap()));
 }
 
-/// MD grids are designed in (strain rates, the state point key) but their runs are wired with
-/// protocol::md: until then init refuses them with a clear message and writes nothing.
+/// An MD grid: 120 mobile discs between walls 12 d apart, 20000 timesteps (about half a
+/// second each), two strain rates.
+const MD_SPEC: &str = "[grid]
+protocol = \"md\"
+n = 120
+phi = 0.9
+seed = 4
+strain_rate = [1e-2, 3e-3]
+[base.md]
+steps = 20000
+[base.walls]
+gap = 12.0
+thickness = 3.0
+[base.minimize]
+ftol = 1e-10
+[base.md_output]
+sample_every = 100
+snapshot_every = 1000
+checkpoint_every = 1000
+profile_bins = 6
+";
+
+/// MD grids end to end: init writes one job per strain rate (the rate in the state point and
+/// in run.toml's [md], the timestep resolved) and is stable; status and slurm count the
+/// pending jobs and their timesteps; one job killed (SIGKILL) under `jamflow run DIR` is
+/// pending again and `sweep run` resumes it, ending with every file equal, bit for bit, to an
+/// uninterrupted sweep of the same spec; status then counts both done.
 #[test]
-fn md_grids_wait_for_the_md_protocol() {
-    let d = tempfile::tempdir().unwrap();
-    let spec = SPEC.replace(
-        "protocol = \"aqs\"",
-        "protocol = [\"aqs\", \"md\"]\nstrain_rate = [1e-4]",
+fn md_grid_inits_runs_resumes_and_counts() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (wa, wb) = (init(a.path(), MD_SPEC), init(b.path(), MD_SPEC));
+    let (ja, jb) = (job_dirs(&wa), job_dirs(&wb));
+    assert_eq!(ja.len(), 2);
+    let mut rates = Vec::new();
+    for j in &ja {
+        let sp: serde_json::Value =
+            serde_json::from_str(&read(j.join("signac_statepoint.json"))).unwrap();
+        assert_eq!(sp["protocol"], "md");
+        assert_eq!(sp["n"], 120);
+        let run: toml::Table = toml::from_str(&read(j.join("run.toml"))).unwrap();
+        assert_eq!(
+            run["md"]["strain_rate"].as_float(),
+            sp["strain_rate"].as_f64()
+        );
+        assert_eq!(run["md"]["steps"].as_integer(), Some(20000));
+        assert_eq!(
+            run["md"]["dt"].as_float(),
+            Some(std::f64::consts::PI / 100.0)
+        );
+        assert_eq!(run["walls"]["gap"].as_float(), Some(12.0));
+        assert_eq!(run["output"]["profile_bins"].as_integer(), Some(6));
+        rates.push(sp["strain_rate"].as_f64().unwrap());
+        assert_eq!(
+            read(j.join("run.toml")),
+            read(jb[ja.iter().position(|x| x == j).unwrap()].join("run.toml"))
+        );
+    }
+    rates.sort_by(f64::total_cmp);
+    assert_eq!(rates, [3e-3, 1e-2]);
+    let out = ok(
+        a.path(),
+        &["sweep", "init", "spec.toml", "--workspace", "ws"],
     );
-    fs::write(d.path().join("spec.toml"), spec).unwrap();
-    let out = jamflow(d.path())
-        .args(["sweep", "init", "spec.toml", "--workspace", "ws"])
-        .output()
+    assert!(String::from_utf8_lossy(&out.stderr).contains("0 jobs created, 2 existing kept"));
+    let t = status(a.path());
+    assert!(
+        t.contains("2 jobs: 0 done, 0 running, 0 failed, 2 pending"),
+        "{t}"
+    );
+    assert_eq!(t.matches("0/20000").count(), 2, "{t}");
+    assert!(t.contains("1e-2") && t.contains("3e-3"), "{t}");
+    ok(b.path(), &["sweep", "slurm", "ws"]);
+    assert!(read(wb.join("sweep.sbatch")).contains("#SBATCH --array=0-1\n"));
+
+    // B: one uninterrupted sweep
+    ok(b.path(), &["sweep", "run", "ws", "--jobs", "2", "--quiet"]);
+    assert!(status(b.path()).contains("2 jobs: 2 done"));
+
+    // A: job 0 killed under `jamflow run`, after its first checkpoints
+    let mut killed = false;
+    for _attempt in 0..3 {
+        let mut child = std::process::Command::new(exe())
+            .args(["run", ja[0].to_str().unwrap(), "--quiet"])
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        let obs = ja[0].join("observables.csv");
+        while t0.elapsed() < Duration::from_secs(60) {
+            let rows = fs::read_to_string(&obs).map_or(0, |t| t.lines().count());
+            if rows > 25 || child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap(); // SIGKILL
+            child.wait().unwrap();
+            killed = true;
+            break;
+        }
+        fs::remove_file(ja[0].join("done.json")).unwrap();
+        fs::remove_file(ja[0].join("checkpoint.bin")).unwrap();
+    }
+    assert!(killed, "the job always finished before it could be killed");
+    let t = status(a.path());
+    assert_eq!(
+        ids_in(&t, "pending").len(),
+        2,
+        "a killed job is pending again:\n{t}"
+    );
+    let line = t
+        .lines()
+        .find(|l| l.starts_with(ja[0].file_name().unwrap().to_str().unwrap()))
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("md protocol not yet wired"), "{err}");
-    assert!(!d.path().join("ws").exists());
+    let steps = line.split_whitespace().nth(7).unwrap();
+    assert!(steps != "0/20000" && steps != "20000/20000", "{t}");
+    ok(a.path(), &["sweep", "run", "ws", "--jobs", "2", "--quiet"]);
+    let t = status(a.path());
+    assert!(
+        t.contains("2 jobs: 2 done, 0 running, 0 failed, 0 pending"),
+        "{t}"
+    );
+    assert_eq!(t.matches("20000/20000").count(), 2, "{t}");
+    let done: serde_json::Value = serde_json::from_str(&read(ja[0].join("done.json"))).unwrap();
+    assert_eq!(
+        (done["protocol"].as_str(), done["resumed"].as_bool()),
+        (Some("md"), Some(true))
+    );
+    assert_eq!(done["steps"], 20000);
+    for (x, y) in ja.iter().zip(&jb) {
+        for f in [
+            "observables.csv",
+            "profile.csv",
+            "snapshots/index.csv",
+            "snapshots/pos_00010000.npy",
+            "initial.data",
+            "final.data",
+            "checkpoint.bin",
+            "run.toml",
+            "signac_statepoint.json",
+        ] {
+            assert!(
+                fs::read(x.join(f)).unwrap() == fs::read(y.join(f)).unwrap(),
+                "{f} differs"
+            );
+        }
+    }
+    let out = ok(a.path(), &["run", ja[0].to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("done already"));
+    let out = ok(a.path(), &["sweep", "slurm", "ws"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no pending jobs"));
+}
+
+/// A strain rate in [base.md] is refused (the grid gives it), naming the key; so is a bad
+/// MD parameter, before anything is written.
+#[test]
+fn md_grid_errors_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    for (spec, needle) in [
+        (
+            MD_SPEC.replace("steps = 20000", "steps = 10\nstrain_rate = 1e-3"),
+            "base.md.strain_rate",
+        ),
+        (MD_SPEC.replace("steps = 20000", "stepz = 10"), "stepz"),
+        (MD_SPEC.replace("gap = 12.0", "gap = 2.0"), "walls.gap"),
+        (
+            MD_SPEC.replace("strain_rate = [1e-2, 3e-3]", "strain_rate = [1e-2, 0.5]"),
+            "md.strain_rate",
+        ),
+        (
+            MD_SPEC.replace("profile_bins = 6", "profile_bin = 6"),
+            "profile_bin",
+        ),
+    ] {
+        fs::write(d.path().join("spec.toml"), &spec).unwrap();
+        let out = jamflow(d.path())
+            .args(["sweep", "init", "spec.toml", "--workspace", "ws"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(needle), "{needle}: {err}");
+        assert!(!d.path().join("ws").exists());
+    }
 }
 
 /// export-lammps writes a job directory that LAMMPS runs as is; the import converts its CSV

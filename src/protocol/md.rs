@@ -843,6 +843,15 @@ pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
 pub fn run(spec: &MdSpec, dir: &Path, force: bool, quiet: bool) -> Result<MdSummary> {
     spec.validate()?;
     create_run_dir(dir, force)?;
+    run_in_place(spec, dir, quiet)
+}
+
+/// Starts the MD run of `spec` in the existing directory `dir`, keeping the files it holds
+/// besides the run's own (a sweep job's state point, lock and log): the run's tables are
+/// created anew, so a leftover of a run killed before its first checkpoint is overwritten.
+pub fn run_in_place(spec: &MdSpec, dir: &Path, quiet: bool) -> Result<MdSummary> {
+    spec.validate()?;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let md = start(spec)?;
     let mut spec = spec.clone();
     spec.md.dt = Some(md.dt());

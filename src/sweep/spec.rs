@@ -15,7 +15,11 @@
 //! ftol = 1e-12
 //! [base.output]
 //! checkpoint_every = 100
-//! # [base.md]                 # the MD jobs' [md] table
+//! # [base.md]                 # the MD jobs' [md] table, all but strain_rate (the grid's)
+//! # steps = 100000
+//! # [base.walls]              # their [walls]
+//! # [base.md_output]          # their [output] (in timesteps)
+//! # sample_every = 100
 //! ```
 
 use super::Protocol;
@@ -83,9 +87,15 @@ pub struct Base {
     /// Output intervals.
     #[serde(default)]
     pub output: OutputParams,
-    /// The MD jobs' `[md]` table, passed through to the MD run spec.
+    /// The MD jobs' `[md]` table (all but `strain_rate`, which the grid gives).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub md: Option<toml::Table>,
+    /// The MD jobs' wall geometry (`[walls]` of their run spec).
+    #[serde(default)]
+    pub walls: crate::protocol::walls::WallParams,
+    /// The MD jobs' output intervals in timesteps (`[output]` of their run spec).
+    #[serde(default)]
+    pub md_output: crate::protocol::md::MdOutputParams,
 }
 
 /// A sweep spec file.
@@ -247,6 +257,22 @@ impl SweepSpec {
             })?
             .validate()
             .map_err(|e| spec_err(format!("[base]: {e}")))?;
+        }
+        if has_md {
+            for &strain_rate in &g.strain_rate {
+                super::md::md_spec(
+                    &self.base,
+                    &Point {
+                        protocol: Protocol::Md,
+                        n: g.n[0],
+                        phi: g.phi[0],
+                        seed: g.seed[0],
+                        strain_rate: Some(strain_rate),
+                    },
+                )
+                .and_then(|s| s.validate())
+                .map_err(|e| spec_err(format!("[base]: {e}")))?;
+            }
         }
         Ok(())
     }

@@ -259,7 +259,10 @@ pub fn status(job: &Job) -> JobStatus {
     JobStatus {
         job: job.clone(),
         state,
-        steps_done: steps_done(d),
+        steps_done: match job.point.protocol {
+            Protocol::Aqs => steps_done(d),
+            Protocol::Md => md_steps_done(d),
+        },
         steps_total: steps_total(d, job.point.protocol),
         error,
     }
@@ -269,6 +272,22 @@ pub fn status(job: &Job) -> JobStatus {
 pub fn steps_done(dir: &Path) -> u64 {
     std::fs::read(dir.join(crate::protocol::aqs::files::OBSERVABLES))
         .map(|b| b.iter().filter(|&&c| c == b'\n').count().saturating_sub(2) as u64)
+        .unwrap_or(0)
+}
+
+/// Timesteps of an MD run so far: the `step` of the last row of observables.csv (one row
+/// per `sample_every` timesteps, so rows do not count steps).
+pub fn md_steps_done(dir: &Path) -> u64 {
+    std::fs::read_to_string(dir.join(crate::protocol::aqs::files::OBSERVABLES))
+        .ok()
+        .and_then(|t| {
+            // complete lines only: a killed run may leave half a row
+            t[..t.rfind('\n')?]
+                .lines()
+                .skip(1)
+                .last()
+                .and_then(|l| l.split(',').next()?.parse().ok())
+        })
         .unwrap_or(0)
 }
 
@@ -284,7 +303,14 @@ fn steps_total(dir: &Path, protocol: Protocol) -> Option<u64> {
                     s.max(0) as u64
                 }),
         ),
-        Protocol::Md => None,
+        Protocol::Md => Some(
+            t.get("md")
+                .and_then(|a| a.get("steps"))
+                .and_then(|s| s.as_integer())
+                .map_or(crate::protocol::md::MdParams::default().steps, |s| {
+                    s.max(0) as u64
+                }),
+        ),
     }
 }
 
