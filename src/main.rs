@@ -212,7 +212,8 @@ struct AqsArgs {
 
 #[derive(Args)]
 struct EvalArgs {
-    /// LAMMPS data file.
+    /// LAMMPS data file: atom_style atomic, or an MD file (atom_style sphere: every disc,
+    /// walls included, as a plain disc in the periodic box; contact forces only).
     data: PathBuf,
     /// Print one flat JSON object (default: aligned text).
     #[arg(long)]
@@ -279,8 +280,11 @@ struct MdArgs {
     #[arg(long)]
     spec: Option<PathBuf>,
     /// Continue the killed or finished run in this directory (takes no other flags).
-    #[arg(long, conflicts_with_all = ["spec", "out", "n", "phi", "seed", "boundary", "strain_rate", "steps", "dt", "damping", "mass", "sample_every", "snapshot_every", "checkpoint_every", "force"])]
+    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "boundary", "strain_rate", "steps", "dt", "damping", "mass", "sample_every", "snapshot_every", "checkpoint_every", "force"])]
     resume: Option<PathBuf>,
+    /// Start from this walled MD data file (e.g. a run's final.data) instead of a quench.
+    #[arg(long)]
+    config: Option<PathBuf>,
     /// Number of mobile discs N.
     #[arg(long)]
     n: Option<usize>,
@@ -434,7 +438,7 @@ fn report(dir: &std::path::Path, s: &jamflow::protocol::aqs::Summary) -> anyhow:
 }
 
 fn eval(a: EvalArgs) -> anyhow::Result<()> {
-    let state = jamflow::io::lammps::read_data(&a.data)?;
+    let state = jamflow::io::lammps::read_any_data(&a.data)?;
     let r = jamflow::protocol::evaluate_state(state);
     if let Some(p) = &a.forces {
         let mut t = String::from("# id fx fy\n");
@@ -719,6 +723,15 @@ fn md(a: MdArgs) -> anyhow::Result<()> {
         Some(p) => jamflow::io::spec::MdSpec::read(p)?,
         None => jamflow::io::spec::MdSpec::default(),
     };
+    if let Some(c) = a.config {
+        spec.config = Some(c);
+    }
+    // run.toml must work from any directory: record the data file's absolute path
+    if let Some(c) = &spec.config {
+        if let Ok(abs) = std::path::absolute(c) {
+            spec.config = Some(abs);
+        }
+    }
     let sys = &mut spec.system;
     a.n.inspect(|&v| sys.n = v);
     a.phi.inspect(|&v| sys.phi = v);
@@ -735,10 +748,17 @@ fn md(a: MdArgs) -> anyhow::Result<()> {
     a.snapshot_every.inspect(|&v| o.snapshot_every = v);
     a.checkpoint_every.inspect(|&v| o.checkpoint_every = v);
     let dir = a.out.unwrap_or_else(|| {
-        PathBuf::from("runs").join(format!(
-            "md_N{}_phi{}_rate{}_seed{}",
-            spec.system.n, spec.system.phi, spec.md.strain_rate, spec.system.seed
-        ))
+        PathBuf::from("runs").join(match &spec.config {
+            Some(c) => format!(
+                "md_{}_rate{}",
+                c.file_stem().unwrap_or_default().to_string_lossy(),
+                spec.md.strain_rate
+            ),
+            None => format!(
+                "md_N{}_phi{}_rate{}_seed{}",
+                spec.system.n, spec.system.phi, spec.md.strain_rate, spec.system.seed
+            ),
+        })
     });
     let s = jamflow::protocol::md::run(&spec, &dir, a.force, a.quiet)?;
     report(&dir, &s);

@@ -319,6 +319,296 @@ pub fn write_md_data<P: crate::potential::PairPotential>(
     super::write_atomic(path, md_data_file_text(md).as_bytes())
 }
 
+/// An MD data file read back ([`read_md_data`]): the discs in atom-id order, which is role
+/// order (mobile, bottom wall, top wall), as [`md_data_file_text`] writes them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MdData {
+    /// Positions (box origin moved to (0, 0), image flags applied), species, box.
+    pub state: State,
+    /// Lab-frame velocities, in d sqrt(k/m) (zero when the file has no `Velocities`).
+    pub vel: Vec<Vec2>,
+    /// Whether the file has a `Velocities` section.
+    pub has_velocities: bool,
+    /// Mobile discs (types 1/2), ids 1..=n_mobile.
+    pub n_mobile: usize,
+    /// Bottom-wall discs (types 3/4), the next ids.
+    pub n_bottom: usize,
+    /// Top-wall discs (types 5/6), the last ids.
+    pub n_top: usize,
+    /// Whether the header has an `xy xz yz` line (a Lees-Edwards box).
+    pub tilted: bool,
+}
+
+/// Reads an MD data file (atom_style sphere, types 1-6; see [`md_data_file_text`]).
+/// Errors name the file and line.
+pub fn read_md_data(path: &Path) -> Result<MdData> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_md_data(path, &text)
+}
+
+/// True when `text` is an atom_style sphere data file (its `Atoms` line says `# sphere`).
+pub fn is_sphere_data(text: &str) -> bool {
+    text.lines().any(|l| {
+        let mut p = l.splitn(2, '#');
+        p.next().map(str::trim) == Some("Atoms") && p.next().map(str::trim) == Some("sphere")
+    })
+}
+
+/// Reads a data file of either style as a [`State`] of all its discs: atom_style atomic
+/// ([`read_data`]) or an MD file (atom_style sphere, [`read_md_data`]; walls become plain
+/// discs of their species, velocities are dropped).
+pub fn read_any_data(path: &Path) -> Result<State> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    if is_sphere_data(&text) {
+        Ok(parse_md_data(path, &text)?.state)
+    } else {
+        parse_data(path, &text)
+    }
+}
+
+/// Parses the text of an MD data file; `path` is only used in error messages.
+pub fn parse_md_data(path: &Path, text: &str) -> Result<MdData> {
+    let err = |line: usize, msg: String| Error::Parse {
+        path: path.to_path_buf(),
+        line,
+        msg,
+    };
+    let lines: Vec<&str> = text.lines().collect();
+    let strip = |l: &str| l.split('#').next().unwrap_or("").trim().to_string();
+    let num = |tok: &str, line: usize, what: &str| -> Result<f64> {
+        tok.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| err(line, format!("cannot read {what} from `{tok}`")))
+    };
+    let (mut natoms, mut ntypes) = (None, None);
+    let (mut x, mut y, mut xy, mut tilted) = (None, None, 0.0, false);
+    let mut k = 1; // the first line is the title
+    while k < lines.len() {
+        let l = strip(lines[k]);
+        let ln = k + 1;
+        if l.is_empty() {
+            k += 1;
+            continue;
+        }
+        let t: Vec<&str> = l.split_whitespace().collect();
+        let nnum = t.iter().take_while(|x| x.parse::<f64>().is_ok()).count();
+        if nnum == 0 {
+            break;
+        }
+        let (v, kw) = (&t[..nnum], t[nnum..].join(" "));
+        match (kw.as_str(), nnum) {
+            ("atoms", 1) => {
+                let c = num(v[0], ln, "the atom count")?;
+                if c.fract() != 0.0 || !(2.0..=MAX_ATOMS as f64).contains(&c) {
+                    return Err(err(
+                        ln,
+                        format!("the atom count must be a whole number in 2..={MAX_ATOMS}"),
+                    ));
+                }
+                natoms = Some(c as usize);
+            }
+            ("atom types", 1) => ntypes = Some(num(v[0], ln, "the atom type count")? as usize),
+            ("xlo xhi", 2) => x = Some((num(v[0], ln, "xlo")?, num(v[1], ln, "xhi")?)),
+            ("ylo yhi", 2) => y = Some((num(v[0], ln, "ylo")?, num(v[1], ln, "yhi")?)),
+            ("zlo zhi", 2) => {}
+            ("xy xz yz", 3) => {
+                xy = num(v[0], ln, "xy")?;
+                tilted = true;
+                if num(v[1], ln, "xz")? != 0.0 || num(v[2], ln, "yz")? != 0.0 {
+                    return Err(err(ln, "xz and yz tilts must be 0 in 2D".into()));
+                }
+            }
+            (_, 1)
+                if v[0] == "0"
+                    && kw
+                        .split(' ')
+                        .all(|w| w.chars().all(|c| c.is_ascii_alphabetic())) => {}
+            _ => return Err(err(ln, format!("unsupported header line `{l}`"))),
+        }
+        k += 1;
+    }
+    let natoms = natoms.ok_or_else(|| err(k + 1, "header has no `N atoms` line".into()))?;
+    let ntypes = ntypes
+        .filter(|t| (1..=6).contains(t))
+        .ok_or_else(|| err(k + 1, "need `1` to `6 atom types` in the header".into()))?;
+    let (xlo, xhi) = x.ok_or_else(|| err(k + 1, "header has no `xlo xhi` line".into()))?;
+    let (ylo, yhi) = y.ok_or_else(|| err(k + 1, "header has no `ylo yhi` line".into()))?;
+    let (lx, ly) = (xhi - xlo, yhi - ylo);
+    let cell = Cell::new(lx, ly, xy / ly).map_err(|e| err(1, format!("box: {e}")))?;
+    let mut pos = vec![None; natoms];
+    let mut types = vec![0u32; natoms];
+    let mut vel = vec![None; natoms];
+    let mut has_velocities = false;
+    while k < lines.len() {
+        let l = strip(lines[k]);
+        let ln = k + 1;
+        k += 1;
+        if l.is_empty() {
+            continue;
+        }
+        let count = match l.as_str() {
+            "Masses" => ntypes,
+            "Velocities" => {
+                has_velocities = true;
+                natoms
+            }
+            "Atoms" => {
+                let style = lines[k - 1].split('#').nth(1).map(str::trim);
+                if style.is_some_and(|s| !s.is_empty() && s != "sphere") {
+                    return Err(err(
+                        ln,
+                        format!(
+                            "atom style `{}`: an MD data file is atom_style sphere",
+                            style.unwrap_or("")
+                        ),
+                    ));
+                }
+                natoms
+            }
+            other => return Err(err(ln, format!("unsupported section `{other}`"))),
+        };
+        let mut read = 0;
+        while read < count {
+            if k >= lines.len() {
+                return Err(err(
+                    k,
+                    format!("section {l} ends after {read} of {count} lines"),
+                ));
+            }
+            let body = strip(lines[k]);
+            let bl = k + 1;
+            k += 1;
+            if body.is_empty() {
+                continue;
+            }
+            read += 1;
+            if l == "Masses" {
+                continue;
+            }
+            let t: Vec<&str> = body.split_whitespace().collect();
+            let id: usize = t[0]
+                .parse()
+                .map_err(|_| err(bl, format!("bad atom id `{}`", t[0])))?;
+            if id == 0 || id > natoms {
+                return Err(err(bl, format!("atom id {id} outside 1..={natoms}")));
+            }
+            if l == "Velocities" {
+                if t.len() != 7 {
+                    return Err(err(
+                        bl,
+                        format!(
+                            "sphere velocities are `id vx vy vz wx wy wz`, got {} columns",
+                            t.len()
+                        ),
+                    ));
+                }
+                if vel[id - 1].is_some() {
+                    return Err(err(bl, format!("atom id {id} appears twice")));
+                }
+                vel[id - 1] = Some(Vec2::new(num(t[1], bl, "vx")?, num(t[2], bl, "vy")?));
+                continue;
+            }
+            if t.len() != 7 && t.len() != 10 {
+                return Err(err(
+                    bl,
+                    format!(
+                        "sphere style wants `id type diameter density x y z [ix iy iz]`, got {} columns",
+                        t.len()
+                    ),
+                ));
+            }
+            if pos[id - 1].is_some() {
+                return Err(err(bl, format!("atom id {id} appears twice")));
+            }
+            let ty: u32 = t[1]
+                .parse()
+                .ok()
+                .filter(|t| (1..=6).contains(t))
+                .ok_or_else(|| {
+                    err(
+                        bl,
+                        format!(
+                            "atom type `{}`: 1/2 mobile, 3/4 bottom wall, 5/6 top wall (small/large)",
+                            t[1]
+                        ),
+                    )
+                })?;
+            let sp = Species::from_lammps_type((ty - 1) % 2 + 1).expect("type 1 or 2");
+            let dia = num(t[2], bl, "the diameter")?;
+            if (dia - 2.0 * sp.radius()).abs() > 1e-9 {
+                return Err(err(
+                    bl,
+                    format!(
+                        "diameter {dia} of a type-{ty} disc: {:?} discs have {}",
+                        sp,
+                        2.0 * sp.radius()
+                    ),
+                ));
+            }
+            let mut p = Vec2::new(num(t[4], bl, "x")? - xlo, num(t[5], bl, "y")? - ylo);
+            if t.len() == 10 {
+                let im = |s: &str| {
+                    s.parse::<i64>()
+                        .map_err(|_| err(bl, format!("bad image flag `{s}`")))
+                };
+                let (ix, iy) = (im(t[7])? as f64, im(t[8])? as f64);
+                p = Vec2::new(p.x + ix * lx + iy * xy, p.y + iy * ly);
+            }
+            types[id - 1] = ty;
+            pos[id - 1] = Some(p);
+        }
+    }
+    let pos: Vec<Vec2> = pos
+        .into_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            p.ok_or_else(|| {
+                err(
+                    lines.len(),
+                    format!("atom id {} is missing from Atoms", i + 1),
+                )
+            })
+        })
+        .collect::<Result<_>>()?;
+    if has_velocities {
+        if let Some(i) = vel.iter().position(Option::is_none) {
+            return Err(err(
+                lines.len(),
+                format!("atom id {} is missing from Velocities", i + 1),
+            ));
+        }
+    }
+    // roles by id: mobile, then bottom wall, then top wall (the order the engine keeps)
+    let role = |t: u32| (t - 1) / 2;
+    if let Some(i) = (1..natoms).find(|&i| role(types[i]) < role(types[i - 1])) {
+        return Err(err(
+            1,
+            format!(
+                "atom id {} (type {}) follows a type-{} disc: ids must run mobile (1/2), bottom wall (3/4), top wall (5/6)",
+                i + 1,
+                types[i],
+                types[i - 1]
+            ),
+        ));
+    }
+    let count = |r: u32| types.iter().filter(|&&t| role(t) == r).count();
+    let species = types
+        .iter()
+        .map(|&t| Species::from_lammps_type((t - 1) % 2 + 1).expect("type 1 or 2"))
+        .collect();
+    let state = State::new(cell, pos, species).map_err(|e| err(1, e.to_string()))?;
+    Ok(MdData {
+        state,
+        vel: vel.into_iter().map(|v| v.unwrap_or(Vec2::ZERO)).collect(),
+        has_velocities,
+        n_mobile: count(0),
+        n_bottom: count(1),
+        n_top: count(2),
+        tilted,
+    })
+}
+
 /// Appends one LAMMPS dump frame (id type x y z radius; z = 0) of `state` to `out`, with
 /// the bounding-box bounds LAMMPS writes for a triclinic box. `timestep` is the AQS step.
 pub fn dump_frame(out: &mut String, timestep: u64, state: &State) {

@@ -158,6 +158,11 @@ pub struct MdSpec {
     /// jamflow version that resolved the spec (informational).
     #[serde(default = "version")]
     pub jamflow_version: String,
+    /// Start from this MD data file (atom_style sphere, types 1/2 mobile, 3/4 bottom wall,
+    /// 5/6 top wall, with velocities: e.g. a run's `final.data`) instead of a quench of
+    /// `system`; its box must match `[walls]` (walled runs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<PathBuf>,
     /// N (mobile discs), phi (over the whole box, walls included) and seed of the quench.
     #[serde(default)]
     pub system: SystemParams,
@@ -182,6 +187,7 @@ impl Default for MdSpec {
     fn default() -> Self {
         MdSpec {
             jamflow_version: version(),
+            config: None,
             system: SystemParams::default(),
             md: Default::default(),
             walls: Default::default(),
@@ -214,7 +220,9 @@ impl MdSpec {
 
     /// Checks every parameter's range; errors name the TOML key.
     pub fn validate(&self) -> Result<()> {
-        self.system.validate("system.")?;
+        if self.config.is_none() {
+            self.system.validate("system.")?;
+        }
         self.md.validate("md.")?;
         if self.md.boundary == crate::protocol::md::Boundary::Walls {
             self.walls.validate("walls.")?;

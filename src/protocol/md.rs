@@ -819,6 +819,9 @@ impl MdOutputs {
 /// Lees-Edwards box), with the forces evaluated once.
 pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
     spec.validate()?;
+    if let Some(path) = &spec.config {
+        return start_from_data(spec, path);
+    }
     let sp = &spec.system;
     Ok(match spec.md.boundary {
         Boundary::Walls => {
@@ -839,11 +842,85 @@ pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
     })
 }
 
+/// The starting configuration of a walled run read from the MD data file `path` (as
+/// [`write_md_data`] writes it): positions, species, roles and the mobile discs' velocities
+/// from the file (zero if it has none); the bottom wall at rest and the top wall at the
+/// spec's V, whatever the file says; step, time and strain start at 0. The forces are then
+/// evaluated once from these full-step velocities, as LAMMPS does at the setup of a `run`
+/// (a run that stopped had its last damping forces from half-step velocities, so stresses
+/// of the first sample differ from its last by O(b dt |a|); positions, velocities and
+/// energies carry over exactly). The box must be the spec's: orthogonal, of height
+/// gap + 2 thickness + [`crate::protocol::walls::Y_MARGIN`], with both walls present.
+pub fn start_from_data(spec: &MdSpec, path: &Path) -> Result<Md<Harmonic>> {
+    let bad = |msg: String| Error::invalid("config", path.display(), &msg);
+    if spec.md.boundary != Boundary::Walls {
+        return Err(bad(
+            "only walled runs (md.boundary = \"walls\") start from a data file".into(),
+        ));
+    }
+    let d = crate::io::lammps::read_md_data(path)?;
+    if d.n_bottom == 0 || d.n_top == 0 {
+        return Err(bad(format!(
+            "has no {} wall discs (types {}): a walled run needs a walled data file, as `jamflow md` writes",
+            if d.n_bottom == 0 { "bottom" } else { "top" },
+            if d.n_bottom == 0 { "3/4" } else { "5/6" }
+        )));
+    }
+    if d.tilted && d.state.cell.tilt != 0.0 {
+        return Err(bad(
+            "has a tilted box (xy != 0): a Lees-Edwards box, not a walled one".into(),
+        ));
+    }
+    let want = spec.walls.height() + crate::protocol::walls::Y_MARGIN;
+    let ly = d.state.cell.ly;
+    if (ly - want).abs() > 1e-9 * want {
+        return Err(bad(format!(
+            "box height {ly} d does not match [walls]: gap {} + 2 x thickness {} + margin {} = {want} d",
+            spec.walls.gap,
+            spec.walls.thickness,
+            crate::protocol::walls::Y_MARGIN
+        )));
+    }
+    let (nm, nb) = (d.n_mobile, d.n_bottom);
+    let y = |i: usize| d.state.pos[i].y;
+    let top_lo = (nm + nb..d.state.len()).map(y).fold(f64::MAX, f64::min);
+    let bottom_hi = (nm..nm + nb).map(y).fold(f64::MIN, f64::max);
+    if !(bottom_hi < top_lo
+        && (0..d.state.len()).all(|i| (0.0..=spec.walls.height()).contains(&y(i))))
+    {
+        return Err(bad(format!(
+            "discs outside the walls' band 0 <= y <= {} d, or a bottom-wall disc above the top wall",
+            spec.walls.height()
+        )));
+    }
+    let vel = d.vel;
+    let ws = WalledState {
+        state: d.state,
+        n_mobile: nm,
+        n_bottom: nb,
+    };
+    let mut md = Md::walled(
+        ws,
+        Harmonic::default(),
+        spec.md,
+        spec.walls,
+        spec.neighbor.skin,
+    );
+    md.vel[..nm].copy_from_slice(&vel[..nm]);
+    md.compute_forces();
+    Ok(md)
+}
+
 /// Runs the MD run of `spec` in directory `dir` (a fresh one, or `force` to overwrite).
 pub fn run(spec: &MdSpec, dir: &Path, force: bool, quiet: bool) -> Result<MdSummary> {
     spec.validate()?;
+    if dir.exists() && !force {
+        create_run_dir(dir, false)?; // the "exists" error, before any work
+    }
+    // the start (a quench, or reading `config`) may fail on bad input: before writing
+    let md = start(spec)?;
     create_run_dir(dir, force)?;
-    run_in_place(spec, dir, quiet)
+    run_from(spec, dir, md, quiet)
 }
 
 /// Starts the MD run of `spec` in the existing directory `dir`, keeping the files it holds
@@ -853,6 +930,11 @@ pub fn run_in_place(spec: &MdSpec, dir: &Path, quiet: bool) -> Result<MdSummary>
     spec.validate()?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let md = start(spec)?;
+    run_from(spec, dir, md, quiet)
+}
+
+/// Writes the run's files in `dir` and drives `md` (the start of `spec`) to its end.
+fn run_from(spec: &MdSpec, dir: &Path, md: Md<Harmonic>, quiet: bool) -> Result<MdSummary> {
     let mut spec = spec.clone();
     spec.md.dt = Some(md.dt());
     std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
