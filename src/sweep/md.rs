@@ -104,8 +104,10 @@ mod tests {
 
     #[test]
     fn md_spec_takes_the_point_and_the_base() {
-        let mut base = Base::default();
-        base.md = Some(toml::from_str("steps = 500\ndamping = 2.0\n").unwrap());
+        let mut base = Base {
+            md: Some(toml::from_str("steps = 500\ndamping = 2.0\n").unwrap()),
+            ..Base::default()
+        };
         base.walls.gap = 12.0;
         base.md_output.sample_every = 50;
         let s = md_spec(&base, &point(1e-3)).unwrap();
@@ -127,8 +129,10 @@ mod tests {
 
     #[test]
     fn bad_base_md_is_named() {
-        let mut base = Base::default();
-        base.md = Some(toml::from_str("strain_rate = 1e-3\n").unwrap());
+        let mut base = Base {
+            md: Some(toml::from_str("strain_rate = 1e-3\n").unwrap()),
+            ..Base::default()
+        };
         let e = md_spec(&base, &point(1e-3)).unwrap_err().to_string();
         assert!(
             e.contains("base.md.strain_rate") && e.contains("grid"),
