@@ -958,3 +958,96 @@ mod tests {
         assert!(e.contains("aqs.csv:4") && e.contains("energy"), "{e}");
     }
 }
+
+#[cfg(test)]
+mod md_data_tests {
+    use super::*;
+    use crate::potential::Harmonic;
+    use crate::protocol::md::{Md, MdParams};
+    use crate::protocol::walls::{WallParams, WalledState};
+
+    /// Six discs: two mobile, two in each wall, with velocities of every sign.
+    fn small_md() -> Md<Harmonic> {
+        let cell = Cell::new(6.0, 14.0, 0.0).unwrap();
+        let pos = [
+            (1.0, 5.0),
+            (3.3, 6.1),
+            (0.7, 1.0),
+            (4.0, 1.2),
+            (2.0, 9.0),
+            (5.1, 9.3),
+        ]
+        .map(|(x, y)| Vec2::new(x, y))
+        .to_vec();
+        let species = [0, 1, 1, 0, 0, 1]
+            .map(|s| {
+                if s == 0 {
+                    Species::Small
+                } else {
+                    Species::Large
+                }
+            })
+            .to_vec();
+        let ws = WalledState {
+            state: State::new(cell, pos, species).unwrap(),
+            n_mobile: 2,
+            n_bottom: 2,
+        };
+        let w = WallParams {
+            gap: 6.0,
+            thickness: 2.0,
+        };
+        let mut md = Md::walled(ws, Harmonic::default(), MdParams::default(), w, 0.3);
+        md.vel[0] = Vec2::new(-0.1 / 3.0, 1e-17);
+        md.vel[1] = Vec2::new(0.25, -2.0f64.sqrt());
+        md
+    }
+
+    #[test]
+    fn md_data_round_trips_bit_for_bit() {
+        let md = small_md();
+        let text = md_data_file_text(&md);
+        let d = parse_md_data(Path::new("m.data"), &text).unwrap();
+        assert_eq!((d.n_mobile, d.n_bottom, d.n_top), (2, 2, 2));
+        assert!(d.has_velocities && !d.tilted);
+        assert_eq!(d.state.pos, md.state.pos);
+        assert_eq!(d.state.species, md.state.species);
+        assert_eq!(d.vel, md.vel);
+        assert_eq!(d.state.cell, md.state.cell);
+        assert!(is_sphere_data(&text) && !is_sphere_data(&data_file_text(&md.state)));
+        // read_any_data takes both styles
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.data");
+        std::fs::write(&p, &text).unwrap();
+        assert_eq!(read_any_data(&p).unwrap().pos, md.state.pos);
+    }
+
+    #[test]
+    fn bad_md_data_is_named_with_its_line() {
+        let text = md_data_file_text(&small_md());
+        let e = |t: &str| {
+            parse_md_data(Path::new("m.data"), t)
+                .unwrap_err()
+                .to_string()
+        };
+        // atom 1 as a top-wall disc before the others: roles out of id order
+        let t = text.replacen("\n1 1 1 1 ", "\n1 5 1 1 ", 1);
+        assert_ne!(t, text);
+        assert!(e(&t).contains("ids must run mobile"), "{}", e(&t));
+        let t = text.replacen("\n1 1 1 1 ", "\n1 7 1 1 ", 1);
+        let m = e(&t);
+        assert!(
+            m.starts_with("m.data:") && m.contains("atom type `7`"),
+            "{m}"
+        );
+        let t = text.replacen("\n2 2 1.4 1 ", "\n2 2 1 1 ", 1);
+        assert_ne!(t, text);
+        assert!(e(&t).contains("diameter 1 of a type-2 disc"), "{}", e(&t));
+        let cut = &text[..text.rfind("\n6 ").unwrap()];
+        assert!(
+            e(cut).contains("Velocities ends after 5 of 6"),
+            "{}",
+            e(cut)
+        );
+    }
+}
