@@ -23,6 +23,21 @@ pub struct OutputParams {
     pub snapshot_every: u64,
 }
 
+/// Reads a TOML file into `T`; unknown or mistyped keys are errors naming the key, line and
+/// column (serde's `deny_unknown_fields` on every spec table).
+pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_toml(path, &text)
+}
+
+/// Parses TOML text into `T`; `path` is used in messages only.
+pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T> {
+    toml::from_str(text).map_err(|e| Error::Spec {
+        path: path.to_path_buf(),
+        msg: e.to_string().trim_end().to_string(),
+    })
+}
+
 impl Default for OutputParams {
     fn default() -> Self {
         OutputParams {
@@ -89,16 +104,12 @@ impl Default for AqsSpec {
 impl AqsSpec {
     /// Reads a spec; unknown or mistyped keys are errors naming the key, line and column.
     pub fn read(path: &Path) -> Result<AqsSpec> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Self::parse(path, &text)
+        read_toml(path)
     }
 
     /// Parses spec text; `path` is used in messages only.
     pub fn parse(path: &Path, text: &str) -> Result<AqsSpec> {
-        toml::from_str(text).map_err(|e| Error::Spec {
-            path: path.to_path_buf(),
-            msg: e.to_string().trim_end().to_string(),
-        })
+        parse_toml(path, text)
     }
 
     /// The spec as TOML text.
@@ -201,16 +212,12 @@ impl Default for MdSpec {
 impl MdSpec {
     /// Reads a spec; unknown or mistyped keys are errors naming the key, line and column.
     pub fn read(path: &Path) -> Result<MdSpec> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Self::parse(path, &text)
+        read_toml(path)
     }
 
     /// Parses spec text; `path` is used in messages only.
     pub fn parse(path: &Path, text: &str) -> Result<MdSpec> {
-        toml::from_str(text).map_err(|e| Error::Spec {
-            path: path.to_path_buf(),
-            msg: e.to_string().trim_end().to_string(),
-        })
+        parse_toml(path, text)
     }
 
     /// The spec as TOML text.

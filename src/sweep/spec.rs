@@ -187,10 +187,7 @@ impl SweepSpec {
 
     /// Parses spec text; `path` is used in messages only.
     pub fn parse(path: &Path, text: &str) -> Result<SweepSpec> {
-        let mut s: SweepSpec = toml::from_str(text).map_err(|e| Error::Spec {
-            path: path.to_path_buf(),
-            msg: e.to_string().trim_end().to_string(),
-        })?;
+        let mut s: SweepSpec = crate::io::spec::parse_toml(path, text)?;
         s.path = path.to_path_buf();
         s.check()?;
         Ok(s)
