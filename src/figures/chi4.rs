@@ -30,30 +30,35 @@ pub fn draw_grouped(
     fig7: Option<Labeled<'_>>,
     runs: &[(String, Chi4Result)],
 ) -> Result<Vec<PathBuf>> {
-    let mut groups: Vec<(String, Vec<Chi4Result>)> = Vec::new();
+    // (label, N) -> runs
+    let mut groups: Vec<(String, usize, Vec<Chi4Result>)> = Vec::new();
     for (l, r) in runs {
-        let key = format!("{l}, N = {}", r.sums.n);
-        match groups.iter_mut().find(|g| g.0 == key) {
-            Some(g) => g.1.push(r.clone()),
-            None => groups.push((key, vec![r.clone()])),
+        match groups.iter_mut().find(|g| g.0 == *l && g.1 == r.sums.n) {
+            Some(g) => g.2.push(r.clone()),
+            None => groups.push((l.clone(), r.sums.n, vec![r.clone()])),
         }
     }
-    let mut merged: Vec<(String, Chi4Result)> = groups
+    let mut merged: Vec<(String, String, Chi4Result)> = groups
         .into_iter()
-        .map(|(k, rs)| Ok((k, Chi4Result::merge(&rs)?)))
+        .map(|(l, n, rs)| Ok((format!("{l}, N = {n}"), l, Chi4Result::merge(&rs)?)))
         .collect::<Result<_>>()?;
-    merged.sort_by(|x, y| x.1.sums.n.cmp(&y.1.sums.n).then(x.0.cmp(&y.0)));
+    merged.sort_by(|x, y| x.2.sums.n.cmp(&y.2.sums.n).then(x.0.cmp(&y.0)));
     let fig8: Vec<Labeled> = merged
         .iter()
-        .map(|(l, r)| Labeled {
-            label: l,
+        .map(|(key, _, r)| Labeled {
+            label: key,
             result: r,
         })
         .collect();
-    let Some(largest) = fig8.last().copied() else {
+    // figure 7's title names N itself
+    let Some((_, base, largest)) = merged.last() else {
         return Ok(Vec::new());
     };
-    draw(dir, fig7.unwrap_or(largest), &fig8)
+    let fallback = Labeled {
+        label: base,
+        result: largest,
+    };
+    draw(dir, fig7.unwrap_or(fallback), &fig8)
 }
 
 /// Draws figure 7 from `fig7` (one run set, e.g. phi = 0.9) and figure 8 from `fig8` (one

@@ -129,7 +129,8 @@ pub fn draw_all(d: &FigureData, out: &Path) -> Result<Vec<PathBuf>> {
     for (_, a) in &d.runs {
         let p = a.run.dir.join("chi4.json");
         if p.exists() {
-            let label = format!("φ = {}", a.run.phi);
+            // the packing fraction of the box, to the digits of a state point
+            let label = format!("φ = {}", (a.run.phi * 1e4).round() / 1e4);
             with_chi4.push((label, crate::analysis::chi4::Chi4Result::read(&p)?));
         }
     }
