@@ -845,14 +845,30 @@ pub fn dgamma_avg_of_run(dir: &Path, transient: f64) -> Result<Option<f64>> {
     Ok((!l.is_empty()).then(|| l.iter().sum::<f64>() / l.len() as f64))
 }
 
-/// The box side L = sqrt(area) in d, from the run's `initial.data` (None if absent).
+/// The box side L in d of a run directory (None without `initial.data`). AQS: sqrt(area) of
+/// `initial.data`. MD (`run.toml` an [`crate::io::spec::MdSpec`]): walled runs take the
+/// mobile region, L = sqrt(L_x gap), since only the N mobile discs between the walls enter
+/// chi4 (the walls' area is not part of the sample xi is compared with); Lees-Edwards runs
+/// take sqrt(area) of their (sphere) `initial.data`.
 pub fn box_length_of_run(dir: &Path) -> Result<Option<f64>> {
     let p = dir.join("initial.data");
     if !p.exists() {
         return Ok(None);
     }
+    if let Some(md) = md_spec_of_run(dir) {
+        let s = crate::io::lammps::read_any_data(&p)?;
+        return Ok(Some(match md.md.boundary {
+            crate::protocol::md::Boundary::Walls => (s.cell.lx * md.walls.gap).sqrt(),
+            crate::protocol::md::Boundary::LeesEdwards => s.cell.area().sqrt(),
+        }));
+    }
     let s = crate::io::lammps::read_data(&p)?;
     Ok(Some(s.cell.area().sqrt()))
+}
+
+/// The run's `run.toml` as an MD spec, when it is one (None for AQS runs or no spec).
+pub fn md_spec_of_run(dir: &Path) -> Option<crate::io::spec::MdSpec> {
+    crate::io::spec::MdSpec::read(&dir.join("run.toml")).ok()
 }
 
 /// Where `jamflow chi4` takes a run's sums from.
@@ -951,12 +967,15 @@ pub fn analyze_run(dir: &Path, opts: &Chi4Options) -> Result<Chi4Result> {
 }
 
 /// A legend label for a run directory: `φ = 0.9` (its phi) from its `run.toml` when it has one,
-/// else the directory's name.
+/// `MD γ̇ = 1e-3, φ = 0.9` for an MD run, else the directory's name.
 pub fn run_label(dir: &Path) -> String {
     let name = dir
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| dir.display().to_string());
+    if let Some(md) = md_spec_of_run(dir) {
+        return format!("MD γ̇ = {:e}, φ = {}", md.md.strain_rate, md.system.phi);
+    }
     match crate::io::spec::AqsSpec::read(&dir.join("run.toml")) {
         Ok(s) if s.config.is_none() => format!("φ = {}", s.system.phi),
         _ => name,

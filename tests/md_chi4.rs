@@ -1,0 +1,99 @@
+//! `jamflow chi4` on a tiny real walled MD run directory (as `jamflow md` writes it: MD
+//! `run.toml`, sphere `initial.data`, no events.csv): it runs, takes L = sqrt(L_x gap) of
+//! the mobile region, leaves dgamma_avg unknown, and its chi4 at one window equals a direct
+//! evaluation of paper Eqs. 6-7 from the snapshot files.
+
+use assert_cmd::Command;
+use jamflow::analysis::chi4::{overlap, read_snapshot_index, read_snapshot_y, Chi4Result};
+use std::fs;
+use std::path::Path;
+
+fn ok(dir: &Path, args: &[&str]) {
+    let out = Command::cargo_bin("jamflow")
+        .unwrap()
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "`jamflow {}` failed: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// 100 mobile discs in a gap of 10 d, 3000 steps at rate 1e-2 (strain 0.94), a snapshot
+/// every 50 steps (strain 0.0157): about 0.5 s.
+const SPEC: &str =
+    "[system]\nn = 100\nphi = 0.9\nseed = 3\n[md]\nstrain_rate = 1e-2\nsteps = 3000\n\
+[walls]\ngap = 10.0\nthickness = 2.0\n[output]\nsample_every = 100\nsnapshot_every = 50\n";
+
+#[test]
+fn chi4_of_a_walled_md_run() {
+    let d = tempfile::tempdir().unwrap();
+    fs::write(d.path().join("md.toml"), SPEC).unwrap();
+    ok(
+        d.path(),
+        &["md", "--spec", "md.toml", "--out", "run", "--quiet"],
+    );
+    let run = d.path().join("run");
+    ok(
+        d.path(),
+        &[
+            "chi4",
+            "run",
+            "--gamma-min",
+            "0.0157",
+            "--gamma-max",
+            "0.2",
+            "--ngamma",
+            "6",
+        ],
+    );
+    let r = Chi4Result::read(&run.join("chi4.json")).unwrap();
+    assert_eq!(r.sums.n, 100, "chi4 counts the mobile discs only");
+    assert_eq!(r.sums.dgamma_avg, None, "MD runs have no elastic branches");
+    // L = sqrt(L_x gap): L_x from the run's own data file, gap = 10 from the spec
+    let data = jamflow::io::lammps::read_md_data(&run.join("initial.data")).unwrap();
+    let l = (data.state.cell.lx * 10.0).sqrt();
+    let got = r.sums.box_length.expect("box length from initial.data");
+    assert!((got - l).abs() < 1e-12 * l, "L = {got}, expected {l}");
+
+    // direct Eqs. 6-7 at the longest window and a = 0.01 from the .npy files: same sums,
+    // summed in the same order, so agreement to 1e-12 relative (a few roundings)
+    let index = read_snapshot_index(&run).unwrap();
+    let ys: Vec<Vec<f64>> = index
+        .iter()
+        .map(|(_, _, f)| read_snapshot_y(f).unwrap())
+        .collect();
+    let w = r.windows.last().unwrap();
+    let k = r.nearest_a(0.01);
+    let a = r.sums.a[k];
+    let (mut s1, mut s2, mut m) = (0.0, 0.0, 0u64);
+    for t in w.lag..ys.len() {
+        let u2: Vec<f64> = ys[t]
+            .iter()
+            .zip(&ys[t - w.lag])
+            .map(|(y1, y0)| (y1 - y0) * (y1 - y0))
+            .collect();
+        let q = overlap(&u2, a);
+        s1 += q;
+        s2 += q * q;
+        m += 1;
+    }
+    assert_eq!(m, w.samples);
+    let chi = 100.0 * (s2 / m as f64 - (s1 / m as f64).powi(2));
+    assert!(
+        (chi - w.chi4[k]).abs() <= 1e-12 * chi.abs().max(1e-300),
+        "chi4 {} vs direct {chi}",
+        w.chi4[k]
+    );
+    // sheared discs move: the overlap must have decayed below 1 at the longest window
+    assert!(w.q_mean[k] < 0.99, "Q = {}", w.q_mean[k]);
+    let slice = r.slice_at_a(0.01);
+    assert_eq!(slice.len(), r.windows.len());
+    assert!(r
+        .chi_m_at_a(0.01)
+        .is_some_and(|(_, c)| c.is_finite() && c > 0.0));
+}
