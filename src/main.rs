@@ -380,6 +380,10 @@ struct FiguresArgs {
     /// Output directory.
     #[arg(long)]
     out: PathBuf,
+    /// MD run directories with chi4.json (or directories holding them one level below):
+    /// also draw figures 9 and 10.
+    #[arg(long, num_args = 1..)]
+    md: Vec<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -857,7 +861,7 @@ fn scaling(a: ScalingArgs) -> anyhow::Result<()> {
 
 fn figures(a: FiguresArgs) -> anyhow::Result<()> {
     let d = jamflow::figures::load(&a.analysis)?;
-    let files = jamflow::figures::draw_all(&d, &a.out)?;
+    let files = jamflow::figures::draw_all_with_md(&d, &a.out, &a.md)?;
     eprintln!(
         "{} runs -> {} files in {}",
         d.runs.len(),

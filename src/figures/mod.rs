@@ -1,7 +1,9 @@
 //! The paper's figures as PNG and SVG (plotters): figures 1-6 from analyzed runs
-//! ([`quasistatic`]); figures 7-8 from the runs' chi4.json ([`chi4`]).
+//! ([`quasistatic`]); figures 7-8 from the runs' chi4.json ([`chi4`]); figures 9-10 from MD
+//! runs' chi4.json ([`md`]).
 
 pub mod chi4;
+pub mod md;
 pub mod panel;
 pub mod quasistatic;
 
@@ -90,8 +92,14 @@ pub fn save(
     Ok(vec![p, s])
 }
 
-/// Draws figures 1-6 of `d` into `out`; returns the files written.
+/// Draws figures 1-8 of `d` into `out`; returns the files written.
 pub fn draw_all(d: &FigureData, out: &Path) -> Result<Vec<PathBuf>> {
+    draw_all_with_md(d, out, &[])
+}
+
+/// Draws figures 1-8 of `d` and, from the MD run directories under `md_dirs` (each with
+/// chi4.json, see [`md::find_md_runs`]), figures 9-10 into `out`; returns the files written.
+pub fn draw_all_with_md(d: &FigureData, out: &Path, md_dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     use quasistatic::*;
     let mut files = Vec::new();
     files.extend(save(
@@ -134,5 +142,40 @@ pub fn draw_all(d: &FigureData, out: &Path) -> Result<Vec<PathBuf>> {
         }
     }
     files.extend(chi4::draw_grouped(out, None, &with_chi4)?);
+    if !md_dirs.is_empty() {
+        let points = md::load_md(md_dirs)?;
+        // phi to 4 decimals: analyses carry float noise (0.8599999999999997)
+        let aqs: Vec<(String, crate::analysis::chi4::Chi4Result)> = d
+            .runs
+            .iter()
+            .filter_map(|(_, a)| {
+                let p = a.run.dir.join("chi4.json");
+                let phi = (a.run.phi * 1e4).round() / 1e4;
+                p.exists().then(|| {
+                    crate::analysis::chi4::Chi4Result::read(&p).map(|r| (format!("φ = {phi}"), r))
+                })
+            })
+            .collect::<Result<_>>()?;
+        files.extend(md::draw_md(out, &points, &aqs_groups(&aqs)?)?);
+    }
     Ok(files)
+}
+
+/// The AQS chi4 results merged per (label, N), sorted by N then label (figure 9's right
+/// panel and figure 10's quasistatic limit).
+fn aqs_groups(
+    runs: &[(String, crate::analysis::chi4::Chi4Result)],
+) -> Result<Vec<(String, crate::analysis::chi4::Chi4Result)>> {
+    let mut groups: Vec<(String, usize, Vec<crate::analysis::chi4::Chi4Result>)> = Vec::new();
+    for (l, r) in runs {
+        match groups.iter_mut().find(|g| &g.0 == l && g.1 == r.sums.n) {
+            Some(g) => g.2.push(r.clone()),
+            None => groups.push((l.clone(), r.sums.n, vec![r.clone()])),
+        }
+    }
+    groups.sort_by(|a, b| a.1.cmp(&b.1).then(a.0.cmp(&b.0)));
+    groups
+        .into_iter()
+        .map(|(l, _, rs)| Ok((l, crate::analysis::chi4::Chi4Result::merge(&rs)?)))
+        .collect()
 }

@@ -208,6 +208,263 @@ fn run_all(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<()>
     Ok(())
 }
 
+/// One walled MD run of the MD part (figures 9 and 10).
+#[derive(Clone, Debug)]
+struct MdRun {
+    n: usize,
+    phi: f64,
+    rate: f64,
+    /// Total strain gamma_dot t.
+    strain: f64,
+    /// Wall gap and thickness in d (None: the paper's 52.8 and 4.2).
+    walls: Option<(f64, f64)>,
+}
+
+/// The default MD timestep t_c / 50 = (pi/2) sqrt(m/k) / 50 at m = k = 1 (README).
+const MD_DT: f64 = std::f64::consts::PI / 100.0;
+
+/// Snapshot spacing of MD runs in strain: windows from 2e-3 up (chi4 grid below).
+const MD_SNAP_STRAIN: f64 = 1e-3;
+
+impl MdRun {
+    fn steps(&self) -> u64 {
+        (self.strain / (self.rate * MD_DT)).round() as u64
+    }
+    fn snapshot_every(&self) -> u64 {
+        ((self.snap_strain() / (self.rate * MD_DT)).round() as u64).max(1)
+    }
+    /// About a tenth of the run, at least 1000 steps, a multiple of the sample interval.
+    fn checkpoint_every(&self) -> u64 {
+        let k = self.snapshot_every();
+        ((self.steps() / 10).max(1000)).div_ceil(k) * k
+    }
+    fn snap_strain(&self) -> f64 {
+        if self.walls.is_some() {
+            5e-3
+        } else {
+            MD_SNAP_STRAIN
+        }
+    }
+    fn name(&self) -> String {
+        format!(
+            "md_N{}_phi{}_rate{:e}_strain{}",
+            self.n, self.phi, self.rate, self.strain
+        )
+    }
+    /// The spec `jamflow md --spec` reads (seed 1; samples every ~strain 1e-3).
+    fn spec(&self) -> String {
+        let mut s = format!(
+            "[system]\nn = {}\nphi = {}\nseed = 1\n[md]\nboundary = \"walls\"\nstrain_rate = {}\nsteps = {}\n\
+             [output]\nsample_every = {}\nsnapshot_every = {}\ncheckpoint_every = {}\n",
+            self.n,
+            self.phi,
+            self.rate,
+            self.steps(),
+            self.snapshot_every(),
+            self.snapshot_every(),
+            self.checkpoint_every()
+        );
+        if let Some((gap, th)) = self.walls {
+            let _ = write!(s, "[walls]\ngap = {gap}\nthickness = {th}\n");
+        }
+        s
+    }
+}
+
+/// The MD set. Sizing (measured, see the module doc): a walled step at N = 400 costs ~0.1 ms,
+/// so `--quick` (three runs, 80k steps) takes well under the 4 min budget.
+fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
+    let run = |n, phi, rate, strain| MdRun {
+        n,
+        phi,
+        rate,
+        strain,
+        walls: None,
+    };
+    if tiny {
+        let t = |phi, rate| MdRun {
+            walls: Some((10.0, 2.0)),
+            ..run(100, phi, rate, 0.5)
+        };
+        vec![t(0.9, 1e-2), t(0.9, 3e-3), t(0.85, 1e-2)]
+    } else if full {
+        let mut v = Vec::new();
+        for n in [400, 900, 1600] {
+            for rate in [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5] {
+                // strain 1 (0.5 below 1e-4: 1.6M steps at 1e-5 already)
+                v.push(run(n, 0.9, rate, if rate < 1e-4 { 0.5 } else { 1.0 }));
+            }
+        }
+        for phi in [0.85, 0.87, 0.95, 1.0] {
+            v.push(run(900, phi, 1e-4, 1.0));
+        }
+        v
+    } else {
+        vec![
+            run(400, 0.9, 1e-2, 2.0),
+            run(400, 0.9, 1e-3, 1.0),
+            run(400, 0.85, 1e-3, 1.0),
+        ]
+    }
+}
+
+/// Runs (or resumes, or leaves alone when complete) one MD run from its spec file.
+fn md_one(bin: &Path, dir: &Path, r: &MdRun) -> Result<()> {
+    let what = format!("jamflow md {}", dir.display());
+    if dir.join("checkpoint.bin").exists() {
+        return run_cmd(
+            Command::new(bin)
+                .args(["md", "--quiet", "--resume"])
+                .arg(dir),
+            &what,
+        );
+    }
+    // beside the run (not with_extension: the name holds dots)
+    let parent = dir.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent)?;
+    let spec = parent.join(format!("{}.toml", r.name()));
+    std::fs::write(&spec, r.spec())?;
+    run_cmd(
+        Command::new(bin)
+            .args(["md", "--quiet", "--force", "--spec"])
+            .arg(&spec)
+            .arg("--out")
+            .arg(dir),
+        &what,
+    )
+}
+
+/// Runs the MD set with `jobs` workers, then `jamflow chi4` on each run (strain windows from
+/// two snapshots to a third of the run, origins after strain 0.2 of start-up).
+fn md_all(bin: &Path, base: &Path, runs: &[MdRun], jobs: usize) -> Result<Vec<PathBuf>> {
+    let queue = Mutex::new(runs.iter().cloned().collect::<VecDeque<_>>());
+    let errors = Mutex::new(Vec::new());
+    let t0 = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1) {
+            s.spawn(|| loop {
+                let Some(r) = queue.lock().unwrap().pop_front() else {
+                    break;
+                };
+                let dir = base.join(r.name());
+                let t = std::time::Instant::now();
+                let res = md_one(bin, &dir, &r).and_then(|()| {
+                    let transient = (0.2 * r.strain).min(0.2);
+                    run_cmd(
+                        Command::new(bin)
+                            .arg("chi4")
+                            .arg(&dir)
+                            .args(["--source", "snapshots"])
+                            .args(["--transient", &transient.to_string()])
+                            .args(["--gamma-min", &(2.0 * r.snap_strain()).to_string()])
+                            .args(["--gamma-max", &((r.strain - transient) / 3.0).to_string()])
+                            .args(["--ngamma", "20"]),
+                        &format!("jamflow chi4 {}", dir.display()),
+                    )
+                });
+                match res {
+                    Ok(()) => eprintln!(
+                        "paper: {} done in {:.0} s (MD total {:.0} s)",
+                        r.name(),
+                        t.elapsed().as_secs_f64(),
+                        t0.elapsed().as_secs_f64()
+                    ),
+                    Err(e) => errors.lock().unwrap().push(format!("{e:#}")),
+                }
+            });
+        }
+    });
+    let e = errors.into_inner().unwrap();
+    if !e.is_empty() {
+        bail!("{} MD run(s) failed:\n{}", e.len(), e.join("\n"));
+    }
+    Ok(runs.iter().map(|r| base.join(r.name())).collect())
+}
+
+/// The report's MD section: chi_m per (N, phi, rate) and whether chi_m grows as the rate
+/// falls and levels off (the paper: it grows towards the quasistatic value).
+fn md_section(md_dirs: &[PathBuf], aqs_runs: &[PathBuf]) -> Result<String> {
+    use jamflow::figures::md::{load_md, A_MD};
+    let pts = load_md(md_dirs)?;
+    let mut t = format!(
+        "\n## MD (figures 9 and 10)\n\nWalled dissipative MD, chi4 from snapshots every \
+         strain {MD_SNAP_STRAIN:e} (the tiny mode: 5e-3), chi_m = max over gamma of chi4(gamma, a = {A_MD}).\n\n\
+         | N | phi | strain rate | gamma_m | chi_m |\n| --- | --- | --- | --- | --- |\n"
+    );
+    for p in &pts {
+        let (g, c) = p.chi_m().unwrap_or((f64::NAN, f64::NAN));
+        let _ = writeln!(
+            t,
+            "| {} | {} | {:e} | {g:.3e} | {c:.3} |",
+            p.n, p.phi, p.rate
+        );
+    }
+    // the AQS chi_m of the same N and phi: the quasistatic limit
+    let aqs_chi = |n: usize, phi: f64| -> Option<f64> {
+        aqs_runs.iter().find_map(|d| {
+            let spec = jamflow::io::spec::AqsSpec::read(&d.join("run.toml")).ok()?;
+            let r = jamflow::analysis::chi4::Chi4Result::read(&d.join("chi4.json")).ok()?;
+            (r.sums.n == n && spec.system.phi == phi)
+                .then(|| r.chi_m_at_a(A_MD).map(|c| c.1))
+                .flatten()
+        })
+    };
+    let mut scans: Vec<(usize, f64)> = Vec::new();
+    for p in &pts {
+        if !scans.contains(&(p.n, p.phi)) {
+            scans.push((p.n, p.phi));
+        }
+    }
+    t.push('\n');
+    for (n, phi) in scans {
+        // highest rate first
+        let mut s: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|p| p.n == n && p.phi == phi)
+            .filter_map(|p| p.chi_m().map(|c| (p.rate, c.1)))
+            .collect();
+        if s.len() < 2 {
+            continue;
+        }
+        s.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let grows = s.windows(2).all(|w| w[1].1 >= w[0].1);
+        let net = s[s.len() - 1].1 > s[0].1;
+        let growth = if grows {
+            "grows monotonically as the rate falls"
+        } else if net {
+            "grows overall as the rate falls (not monotonically)"
+        } else {
+            "does not grow as the rate falls"
+        };
+        let sat = if s.len() < 3 {
+            "saturation cannot be judged from two rates".to_string()
+        } else {
+            let (a, b) = (s[s.len() - 2].1, s[s.len() - 1].1);
+            let rel = (b - a).abs() / a.abs().max(1e-300);
+            if rel < 0.25 {
+                format!(
+                    "it levels off at the lowest rates (last step {:.0}%)",
+                    100.0 * rel
+                )
+            } else {
+                format!("no plateau yet (last step {:.0}%)", 100.0 * rel)
+            }
+        };
+        let q = match aqs_chi(n, phi) {
+            Some(c) => format!("; AQS chi_m at this N and phi = {c:.3}"),
+            None => String::new(),
+        };
+        let _ = writeln!(
+            t,
+            "- N = {n}, phi = {phi}: chi_m {growth} ({} rates, {:e} to {:e}); {sat}{q}.",
+            s.len(),
+            s[0].0,
+            s[s.len() - 1].0
+        );
+    }
+    Ok(t)
+}
+
 fn est(e: Option<Estimate>) -> String {
     match e {
         Some(e) if e.value.is_finite() => {
@@ -414,6 +671,14 @@ pub fn run(a: PaperArgs) -> Result<()> {
     let bin = jamflow_bin()?;
     let runs = plan(a.full, a.tiny);
     run_all(&bin, &runs_dir, &runs, a.jobs)?;
+    let t_md = std::time::Instant::now();
+    let md_runs = md_plan(a.full, a.tiny);
+    let md_dirs = md_all(&bin, &base.join("md"), &md_runs, a.jobs)?;
+    eprintln!(
+        "paper: MD part ({} runs) took {:.0} s",
+        md_runs.len(),
+        t_md.elapsed().as_secs_f64()
+    );
     let dirs = |g: Group| -> Vec<PathBuf> {
         runs.iter()
             .filter(|r| r.group == g)
@@ -468,7 +733,9 @@ pub fn run(a: PaperArgs) -> Result<()> {
             .arg("--analysis")
             .arg(&analysis)
             .arg("--out")
-            .arg(&figs),
+            .arg(&figs)
+            .arg("--md")
+            .args(&md_dirs),
         "jamflow figures",
     )?;
     let s: Scaling = serde_json::from_str(&std::fs::read_to_string(sc_dir.join("scaling.json"))?)?;
@@ -530,6 +797,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
             let _ = writeln!(md, "- {n}");
         }
     }
+    md.push_str(&md_section(&md_dirs, &main_runs)?);
     let _ = writeln!(md, "\n## Figures\n\n{figure_md}");
     jamflow::io::write_atomic(&report, md.as_bytes())?;
     eprintln!(
