@@ -75,7 +75,9 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
             "no MD run (run.toml with [md] and chi4.json) there or one level below: run `jamflow md` and `jamflow chi4` first",
         ));
     }
-    let mut groups: Vec<(usize, f64, f64, Vec<PathBuf>, Vec<Chi4Result>)> = Vec::new();
+    // (N, phi, rate, run dirs, their results)
+    type Group = (usize, f64, f64, Vec<PathBuf>, Vec<Chi4Result>);
+    let mut groups: Vec<Group> = Vec::new();
     for d in found {
         let spec = md_spec_of_run(&d).expect("found runs have an MD spec");
         let r = Chi4Result::read(&d.join(files::JSON))?;

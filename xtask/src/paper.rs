@@ -271,8 +271,9 @@ impl MdRun {
     }
 }
 
-/// The MD set. Sizing (measured, see the module doc): a walled step at N = 400 costs ~0.1 ms,
-/// so `--quick` (three runs, 80k steps) takes well under the 4 min budget.
+/// The MD set. Sizing, measured on the loaded 2-core machine: a walled step at N = 400
+/// (phi = 0.9, L_x ~ 10) costs ~35 us, so `--quick` (four runs, 455k steps) costs about 20 s
+/// of MD plus chi4, well under its 4 min budget.
 fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
     let run = |n, phi, rate, strain| MdRun {
         n,
@@ -300,10 +301,13 @@ fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         }
         v
     } else {
+        // 1e-4 too: a step costs ~35 us at N = 400, so a third rate for the saturation
+        // question adds ~12 s
         vec![
-            run(400, 0.9, 1e-2, 2.0),
-            run(400, 0.9, 1e-3, 1.0),
-            run(400, 0.85, 1e-3, 1.0),
+            run(400, 0.9, 1e-2, 3.0),
+            run(400, 0.9, 1e-3, 2.0),
+            run(400, 0.9, 1e-4, 1.0),
+            run(400, 0.85, 1e-3, 2.0),
         ]
     }
 }
