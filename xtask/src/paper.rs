@@ -42,8 +42,9 @@ pub struct PaperArgs {
     /// AQS runs at a time.
     #[arg(long, default_value_t = 2)]
     jobs: usize,
-    /// A smoke test of the whole pipeline in seconds (N = 64, coarse steps; with --quick):
-    /// its numbers mean nothing.
+    /// A smoke test of the whole pipeline in seconds (N = 64, coarse steps; N = 100 MD in a
+    /// gap of 10 d): its numbers mean nothing. With --quick, or with --full to run the tiny
+    /// set through the sweep machinery as --full does.
     #[arg(long, hide = true)]
     tiny: bool,
 }
@@ -206,6 +207,81 @@ fn run_all(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<()>
         bail!("{} run(s) failed:\n{}", e.len(), e.join("\n"));
     }
     Ok(())
+}
+
+/// The AQS runs of `--full` as sweeps (`jamflow sweep init` + `jamflow sweep run --jobs K`):
+/// one workspace per (N, steps, dgamma) under `base`, its grid the phi of those runs (seed 1,
+/// snapshots every 10 steps, a dump every 1000, as the named runs of `--quick`). A re-run
+/// resumes the pending jobs. Returns each run's job directory, in the order of `runs`.
+fn aqs_sweeps(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<Vec<PathBuf>> {
+    let mut groups: Vec<(usize, u64, f64, Vec<f64>)> = Vec::new();
+    for r in runs {
+        match groups
+            .iter_mut()
+            .find(|g| g.0 == r.n && g.1 == r.steps && g.2 == r.dgamma)
+        {
+            Some(g) => {
+                if !g.3.contains(&r.phi) {
+                    g.3.push(r.phi)
+                }
+            }
+            None => groups.push((r.n, r.steps, r.dgamma, vec![r.phi])),
+        }
+    }
+    std::fs::create_dir_all(base)?;
+    let mut found: Vec<(usize, u64, f64, f64, PathBuf)> = Vec::new();
+    for (n, steps, dgamma, phis) in &groups {
+        let name = format!("N{n}_dg{dgamma:e}_steps{steps}");
+        let ws = base.join(&name);
+        let spec = base.join(format!("{name}.toml"));
+        let phi_list = phis
+            .iter()
+            .map(|p| p.to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        std::fs::write(
+            &spec,
+            format!(
+                "[grid]\nprotocol = \"aqs\"\nn = {n}\nphi = [{phi_list}]\nseed = 1\n\
+                 [base.aqs]\nsteps = {steps}\ndgamma = {dgamma}\n\
+                 [base.output]\ndump_every = 1000\nsnapshot_every = 10\n"
+            ),
+        )?;
+        run_cmd(
+            Command::new(bin)
+                .args(["sweep", "init"])
+                .arg(&spec)
+                .arg("--workspace")
+                .arg(&ws),
+            &format!("jamflow sweep init {}", spec.display()),
+        )?;
+        let t = std::time::Instant::now();
+        run_cmd(
+            Command::new(bin).args(["sweep", "run"]).arg(&ws).args([
+                "--jobs",
+                &jobs.max(1).to_string(),
+                "--quiet",
+            ]),
+            &format!("jamflow sweep run {}", ws.display()),
+        )?;
+        eprintln!(
+            "paper: sweep {name} ({} jobs) done in {:.0} s",
+            phis.len(),
+            t.elapsed().as_secs_f64()
+        );
+        for j in jamflow::sweep::workspace::jobs(&ws)? {
+            found.push((j.point.n, *steps, *dgamma, j.point.phi, j.dir));
+        }
+    }
+    runs.iter()
+        .map(|r| {
+            found
+                .iter()
+                .find(|f| f.0 == r.n && f.1 == r.steps && f.2 == r.dgamma && f.3 == r.phi)
+                .map(|f| f.4.clone())
+                .with_context(|| format!("no sweep job for {}", r.name()))
+        })
+        .collect()
 }
 
 /// One walled MD run of the MD part (figures 9 and 10).
@@ -614,17 +690,18 @@ fn table(s: &Scaling, quick: bool, conv: &str, xi: &str) -> String {
 
 /// The strain-step study: dsigma_avg, dgamma_avg and the KS test of P(dsigma) against the
 /// dgamma = 5e-5 run.
-fn convergence(base: &Path, runs: &[RunSpec]) -> Result<String> {
-    let conv: Vec<&RunSpec> = runs
+fn convergence(run_dirs: &[PathBuf], runs: &[RunSpec]) -> Result<String> {
+    let (conv, conv_dirs): (Vec<&RunSpec>, Vec<&PathBuf>) = runs
         .iter()
-        .filter(|r| r.group == Group::Convergence)
-        .collect();
+        .zip(run_dirs)
+        .filter(|(r, _)| r.group == Group::Convergence)
+        .unzip();
     if conv.is_empty() {
         return Ok("\nStrain-step study: not part of `--quick` (it runs in `--full`).\n".into());
     }
     let mut rows = Vec::new();
-    for r in &conv {
-        let d = RunData::read(&base.join(r.name()))?;
+    for (r, dir) in conv.iter().zip(&conv_dirs) {
+        let d = RunData::read(dir)?;
         let w = steady_window(&d.strain, &d.stress, Transient::Auto);
         let seg = Segmentation::new(&d.stress, &d.energy, d.stress_drop_tol);
         let drops = seg.stress_drops(&d.stress, w.first + 1);
@@ -665,7 +742,8 @@ fn convergence(base: &Path, runs: &[RunSpec]) -> Result<String> {
 pub fn run(a: PaperArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let mode = match (a.full, a.tiny) {
-        (true, _) => "--full",
+        (true, true) => "--full --tiny (smoke test of the sweep path: numbers meaningless)",
+        (true, false) => "--full",
         (false, true) => "--quick --tiny (smoke test: numbers meaningless)",
         _ => "--quick",
     };
@@ -674,7 +752,14 @@ pub fn run(a: PaperArgs) -> Result<()> {
     std::fs::create_dir_all(&runs_dir)?;
     let bin = jamflow_bin()?;
     let runs = plan(a.full, a.tiny);
-    run_all(&bin, &runs_dir, &runs, a.jobs)?;
+    // --quick keeps its named run directories (runs/<name>); --full goes through the sweep
+    // machinery (one workspace per N, steps and dgamma under sweeps/, jobs as signac dirs)
+    let run_dirs: Vec<PathBuf> = if a.full {
+        aqs_sweeps(&bin, &base.join("sweeps"), &runs, a.jobs)?
+    } else {
+        run_all(&bin, &runs_dir, &runs, a.jobs)?;
+        runs.iter().map(|r| runs_dir.join(r.name())).collect()
+    };
     let t_md = std::time::Instant::now();
     let md_runs = md_plan(a.full, a.tiny);
     let md_dirs = md_all(&bin, &base.join("md"), &md_runs, a.jobs)?;
@@ -685,8 +770,9 @@ pub fn run(a: PaperArgs) -> Result<()> {
     );
     let dirs = |g: Group| -> Vec<PathBuf> {
         runs.iter()
-            .filter(|r| r.group == g)
-            .map(|r| runs_dir.join(r.name()))
+            .zip(&run_dirs)
+            .filter(|(r, _)| r.group == g)
+            .map(|(_, d)| d.clone())
             .collect()
     };
     let analysis = base.join("analysis");
@@ -766,7 +852,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
             let _ = writeln!(figure_md, "![{n}](figures/{n})\n");
         }
     }
-    let conv = convergence(&runs_dir, &runs)?;
+    let conv = convergence(&run_dirs, &runs)?;
     let mut md = String::new();
     let _ = writeln!(
         md,
