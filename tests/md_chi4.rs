@@ -1,7 +1,7 @@
 //! `jamflow chi4` on a tiny real walled MD run directory (as `jamflow md` writes it: MD
 //! `run.toml`, sphere `initial.data`, no events.csv): it runs, takes L = sqrt(L_x gap) of
 //! the mobile region, leaves dgamma_avg unknown, and its chi4 at one window equals a direct
-//! evaluation of paper Eqs. 6-7 from the snapshot files.
+//! evaluation of paper Eqs. 6-7 from the snapshot files; figures 9 and 10 draw from it.
 
 use assert_cmd::Command;
 use jamflow::analysis::chi4::{overlap, read_snapshot_index, read_snapshot_y, Chi4Result};
@@ -96,4 +96,23 @@ fn chi4_of_a_walled_md_run() {
     assert!(r
         .chi_m_at_a(0.01)
         .is_some_and(|(_, c)| c.is_finite() && c > 0.0));
+
+    // figures 9 and 10 from the run: its state point read from run.toml, chi_m the peak of
+    // the a = 0.01 slice, PNG and SVG written; a directory without MD runs is an error
+    use jamflow::figures::md::{draw_md, load_md};
+    let pts = load_md(std::slice::from_ref(&run)).unwrap();
+    assert_eq!(pts.len(), 1);
+    assert_eq!((pts[0].n, pts[0].phi, pts[0].rate), (100, 0.9, 1e-2));
+    assert_eq!(pts[0].chi_m(), r.chi_m_at_a(0.01));
+    let figs = d.path().join("figs");
+    let files = draw_md(&figs, &pts, &[]).unwrap();
+    assert_eq!(files.len(), 4, "{files:?}");
+    for f in &files {
+        assert!(
+            fs::metadata(f).unwrap().len() > 1000,
+            "{} is empty",
+            f.display()
+        );
+    }
+    assert!(load_md(&[figs]).is_err());
 }
