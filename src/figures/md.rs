@@ -280,7 +280,8 @@ where
 }
 
 /// Fig. 10: chi_m against the strain rate for each N at the main phi (left, log rate; the
-/// AQS chi_m of the same N, when given, as a dashed line: the quasistatic limit), and chi_m
+/// AQS chi_m of the same N and phi (label `φ = <phi>`), when given, as a dashed line: the
+/// quasistatic limit), and chi_m
 /// against phi at one rate (right, one curve per N).
 pub fn fig10<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -307,7 +308,7 @@ where
         // the quasistatic limit: AQS chi_m of the same N, across the rates drawn
         let q: Vec<f64> = aqs
             .iter()
-            .filter(|(_, r)| r.sums.n == n)
+            .filter(|(l, r)| r.sums.n == n && phi.is_some_and(|p| *l == format!("φ = {p}")))
             .filter_map(|(_, r)| r.chi_m_at_a(A_MD).map(|c| c.1))
             .collect();
         let lo = rates.iter().copied().fold(f64::INFINITY, f64::min);
@@ -362,7 +363,8 @@ where
             },
             xlabel: "packing fraction φ".into(),
             ylabel: "χm = max_γ χ4(γ, a = 0.01)".into(),
-            legend: Legend::UpperRight,
+            // chi_m rises with phi in the runs seen so far: keep the corner it leaves free
+            legend: Legend::UpperLeft,
             xrange: padded(at_rate.iter().map(|p| p.phi), false),
             ..Default::default()
         },
@@ -372,8 +374,9 @@ where
 }
 
 /// Draws figures 9 and 10 into `out` (`fig9_md_chi4`, `fig10_md_chi_m`, PNG and SVG) from the
-/// MD points `md` and the quasistatic results `aqs` (label, chi4; may be empty). Nothing is
-/// drawn without MD points. Returns the files written.
+/// MD points `md` and the quasistatic results `aqs` (label, chi4; may be empty; a label
+/// `φ = <phi>` equal to the MD rate scan's phi marks figure 10's quasistatic limit of that
+/// N). Nothing is drawn without MD points. Returns the files written.
 pub fn draw_md(out: &Path, md: &[MdPoint], aqs: &[(String, Chi4Result)]) -> Result<Vec<PathBuf>> {
     if md.is_empty() {
         return Ok(Vec::new());

@@ -42,7 +42,7 @@ pub struct PaperArgs {
     /// AQS runs at a time.
     #[arg(long, default_value_t = 2)]
     jobs: usize,
-    /// A smoke test of the whole pipeline in seconds (N = 64, coarse steps; N = 100 MD in a
+    /// A smoke test of the whole pipeline in seconds (N = 64, coarse steps; N = 64 MD in a
     /// gap of 10 d): its numbers mean nothing. With --quick, or with --full to run the tiny
     /// set through the sweep machinery as --full does.
     #[arg(long, hide = true)]
@@ -361,7 +361,7 @@ fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
     if tiny {
         let t = |phi, rate| MdRun {
             walls: Some((10.0, 2.0)),
-            ..run(100, phi, rate, 0.5)
+            ..run(64, phi, rate, 0.5)
         };
         vec![t(0.9, 1e-2), t(0.9, 3e-3), t(0.85, 1e-2)]
     } else if full {
