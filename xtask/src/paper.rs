@@ -42,8 +42,9 @@ pub struct PaperArgs {
     /// AQS runs at a time.
     #[arg(long, default_value_t = 2)]
     jobs: usize,
-    /// A smoke test of the whole pipeline in seconds (N = 64, coarse steps; with --quick):
-    /// its numbers mean nothing.
+    /// A smoke test of the whole pipeline in seconds (N = 64, coarse steps; N = 64 MD in a
+    /// gap of 10 d): its numbers mean nothing. With --quick, or with --full to run the tiny
+    /// set through the sweep machinery as --full does.
     #[arg(long, hide = true)]
     tiny: bool,
 }
@@ -208,6 +209,342 @@ fn run_all(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<()>
     Ok(())
 }
 
+/// The AQS runs of `--full` as sweeps (`jamflow sweep init` + `jamflow sweep run --jobs K`):
+/// one workspace per (N, steps, dgamma) under `base`, its grid the phi of those runs (seed 1,
+/// snapshots every 10 steps, a dump every 1000, as the named runs of `--quick`). A re-run
+/// resumes the pending jobs. Returns each run's job directory, in the order of `runs`.
+fn aqs_sweeps(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<Vec<PathBuf>> {
+    let mut groups: Vec<(usize, u64, f64, Vec<f64>)> = Vec::new();
+    for r in runs {
+        match groups
+            .iter_mut()
+            .find(|g| g.0 == r.n && g.1 == r.steps && g.2 == r.dgamma)
+        {
+            Some(g) => {
+                if !g.3.contains(&r.phi) {
+                    g.3.push(r.phi)
+                }
+            }
+            None => groups.push((r.n, r.steps, r.dgamma, vec![r.phi])),
+        }
+    }
+    std::fs::create_dir_all(base)?;
+    let mut found: Vec<(usize, u64, f64, f64, PathBuf)> = Vec::new();
+    for (n, steps, dgamma, phis) in &groups {
+        let name = format!("N{n}_dg{dgamma:e}_steps{steps}");
+        let ws = base.join(&name);
+        let spec = base.join(format!("{name}.toml"));
+        let phi_list = phis
+            .iter()
+            .map(|p| p.to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        std::fs::write(
+            &spec,
+            format!(
+                "[grid]\nprotocol = \"aqs\"\nn = {n}\nphi = [{phi_list}]\nseed = 1\n\
+                 [base.aqs]\nsteps = {steps}\ndgamma = {dgamma}\n\
+                 [base.output]\ndump_every = 1000\nsnapshot_every = 10\n"
+            ),
+        )?;
+        run_cmd(
+            Command::new(bin)
+                .args(["sweep", "init"])
+                .arg(&spec)
+                .arg("--workspace")
+                .arg(&ws),
+            &format!("jamflow sweep init {}", spec.display()),
+        )?;
+        let t = std::time::Instant::now();
+        run_cmd(
+            Command::new(bin).args(["sweep", "run"]).arg(&ws).args([
+                "--jobs",
+                &jobs.max(1).to_string(),
+                "--quiet",
+            ]),
+            &format!("jamflow sweep run {}", ws.display()),
+        )?;
+        eprintln!(
+            "paper: sweep {name} ({} jobs) done in {:.0} s",
+            phis.len(),
+            t.elapsed().as_secs_f64()
+        );
+        for j in jamflow::sweep::workspace::jobs(&ws)? {
+            found.push((j.point.n, *steps, *dgamma, j.point.phi, j.dir));
+        }
+    }
+    runs.iter()
+        .map(|r| {
+            found
+                .iter()
+                .find(|f| f.0 == r.n && f.1 == r.steps && f.2 == r.dgamma && f.3 == r.phi)
+                .map(|f| f.4.clone())
+                .with_context(|| format!("no sweep job for {}", r.name()))
+        })
+        .collect()
+}
+
+/// One walled MD run of the MD part (figures 9 and 10).
+#[derive(Clone, Debug)]
+struct MdRun {
+    n: usize,
+    phi: f64,
+    rate: f64,
+    /// Total strain gamma_dot t.
+    strain: f64,
+    /// Wall gap and thickness in d (None: the paper's 52.8 and 4.2).
+    walls: Option<(f64, f64)>,
+}
+
+/// The default MD timestep t_c / 50 = (pi/2) sqrt(m/k) / 50 at m = k = 1 (README).
+const MD_DT: f64 = std::f64::consts::PI / 100.0;
+
+/// Snapshot spacing of MD runs in strain: windows from 2e-3 up (chi4 grid below).
+const MD_SNAP_STRAIN: f64 = 1e-3;
+
+impl MdRun {
+    fn steps(&self) -> u64 {
+        (self.strain / (self.rate * MD_DT)).round() as u64
+    }
+    fn snapshot_every(&self) -> u64 {
+        ((self.snap_strain() / (self.rate * MD_DT)).round() as u64).max(1)
+    }
+    /// About a tenth of the run, at least 1000 steps, a multiple of the sample interval.
+    fn checkpoint_every(&self) -> u64 {
+        let k = self.snapshot_every();
+        ((self.steps() / 10).max(1000)).div_ceil(k) * k
+    }
+    fn snap_strain(&self) -> f64 {
+        if self.walls.is_some() {
+            5e-3
+        } else {
+            MD_SNAP_STRAIN
+        }
+    }
+    fn name(&self) -> String {
+        format!(
+            "md_N{}_phi{}_rate{:e}_strain{}",
+            self.n, self.phi, self.rate, self.strain
+        )
+    }
+    /// The spec `jamflow md --spec` reads (seed 1; samples every ~strain 1e-3).
+    fn spec(&self) -> String {
+        let mut s = format!(
+            "[system]\nn = {}\nphi = {}\nseed = 1\n[md]\nboundary = \"walls\"\nstrain_rate = {}\nsteps = {}\n\
+             [output]\nsample_every = {}\nsnapshot_every = {}\ncheckpoint_every = {}\n",
+            self.n,
+            self.phi,
+            self.rate,
+            self.steps(),
+            self.snapshot_every(),
+            self.snapshot_every(),
+            self.checkpoint_every()
+        );
+        if let Some((gap, th)) = self.walls {
+            let _ = write!(s, "[walls]\ngap = {gap}\nthickness = {th}\n");
+        }
+        s
+    }
+}
+
+/// The MD set. Sizing, measured on the loaded 2-core machine: a walled step at N = 400
+/// (phi = 0.9, L_x ~ 10) costs ~35 us, so `--quick` (four runs, 455k steps) costs about 20 s
+/// of MD plus chi4, well under its 4 min budget.
+fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
+    let run = |n, phi, rate, strain| MdRun {
+        n,
+        phi,
+        rate,
+        strain,
+        walls: None,
+    };
+    if tiny {
+        let t = |phi, rate| MdRun {
+            walls: Some((10.0, 2.0)),
+            ..run(64, phi, rate, 0.5)
+        };
+        vec![t(0.9, 1e-2), t(0.9, 3e-3), t(0.85, 1e-2)]
+    } else if full {
+        let mut v = Vec::new();
+        for n in [400, 900, 1600] {
+            for rate in [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5] {
+                // strain 1 (0.5 below 1e-4: 1.6M steps at 1e-5 already)
+                v.push(run(n, 0.9, rate, if rate < 1e-4 { 0.5 } else { 1.0 }));
+            }
+        }
+        for phi in [0.85, 0.87, 0.95, 1.0] {
+            v.push(run(900, phi, 1e-4, 1.0));
+        }
+        v
+    } else {
+        // 1e-4 too: a step costs ~35 us at N = 400, so a third rate for the saturation
+        // question adds ~12 s
+        vec![
+            run(400, 0.9, 1e-2, 3.0),
+            run(400, 0.9, 1e-3, 2.0),
+            run(400, 0.9, 1e-4, 1.0),
+            run(400, 0.85, 1e-3, 2.0),
+        ]
+    }
+}
+
+/// Runs (or resumes, or leaves alone when complete) one MD run from its spec file.
+fn md_one(bin: &Path, dir: &Path, r: &MdRun) -> Result<()> {
+    let what = format!("jamflow md {}", dir.display());
+    if dir.join("checkpoint.bin").exists() {
+        return run_cmd(
+            Command::new(bin)
+                .args(["md", "--quiet", "--resume"])
+                .arg(dir),
+            &what,
+        );
+    }
+    // beside the run (not with_extension: the name holds dots)
+    let parent = dir.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent)?;
+    let spec = parent.join(format!("{}.toml", r.name()));
+    std::fs::write(&spec, r.spec())?;
+    run_cmd(
+        Command::new(bin)
+            .args(["md", "--quiet", "--force", "--spec"])
+            .arg(&spec)
+            .arg("--out")
+            .arg(dir),
+        &what,
+    )
+}
+
+/// Runs the MD set with `jobs` workers, then `jamflow chi4` on each run (strain windows from
+/// two snapshots to a third of the run, origins after strain 0.2 of start-up).
+fn md_all(bin: &Path, base: &Path, runs: &[MdRun], jobs: usize) -> Result<Vec<PathBuf>> {
+    let queue = Mutex::new(runs.iter().cloned().collect::<VecDeque<_>>());
+    let errors = Mutex::new(Vec::new());
+    let t0 = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1) {
+            s.spawn(|| loop {
+                let Some(r) = queue.lock().unwrap().pop_front() else {
+                    break;
+                };
+                let dir = base.join(r.name());
+                let t = std::time::Instant::now();
+                let res = md_one(bin, &dir, &r).and_then(|()| {
+                    let transient = (0.2 * r.strain).min(0.2);
+                    run_cmd(
+                        Command::new(bin)
+                            .arg("chi4")
+                            .arg(&dir)
+                            .args(["--source", "snapshots"])
+                            .args(["--transient", &transient.to_string()])
+                            .args(["--gamma-min", &(2.0 * r.snap_strain()).to_string()])
+                            .args(["--gamma-max", &((r.strain - transient) / 3.0).to_string()])
+                            .args(["--ngamma", "20"]),
+                        &format!("jamflow chi4 {}", dir.display()),
+                    )
+                });
+                match res {
+                    Ok(()) => eprintln!(
+                        "paper: {} done in {:.0} s (MD total {:.0} s)",
+                        r.name(),
+                        t.elapsed().as_secs_f64(),
+                        t0.elapsed().as_secs_f64()
+                    ),
+                    Err(e) => errors.lock().unwrap().push(format!("{e:#}")),
+                }
+            });
+        }
+    });
+    let e = errors.into_inner().unwrap();
+    if !e.is_empty() {
+        bail!("{} MD run(s) failed:\n{}", e.len(), e.join("\n"));
+    }
+    Ok(runs.iter().map(|r| base.join(r.name())).collect())
+}
+
+/// The report's MD section: chi_m per (N, phi, rate) and whether chi_m grows as the rate
+/// falls and levels off (the paper: it grows towards the quasistatic value).
+fn md_section(md_dirs: &[PathBuf], aqs_runs: &[PathBuf]) -> Result<String> {
+    use jamflow::figures::md::{load_md, A_MD};
+    let pts = load_md(md_dirs)?;
+    let mut t = format!(
+        "\n## MD (figures 9 and 10)\n\nWalled dissipative MD, chi4 from snapshots every \
+         strain {MD_SNAP_STRAIN:e} (the tiny mode: 5e-3), chi_m = max over gamma of chi4(gamma, a = {A_MD}).\n\n\
+         | N | phi | strain rate | gamma_m | chi_m |\n| --- | --- | --- | --- | --- |\n"
+    );
+    for p in &pts {
+        let (g, c) = p.chi_m().unwrap_or((f64::NAN, f64::NAN));
+        let _ = writeln!(
+            t,
+            "| {} | {} | {:e} | {g:.3e} | {c:.3} |",
+            p.n, p.phi, p.rate
+        );
+    }
+    // the AQS chi_m of the same N and phi: the quasistatic limit
+    let aqs_chi = |n: usize, phi: f64| -> Option<f64> {
+        aqs_runs.iter().find_map(|d| {
+            let spec = jamflow::io::spec::AqsSpec::read(&d.join("run.toml")).ok()?;
+            let r = jamflow::analysis::chi4::Chi4Result::read(&d.join("chi4.json")).ok()?;
+            (r.sums.n == n && spec.system.phi == phi)
+                .then(|| r.chi_m_at_a(A_MD).map(|c| c.1))
+                .flatten()
+        })
+    };
+    let mut scans: Vec<(usize, f64)> = Vec::new();
+    for p in &pts {
+        if !scans.contains(&(p.n, p.phi)) {
+            scans.push((p.n, p.phi));
+        }
+    }
+    t.push('\n');
+    for (n, phi) in scans {
+        // highest rate first
+        let mut s: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|p| p.n == n && p.phi == phi)
+            .filter_map(|p| p.chi_m().map(|c| (p.rate, c.1)))
+            .collect();
+        if s.len() < 2 {
+            continue;
+        }
+        s.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let grows = s.windows(2).all(|w| w[1].1 >= w[0].1);
+        let net = s[s.len() - 1].1 > s[0].1;
+        let growth = if grows {
+            "grows monotonically as the rate falls"
+        } else if net {
+            "grows overall as the rate falls (not monotonically)"
+        } else {
+            "does not grow as the rate falls"
+        };
+        let sat = if s.len() < 3 {
+            "saturation cannot be judged from two rates".to_string()
+        } else {
+            let (a, b) = (s[s.len() - 2].1, s[s.len() - 1].1);
+            let rel = (b - a).abs() / a.abs().max(1e-300);
+            if rel < 0.25 {
+                format!(
+                    "it levels off at the lowest rates (last step {:.0}%)",
+                    100.0 * rel
+                )
+            } else {
+                format!("no plateau yet (last step {:.0}%)", 100.0 * rel)
+            }
+        };
+        let q = match aqs_chi(n, phi) {
+            Some(c) => format!("; AQS chi_m at this N and phi = {c:.3}"),
+            None => String::new(),
+        };
+        let _ = writeln!(
+            t,
+            "- N = {n}, phi = {phi}: chi_m {growth} ({} rates, {:e} to {:e}); {sat}{q}.",
+            s.len(),
+            s[0].0,
+            s[s.len() - 1].0
+        );
+    }
+    Ok(t)
+}
+
 fn est(e: Option<Estimate>) -> String {
     match e {
         Some(e) if e.value.is_finite() => {
@@ -353,17 +690,18 @@ fn table(s: &Scaling, quick: bool, conv: &str, xi: &str) -> String {
 
 /// The strain-step study: dsigma_avg, dgamma_avg and the KS test of P(dsigma) against the
 /// dgamma = 5e-5 run.
-fn convergence(base: &Path, runs: &[RunSpec]) -> Result<String> {
-    let conv: Vec<&RunSpec> = runs
+fn convergence(run_dirs: &[PathBuf], runs: &[RunSpec]) -> Result<String> {
+    let (conv, conv_dirs): (Vec<&RunSpec>, Vec<&PathBuf>) = runs
         .iter()
-        .filter(|r| r.group == Group::Convergence)
-        .collect();
+        .zip(run_dirs)
+        .filter(|(r, _)| r.group == Group::Convergence)
+        .unzip();
     if conv.is_empty() {
         return Ok("\nStrain-step study: not part of `--quick` (it runs in `--full`).\n".into());
     }
     let mut rows = Vec::new();
-    for r in &conv {
-        let d = RunData::read(&base.join(r.name()))?;
+    for (r, dir) in conv.iter().zip(&conv_dirs) {
+        let d = RunData::read(dir)?;
         let w = steady_window(&d.strain, &d.stress, Transient::Auto);
         let seg = Segmentation::new(&d.stress, &d.energy, d.stress_drop_tol);
         let drops = seg.stress_drops(&d.stress, w.first + 1);
@@ -404,7 +742,8 @@ fn convergence(base: &Path, runs: &[RunSpec]) -> Result<String> {
 pub fn run(a: PaperArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let mode = match (a.full, a.tiny) {
-        (true, _) => "--full",
+        (true, true) => "--full --tiny (smoke test of the sweep path: numbers meaningless)",
+        (true, false) => "--full",
         (false, true) => "--quick --tiny (smoke test: numbers meaningless)",
         _ => "--quick",
     };
@@ -413,11 +752,27 @@ pub fn run(a: PaperArgs) -> Result<()> {
     std::fs::create_dir_all(&runs_dir)?;
     let bin = jamflow_bin()?;
     let runs = plan(a.full, a.tiny);
-    run_all(&bin, &runs_dir, &runs, a.jobs)?;
+    // --quick keeps its named run directories (runs/<name>); --full goes through the sweep
+    // machinery (one workspace per N, steps and dgamma under sweeps/, jobs as signac dirs)
+    let run_dirs: Vec<PathBuf> = if a.full {
+        aqs_sweeps(&bin, &base.join("sweeps"), &runs, a.jobs)?
+    } else {
+        run_all(&bin, &runs_dir, &runs, a.jobs)?;
+        runs.iter().map(|r| runs_dir.join(r.name())).collect()
+    };
+    let t_md = std::time::Instant::now();
+    let md_runs = md_plan(a.full, a.tiny);
+    let md_dirs = md_all(&bin, &base.join("md"), &md_runs, a.jobs)?;
+    eprintln!(
+        "paper: MD part ({} runs) took {:.0} s",
+        md_runs.len(),
+        t_md.elapsed().as_secs_f64()
+    );
     let dirs = |g: Group| -> Vec<PathBuf> {
         runs.iter()
-            .filter(|r| r.group == g)
-            .map(|r| runs_dir.join(r.name()))
+            .zip(&run_dirs)
+            .filter(|(r, _)| r.group == g)
+            .map(|(_, d)| d.clone())
             .collect()
     };
     let analysis = base.join("analysis");
@@ -468,7 +823,9 @@ pub fn run(a: PaperArgs) -> Result<()> {
             .arg("--analysis")
             .arg(&analysis)
             .arg("--out")
-            .arg(&figs),
+            .arg(&figs)
+            .arg("--md")
+            .args(&md_dirs),
         "jamflow figures",
     )?;
     let s: Scaling = serde_json::from_str(&std::fs::read_to_string(sc_dir.join("scaling.json"))?)?;
@@ -495,7 +852,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
             let _ = writeln!(figure_md, "![{n}](figures/{n})\n");
         }
     }
-    let conv = convergence(&runs_dir, &runs)?;
+    let conv = convergence(&run_dirs, &runs)?;
     let mut md = String::new();
     let _ = writeln!(
         md,
@@ -530,6 +887,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
             let _ = writeln!(md, "- {n}");
         }
     }
+    md.push_str(&md_section(&md_dirs, &main_runs)?);
     let _ = writeln!(md, "\n## Figures\n\n{figure_md}");
     jamflow::io::write_atomic(&report, md.as_bytes())?;
     eprintln!(
