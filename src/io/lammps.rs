@@ -942,9 +942,9 @@ mod tests {
         assert_eq!(l[0], crate::protocol::aqs::OBSERVABLES_HEADER);
         assert_eq!(
             l[2],
-            "1,5e-5,1.1,0.1,0.003,0.1,0.1,100,3.125,3.125,0,10,20,1e-13,1"
+            "1,5e-5,1.1,0.1,0.003,0.1,0.1,100,3.125,3.125,0,10,20,1e-13,1,NaN,NaN,NaN"
         );
-        assert!(l[3].ends_with(",2e-12,0"), "{}", l[3]);
+        assert!(l[3].ends_with(",2e-12,0,NaN,NaN,NaN"), "{}", l[3]);
         let ev = std::fs::read_to_string(d.path().join("events.csv")).unwrap();
         assert_eq!(
             ev.lines().nth(1),
