@@ -442,15 +442,7 @@ fn aqs(a: AqsArgs) -> anyhow::Result<()> {
         Some(p) => AqsSpec::read(p)?,
         None => AqsSpec::default(),
     };
-    if let Some(c) = a.config {
-        spec.config = Some(c);
-    }
-    // run.toml must work from any directory: record the data file's absolute path
-    if let Some(c) = &spec.config {
-        if let Ok(abs) = std::path::absolute(c) {
-            spec.config = Some(abs);
-        }
-    }
+    set_config(&mut spec.config, a.config);
     let sys = &mut spec.system;
     a.n.inspect(|&v| sys.n = v);
     a.phi.inspect(|&v| sys.phi = v);
@@ -760,15 +752,7 @@ fn md(a: MdArgs) -> anyhow::Result<()> {
         Some(p) => jamflow::io::spec::MdSpec::read(p)?,
         None => jamflow::io::spec::MdSpec::default(),
     };
-    if let Some(c) = a.config {
-        spec.config = Some(c);
-    }
-    // run.toml must work from any directory: record the data file's absolute path
-    if let Some(c) = &spec.config {
-        if let Ok(abs) = std::path::absolute(c) {
-            spec.config = Some(abs);
-        }
-    }
+    set_config(&mut spec.config, a.config);
     let sys = &mut spec.system;
     a.n.inspect(|&v| sys.n = v);
     a.phi.inspect(|&v| sys.phi = v);
@@ -869,4 +853,15 @@ fn figures(a: FiguresArgs) -> anyhow::Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// `--config` overrides the spec's data file; run.toml must work from any directory, so the
+/// data file's absolute path is recorded.
+fn set_config(config: &mut Option<PathBuf>, flag: Option<PathBuf>) {
+    if flag.is_some() {
+        *config = flag;
+    }
+    if let Some(abs) = config.as_ref().and_then(|c| std::path::absolute(c).ok()) {
+        *config = Some(abs);
+    }
 }
