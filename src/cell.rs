@@ -23,6 +23,13 @@ pub struct Cell {
     pub tilt: f64,
 }
 
+/// Non-affine displacement u = r_after - r_before - dgamma y_before x_hat of a disc over a
+/// simple-shear strain step dgamma along x, from unwrapped positions, in d.
+#[inline]
+pub fn nonaffine_displacement(before: Vec2, after: Vec2, dgamma: f64) -> Vec2 {
+    Vec2::new(after.x - before.x - dgamma * before.y, after.y - before.y)
+}
+
 impl Cell {
     /// A box of lengths `lx` x `ly` and tilt strain `tilt`.
     pub fn new(lx: f64, ly: f64, tilt: f64) -> Result<Cell, Error> {

@@ -21,14 +21,17 @@ pub mod analysis;
 pub mod cell;
 pub mod contacts;
 pub mod error;
+#[cfg(feature = "cli")]
 pub mod figures;
 pub mod force;
 pub mod hessian;
 pub mod io;
 pub mod minimize;
 pub mod neighbor;
+pub mod observables;
 pub mod potential;
 pub mod protocol;
+pub mod run;
 pub mod state;
 pub mod sweep;
 pub mod system;

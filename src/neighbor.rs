@@ -84,7 +84,7 @@ impl Neighbors {
         let dg = state.strain - self.reference_strain;
         let mut dmax2: f64 = 0.0;
         for (p, r) in state.pos.iter().zip(&self.reference) {
-            let d = Vec2::new(p.x - r.x - dg * r.y, p.y - r.y);
+            let d = crate::cell::nonaffine_displacement(*r, *p, dg);
             dmax2 = dmax2.max(d.norm2());
         }
         2.0 * dmax2.sqrt() + dg.abs() * (MAX_CONTACT + self.skin) >= self.skin

@@ -44,6 +44,9 @@ impl Species {
 /// Largest contact distance of the mixture, 2 * 0.7 d.
 pub const MAX_CONTACT: f64 = 1.4;
 
+/// Mean disc area pi (r_s^2 + r_l^2) / 2 of the 50:50 mixture, in d^2.
+pub const MEAN_DISC_AREA: f64 = std::f64::consts::PI * (0.25 + 0.49) / 2.0;
+
 /// Total disc area sum_i pi r_i^2 of N/2 small and N/2 large discs.
 pub fn disc_area(n: usize) -> f64 {
     let half = (n / 2) as f64;

@@ -1,10 +1,8 @@
-//! Analysis of AQS runs: elastic branches and plastic events, and the statistics with honest
-//! error bars that the paper's quantities need. Pure functions of recorded series; nothing
-//! here touches the engine.
+//! Analysis of run directories: elastic branches and plastic events, the statistics with
+//! honest error bars that the paper's quantities need, scaling fits and chi4. Runs are read
+//! through the run layer ([`crate::run`]); nothing here reaches back into the engine.
 
-pub mod branches;
 pub mod chi4;
-pub mod d2min;
 pub mod distribution;
 pub mod fit;
 pub mod rundata;

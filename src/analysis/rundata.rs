@@ -3,8 +3,8 @@
 //! `events.csv`, `run.toml` and the starting minimum for N, phi and L.
 
 use crate::error::{Error, Result};
-use crate::io::spec::AqsSpec;
-use crate::protocol::aqs::files;
+use crate::run::spec::AqsSpec;
+use crate::run::layout as files;
 use std::path::{Path, PathBuf};
 
 /// The recorded series of one AQS run, one entry per minimum (index 0: the starting minimum).
@@ -134,7 +134,7 @@ impl RunData {
             Ok(st) => (st.len(), st.packing_fraction(), st.cell.lx),
             Err(_) => {
                 let s = &spec.system;
-                let area: f64 = s.n as f64 / 2.0 * std::f64::consts::PI * (0.25 + 0.49);
+                let area = crate::state::disc_area(s.n);
                 (s.n, s.phi, (area / s.phi).sqrt())
             }
         };

@@ -2,7 +2,7 @@
 //! "Quasistatic simulations", figs. 1-6), every mean with a blocked standard error, written as
 //! `analysis.json` plus histogram tables.
 
-use crate::analysis::branches::Segmentation;
+use crate::observables::events::Segmentation;
 use crate::analysis::distribution::{Binning, Estimate, Histogram, Moments};
 use crate::analysis::fit::{fit_cutoff_power_law, CutoffPowerLawFit};
 use crate::analysis::rundata::RunData;
@@ -493,10 +493,10 @@ pub fn read_table(dir: &Path, a: &Analysis, name: &str) -> Option<Histogram> {
 /// Reads, analyzes and writes one run; `out` None writes into the run directory.
 pub fn analyze_run(dir: &Path, out: Option<&Path>, params: &AnalysisParams) -> Result<Analysis> {
     // a LAMMPS job made by `jamflow export-lammps`: convert its aqs.csv first
-    if dir.join(crate::io::lammps::export_files::CSV).exists()
-        && !dir.join(crate::protocol::aqs::files::OBSERVABLES).exists()
+    if dir.join(crate::run::layout::lammps_job::CSV).exists()
+        && !dir.join(crate::run::layout::OBSERVABLES).exists()
     {
-        crate::io::lammps::import_lammps_run(dir)?;
+        crate::run::lammps::import_lammps_run(dir)?;
     }
     let data = RunData::read(dir)?;
     let (a, t) = analyze(&data, params)?;

@@ -6,7 +6,8 @@
 
 use super::panel::{color, draw, DrawResult, Legend, Panel, Series, Style};
 use super::{save, WIDE};
-use crate::analysis::chi4::{files, md_spec_of_run, Chi4Result};
+use crate::observables::chi4::Chi4Result;
+use crate::run::chi4::md_spec_of_run;
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -43,7 +44,7 @@ impl MdPoint {
 /// The MD run directories under `dirs`: each dir with an MD `run.toml` and a chi4.json,
 /// else its immediate subdirectories that have both (sorted).
 pub fn find_md_runs(dirs: &[PathBuf]) -> Vec<PathBuf> {
-    let is_run = |d: &Path| d.join(files::JSON).exists() && md_spec_of_run(d).is_some();
+    let is_run = |d: &Path| d.join(crate::run::layout::CHI4_JSON).exists() && md_spec_of_run(d).is_some();
     let mut out = Vec::new();
     for d in dirs {
         if is_run(d) {
@@ -80,7 +81,7 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
     let mut groups: Vec<Group> = Vec::new();
     for d in found {
         let spec = md_spec_of_run(&d).expect("found runs have an MD spec");
-        let r = Chi4Result::read(&d.join(files::JSON))?;
+        let r = crate::run::chi4::read(&d.join(crate::run::layout::CHI4_JSON))?;
         let (n, phi, rate) = (r.sums.n, spec.system.phi, spec.md.strain_rate);
         match groups
             .iter_mut()

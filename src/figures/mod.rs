@@ -139,21 +139,21 @@ pub fn draw_all_with_md(d: &FigureData, out: &Path, md_dirs: &[PathBuf]) -> Resu
         if p.exists() {
             // the packing fraction of the box, to the digits of a state point
             let label = format!("φ = {}", (a.run.phi * 1e4).round() / 1e4);
-            with_chi4.push((label, crate::analysis::chi4::Chi4Result::read(&p)?));
+            with_chi4.push((label, crate::run::chi4::read(&p)?));
         }
     }
     files.extend(chi4::draw_grouped(out, None, &with_chi4)?);
     if !md_dirs.is_empty() {
         let points = md::load_md(md_dirs)?;
         // phi to 4 decimals: analyses carry float noise (0.8599999999999997)
-        let aqs: Vec<(String, crate::analysis::chi4::Chi4Result)> = d
+        let aqs: Vec<(String, crate::observables::chi4::Chi4Result)> = d
             .runs
             .iter()
             .filter_map(|(_, a)| {
                 let p = a.run.dir.join("chi4.json");
                 let phi = (a.run.phi * 1e4).round() / 1e4;
                 p.exists().then(|| {
-                    crate::analysis::chi4::Chi4Result::read(&p).map(|r| (format!("φ = {phi}"), r))
+                    crate::run::chi4::read(&p).map(|r| (format!("φ = {phi}"), r))
                 })
             })
             .collect::<Result<_>>()?;
@@ -165,9 +165,9 @@ pub fn draw_all_with_md(d: &FigureData, out: &Path, md_dirs: &[PathBuf]) -> Resu
 /// The AQS chi4 results merged per (label, N), sorted by N then label (figure 9's right
 /// panel and figure 10's quasistatic limit).
 fn aqs_groups(
-    runs: &[(String, crate::analysis::chi4::Chi4Result)],
-) -> Result<Vec<(String, crate::analysis::chi4::Chi4Result)>> {
-    let mut groups: Vec<(String, usize, Vec<crate::analysis::chi4::Chi4Result>)> = Vec::new();
+    runs: &[(String, crate::observables::chi4::Chi4Result)],
+) -> Result<Vec<(String, crate::observables::chi4::Chi4Result)>> {
+    let mut groups: Vec<(String, usize, Vec<crate::observables::chi4::Chi4Result>)> = Vec::new();
     for (l, r) in runs {
         match groups.iter_mut().find(|g| &g.0 == l && g.1 == r.sums.n) {
             Some(g) => g.2.push(r.clone()),
@@ -177,6 +177,6 @@ fn aqs_groups(
     groups.sort_by(|a, b| a.1.cmp(&b.1).then(a.0.cmp(&b.0)));
     groups
         .into_iter()
-        .map(|(l, _, rs)| Ok((l, crate::analysis::chi4::Chi4Result::merge(&rs)?)))
+        .map(|(l, _, rs)| Ok((l, crate::observables::chi4::Chi4Result::merge(&rs)?)))
         .collect()
 }

@@ -1,9 +1,10 @@
-//! Files: LAMMPS data and dump files, run specs, checkpoints, tables and snapshots.
+//! File formats only: LAMMPS data and dump files, NPY arrays, checkpoint bytes, append-only
+//! tables, and atomic writes. Nothing here knows what a run is.
 
+pub mod append;
 pub mod checkpoint;
 pub mod lammps;
-pub mod rundir;
-pub mod spec;
+pub mod npy;
 
 use crate::error::{Error, Result};
 use std::io::Write;
@@ -18,6 +19,21 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     f.sync_all().map_err(|e| Error::io(&tmp, e))?;
     drop(f);
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// Reads a text file; a file that is not UTF-8 text (a binary file given by mistake) is a
+/// parse error naming the file and the line of the first bad byte.
+pub fn read_text(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = 1 + e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count();
+        Error::Parse {
+            path: path.to_path_buf(),
+            line,
+            msg: format!("not a text file (byte {at} is not UTF-8)"),
+        }
+    })
 }
 
 /// Formats a float with the shortest text that reads back to the same bits: plain for
@@ -37,73 +53,15 @@ fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Progress of a long run: an indicatif bar (steps/s, ETA) on a terminal, else a log line
-/// on stderr every tenth of the run.
-#[derive(Debug)]
-pub struct Progress {
-    bar: Option<indicatif::ProgressBar>,
-    total: u64,
-    next_log: u64,
-    start: std::time::Instant,
-}
-
-impl Progress {
-    /// A progress report over `total` steps, starting at `done`; `quiet` silences it.
-    pub fn new(total: u64, done: u64, quiet: bool) -> Progress {
-        use std::io::IsTerminal;
-        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
-            let b = indicatif::ProgressBar::new(total);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}",
-                )
-                .expect("valid template"),
-            );
-            b.set_position(done);
-            b
-        });
-        Progress {
-            bar,
-            total,
-            next_log: if quiet {
-                u64::MAX
-            } else {
-                done + total.div_ceil(10).max(1)
-            },
-            start: std::time::Instant::now(),
+/// Removes temporary files that a killed atomic write left in `dir` (`*.<pid>.tmp`).
+pub fn remove_stale_temps(dir: &Path) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    for e in entries.flatten() {
+        if e.file_name().to_string_lossy().ends_with(".tmp") {
+            std::fs::remove_file(e.path()).map_err(|err| Error::io(e.path(), err))?;
         }
     }
-
-    /// Reports that `done` steps are complete, with a short status message.
-    pub fn set(&mut self, done: u64, msg: impl FnOnce() -> String) {
-        if let Some(b) = &self.bar {
-            b.set_position(done);
-            if done.is_multiple_of(16) {
-                b.set_message(msg());
-            }
-        } else if done >= self.next_log {
-            eprintln!(
-                "step {done}/{} ({:.0} s) {}",
-                self.total,
-                self.start.elapsed().as_secs_f64(),
-                msg()
-            );
-            self.next_log = done + self.total.div_ceil(10).max(1);
-        }
-    }
-
-    /// Prints a warning line without breaking the bar.
-    pub fn warn(&self, msg: &str) {
-        match &self.bar {
-            Some(b) => b.println(format!("warning: {msg}")),
-            None => eprintln!("warning: {msg}"),
-        }
-    }
-
-    /// Removes the bar.
-    pub fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-    }
+    Ok(())
 }

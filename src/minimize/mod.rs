@@ -14,7 +14,8 @@ use crate::system::System;
 use serde::{Deserialize, Serialize};
 
 /// Which minimizer to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum MinimizerKind {
     /// Nonlinear conjugate gradient (Polak-Ribiere+, secant line search on F . h).

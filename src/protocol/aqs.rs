@@ -1,26 +1,16 @@
-//! Athermal quasistatic shear: affine step, minimize, sample; a plain loop that writes a run
-//! directory, checkpoints, and resumes to the same bits.
+//! Athermal quasistatic shear as a stepper: affine step, minimize, sample, detect an event.
+//! It touches no files; [`crate::run::aqs`] drives it in a run directory.
 
-use crate::analysis::chi4::{dgamma_avg_of_run, Chi4Accumulator, Chi4Source};
-use crate::analysis::d2min::{d2min, nonaffine_displacements, Lattice};
+use crate::cell::nonaffine_displacement;
 use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
 use crate::force::Stress;
 use crate::hessian::{NewtonSolver, Response};
-use crate::io::checkpoint;
-use crate::io::lammps::{dump_frame, dump_frame_with_columns, read_data, write_data};
-use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
-use crate::io::spec::AqsSpec;
-use crate::io::{fmt_f64, write_atomic, Progress};
 use crate::minimize::{MinimizeParams, Minimizer, Outcome};
-use crate::neighbor::Neighbors;
-use crate::potential::{Harmonic, PairPotential};
-use crate::protocol::prepare::random_state;
-use crate::state::State;
+use crate::potential::PairPotential;
 use crate::system::System;
 use crate::vec2::Vec2;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// The strain protocol and the event rules.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -158,37 +148,6 @@ pub struct Sample {
     pub response: Response,
 }
 
-/// Header of `observables.csv`.
-pub const OBSERVABLES_HEADER: &str = "step,strain,energy,pressure,shear_stress,pxx,pyy,contacts,z,z_nr,rattlers,iterations,force_evals,residual_force,converged,born_modulus,shear_modulus,lowest_eigenvalue";
-
-impl Sample {
-    /// The CSV row (full round-trip precision).
-    pub fn csv_row(&self) -> String {
-        let f = fmt_f64;
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.step,
-            f(self.strain),
-            f(self.energy),
-            f(self.pressure),
-            f(self.shear_stress),
-            f(self.pxx),
-            f(self.pyy),
-            self.contacts,
-            f(self.z),
-            f(self.z_nr),
-            self.rattlers,
-            self.iterations,
-            self.force_evals,
-            f(self.residual_force),
-            self.converged as u8,
-            f(self.response.born_modulus),
-            f(self.response.shear_modulus),
-            f(self.response.lowest_eigenvalue),
-        )
-    }
-}
-
 /// Observables of the current (minimized) state of `sys`; `response` from
 /// [`System::elastic_response`] or [`Response::UNDEFINED`].
 pub fn sample<P: PairPotential>(
@@ -236,26 +195,9 @@ pub struct Event {
     pub stress_drop: f64,
     /// E before - E after, in k d^2 (positive for a dissipative event).
     pub energy_drop: f64,
-    /// Discs whose non-affine displacement over the step exceeds `moved_threshold`.
-    pub moved: usize,
-}
-
-/// Header of `events.csv`.
-pub const EVENTS_HEADER: &str = "step,strain,stress_drop,energy_drop,moved";
-
-impl Event {
-    /// The CSV row.
-    pub fn csv_row(&self) -> String {
-        let f = fmt_f64;
-        format!(
-            "{},{},{},{},{}",
-            self.step,
-            f(self.strain),
-            f(self.stress_drop),
-            f(self.energy_drop),
-            self.moved
-        )
-    }
+    /// Discs whose non-affine displacement over the step exceeds `moved_threshold` (None
+    /// when unknown: a run imported from LAMMPS, which writes no per-step positions).
+    pub moved: Option<usize>,
 }
 
 /// An AQS run in memory: the system, its minimizer and the previous sample.
@@ -269,7 +211,8 @@ pub struct Aqs<P: PairPotential> {
     pub params: AqsParams,
     /// The latest sample.
     pub last: Sample,
-    before: Vec<Vec2>,
+    /// Unwrapped positions at the previous minimum (the start of the latest step).
+    pub before: Vec<Vec2>,
     /// Factorizations for the modulus (a cache: results do not depend on it).
     solver: NewtonSolver,
     /// Non-affine velocity H^+ Xi at `last` (empty: no prediction).
@@ -296,7 +239,7 @@ impl<P: PairPotential> Aqs<P> {
 
     /// Continues from a checkpointed state at the minimum `last`.
     /// The velocity is recomputed from the state: a pure function of it, so the same bits.
-    fn resumed(
+    pub fn resumed(
         mut sys: System<P>,
         minimizer: Minimizer,
         params: AqsParams,
@@ -338,7 +281,7 @@ impl<P: PairPotential> Aqs<P> {
         let s = sample(&self.sys, self.last.step + 1, &out, response);
         let drop = self.last.shear_stress - s.shear_stress;
         let energy_drop = self.last.energy - s.energy;
-        let event = crate::analysis::branches::is_event(
+        let event = crate::observables::events::is_event(
             self.last.shear_stress,
             self.last.energy,
             s.shear_stress,
@@ -351,17 +294,14 @@ impl<P: PairPotential> Aqs<P> {
             let moved = now
                 .iter()
                 .zip(&self.before)
-                .filter(|(a, b)| {
-                    let u = Vec2::new(a.x - b.x - dg * b.y, a.y - b.y);
-                    u.norm2() > t2
-                })
+                .filter(|(&a, &b)| nonaffine_displacement(b, a, dg).norm2() > t2)
                 .count();
             Event {
                 step: s.step,
                 strain: s.strain,
                 stress_drop: drop,
                 energy_drop,
-                moved,
+                moved: Some(moved),
             }
         });
         self.last = s;
@@ -407,334 +347,4 @@ pub fn preshear<P: PairPotential>(sys: System<P>, strain: f64) -> System<P> {
         aqs.advance();
     }
     aqs.sys
-}
-
-/// Everything a resumed run needs, written every `checkpoint_every` steps.
-#[derive(Serialize, Deserialize)]
-struct AqsCheckpoint {
-    state: State,
-    neighbors: Neighbors,
-    line_step: f64,
-    last: Sample,
-    /// Lengths of observables.csv, events.csv, snapshots/index.csv and trajectory.lammpstrj.
-    lengths: [u64; 4],
-    unconverged: u64,
-    /// Length of events.lammpstrj (0 when the event dump is off).
-    event_dump_len: u64,
-    /// The in-run chi4 sums and ring buffer.
-    chi4: Option<Chi4Accumulator>,
-}
-
-/// Files of a run directory.
-pub mod files {
-    /// The resolved spec.
-    pub const SPEC: &str = "run.toml";
-    /// One row per step.
-    pub const OBSERVABLES: &str = "observables.csv";
-    /// One row per plastic event.
-    pub const EVENTS: &str = "events.csv";
-    /// Snapshot index (step, strain, file).
-    pub const SNAPSHOT_INDEX: &str = "snapshots/index.csv";
-    /// LAMMPS dump trajectory.
-    pub const DUMP: &str = "trajectory.lammpstrj";
-    /// One LAMMPS dump frame per plastic event, with non-affine displacements and D2min.
-    pub const EVENT_DUMP: &str = "events.lammpstrj";
-    /// The checkpoint.
-    pub const CHECKPOINT: &str = "checkpoint.bin";
-    /// The starting minimum.
-    pub const INITIAL: &str = "initial.data";
-    /// The final configuration.
-    pub const FINAL: &str = "final.data";
-}
-
-/// What a finished run reports.
-#[derive(Clone, Debug, Serialize)]
-pub struct Summary {
-    /// Steps done in total.
-    pub steps: u64,
-    /// Steps whose minimization did not reach ftol.
-    pub unconverged: u64,
-    /// Wall time of this invocation, in s.
-    pub seconds: f64,
-    /// Force evaluations of this invocation.
-    pub force_evals: u64,
-}
-
-struct Outputs {
-    observables: AppendFile,
-    events: AppendFile,
-    index: AppendFile,
-    dump: AppendFile,
-    event_dump: Option<AppendFile>,
-    chi4: Option<Chi4Accumulator>,
-}
-
-impl Outputs {
-    fn sync(&mut self) -> Result<[u64; 4]> {
-        if let Some(e) = &mut self.event_dump {
-            e.sync()?;
-        }
-        Ok([
-            self.observables.sync()?,
-            self.events.sync()?,
-            self.index.sync()?,
-            self.dump.sync()?,
-        ])
-    }
-}
-
-/// Runs (or, with `resume`, continues) the AQS run of `spec` in directory `dir`.
-pub fn run(spec: &AqsSpec, dir: &Path, force: bool, quiet: bool) -> Result<Summary> {
-    spec.validate()?;
-    let state = match &spec.config {
-        Some(p) => read_data(p)?,
-        None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
-    };
-    if spec.event_dump.enabled {
-        // the tilt leaves the box width between L and L / sqrt(1.25)
-        let half = 0.5 * state.cell.lx.min(state.cell.ly) / 1.25f64.sqrt();
-        if spec.event_dump.d2min_cutoff >= half {
-            return Err(Error::invalid(
-                "event_dump.d2min_cutoff",
-                spec.event_dump.d2min_cutoff,
-                &format!("must stay below half the sheared box width ({half:.3} d) for one minimum image per pair; lower it or set event_dump.enabled = false"),
-            ));
-        }
-    }
-    create_run_dir(dir, force)?;
-    start_in(spec, state, dir, quiet)
-}
-
-/// Starts the AQS run of `spec` in the existing directory `dir` without removing anything
-/// else in it (a sweep's job directory, which also holds its state point): the run's own
-/// files are (re)created. Use [`run`] for a fresh directory.
-pub fn run_in_place(spec: &AqsSpec, dir: &Path, quiet: bool) -> Result<Summary> {
-    spec.validate()?;
-    let state = match &spec.config {
-        Some(p) => read_data(p)?,
-        None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
-    };
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    start_in(spec, state, dir, quiet)
-}
-
-fn start_in(spec: &AqsSpec, state: State, dir: &Path, quiet: bool) -> Result<Summary> {
-    std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
-    write_atomic(&dir.join(files::SPEC), spec.to_toml().as_bytes())?;
-    let sys = System::new(state, Harmonic::default(), spec.neighbor);
-    let mut aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
-    write_data(&dir.join(files::INITIAL), &aqs.sys.state)?;
-    let mut out = Outputs {
-        observables: AppendFile::create(&dir.join(files::OBSERVABLES), Some(OBSERVABLES_HEADER))?,
-        events: AppendFile::create(&dir.join(files::EVENTS), Some(EVENTS_HEADER))?,
-        index: AppendFile::create(&dir.join(files::SNAPSHOT_INDEX), Some("step,strain,file"))?,
-        dump: AppendFile::create(&dir.join(files::DUMP), None)?,
-        event_dump: spec
-            .event_dump
-            .enabled
-            .then(|| AppendFile::create(&dir.join(files::EVENT_DUMP), None))
-            .transpose()?,
-        chi4: spec
-            .chi4
-            .enabled
-            .then(|| Chi4Accumulator::new(aqs.sys.state.len(), &spec.chi4, spec.aqs.dgamma))
-            .transpose()?,
-    };
-    let unconverged = u64::from(!aqs.last.converged);
-    write_outputs(spec, dir, &aqs, &mut out, None)?;
-    checkpoint_now(spec, dir, &mut aqs, &mut out, unconverged)?;
-    drive(spec, dir, aqs, out, unconverged, quiet)
-}
-
-/// Continues the run in `dir` from its checkpoint. The rows written after the checkpoint are
-/// cut first, so the result is bit-identical to an uninterrupted run.
-pub fn resume(dir: &Path, quiet: bool) -> Result<Summary> {
-    let spec = AqsSpec::read(&dir.join(files::SPEC))?;
-    spec.validate()?;
-    let ck_path = dir.join(files::CHECKPOINT);
-    if !ck_path.exists() {
-        return Err(Error::Checkpoint {
-            path: ck_path,
-            msg: "missing: the run was stopped before its first checkpoint; start it again with --force".into(),
-        });
-    }
-    let ck: AqsCheckpoint = checkpoint::load(&ck_path)?;
-    remove_stale_temps(dir)?;
-    let out = Outputs {
-        observables: AppendFile::reopen(&dir.join(files::OBSERVABLES), ck.lengths[0])?,
-        events: AppendFile::reopen(&dir.join(files::EVENTS), ck.lengths[1])?,
-        index: AppendFile::reopen(&dir.join(files::SNAPSHOT_INDEX), ck.lengths[2])?,
-        dump: AppendFile::reopen(&dir.join(files::DUMP), ck.lengths[3])?,
-        event_dump: spec
-            .event_dump
-            .enabled
-            .then(|| AppendFile::reopen(&dir.join(files::EVENT_DUMP), ck.event_dump_len))
-            .transpose()?,
-        chi4: ck.chi4,
-    };
-    let sys = System::from_parts(ck.state, ck.neighbors, Harmonic::default());
-    let mut minimizer = Minimizer::new(spec.minimize);
-    minimizer.set_line_step(ck.line_step);
-    let aqs = Aqs::resumed(sys, minimizer, spec.aqs, ck.last);
-    drive(&spec, dir, aqs, out, ck.unconverged, quiet)
-}
-
-fn drive<P: PairPotential>(
-    spec: &AqsSpec,
-    dir: &Path,
-    mut aqs: Aqs<P>,
-    mut out: Outputs,
-    mut unconverged: u64,
-    quiet: bool,
-) -> Result<Summary> {
-    let t0 = std::time::Instant::now();
-    let evals0 = aqs.sys.force_evals;
-    let total = spec.aqs.steps;
-    let mut progress = Progress::new(total, aqs.last.step, quiet);
-    let every = |n: u64, k: u64| n > 0 && k.is_multiple_of(n);
-    while aqs.last.step < total {
-        let (s, event) = aqs.advance();
-        if !s.converged {
-            unconverged += 1;
-            progress.warn(&format!(
-                "step {}: minimizer stopped at |F| = {:.3e} after {} iterations",
-                s.step, s.residual_force, s.iterations
-            ));
-        }
-        write_outputs(spec, dir, &aqs, &mut out, event)?;
-        if every(spec.output.checkpoint_every, s.step) || s.step == total {
-            checkpoint_now(spec, dir, &mut aqs, &mut out, unconverged)?;
-        }
-        progress.set(s.step, || {
-            format!("sigma {:.3e}  evals {}", s.shear_stress, s.force_evals)
-        });
-    }
-    progress.finish();
-    write_data(&dir.join(files::FINAL), &aqs.sys.state)?;
-    if let Some(acc) = &out.chi4 {
-        write_chi4(spec, dir, &aqs, acc)?;
-    }
-    if unconverged > 0 {
-        eprintln!(
-            "warning: {unconverged} of {total} steps did not reach ftol = {:e}",
-            spec.minimize.ftol
-        );
-    }
-    Ok(Summary {
-        steps: aqs.last.step,
-        unconverged,
-        seconds: t0.elapsed().as_secs_f64(),
-        force_evals: aqs.sys.force_evals - evals0,
-    })
-}
-
-fn write_outputs<P: PairPotential>(
-    spec: &AqsSpec,
-    dir: &Path,
-    aqs: &Aqs<P>,
-    out: &mut Outputs,
-    event: Option<Event>,
-) -> Result<()> {
-    let s = &aqs.last;
-    out.observables.write_line(&s.csv_row())?;
-    out.observables.flush()?;
-    if let Some(e) = event {
-        out.events.write_line(&e.csv_row())?;
-        out.events.flush()?;
-        if let Some(f) = &mut out.event_dump {
-            f.write(&event_frame(spec, aqs, e.step)?)?;
-            f.flush()?;
-        }
-    }
-    if let Some(acc) = &mut out.chi4 {
-        let y: Vec<f64> = aqs.sys.state.unwrapped().iter().map(|p| p.y).collect();
-        acc.push(s.step, s.strain, &y)?;
-    }
-    let every = |n: u64| n > 0 && s.step.is_multiple_of(n);
-    if every(spec.output.snapshot_every) {
-        let name = format!("pos_{:08}.npy", s.step);
-        write_npy_xy(
-            &dir.join("snapshots").join(&name),
-            &aqs.sys.state.unwrapped(),
-        )?;
-        out.index
-            .write_line(&format!("{},{},{}", s.step, fmt_f64(s.strain), name))?;
-    }
-    if every(spec.output.dump_every) {
-        let mut frame = String::new();
-        dump_frame(&mut frame, s.step, &aqs.sys.state);
-        out.dump.write(&frame)?;
-    }
-    Ok(())
-}
-
-/// Writes the checkpoint, then makes the minimizer forget its kept factorization, so that
-/// the next step depends on the checkpointed state alone (as it does after a resume).
-fn checkpoint_now<P: PairPotential>(
-    spec: &AqsSpec,
-    dir: &Path,
-    aqs: &mut Aqs<P>,
-    out: &mut Outputs,
-    unconverged: u64,
-) -> Result<()> {
-    let lengths = out.sync()?;
-    let ck = AqsCheckpoint {
-        state: aqs.sys.state.clone(),
-        neighbors: aqs.sys.neighbors.clone(),
-        line_step: aqs.minimizer.line_step(),
-        last: aqs.last,
-        lengths,
-        unconverged,
-        event_dump_len: out.event_dump.as_mut().map_or(Ok(0), |f| f.flush())?,
-        chi4: out.chi4.clone(),
-    };
-    checkpoint::save(&dir.join(files::CHECKPOINT), &ck)?;
-    if let Some(acc) = &out.chi4 {
-        write_chi4(spec, dir, aqs, acc)?;
-    }
-    aqs.minimizer.forget();
-    Ok(())
-}
-
-/// The in-run chi4 so far as `chi4.json` (+ tables), with dgamma_avg from the tables
-/// written so far.
-fn write_chi4<P: PairPotential>(
-    spec: &AqsSpec,
-    dir: &Path,
-    aqs: &Aqs<P>,
-    acc: &Chi4Accumulator,
-) -> Result<()> {
-    let l = aqs.sys.state.cell.area().sqrt();
-    let dgamma_avg = dgamma_avg_of_run(dir, spec.chi4.transient)?;
-    acc.result(
-        Chi4Source::InRun,
-        vec![dir.to_path_buf()],
-        Some(l),
-        dgamma_avg,
-    )
-    .write(dir)
-}
-
-/// The dump frame of the event at `step`: the state after the event, with the non-affine
-/// displacement (ux, uy, u = |u|, in d) and D2min (in d^2) of every disc over the step.
-fn event_frame<P: PairPotential>(spec: &AqsSpec, aqs: &Aqs<P>, step: u64) -> Result<String> {
-    let now = aqs.sys.state.unwrapped();
-    let dg = aqs.params.dgamma;
-    let u = nonaffine_displacements(&aqs.before, &now, dg);
-    let lat1 = Lattice::of(&aqs.sys.state);
-    let lat0 = Lattice {
-        shear: lat1.shear - dg,
-        ..lat1
-    };
-    let d2 = d2min(&aqs.before, &now, lat0, lat1, spec.event_dump.d2min_cutoff)?;
-    let (ux, uy): (Vec<f64>, Vec<f64>) = u.iter().map(|v| (v.x, v.y)).unzip();
-    let un: Vec<f64> = u.iter().map(|v| v.norm()).collect();
-    let mut frame = String::new();
-    dump_frame_with_columns(
-        &mut frame,
-        step,
-        &aqs.sys.state,
-        &[("ux", &ux), ("uy", &uy), ("u", &un), ("d2min", &d2)],
-    );
-    Ok(frame)
 }

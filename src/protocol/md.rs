@@ -26,21 +26,16 @@ use crate::cell::Cell;
 use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
 use crate::force::{evaluate, Evaluation};
-use crate::io::checkpoint;
-use crate::io::lammps::write_md_data;
-use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
-use crate::io::spec::MdSpec;
-use crate::io::{fmt_f64, write_atomic, Progress};
 use crate::neighbor::Neighbors;
-use crate::potential::{Harmonic, PairPotential};
-use crate::protocol::walls::{build_walls, WallParams, WalledState};
+use crate::potential::PairPotential;
+use crate::protocol::walls::{WallParams, WalledState};
 use crate::state::State;
 use crate::vec2::Vec2;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// Boundary conditions of an MD run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Boundary {
     /// Rough walls of frozen discs at both y-ends, periodic in x (the paper's MD).
@@ -49,7 +44,8 @@ pub enum Boundary {
     LeesEdwards,
 }
 
-/// What a disc does in a walled run (LAMMPS types: see [`crate::io::lammps::md_atom_type`]).
+/// What a disc does in a walled run; its index is the LAMMPS wall group
+/// ([`crate::io::lammps::sphere_type`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Role {
     /// Integrated with velocity Verlet.
@@ -327,38 +323,36 @@ pub struct MdSample {
     pub work_dissipated: f64,
 }
 
-/// Header of the MD `observables.csv`.
-pub const MD_OBSERVABLES_HEADER: &str = "step,time,strain,shear_stress_wall,shear_stress_bottom,normal_stress_wall,shear_stress_virial,pressure,pxx,pyy,kinetic_energy,potential_energy,contacts,z,power_injected,power_dissipated,work_injected,work_dissipated";
+/// Everything a resumed MD run needs (taken between two output intervals).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MdSaved {
+    state: State,
+    vel: Vec<Vec2>,
+    forces: Vec<Vec2>,
+    neighbors: Neighbors,
+    n_mobile: usize,
+    n_bottom: usize,
+    wall_x0: Vec<f64>,
+    step: u64,
+    work_injected: f64,
+    work_dissipated: f64,
+}
 
-/// Header of `profile.csv`: one row per bin per output interval.
-pub const PROFILE_HEADER: &str = "step,strain,bin,y,vx,samples";
-
-impl MdSample {
-    /// The CSV row (round-trip precision).
-    pub fn csv_row(&self) -> String {
-        let f = fmt_f64;
-        [
-            self.step.to_string(),
-            f(self.time),
-            f(self.strain),
-            f(self.shear_stress_wall),
-            f(self.shear_stress_bottom),
-            f(self.normal_stress_wall),
-            f(self.shear_stress_virial),
-            f(self.pressure),
-            f(self.pxx),
-            f(self.pyy),
-            f(self.kinetic_energy),
-            f(self.potential_energy),
-            f(self.contacts),
-            f(self.z),
-            f(self.power_injected),
-            f(self.power_dissipated),
-            f(self.work_injected),
-            f(self.work_dissipated),
-        ]
-        .join(",")
-    }
+/// The mean x velocity in one y bin over an output interval: one row of `profile.csv`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProfileBin {
+    /// Timestep at the end of the interval.
+    pub step: u64,
+    /// Strain at the end of the interval.
+    pub strain: f64,
+    /// Bin index, from the bottom.
+    pub bin: usize,
+    /// Bin centre y, in d.
+    pub y: f64,
+    /// Mean v_x of the discs in the bin, in d sqrt(k/m) (NaN when empty).
+    pub vx: f64,
+    /// Disc-steps averaged.
+    pub samples: u64,
 }
 
 /// Running sums over one output interval (always empty at a checkpoint).
@@ -634,7 +628,8 @@ impl<P: PairPotential> Md<P> {
         }
     }
 
-    fn accumulate(&self, acc: &mut Accumulator, bins: usize) {
+    /// Adds the current step's observables and velocity profile (`bins` bins) to `acc`.
+    pub fn accumulate(&self, acc: &mut Accumulator, bins: usize) {
         let o = self.step_obs();
         let s = &mut acc.sum;
         s.sigma_wall += o.sigma_wall;
@@ -672,7 +667,8 @@ impl<P: PairPotential> Md<P> {
         }
     }
 
-    fn sample(&self, acc: &Accumulator) -> MdSample {
+    /// The output row of the interval summed in `acc`.
+    pub fn sample(&self, acc: &Accumulator) -> MdSample {
         let n = acc.steps.max(1) as f64;
         let s = &acc.sum;
         let contacts = s.contacts / n;
@@ -696,6 +692,70 @@ impl<P: PairPotential> Md<P> {
             work_injected: self.work_injected,
             work_dissipated: self.work_dissipated,
         }
+    }
+
+    /// The velocity profile of the interval summed in `acc`: one bin per `bins` slab of
+    /// [`Md::profile_range`], bottom first.
+    pub fn profile(&self, acc: &Accumulator, bins: usize) -> Vec<ProfileBin> {
+        let (lo, hi) = self.profile_range();
+        (0..bins)
+            .map(|k| {
+                let n = acc.profile_n.get(k).copied().unwrap_or(0);
+                ProfileBin {
+                    step: self.step,
+                    strain: self.state.strain,
+                    bin: k,
+                    y: lo + (k as f64 + 0.5) * (hi - lo) / bins as f64,
+                    vx: if n > 0 {
+                        acc.profile_vx[k] / n as f64
+                    } else {
+                        f64::NAN
+                    },
+                    samples: n,
+                }
+            })
+            .collect()
+    }
+
+    /// The state a checkpoint holds (taken between two output intervals).
+    pub fn save(&self) -> MdSaved {
+        MdSaved {
+            state: self.state.clone(),
+            vel: self.vel.clone(),
+            forces: self.eval.forces.clone(),
+            neighbors: self.neighbors.clone(),
+            n_mobile: self.n_mobile,
+            n_bottom: self.n_bottom,
+            wall_x0: self.wall_x0.clone(),
+            step: self.step,
+            work_injected: self.work_injected,
+            work_dissipated: self.work_dissipated,
+        }
+    }
+
+    /// The run [`Md::save`] saved, continued with `potential`, `params` and `walls` (the
+    /// spec's), to the same bits.
+    pub fn restore(ck: MdSaved, potential: P, params: MdParams, walls: WallParams) -> Md<P> {
+        let mut eval = Evaluation::default();
+        eval.forces = ck.forces;
+        let mut md = Md {
+            state: ck.state,
+            vel: ck.vel,
+            neighbors: ck.neighbors,
+            potential,
+            eval,
+            sums: PairSums::default(),
+            n_mobile: ck.n_mobile,
+            n_bottom: ck.n_bottom,
+            wall_x0: ck.wall_x0,
+            params,
+            walls,
+            step: ck.step,
+            work_injected: ck.work_injected,
+            work_dissipated: ck.work_dissipated,
+        };
+        md.params.dt = Some(md.dt());
+        md
     }
 
     /// Contact statistics (z, z_nr, rattlers) of all discs of the current configuration.
@@ -765,353 +825,13 @@ pub fn damping_pass<P: PairPotential>(
     s
 }
 
-/// Everything a resumed MD run needs (written between two averaging windows).
-#[derive(Serialize, Deserialize)]
-struct MdCheckpoint {
-    state: State,
-    vel: Vec<Vec2>,
-    forces: Vec<Vec2>,
-    neighbors: Neighbors,
-    n_mobile: usize,
-    n_bottom: usize,
-    wall_x0: Vec<f64>,
-    step: u64,
-    work_injected: f64,
-    work_dissipated: f64,
-    /// Lengths of observables.csv, profile.csv and snapshots/index.csv.
-    lengths: [u64; 3],
-}
-
-/// Files of an MD run directory (besides those of [`crate::protocol::aqs::files`]).
-pub mod files {
-    /// The binned velocity profile.
-    pub const PROFILE: &str = "profile.csv";
-}
-
-/// What a finished MD run reports.
-#[derive(Clone, Debug, Serialize)]
-pub struct MdSummary {
-    /// Timesteps done in total.
-    pub steps: u64,
-    /// Wall time of this invocation, in s.
-    pub seconds: f64,
-    /// Timesteps of this invocation.
-    pub steps_now: u64,
-}
-
-struct MdOutputs {
-    observables: AppendFile,
-    profile: AppendFile,
-    index: AppendFile,
-}
-
-impl MdOutputs {
-    fn sync(&mut self) -> Result<[u64; 3]> {
-        Ok([
-            self.observables.sync()?,
-            self.profile.sync()?,
-            self.index.sync()?,
-        ])
-    }
-}
-
-/// The starting configuration of `spec` (walls quenched from a liquid, or a quenched
-/// Lees-Edwards box), with the forces evaluated once.
-pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
-    spec.validate()?;
-    if let Some(path) = &spec.config {
-        return start_from_data(spec, path);
-    }
-    let sp = &spec.system;
-    Ok(match spec.md.boundary {
-        Boundary::Walls => {
-            let ws = build_walls(sp.n, sp.phi, sp.seed, spec.walls, spec.minimize)?;
-            Md::walled(
-                ws,
-                Harmonic::default(),
-                spec.md,
-                spec.walls,
-                spec.neighbor.skin,
-            )
-        }
-        Boundary::LeesEdwards => {
-            let (state, _) =
-                crate::protocol::prepare::prepare(sp.n, sp.phi, sp.seed, spec.minimize)?;
-            Md::lees_edwards(state, Harmonic::default(), spec.md, spec.neighbor.skin)
-        }
-    })
-}
-
-/// The starting configuration of a walled run read from the MD data file `path` (as
-/// [`write_md_data`] writes it): positions, species, roles and the mobile discs' velocities
-/// from the file (zero if it has none); the bottom wall at rest and the top wall at the
-/// spec's V, whatever the file says; step, time and strain start at 0. The forces are then
-/// evaluated once from these full-step velocities, as LAMMPS does at the setup of a `run`
-/// (a run that stopped had its last damping forces from half-step velocities, so stresses
-/// of the first sample differ from its last by O(b dt |a|); positions, velocities and
-/// energies carry over exactly). The box must be the spec's: orthogonal, of height
-/// gap + 2 thickness + [`crate::protocol::walls::Y_MARGIN`], with both walls present.
-pub fn start_from_data(spec: &MdSpec, path: &Path) -> Result<Md<Harmonic>> {
-    let bad = |msg: String| Error::invalid("config", path.display(), &msg);
-    if spec.md.boundary != Boundary::Walls {
-        return Err(bad(
-            "only walled runs (md.boundary = \"walls\") start from a data file".into(),
-        ));
-    }
-    let d = crate::io::lammps::read_md_data(path)?;
-    if d.n_bottom == 0 || d.n_top == 0 {
-        return Err(bad(format!(
-            "has no {} wall discs (types {}): a walled run needs a walled data file, as `jamflow md` writes",
-            if d.n_bottom == 0 { "bottom" } else { "top" },
-            if d.n_bottom == 0 { "3/4" } else { "5/6" }
-        )));
-    }
-    if d.tilted && d.state.cell.tilt != 0.0 {
-        return Err(bad(
-            "has a tilted box (xy != 0): a Lees-Edwards box, not a walled one".into(),
-        ));
-    }
-    let want = spec.walls.height() + crate::protocol::walls::Y_MARGIN;
-    let ly = d.state.cell.ly;
-    if (ly - want).abs() > 1e-9 * want {
-        return Err(bad(format!(
-            "box height {ly} d does not match [walls]: gap {} + 2 x thickness {} + margin {} = {want} d",
-            spec.walls.gap,
-            spec.walls.thickness,
-            crate::protocol::walls::Y_MARGIN
-        )));
-    }
-    let (nm, nb) = (d.n_mobile, d.n_bottom);
-    let y = |i: usize| d.state.pos[i].y;
-    let top_lo = (nm + nb..d.state.len()).map(y).fold(f64::MAX, f64::min);
-    let bottom_hi = (nm..nm + nb).map(y).fold(f64::MIN, f64::max);
-    if !(bottom_hi < top_lo
-        && (0..d.state.len()).all(|i| (0.0..=spec.walls.height()).contains(&y(i))))
-    {
-        return Err(bad(format!(
-            "discs outside the walls' band 0 <= y <= {} d, or a bottom-wall disc above the top wall",
-            spec.walls.height()
-        )));
-    }
-    let vel = d.vel;
-    let ws = WalledState {
-        state: d.state,
-        n_mobile: nm,
-        n_bottom: nb,
-    };
-    let mut md = Md::walled(
-        ws,
-        Harmonic::default(),
-        spec.md,
-        spec.walls,
-        spec.neighbor.skin,
-    );
-    md.vel[..nm].copy_from_slice(&vel[..nm]);
-    md.compute_forces();
-    Ok(md)
-}
-
-/// Runs the MD run of `spec` in directory `dir` (a fresh one, or `force` to overwrite).
-pub fn run(spec: &MdSpec, dir: &Path, force: bool, quiet: bool) -> Result<MdSummary> {
-    spec.validate()?;
-    if dir.exists() && !force {
-        create_run_dir(dir, false)?; // the "exists" error, before any work
-    }
-    // the start (a quench, or reading `config`) may fail on bad input: before writing
-    let md = start(spec)?;
-    create_run_dir(dir, force)?;
-    run_from(spec, dir, md, quiet)
-}
-
-/// Starts the MD run of `spec` in the existing directory `dir`, keeping the files it holds
-/// besides the run's own (a sweep job's state point, lock and log): the run's tables are
-/// created anew, so a leftover of a run killed before its first checkpoint is overwritten.
-pub fn run_in_place(spec: &MdSpec, dir: &Path, quiet: bool) -> Result<MdSummary> {
-    spec.validate()?;
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let md = start(spec)?;
-    run_from(spec, dir, md, quiet)
-}
-
-/// Writes the run's files in `dir` and drives `md` (the start of `spec`) to its end.
-fn run_from(spec: &MdSpec, dir: &Path, md: Md<Harmonic>, quiet: bool) -> Result<MdSummary> {
-    let mut spec = spec.clone();
-    spec.md.dt = Some(md.dt());
-    std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
-    write_atomic(&dir.join("run.toml"), spec.to_toml().as_bytes())?;
-    write_md_data(&dir.join("initial.data"), &md)?;
-    let mut out = MdOutputs {
-        observables: AppendFile::create(&dir.join("observables.csv"), Some(MD_OBSERVABLES_HEADER))?,
-        profile: AppendFile::create(&dir.join(files::PROFILE), Some(PROFILE_HEADER))?,
-        index: AppendFile::create(&dir.join("snapshots/index.csv"), Some("step,strain,file"))?,
-    };
-    let mut acc = Accumulator::default();
-    md.accumulate(&mut acc, spec.output.profile_bins);
-    write_sample(&spec, dir, &md, &mut acc, &mut out)?;
-    checkpoint_now(dir, &md, &mut out)?;
-    drive(&spec, dir, md, out, quiet)
-}
-
-/// Continues the MD run in `dir` from its checkpoint, bit-identically.
-pub fn resume(dir: &Path, quiet: bool) -> Result<MdSummary> {
-    let spec = MdSpec::read(&dir.join("run.toml"))?;
-    spec.validate()?;
-    let ck_path = dir.join("checkpoint.bin");
-    if !ck_path.exists() {
-        return Err(Error::Checkpoint {
-            path: ck_path,
-            msg: "missing: the run was stopped before its first checkpoint; start it again with --force".into(),
-        });
-    }
-    let ck: MdCheckpoint = checkpoint::load(&ck_path)?;
-    remove_stale_temps(dir)?;
-    let out = MdOutputs {
-        observables: AppendFile::reopen(&dir.join("observables.csv"), ck.lengths[0])?,
-        profile: AppendFile::reopen(&dir.join(files::PROFILE), ck.lengths[1])?,
-        index: AppendFile::reopen(&dir.join("snapshots/index.csv"), ck.lengths[2])?,
-    };
-    let mut eval = Evaluation::default();
-    eval.forces = ck.forces;
-    let mut md = Md {
-        state: ck.state,
-        vel: ck.vel,
-        neighbors: ck.neighbors,
-        potential: Harmonic::default(),
-        eval,
-        sums: PairSums::default(),
-        n_mobile: ck.n_mobile,
-        n_bottom: ck.n_bottom,
-        wall_x0: ck.wall_x0,
-        params: spec.md,
-        walls: spec.walls,
-        step: ck.step,
-        work_injected: ck.work_injected,
-        work_dissipated: ck.work_dissipated,
-    };
-    md.params.dt = Some(md.dt());
-    drive(&spec, dir, md, out, quiet)
-}
-
-fn drive(
-    spec: &MdSpec,
-    dir: &Path,
-    mut md: Md<Harmonic>,
-    mut out: MdOutputs,
-    quiet: bool,
-) -> Result<MdSummary> {
-    let t0 = std::time::Instant::now();
-    let step0 = md.step;
-    let total = spec.md.steps;
-    let o = spec.output;
-    let mut progress = Progress::new(total, md.step, quiet);
-    let mut acc = Accumulator::default();
-    while md.step < total {
-        md.advance();
-        md.accumulate(&mut acc, o.profile_bins);
-        // before a checkpoint at this step, so a resumed run never skips it
-        if o.snapshot_every > 0 && md.step.is_multiple_of(o.snapshot_every) {
-            write_snapshot(dir, &md, &mut out)?;
-        }
-        if md.step.is_multiple_of(o.sample_every) || md.step == total {
-            let s = write_sample(spec, dir, &md, &mut acc, &mut out)?;
-            if (o.checkpoint_every > 0 && md.step.is_multiple_of(o.checkpoint_every))
-                || md.step == total
-            {
-                checkpoint_now(dir, &md, &mut out)?;
-            }
-            progress.set(md.step, || {
-                format!(
-                    "sigma_wall {:.3e}  sigma_vir {:.3e}  KE {:.3e}",
-                    s.shear_stress_wall, s.shear_stress_virial, s.kinetic_energy
-                )
-            });
-        }
-    }
-    progress.finish();
-    write_md_data(&dir.join("final.data"), &md)?;
-    Ok(MdSummary {
-        steps: md.step,
-        seconds: t0.elapsed().as_secs_f64(),
-        steps_now: md.step - step0,
-    })
-}
-
-fn write_snapshot(dir: &Path, md: &Md<Harmonic>, out: &mut MdOutputs) -> Result<()> {
-    let name = format!("pos_{:08}.npy", md.step);
-    let u = md.state.unwrapped();
-    write_npy_xy(&dir.join("snapshots").join(&name), &u[..md.n_mobile])?;
-    out.index.write_line(&format!(
-        "{},{},{}",
-        md.step,
-        fmt_f64(md.state.strain),
-        name
-    ))?;
-    out.index.flush()?;
-    Ok(())
-}
-
-fn write_sample(
-    spec: &MdSpec,
-    dir: &Path,
-    md: &Md<Harmonic>,
-    acc: &mut Accumulator,
-    out: &mut MdOutputs,
-) -> Result<MdSample> {
-    let s = md.sample(acc);
-    out.observables.write_line(&s.csv_row())?;
-    out.observables.flush()?;
-    let (lo, hi) = md.profile_range();
-    let bins = spec.output.profile_bins;
-    let mut text = String::new();
-    for k in 0..bins {
-        let n = acc.profile_n.get(k).copied().unwrap_or(0);
-        let vx = if n > 0 {
-            acc.profile_vx[k] / n as f64
-        } else {
-            f64::NAN
-        };
-        let y = lo + (k as f64 + 0.5) * (hi - lo) / bins as f64;
-        text.push_str(&format!(
-            "{},{},{},{},{},{}\n",
-            s.step,
-            fmt_f64(s.strain),
-            k,
-            fmt_f64(y),
-            fmt_f64(vx),
-            n
-        ));
-    }
-    out.profile.write(&text)?;
-    out.profile.flush()?;
-    if s.step == 0 && spec.output.snapshot_every > 0 {
-        write_snapshot(dir, md, out)?;
-    }
-    *acc = Accumulator::default();
-    Ok(s)
-}
-
-fn checkpoint_now(dir: &Path, md: &Md<Harmonic>, out: &mut MdOutputs) -> Result<()> {
-    let ck = MdCheckpoint {
-        state: md.state.clone(),
-        vel: md.vel.clone(),
-        forces: md.eval.forces.clone(),
-        neighbors: md.neighbors.clone(),
-        n_mobile: md.n_mobile,
-        n_bottom: md.n_bottom,
-        wall_x0: md.wall_x0.clone(),
-        step: md.step,
-        work_injected: md.work_injected,
-        work_dissipated: md.work_dissipated,
-        lengths: out.sync()?,
-    };
-    checkpoint::save(&dir.join("checkpoint.bin"), &ck)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::cell::Cell;
     use crate::minimize::MinimizeParams;
+    use crate::potential::Harmonic;
+    use crate::protocol::walls::build_walls;
     use crate::state::Species;
     use rand::{RngExt, SeedableRng};
 

@@ -24,8 +24,6 @@ use serde::{Deserialize, Serialize};
 /// y boundary from coupling the two walls (it exceeds 1.4 + any skin up to 2.6).
 pub const Y_MARGIN: f64 = 4.0;
 
-/// Mean disc area of the 50:50 mixture, pi (0.5^2 + 0.7^2) / 2, in d^2.
-pub const MEAN_DISC_AREA: f64 = std::f64::consts::PI * (0.25 + 0.49) / 2.0;
 
 /// Wall geometry (the paper's: gap 52.8 d between the inner edges, walls 4.2 d thick).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -81,7 +79,7 @@ impl WallParams {
     /// Box length in x, L_x = N_tot a_mean / (phi h): phi is taken over the whole box,
     /// walls included, with N_tot set by the mobile N (see [`WallParams::total_discs`]).
     pub fn box_length_x(&self, n_mobile: usize, phi: f64) -> f64 {
-        self.total_discs(n_mobile) as f64 * MEAN_DISC_AREA / (phi * self.height())
+        self.total_discs(n_mobile) as f64 * crate::state::MEAN_DISC_AREA / (phi * self.height())
     }
 }
 
@@ -176,7 +174,7 @@ mod tests {
         // N = 900 mobile: N_tot = 900 * 61.2 / 52.8 = 1043.2 -> 1044
         assert_eq!(w.total_discs(900), 1044);
         let lx = w.box_length_x(900, 0.9);
-        let phi = 1044.0 * MEAN_DISC_AREA / (lx * 61.2);
+        let phi = 1044.0 * crate::state::MEAN_DISC_AREA / (lx * 61.2);
         assert!((phi - 0.9).abs() < 1e-12);
     }
 

@@ -4,9 +4,10 @@
 use super::workspace::files;
 use super::Protocol;
 use crate::error::{Error, Result};
-use crate::io::spec::AqsSpec;
+use crate::run::spec::AqsSpec;
 use crate::io::write_atomic;
-use crate::protocol::aqs;
+use crate::run::aqs;
+use crate::run::progress::Observer;
 use serde::Serialize;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::path::Path;
@@ -84,7 +85,7 @@ pub fn is_running(dir: &Path) -> bool {
 /// Runs the job in `dir` to its end: starts it from run.toml, or resumes it from its
 /// checkpoint. A finished job (done.json) is left alone. On failure the error goes to
 /// `error.txt` as well as to the caller.
-pub fn run_job(dir: &Path, quiet: bool) -> Result<JobOutcome> {
+pub fn run_job(dir: &Path, observer: &mut dyn Observer) -> Result<JobOutcome> {
     let Some(_lock) = try_lock(dir)? else {
         return Err(Error::invalid(
             "DIR",
@@ -99,7 +100,7 @@ pub fn run_job(dir: &Path, quiet: bool) -> Result<JobOutcome> {
     if err_path.exists() {
         std::fs::remove_file(&err_path).map_err(|e| Error::io(&err_path, e))?;
     }
-    match run_unlocked(dir, quiet) {
+    match run_unlocked(dir, observer) {
         Ok(rec) => {
             let text = serde_json::to_string_pretty(&rec).expect("a record serializes");
             write_atomic(&dir.join(files::DONE), format!("{text}\n").as_bytes())?;
@@ -112,24 +113,24 @@ pub fn run_job(dir: &Path, quiet: bool) -> Result<JobOutcome> {
     }
 }
 
-fn run_unlocked(dir: &Path, quiet: bool) -> Result<DoneRecord> {
-    let spec_path = dir.join(aqs::files::SPEC);
+fn run_unlocked(dir: &Path, observer: &mut dyn Observer) -> Result<DoneRecord> {
+    let spec_path = dir.join(crate::run::layout::SPEC);
     let text = std::fs::read_to_string(&spec_path).map_err(|e| Error::io(&spec_path, e))?;
     let protocol = Protocol::of_run_toml(&spec_path, &text)?;
     let t0 = std::time::Instant::now();
-    let resumed = dir.join(aqs::files::CHECKPOINT).exists();
+    let resumed = dir.join(crate::run::layout::CHECKPOINT).exists();
     let (steps, unconverged) = match protocol {
         Protocol::Aqs => {
             let s = if resumed {
-                aqs::resume(dir, quiet)?
+                aqs::resume(dir, observer)?
             } else {
                 let spec = AqsSpec::parse(&spec_path, &text)?;
                 clear_run_files(dir)?;
-                aqs::run_in_place(&spec, dir, quiet)?
+                aqs::run_in_place(&spec, dir, observer)?
             };
             (s.steps, s.unconverged)
         }
-        Protocol::Md => (super::md::run_job(dir, quiet)?, 0),
+        Protocol::Md => (super::md::run_job(dir, observer)?, 0),
     };
     Ok(DoneRecord {
         protocol,
@@ -143,16 +144,16 @@ fn run_unlocked(dir: &Path, quiet: bool) -> Result<DoneRecord> {
 
 /// Removes what a run killed before its first checkpoint left, so a fresh start is clean.
 fn clear_run_files(dir: &Path) -> Result<()> {
-    use aqs::files::*;
+    use crate::run::layout::*;
     for f in [OBSERVABLES, EVENTS, DUMP, INITIAL, FINAL] {
         let p = dir.join(f);
         if p.exists() {
             std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
         }
     }
-    let snaps = dir.join("snapshots");
+    let snaps = dir.join(SNAPSHOTS);
     if snaps.exists() {
         std::fs::remove_dir_all(&snaps).map_err(|e| Error::io(&snaps, e))?;
     }
-    crate::io::rundir::remove_stale_temps(dir)
+    crate::run::remove_stale_temps(dir)
 }

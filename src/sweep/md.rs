@@ -8,8 +8,10 @@
 
 use super::spec::{Base, Point};
 use crate::error::{Error, Result};
-use crate::io::spec::MdSpec;
-use crate::protocol::md::{self, MdParams};
+use crate::run::spec::MdSpec;
+use crate::protocol::md::MdParams;
+use crate::run::md;
+use crate::run::progress::Observer;
 use crate::protocol::prepare::SystemParams;
 use std::path::Path;
 
@@ -59,22 +61,22 @@ pub fn run_toml(base: &Base, point: &Point) -> Result<String> {
 
 /// Starts the MD run of `dir/run.toml` in `dir`, or resumes it from its checkpoint;
 /// returns the number of steps done.
-pub fn run_job(dir: &Path, quiet: bool) -> Result<u64> {
-    let spec_path = dir.join(crate::protocol::aqs::files::SPEC);
-    if dir.join(crate::protocol::aqs::files::CHECKPOINT).exists() {
-        return Ok(md::resume(dir, quiet)?.steps);
+pub fn run_job(dir: &Path, observer: &mut dyn Observer) -> Result<u64> {
+    let spec_path = dir.join(crate::run::layout::SPEC);
+    if dir.join(crate::run::layout::CHECKPOINT).exists() {
+        return Ok(md::resume(dir, observer)?.steps);
     }
     let spec = MdSpec::read(&spec_path)?;
     spec.validate()?;
     clear_run_files(dir)?;
-    Ok(md::run_in_place(&spec, dir, quiet)?.steps)
+    Ok(md::run_in_place(&spec, dir, observer)?.steps)
 }
 
 /// Removes what an MD run killed before its first checkpoint left, so a fresh start is
 /// clean (the job's state point, run.toml, lock and log stay).
 fn clear_run_files(dir: &Path) -> Result<()> {
-    use crate::protocol::aqs::files::{FINAL, INITIAL, OBSERVABLES};
-    for f in [OBSERVABLES, md::files::PROFILE, INITIAL, FINAL] {
+    use crate::run::layout::{FINAL, INITIAL, OBSERVABLES, PROFILE};
+    for f in [OBSERVABLES, PROFILE, INITIAL, FINAL] {
         let p = dir.join(f);
         if p.exists() {
             std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
@@ -84,7 +86,7 @@ fn clear_run_files(dir: &Path) -> Result<()> {
     if snaps.exists() {
         std::fs::remove_dir_all(&snaps).map_err(|e| Error::io(&snaps, e))?;
     }
-    crate::io::rundir::remove_stale_temps(dir)
+    crate::run::remove_stale_temps(dir)
 }
 
 #[cfg(test)]
@@ -116,7 +118,7 @@ mod tests {
             (s.md.strain_rate, s.md.steps, s.md.damping),
             (1e-3, 500, 2.0)
         );
-        assert_eq!(s.md.dt, Some(md::default_timestep(1.0, 1.0)));
+        assert_eq!(s.md.dt, Some(crate::protocol::md::default_timestep(1.0, 1.0)));
         assert_eq!((s.walls.gap, s.output.sample_every), (12.0, 50));
         // the text round-trips, and is told apart from AQS by its [md] table
         let t = run_toml(&base, &point(1e-3)).unwrap();

@@ -23,7 +23,7 @@ pub mod spec;
 pub mod statepoint;
 pub mod workspace;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -39,8 +39,8 @@ use std::path::Path;
     Ord,
     Serialize,
     Deserialize,
-    clap::ValueEnum,
 )]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Protocol {
     /// Athermal quasistatic shear (`[aqs]` in run.toml).
@@ -61,18 +61,11 @@ impl Protocol {
     /// The protocol of a run spec, told by its protocol table: `[md]` is MD, `[aqs]` (or
     /// neither: all defaults) is AQS; both is an error. `path` names the file in errors.
     pub fn of_run_toml(path: &Path, text: &str) -> Result<Protocol> {
-        let t: toml::Table = toml::from_str(text).map_err(|e| Error::Spec {
-            path: path.to_path_buf(),
-            msg: e.to_string().trim_end().to_string(),
-        })?;
-        match (t.contains_key("aqs"), t.contains_key("md")) {
-            (true, true) => Err(Error::Spec {
-                path: path.to_path_buf(),
-                msg: "has both [aqs] and [md]: a run is one protocol".into(),
-            }),
-            (_, true) => Ok(Protocol::Md),
-            _ => Ok(Protocol::Aqs),
-        }
+        Ok(if crate::run::spec::is_md_spec(path, text)? {
+            Protocol::Md
+        } else {
+            Protocol::Aqs
+        })
     }
 }
 

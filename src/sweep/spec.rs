@@ -24,7 +24,7 @@
 
 use super::Protocol;
 use crate::error::{Error, Result};
-use crate::io::spec::{AqsSpec, OutputParams};
+use crate::run::spec::{AqsSpec, OutputParams};
 use crate::minimize::MinimizeParams;
 use crate::neighbor::NeighborParams;
 use crate::protocol::aqs::AqsParams;
@@ -187,7 +187,7 @@ impl SweepSpec {
 
     /// Parses spec text; `path` is used in messages only.
     pub fn parse(path: &Path, text: &str) -> Result<SweepSpec> {
-        let mut s: SweepSpec = crate::io::spec::parse_toml(path, text)?;
+        let mut s: SweepSpec = crate::run::spec::parse_toml(path, text)?;
         s.path = path.to_path_buf();
         s.check()?;
         Ok(s)

@@ -8,22 +8,7 @@ use crate::io::write_atomic;
 use std::path::{Path, PathBuf};
 
 /// Files and folders of a workspace and its job directories.
-pub mod files {
-    /// The job directories' parent, inside the workspace root.
-    pub const WORKSPACE: &str = "workspace";
-    /// signac's state point file.
-    pub const STATEPOINT: &str = "signac_statepoint.json";
-    /// The marker of a finished job, written last.
-    pub const DONE: &str = "done.json";
-    /// The error of a failed job.
-    pub const ERROR: &str = "error.txt";
-    /// Held (flock) while a process runs the job.
-    pub const LOCK: &str = "job.lock";
-    /// The job's stderr under `jamflow sweep run`.
-    pub const LOG: &str = "job.log";
-    /// row's workflow, at the workspace root.
-    pub const WORKFLOW: &str = "workflow.toml";
-}
+pub use crate::run::layout as files;
 
 /// row's workflow template; `@JAMFLOW@` becomes the quoted path of the jamflow binary.
 const WORKFLOW_TEMPLATE: &str = include_str!("row_workflow.toml");
@@ -123,7 +108,7 @@ pub fn init(spec: &SweepSpec, ws: &Path, jamflow: &Path) -> Result<InitReport> {
         std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
         write_atomic(&tmp.join(files::STATEPOINT), sp_text.as_bytes())?;
         write_atomic(
-            &tmp.join(crate::protocol::aqs::files::SPEC),
+            &tmp.join(crate::run::layout::SPEC),
             run_toml.as_bytes(),
         )?;
         std::fs::rename(&tmp, &dir).map_err(|e| Error::io(&dir, e))?;
@@ -148,7 +133,7 @@ pub fn shell_quote(s: &str) -> String {
 }
 
 fn check_existing(dir: &Path, run_toml: &str) -> Result<()> {
-    let path = dir.join(crate::protocol::aqs::files::SPEC);
+    let path = dir.join(crate::run::layout::SPEC);
     let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
     let parse = |t: &str| -> Result<toml::Table> {
         let mut t: toml::Table = toml::from_str(t).map_err(|e| Error::Spec {
@@ -270,7 +255,7 @@ pub fn status(job: &Job) -> JobStatus {
 
 /// Rows of observables.csv after the header and step 0.
 pub fn steps_done(dir: &Path) -> u64 {
-    std::fs::read(dir.join(crate::protocol::aqs::files::OBSERVABLES))
+    std::fs::read(dir.join(crate::run::layout::OBSERVABLES))
         .map(|b| b.iter().filter(|&&c| c == b'\n').count().saturating_sub(2) as u64)
         .unwrap_or(0)
 }
@@ -278,7 +263,7 @@ pub fn steps_done(dir: &Path) -> u64 {
 /// Timesteps of an MD run so far: the `step` of the last row of observables.csv (one row
 /// per `sample_every` timesteps, so rows do not count steps).
 pub fn md_steps_done(dir: &Path) -> u64 {
-    std::fs::read_to_string(dir.join(crate::protocol::aqs::files::OBSERVABLES))
+    std::fs::read_to_string(dir.join(crate::run::layout::OBSERVABLES))
         .ok()
         .and_then(|t| {
             // complete lines only: a killed run may leave half a row
@@ -292,7 +277,7 @@ pub fn md_steps_done(dir: &Path) -> u64 {
 }
 
 fn steps_total(dir: &Path, protocol: Protocol) -> Option<u64> {
-    let text = std::fs::read_to_string(dir.join(crate::protocol::aqs::files::SPEC)).ok()?;
+    let text = std::fs::read_to_string(dir.join(crate::run::layout::SPEC)).ok()?;
     let t: toml::Table = toml::from_str(&text).ok()?;
     match protocol {
         Protocol::Aqs => Some(

@@ -89,7 +89,7 @@ pub fn nonaffine_displacements(before: &[Vec2], after: &[Vec2], dgamma: f64) -> 
     before
         .iter()
         .zip(after)
-        .map(|(b, a)| Vec2::new(a.x - b.x - dgamma * b.y, a.y - b.y))
+        .map(|(&b, &a)| crate::cell::nonaffine_displacement(b, a, dgamma))
         .collect()
 }
 

@@ -1,8 +1,8 @@
-//! The AQS run spec (`run.toml`): every parameter of a run, with defaults. Command-line flags
-//! override it; the fully resolved spec is written into the run directory.
+//! Run specs (`run.toml`): every parameter of an AQS or MD run, with defaults. Command-line
+//! flags override them; the fully resolved spec is written into the run directory.
 
-use crate::analysis::chi4::Chi4Params;
-use crate::analysis::d2min::EventDumpParams;
+use crate::observables::chi4::Chi4Params;
+use crate::observables::d2min::EventDumpParams;
 use crate::error::{Error, Result};
 use crate::minimize::MinimizeParams;
 use crate::neighbor::NeighborParams;
@@ -26,7 +26,7 @@ pub struct OutputParams {
 /// Reads a TOML file into `T`; unknown or mistyped keys are errors naming the key, line and
 /// column (serde's `deny_unknown_fields` on every spec table).
 pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::io::read_text(path)?;
     parse_toml(path, &text)
 }
 
@@ -245,6 +245,53 @@ impl MdSpec {
             ));
         }
         Ok(())
+    }
+}
+
+/// True when spec text is an MD spec (it has an `[md]` table); a spec with both `[aqs]` and
+/// `[md]` is an error, since a run is one protocol.
+pub fn is_md_spec(path: &Path, text: &str) -> Result<bool> {
+    let t: toml::Table = parse_toml(path, text)?;
+    match (t.contains_key("aqs"), t.contains_key("md")) {
+        (true, true) => Err(Error::Spec {
+            path: path.to_path_buf(),
+            msg: "has both [aqs] and [md]: a run is one protocol".into(),
+        }),
+        (_, md) => Ok(md),
+    }
+}
+
+/// The spec of either protocol, as a run directory's `run.toml` holds it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunSpec {
+    /// Athermal quasistatic shear.
+    Aqs(AqsSpec),
+    /// Dissipative MD.
+    Md(MdSpec),
+}
+
+impl RunSpec {
+    /// Reads a `run.toml` of either protocol.
+    pub fn read(path: &Path) -> Result<RunSpec> {
+        RunSpec::parse(path, &crate::io::read_text(path)?)
+    }
+
+    /// Parses spec text of either protocol: a spec with an `[md]` table is MD, anything else
+    /// AQS; `path` is used in messages only.
+    pub fn parse(path: &Path, text: &str) -> Result<RunSpec> {
+        if is_md_spec(path, text)? {
+            Ok(RunSpec::Md(parse_toml(path, text)?))
+        } else {
+            Ok(RunSpec::Aqs(parse_toml(path, text)?))
+        }
+    }
+
+    /// The spec as TOML text.
+    pub fn to_toml(&self) -> String {
+        match self {
+            RunSpec::Aqs(s) => s.to_toml(),
+            RunSpec::Md(s) => s.to_toml(),
+        }
     }
 }
 

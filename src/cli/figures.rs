@@ -1,0 +1,31 @@
+//! `jamflow figures`: the paper's figures from analyzed runs.
+
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct FiguresArgs {
+    /// Analyzed run directories, or directories holding them one level below.
+    #[arg(long, num_args = 1.., default_value = ".")]
+    pub analysis: Vec<PathBuf>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// MD run directories with chi4.json (or directories holding them one level below):
+    /// also draw figures 9 and 10.
+    #[arg(long, num_args = 1..)]
+    pub md: Vec<PathBuf>,
+}
+
+/// Runs the command.
+pub fn run(a: FiguresArgs) -> anyhow::Result<()> {
+    let d = jamflow::figures::load(&a.analysis)?;
+    let files = jamflow::figures::draw_all_with_md(&d, &a.out, &a.md)?;
+    eprintln!(
+        "{} runs -> {} files in {}",
+        d.runs.len(),
+        files.len(),
+        a.out.display()
+    );
+    Ok(())
+}

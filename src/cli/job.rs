@@ -1,0 +1,30 @@
+//! `jamflow run DIR`: start or resume the job in a directory from its run.toml.
+
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// Job directory holding run.toml (a sweep job, or any jamflow run directory).
+    pub dir: PathBuf,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs the command.
+pub fn run(a: RunArgs) -> anyhow::Result<()> {
+    match jamflow::sweep::job::run_job(&a.dir, &mut *super::progress::observer(a.quiet))? {
+        jamflow::sweep::job::JobOutcome::AlreadyDone => {
+            eprintln!("{}: done already (done.json)", a.dir.display())
+        }
+        jamflow::sweep::job::JobOutcome::Finished(r) => eprintln!(
+            "{}: done, {} steps{}, {:.1} s",
+            a.dir.display(),
+            r.steps,
+            if r.resumed { " (resumed)" } else { "" },
+            r.seconds
+        ),
+    }
+    Ok(())
+}

@@ -1,0 +1,125 @@
+//! The `jamflow` command line: clap only. Each command parses its flags, calls the library,
+//! and maps errors to exit codes (2: the user's input, 1: a runtime failure).
+
+mod analyze;
+mod aqs;
+mod chi4;
+mod eval;
+mod export_lammps;
+mod figures;
+mod job;
+mod md;
+mod prepare;
+mod progress;
+mod scaling;
+mod sweep;
+
+use clap::{Args, Parser, Subcommand};
+use jamflow::protocol::prepare::SystemParams;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Shear flow of soft frictionless discs near jamming (Heussinger, Chaudhuri & Barrat 2010).
+///
+/// Units: length d (small-disc diameter), energy k d^2, stress k.
+#[derive(Parser)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Random discs at phi, minimized to an inherent state, written as a LAMMPS data file.
+    Prepare(prepare::PrepareArgs),
+    /// Athermal quasistatic shear: affine strain steps, each followed by a minimization.
+    Aqs(aqs::AqsArgs),
+    /// Energy, stress and contacts of one configuration, without minimizing (LAMMPS `run 0`).
+    Eval(eval::EvalArgs),
+    /// Start the job in DIR from its run.toml, or resume it from its checkpoint.
+    Run(job::RunArgs),
+    /// Sweeps: a workspace of jobs, run locally, with row or with a Slurm job array.
+    #[command(subcommand)]
+    Sweep(sweep::SweepCommand),
+    /// A LAMMPS job directory (data file + AQS deck) for `mpirun lmp -in job.in`.
+    ExportLammps(export_lammps::ExportLammpsArgs),
+    /// Dynamical susceptibility chi4(a, gamma) of run directories (paper Eqs. 6-7).
+    Chi4(chi4::Chi4Args),
+    /// Dissipative MD at a finite strain rate, between rough walls or in a Lees-Edwards box.
+    Md(md::MdArgs),
+    /// The paper's quasistatic observables of AQS runs: analysis.json + histogram tables.
+    Analyze(analyze::AnalyzeArgs),
+    /// Scaling laws, collapses and phi_c across analyzed runs: scaling.json + tables.
+    Scaling(scaling::ScalingArgs),
+    /// The paper's figures 1-6 (PNG and SVG) from analyzed runs.
+    Figures(figures::FiguresArgs),
+}
+
+/// Parses the command line, runs the command, and maps its error to an exit code.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Prepare(a) => prepare::run(a),
+        Command::Aqs(a) => aqs::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Run(a) => job::run(a),
+        Command::Sweep(c) => sweep::run(c),
+        Command::ExportLammps(a) => export_lammps::run(a),
+        Command::Chi4(a) => chi4::run(a),
+        Command::Md(a) => md::run(a),
+        Command::Analyze(a) => analyze::run(a),
+        Command::Scaling(a) => scaling::run(a),
+        Command::Figures(a) => figures::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            let input = e
+                .downcast_ref::<jamflow::Error>()
+                .is_some_and(jamflow::Error::is_input_error);
+            ExitCode::from(if input { 2 } else { 1 })
+        }
+    }
+}
+
+/// The system overrides shared by `aqs` and `md`: a data file to start from, or N, phi and the
+/// seed of a fresh configuration.
+#[derive(Args)]
+pub struct SystemFlags {
+    /// Start from this LAMMPS data file instead of a random quench (`md`: a walled MD data
+    /// file, e.g. a run's final.data).
+    #[arg(long, conflicts_with_all = ["n", "phi", "seed"])]
+    pub config: Option<PathBuf>,
+    /// Number of discs N (`md`: mobile discs).
+    #[arg(long)]
+    pub n: Option<usize>,
+    /// Packing fraction phi (`md`: over the whole box, walls included).
+    #[arg(long, allow_hyphen_values = true)]
+    pub phi: Option<f64>,
+    /// Seed of the random configuration.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+impl SystemFlags {
+    /// Applies the flags given to a spec's `[system]` table and `config`.
+    pub fn apply(self, system: &mut SystemParams, config: &mut Option<PathBuf>) {
+        set_config(config, self.config);
+        self.n.inspect(|&v| system.n = v);
+        self.phi.inspect(|&v| system.phi = v);
+        self.seed.inspect(|&v| system.seed = v);
+    }
+}
+
+/// `--config` overrides the spec's data file; run.toml must work from any directory, so the
+/// data file's absolute path is recorded.
+pub fn set_config(config: &mut Option<PathBuf>, flag: Option<PathBuf>) {
+    if flag.is_some() {
+        *config = flag;
+    }
+    if let Some(abs) = config.as_ref().and_then(|c| std::path::absolute(c).ok()) {
+        *config = Some(abs);
+    }
+}

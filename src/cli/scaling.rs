@@ -1,0 +1,32 @@
+//! `jamflow scaling`: scaling laws, collapses and phi_c across analyzed runs.
+
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct ScalingArgs {
+    /// Analyzed run directories (each with an analysis.json; see `jamflow analyze`).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Output directory for scaling.json and the collapse tables.
+    #[arg(long, default_value = "scaling")]
+    pub out: PathBuf,
+}
+
+/// Runs the command.
+pub fn run(a: ScalingArgs) -> anyhow::Result<()> {
+    use jamflow::analysis::scaling;
+    let analyses = scaling::read_analyses(&a.runs)?;
+    let s = scaling::scaling(scaling::state_points(&analyses));
+    scaling::write_scaling(&a.out, &s)?;
+    eprintln!(
+        "{} runs, {} state points -> {}",
+        analyses.len(),
+        s.points.len(),
+        a.out.join("scaling.json").display()
+    );
+    for n in &s.notes {
+        eprintln!("  note: {n}");
+    }
+    Ok(())
+}

@@ -1,0 +1,254 @@
+//! The LAMMPS bridge of the run layer: a jamflow AQS spec exported as a LAMMPS job directory
+//! (`jamflow export-lammps`), and the job's output imported back as a jamflow run directory.
+
+use super::columns::{EVENTS, OBSERVABLES};
+use super::layout::{self, lammps_job};
+use super::spec::AqsSpec;
+use super::table::Table;
+use crate::error::{Error, Result};
+use crate::hessian::Response;
+use crate::io::lammps::{pxy_from_shear_stress, read_data, write_data};
+use crate::io::write_atomic;
+use crate::observables::events::is_event;
+use crate::protocol::aqs::{Event, Sample};
+use crate::protocol::prepare::random_state;
+use std::path::Path;
+
+/// The decks an exported LAMMPS job runs (copies of `lammps-inputs/`).
+const EXPORT_DECKS: [&str; 4] = [
+    include_str!("../../lammps-inputs/aqs.in"),
+    include_str!("../../lammps-inputs/aqsrow.in"),
+    include_str!("../../lammps-inputs/common.in"),
+    include_str!("../../lammps-inputs/minstats.in"),
+];
+
+/// Writes a LAMMPS job directory `out` for the AQS run of `spec`: the starting
+/// configuration (`spec.config`, or the random one of `spec.system`, both not minimized),
+/// the decks of `lammps-inputs/`, `job.in` with the run's parameters as `index` variables
+/// (a `-var` on the command line still wins), and `run.toml` (the spec, `config` pointing
+/// at start.data), which [`import_lammps_run`] reads back. Run it with
+/// `mpirun -np K lmp -in job.in` from `out`.
+pub fn export_aqs_job(spec: &AqsSpec, out: &Path, force: bool) -> Result<()> {
+    spec.validate()?;
+    let state = match &spec.config {
+        Some(p) => read_data(p)?,
+        None => random_state(
+            spec.system.n,
+            spec.system.phi,
+            spec.system.seed,
+        )?,
+    };
+    super::create_run_dir(out, force)?;
+    write_data(&out.join(lammps_job::START), &state)?;
+    for (name, text) in lammps_job::DECKS.iter().zip(EXPORT_DECKS) {
+        write_atomic(&out.join(name), text.as_bytes())?;
+    }
+    let style = match spec.minimize.minimizer {
+        crate::minimize::MinimizerKind::Cg => "cg",
+        crate::minimize::MinimizerKind::Fire => "fire",
+    };
+    let origin = match &spec.config {
+        Some(p) => format!("from {}", p.display()),
+        None => format!(
+            "N = {}, phi = {}, seed = {}",
+            spec.system.n, spec.system.phi, spec.system.seed
+        ),
+    };
+    let deck = format!(
+        "# job.in -- written by jamflow {} export-lammps: AQS {origin}.\n\
+         # Run from this directory: lmp -in job.in   or   mpirun -np 4 lmp -in job.in\n\
+         # Output: {csv} (one row per step, aqs.in's columns), {fin}; jamflow reads them back\n\
+         # with jamflow::run::lammps::import_lammps_run (observables.csv, events.csv).\n\
+         # index variables: a -var on the command line wins over these.\n\
+         variable        deckdir    index .\n\
+         variable        data       index {start}\n\
+         variable        steps      index {steps}\n\
+         variable        dgamma     index {dgamma:e}\n\
+         variable        style      index {style}\n\
+         variable        ftol       index {ftol:e}\n\
+         variable        maxiter    index {maxiter}\n\
+         variable        maxeval    index {maxeval}\n\
+         variable        dt         index {dt}\n\
+         variable        out        index {csv}\n\
+         variable        write_data index {fin}\n\
+         include         ${{deckdir}}/aqs.in\n",
+        env!("CARGO_PKG_VERSION"),
+        start = lammps_job::START,
+        csv = lammps_job::CSV,
+        fin = lammps_job::FINAL,
+        steps = spec.aqs.steps,
+        dgamma = spec.aqs.dgamma,
+        ftol = spec.minimize.ftol,
+        maxiter = spec.minimize.max_iterations,
+        maxeval = spec.minimize.max_evaluations,
+        dt = spec.minimize.fire.dt,
+    );
+    write_atomic(&out.join(lammps_job::DECK), deck.as_bytes())?;
+    let mut rs = spec.clone();
+    let start = out.join(lammps_job::START);
+    rs.config = Some(std::path::absolute(&start).unwrap_or(start));
+    write_atomic(&out.join(layout::SPEC), rs.to_toml().as_bytes())
+}
+
+/// What [`import_lammps_run`] wrote.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImportSummary {
+    /// Rows of observables.csv (step 0 included).
+    pub rows: usize,
+    /// Plastic events found.
+    pub events: usize,
+}
+
+/// Converts the output of a LAMMPS AQS run made by an exported deck ([`export_aqs_job`])
+/// into jamflow's run-directory files in `dir`: `observables.csv` (jamflow's columns and
+/// signs: shear stress sigma = -pxy, the cumulative strain step * dgamma, never the tilt,
+/// which flips; converged = LAMMPS stopped on the force tolerance) and `events.csv` (jamflow's
+/// event rule with run.toml's `aqs.stress_drop_tol`). LAMMPS writes no per-step positions,
+/// so the events' `moved` column is empty.
+pub fn import_lammps_run(dir: &Path) -> Result<ImportSummary> {
+    let spec = AqsSpec::read(&dir.join(layout::SPEC))?;
+    let path = dir.join(lammps_job::CSV);
+    let t = Table::read(&path)?;
+    for name in LAMMPS_COLUMNS {
+        if !t.has(name) {
+            return Err(Error::Parse {
+                path: path.clone(),
+                line: 1,
+                msg: format!("no `{name}` column (not aqs.in's CSV?)"),
+            });
+        }
+    }
+    let f = |name: &str| t.column::<f64>(name);
+    let count = |name: &str| -> Result<Vec<u64>> {
+        let v = f(name)?;
+        match v.iter().position(|x| *x < 0.0 || x.fract() != 0.0) {
+            Some(k) => {
+                let (line, row) = t.row(k);
+                let c = t.header().iter().position(|h| h == name).expect("checked");
+                Err(Error::Parse {
+                    path: path.clone(),
+                    line,
+                    msg: format!("`{}` is not a count ({name})", row[c]),
+                })
+            }
+            None => Ok(v.into_iter().map(|x| x as u64).collect()),
+        }
+    };
+    let (step, strain, energy) = (count("step")?, f("strain")?, f("energy")?);
+    let (pxx, pyy, pxy) = (f("pxx")?, f("pyy")?, f("pxy")?);
+    let (contacts, z, z_nr, rattlers) = (count("contacts")?, f("z")?, f("z_nr")?, count("rattlers")?);
+    let (iterations, force_evals, fnorm) = (count("iterations")?, count("force_evals")?, f("fnorm")?);
+    let stop: Vec<String> = t.column("stop")?;
+    let samples: Vec<Sample> = (0..t.len())
+        .map(|k| Sample {
+            step: step[k],
+            strain: strain[k],
+            energy: energy[k],
+            pressure: 0.5 * (pxx[k] + pyy[k]),
+            shear_stress: pxy_from_shear_stress(pxy[k]), // the map is its own inverse
+            pxx: pxx[k],
+            pyy: pyy[k],
+            contacts: contacts[k] as usize,
+            z: z[k],
+            z_nr: z_nr[k],
+            rattlers: rattlers[k] as usize,
+            iterations: iterations[k],
+            force_evals: force_evals[k],
+            residual_force: fnorm[k],
+            converged: stop[k] == "force tolerance",
+            // LAMMPS gives no Hessian response
+            response: Response::UNDEFINED,
+        })
+        .collect();
+    let events: Vec<Event> = samples
+        .windows(2)
+        .filter(|w| {
+            is_event(
+                w[0].shear_stress,
+                w[0].energy,
+                w[1].shear_stress,
+                w[1].energy,
+                spec.aqs.stress_drop_tol,
+            )
+        })
+        .map(|w| Event {
+            step: w[1].step,
+            strain: w[1].strain,
+            stress_drop: w[0].shear_stress - w[1].shear_stress,
+            energy_drop: w[0].energy - w[1].energy,
+            // LAMMPS writes no per-step positions
+            moved: None,
+        })
+        .collect();
+    write_atomic(
+        &dir.join(layout::OBSERVABLES),
+        OBSERVABLES.text(&samples).as_bytes(),
+    )?;
+    write_atomic(&dir.join(layout::EVENTS), EVENTS.text(&events).as_bytes())?;
+    Ok(ImportSummary {
+        rows: samples.len(),
+        events: events.len(),
+    })
+}
+
+/// The columns of `lammps-inputs/aqs.in`'s CSV that the import reads.
+const LAMMPS_COLUMNS: [&str; 14] = [
+    "step",
+    "strain",
+    "energy",
+    "pxx",
+    "pyy",
+    "pxy",
+    "contacts",
+    "z",
+    "z_nr",
+    "rattlers",
+    "iterations",
+    "force_evals",
+    "fnorm",
+    "stop",
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lammps_csv_imports_with_jamflow_signs_and_names_bad_lines() {
+        let d = tempfile::tempdir().unwrap();
+        let spec = AqsSpec::default();
+        std::fs::write(d.path().join("run.toml"), spec.to_toml()).unwrap();
+        let head = "step,strain,energy,pressure,shear_stress,pxx,pyy,iterations,force_evals,fnorm,pxy,xy,stop,contacts,z,z_nr,rattlers";
+        // step 2 drops sigma by 1e-3 and E: an event; step 1 is elastic
+        let rows = [
+            "0,0,1.0,0.1,0.002,0.1,0.1,10,20,1e-13,-0.002,0,force tolerance,100,3.125,3.125,0",
+            "1,5.0000000000000002e-05,1.1,0.1,0.003,0.1,0.1,10,20,1e-13,-0.003,0.4,force tolerance,100,3.125,3.125,0",
+            "2,0.0001,1.05,0.1,0.002,0.1,0.1,10,20,2e-12,-0.002,0.4,max iterations,100,3.125,3.125,0",
+        ];
+        let csv = format!("{head}\n{}\n", rows.join("\n"));
+        std::fs::write(d.path().join(lammps_job::CSV), &csv).unwrap();
+        let r = import_lammps_run(d.path()).unwrap();
+        assert_eq!(r, ImportSummary { rows: 3, events: 1 });
+        let obs = std::fs::read_to_string(d.path().join("observables.csv")).unwrap();
+        let l: Vec<&str> = obs.lines().collect();
+        assert_eq!(l[0], OBSERVABLES.header());
+        assert_eq!(
+            l[2],
+            "1,5e-5,1.1,0.1,0.003,0.1,0.1,100,3.125,3.125,0,10,20,1e-13,1,NaN,NaN,NaN"
+        );
+        assert!(l[3].ends_with(",2e-12,0,NaN,NaN,NaN"), "{}", l[3]);
+        let ev = std::fs::read_to_string(d.path().join("events.csv")).unwrap();
+        assert_eq!(
+            ev.lines().nth(1),
+            Some("2,0.0001,0.001,0.050000000000000044,")
+        );
+        std::fs::write(
+            d.path().join(lammps_job::CSV),
+            csv.replace(",1.05,", ",x,"),
+        )
+        .unwrap();
+        let e = import_lammps_run(d.path()).unwrap_err().to_string();
+        assert!(e.contains("aqs.csv:4") && e.contains("energy"), "{e}");
+    }
+}
+
