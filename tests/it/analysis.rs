@@ -2,17 +2,11 @@
 //! a few hundred coarse steps, about a second each), cross-checked against the engine's own
 //! `events.csv`, plus the input errors (exit code 2, the file and line named).
 
-use assert_cmd::Command;
+use crate::util::{jamflow, json};
 use serde_json::Value;
 use std::fs;
 use std::path::Path;
 use std::sync::OnceLock;
-
-fn jamflow(dir: &Path) -> Command {
-    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
-    c.current_dir(dir);
-    c
-}
 
 /// Two small runs (phi 0.86 and 0.9), made once for all tests of this file.
 fn runs() -> &'static Path {
@@ -52,10 +46,6 @@ fn runs() -> &'static Path {
         t
     })
     .path()
-}
-
-fn json(p: &Path) -> Value {
-    serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap()
 }
 
 fn f(v: &Value) -> f64 {

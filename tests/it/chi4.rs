@@ -3,46 +3,9 @@
 //! same chi4.json and events.lammpstrj, the dump's displacement columns equal the snapshot
 //! differences, bad input exits with code 2, and --plot draws figures 7 and 8.
 
-use assert_cmd::Command;
+use crate::util::{input_error, json, ok, read_npy, start_and_kill};
 use serde_json::Value;
 use std::fs;
-use std::path::Path;
-use std::process::Output;
-use std::time::{Duration, Instant};
-
-fn jamflow(dir: &Path) -> Command {
-    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
-    c.current_dir(dir);
-    c
-}
-
-fn ok(dir: &Path, args: &[&str]) -> Output {
-    let out = jamflow(dir).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "`jamflow {}` failed ({:?})\nstderr: {}",
-        args.join(" "),
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn input_error(dir: &Path, args: &[&str], needle: &str) {
-    let out = jamflow(dir).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "`jamflow {}`: {err}",
-        args.join(" ")
-    );
-    assert!(err.contains(needle), "`jamflow {}`: {err}", args.join(" "));
-}
-
-fn json(p: &Path) -> Value {
-    serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap()
-}
 
 /// chi4.json without the run paths (which name the directory).
 fn without_runs(mut v: Value) -> Value {
@@ -74,27 +37,6 @@ const RUN: &[&str] = &[
     "--quiet",
     "--out",
 ];
-
-fn count_lines(p: &Path) -> usize {
-    fs::read_to_string(p)
-        .map(|t| t.lines().count())
-        .unwrap_or(0)
-}
-
-/// Reads an (N, 2) float64 NPY written by jamflow (little-endian, C order).
-fn read_xy(p: &Path) -> Vec<[f64; 2]> {
-    let b = fs::read(p).unwrap();
-    let hlen = u16::from_le_bytes([b[8], b[9]]) as usize;
-    b[10 + hlen..]
-        .chunks_exact(16)
-        .map(|c| {
-            [
-                f64::from_le_bytes(c[..8].try_into().unwrap()),
-                f64::from_le_bytes(c[8..].try_into().unwrap()),
-            ]
-        })
-        .collect()
-}
 
 #[test]
 fn in_run_and_snapshot_chi4_agree_to_the_bit_and_survive_a_kill() {
@@ -157,36 +99,15 @@ fn in_run_and_snapshot_chi4_agree_to_the_bit_and_survive_a_kill() {
     input_error(
         p,
         &["chi4", "A", "--source", "in-run", "--transient", "0.01"],
-        "transient",
+        &["transient"],
     );
     // nor replaced by a snapshot result (the in-run sums cannot be made again)
-    input_error(p, &["chi4", "A", "--source", "snapshots"], "in-run sums");
+    input_error(p, &["chi4", "A", "--source", "snapshots"], &["in-run sums"]);
     assert_eq!(json(&p.join("A/chi4.json")), inrun);
 
     // killed once and resumed: the same chi4.json and events.lammpstrj
     let obs = p.join("B/observables.csv");
-    let bin = assert_cmd::cargo::cargo_bin("jamflow");
-    let mut child = std::process::Command::new(bin)
-        .args([RUN, &["B"]].concat())
-        .current_dir(p)
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    let mut killed = false;
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            break;
-        }
-        if count_lines(&obs) > 140 {
-            child.kill().unwrap();
-            child.wait().unwrap();
-            killed = true;
-            break;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(60));
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    if !killed {
+    if !start_and_kill(p, &[RUN, &["B"]].concat(), &obs, 140) {
         eprintln!("note: the run finished before the kill");
     }
     ok(p, &["aqs", "--resume", "B", "--quiet"]);
@@ -239,7 +160,7 @@ fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
             "ITEM: ATOMS id type x y z radius ux uy u d2min"
         );
         // the displacement columns against the snapshots before and after the event step
-        let s = |t: u64| read_xy(&p.join(format!("A/snapshots/pos_{t:08}.npy")));
+        let s = |t: u64| read_npy(&p.join(format!("A/snapshots/pos_{t:08}.npy"))).xy();
         let (b, a) = (s(step - 1), s(step));
         let mut d2 = Vec::new();
         let mut n_moved = 0;
@@ -272,12 +193,16 @@ fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
 fn chi4_bad_input_and_plots() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path();
-    input_error(p, &["chi4", "nope"], "nope");
+    input_error(p, &["chi4", "nope"], &["nope"]);
     fs::create_dir(p.join("empty")).unwrap();
-    input_error(p, &["chi4", "empty"], "index.csv");
-    input_error(p, &["chi4", "empty", "--a-min", "-1"], "--a-min");
-    input_error(p, &["chi4", "empty", "--na", "0"], "--na");
-    input_error(p, &["chi4", "empty", "--dgamma-avg", "0"], "--dgamma-avg");
+    input_error(p, &["chi4", "empty"], &["index.csv"]);
+    input_error(p, &["chi4", "empty", "--a-min", "-1"], &["--a-min"]);
+    input_error(p, &["chi4", "empty", "--na", "0"], &["--na"]);
+    input_error(
+        p,
+        &["chi4", "empty", "--dgamma-avg", "0"],
+        &["--dgamma-avg"],
+    );
 
     fs::write(p.join("spec.toml"), "[event_dump]\nenabled = false\n").unwrap();
     let mut args = RUN.to_vec();
@@ -305,12 +230,12 @@ fn chi4_bad_input_and_plots() {
     );
     // bad [chi4] keys name the key
     fs::write(p.join("spec.toml"), "[chi4]\nenabled = true\na_min = -1\n").unwrap();
-    input_error(p, &[RUN, &["C"]].concat(), "chi4.a_min");
+    input_error(p, &[RUN, &["C"]].concat(), &["chi4.a_min"]);
     fs::write(p.join("spec.toml"), "[chi4]\nenabeld = true\n").unwrap();
-    input_error(p, &[RUN, &["C"]].concat(), "enabeld");
+    input_error(p, &[RUN, &["C"]].concat(), &["enabeld"]);
     // a too large D2min cutoff is refused before the run starts
     fs::write(p.join("spec.toml"), "[event_dump]\nd2min_cutoff = 9.0\n").unwrap();
-    input_error(p, &[RUN, &["C"]].concat(), "event_dump.d2min_cutoff");
+    input_error(p, &[RUN, &["C"]].concat(), &["event_dump.d2min_cutoff"]);
     assert!(!p.join("C").exists(), "nothing written");
 }
 

@@ -6,66 +6,16 @@
 //! Every command runs with its working directory set to a fresh temporary directory and uses
 //! relative paths, so messages can be checked for the exact file names.
 
-use assert_cmd::Command;
+use crate::util::{
+    count_lines, csv_rows, input_error, jamflow, ok, read, read_npy, start_and_kill, stderr,
+    stdout, tmp,
+};
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Output;
-use std::time::{Duration, Instant};
 
 // ---------------------------------------------------------------------------------------------
 // helpers
-
-fn jamflow(dir: &Path) -> Command {
-    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
-    c.current_dir(dir);
-    c
-}
-
-fn tmp() -> tempfile::TempDir {
-    tempfile::tempdir().expect("a temporary directory")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn stdout(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Runs `args` in `dir`, asserts exit code 2 and that stderr holds every `needle`; returns stderr.
-fn input_error(dir: &Path, args: &[&str], needles: &[&str]) -> String {
-    let out = jamflow(dir).args(args).output().unwrap();
-    let err = stderr(&out);
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "`jamflow {}` should fail with exit code 2\nstderr: {err}",
-        args.join(" ")
-    );
-    for n in needles {
-        assert!(
-            err.contains(n),
-            "`jamflow {}`: stderr should mention {n:?}\nstderr: {err}",
-            args.join(" ")
-        );
-    }
-    err
-}
-
-/// Runs `args` in `dir` and asserts success; returns the output.
-fn ok(dir: &Path, args: &[&str]) -> Output {
-    let out = jamflow(dir).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "`jamflow {}` failed ({:?})\nstderr: {}",
-        args.join(" "),
-        out.status.code(),
-        stderr(&out)
-    );
-    out
-}
 
 /// Every file below `root` with its bytes (relative paths).
 fn tree(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
@@ -96,11 +46,6 @@ fn entries(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
-}
-
-fn read(p: impl AsRef<Path>) -> String {
-    let p = p.as_ref();
-    fs::read_to_string(p).unwrap_or_else(|e| panic!("reading {}: {e}", p.display()))
 }
 
 fn prepare(dir: &Path, n: usize, phi: f64, seed: u64, name: &str) -> PathBuf {
@@ -139,12 +84,6 @@ fn num(m: &serde_json::Map<String, serde_json::Value>, k: &str) -> f64 {
     m.get(k)
         .and_then(|v| v.as_f64())
         .unwrap_or_else(|| panic!("key {k} missing or not a number in {m:?}"))
-}
-
-fn count_lines(p: &Path) -> usize {
-    fs::read(p)
-        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
-        .unwrap_or(0)
 }
 
 const OBS_HEADER: &str = "step,strain,energy,pressure,shear_stress,pxx,pyy,contacts,z,z_nr,rattlers,iterations,force_evals,residual_force,converged,born_modulus,shear_modulus,lowest_eigenvalue";
@@ -706,55 +645,6 @@ fn eval_json_forces_and_rattlers() {
 // ---------------------------------------------------------------------------------------------
 // 3. the AQS run directory
 
-struct Npy {
-    shape: Vec<usize>,
-    header: String,
-    data_len: usize,
-}
-
-fn read_npy(p: &Path) -> Npy {
-    let b = fs::read(p).unwrap();
-    assert_eq!(&b[..6], b"\x93NUMPY", "{}: NPY magic", p.display());
-    let (hlen, start) = match b[6] {
-        1 => (u16::from_le_bytes([b[8], b[9]]) as usize, 10),
-        2 | 3 => (u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as usize, 12),
-        v => panic!("{}: NPY version {v}", p.display()),
-    };
-    assert_eq!(
-        (start + hlen) % 16,
-        0,
-        "{}: NPY header is padded to 16 bytes",
-        p.display()
-    );
-    let header = String::from_utf8(b[start..start + hlen].to_vec()).unwrap();
-    let open = header.find("'shape':").expect("a shape") + "'shape':".len();
-    let rest = &header[open..];
-    let inner = &rest[rest.find('(').unwrap() + 1..rest.find(')').unwrap()];
-    let shape = inner
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse().unwrap())
-        .collect();
-    Npy {
-        shape,
-        header,
-        data_len: b.len() - start - hlen,
-    }
-}
-
-fn csv_rows(p: &Path) -> (String, Vec<Vec<String>>) {
-    let t = read(p);
-    let mut lines = t.lines();
-    let header = lines.next().unwrap_or("").to_string();
-    (
-        header,
-        lines
-            .map(|l| l.split(',').map(String::from).collect())
-            .collect(),
-    )
-}
-
 #[test]
 fn aqs_run_directory_layout_and_spec_reproduction() {
     let d = tmp();
@@ -908,7 +798,7 @@ fn aqs_run_directory_layout_and_spec_reproduction() {
             "{}",
             npy.header
         );
-        assert_eq!(npy.data_len, n * 2 * 8);
+        assert_eq!(npy.data.len(), n * 2 * 8);
     }
 
     // trajectory.lammpstrj: one frame per 7 steps
@@ -1119,41 +1009,6 @@ const KILL_ARGS: &[&str] = &[
     "--quiet",
     "--out",
 ];
-
-/// Starts `args` in `dir`, waits until `watch` has more than `lines` lines, and SIGKILLs the
-/// process. Returns false if the process finished first.
-fn start_and_kill(dir: &Path, args: &[&str], watch: &Path, lines: usize) -> bool {
-    let bin = assert_cmd::cargo::cargo_bin("jamflow");
-    let mut child = std::process::Command::new(bin)
-        .args(args)
-        .current_dir(dir)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            assert!(
-                status.success(),
-                "`jamflow {}` failed: {status}",
-                args.join(" ")
-            );
-            return false;
-        }
-        if count_lines(watch) > lines {
-            child.kill().unwrap(); // SIGKILL
-            child.wait().unwrap();
-            return true;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "`jamflow {}` made no progress",
-            args.join(" ")
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
 
 fn assert_same_run(a: &Path, b: &Path) {
     for f in [

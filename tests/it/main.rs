@@ -11,3 +11,4 @@ mod md_chi4;
 mod md_config;
 mod physics;
 mod sweep;
+mod util;

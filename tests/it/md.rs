@@ -2,45 +2,8 @@
 //! nothing written), the run-directory layout and columns, snapshots readable by the chi4
 //! analysis, and a bit-identical resume after SIGKILL.
 
-use assert_cmd::Command;
+use crate::util::{count_lines, input_error, ok, start_and_kill};
 use std::fs;
-use std::path::Path;
-use std::time::{Duration, Instant};
-
-fn jamflow(dir: &Path) -> Command {
-    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
-    c.current_dir(dir);
-    c
-}
-
-fn input_error(dir: &Path, args: &[&str], needles: &[&str]) {
-    let out = jamflow(dir).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "`{}`: {err}", args.join(" "));
-    for n in needles {
-        assert!(
-            err.contains(n),
-            "`{}` should mention {n:?}: {err}",
-            args.join(" ")
-        );
-    }
-}
-
-fn ok(dir: &Path, args: &[&str]) {
-    let out = jamflow(dir).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "`{}`: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn lines(p: &Path) -> usize {
-    fs::read_to_string(p)
-        .map(|t| t.lines().count())
-        .unwrap_or(0)
-}
 
 /// A small walled system: 120 mobile discs in a gap of 12 d.
 const SPEC: &str = "[system]\nn = 120\nphi = 0.9\nseed = 4\n\n[md]\nstrain_rate = 1e-2\nsteps = 30000\n\n[walls]\ngap = 12.0\nthickness = 3.0\n\n[minimize]\nftol = 1e-10\n\n[output]\nsample_every = 100\nsnapshot_every = 500\ncheckpoint_every = 1000\nprofile_bins = 6\n";
@@ -119,7 +82,7 @@ fn run_directory_has_the_aqs_shape_and_the_md_columns() {
         1 + 11,
         "step 0 and one row per 100 steps"
     );
-    assert_eq!(lines(&r.join("profile.csv")), 1 + 11 * 6);
+    assert_eq!(count_lines(&r.join("profile.csv")), 1 + 11 * 6);
     // snapshots: step 0, 500, 1000 of the 120 mobile discs, (N, 2) float64
     let idx = fs::read_to_string(r.join("snapshots/index.csv")).unwrap();
     assert_eq!(idx.lines().collect::<Vec<_>>()[0], "step,strain,file");
@@ -142,31 +105,6 @@ fn run_directory_has_the_aqs_shape_and_the_md_columns() {
             fs::read(r.join(f)).unwrap() == fs::read(p.join("r2").join(f)).unwrap(),
             "{f}"
         );
-    }
-}
-
-fn start_and_kill(dir: &Path, args: &[&str], watch: &Path, min_lines: usize) -> bool {
-    let bin = assert_cmd::cargo::cargo_bin("jamflow");
-    let mut child = std::process::Command::new(bin)
-        .args(args)
-        .current_dir(dir)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            assert!(status.success());
-            return false;
-        }
-        if lines(watch) > min_lines {
-            child.kill().unwrap();
-            child.wait().unwrap();
-            return true;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(60), "no progress");
-        std::thread::sleep(Duration::from_millis(1));
     }
 }
 
@@ -209,5 +147,5 @@ fn sigkill_and_resume_is_bit_identical() {
         let b = fs::read(p.join("B/snapshots").join(&name)).unwrap();
         assert!(a == b, "{name:?}");
     }
-    assert_eq!(lines(&p.join("A/snapshots/index.csv")), 1 + 61);
+    assert_eq!(count_lines(&p.join("A/snapshots/index.csv")), 1 + 61);
 }

@@ -3,25 +3,9 @@
 //! the mobile region, leaves dgamma_avg unknown, and its chi4 at one window equals a direct
 //! evaluation of paper Eqs. 6-7 from the snapshot files; figures 9 and 10 draw from it.
 
-use assert_cmd::Command;
+use crate::util::ok;
 use jamflow::analysis::chi4::{overlap, read_snapshot_index, read_snapshot_y, Chi4Result};
 use std::fs;
-use std::path::Path;
-
-fn ok(dir: &Path, args: &[&str]) {
-    let out = Command::cargo_bin("jamflow")
-        .unwrap()
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "`jamflow {}` failed: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
 
 /// 100 mobile discs in a gap of 10 d, 3000 steps at rate 1e-2 (strain 0.94), a snapshot
 /// every 50 steps (strain 0.0157): about 0.5 s.

@@ -1,52 +1,12 @@
 //! `jamflow md --config`: an MD run that starts from a walled MD data file (a previous run's
 //! final.data) instead of a quench, its geometry checks, and `jamflow eval` on MD data files.
 
-use assert_cmd::Command;
+use crate::util::{csv_numbers, input_error, ok};
 use std::fs;
-use std::path::Path;
-
-fn jamflow(dir: &Path) -> Command {
-    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
-    c.current_dir(dir);
-    c
-}
-
-fn ok(dir: &Path, args: &[&str]) -> std::process::Output {
-    let out = jamflow(dir).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "`{}`: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn input_error(dir: &Path, args: &[&str], needles: &[&str]) {
-    let out = jamflow(dir).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "`{}`: {err}", args.join(" "));
-    for n in needles {
-        assert!(
-            err.contains(n),
-            "`{}` should mention {n:?}: {err}",
-            args.join(" ")
-        );
-    }
-}
 
 /// 120 mobile discs between walls 12 d apart; one row per step, so the last row of a run is
 /// its final state's instantaneous observables.
 const SPEC: &str = "[system]\nn = 120\nphi = 0.9\nseed = 4\n\n[md]\nstrain_rate = 1e-2\nsteps = 1000\n\n[walls]\ngap = 12.0\nthickness = 3.0\n\n[minimize]\nftol = 1e-10\n\n[output]\nsample_every = 1\nsnapshot_every = 500\ncheckpoint_every = 1000\nprofile_bins = 6\n";
-
-fn rows(p: &Path) -> Vec<Vec<f64>> {
-    fs::read_to_string(p)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect()
-}
 
 /// A run continued from another's final.data starts where that one stopped: its initial.data
 /// is the final.data (every line after the title, bit for bit: positions, types and
@@ -89,8 +49,8 @@ fn continuing_from_final_data_matches_the_last_sample() {
         "{run}"
     );
 
-    let last = rows(&p.join("A/observables.csv")).pop().unwrap();
-    let first = rows(&p.join("B/observables.csv")).remove(0);
+    let last = csv_numbers(&p.join("A/observables.csv")).pop().unwrap();
+    let first = csv_numbers(&p.join("B/observables.csv")).remove(0);
     assert_eq!((last[0], first[0]), (1000.0, 0.0), "step");
     let h: Vec<&str> = jamflow::protocol::md::MD_OBSERVABLES_HEADER
         .split(',')
@@ -118,7 +78,7 @@ fn continuing_from_final_data_matches_the_last_sample() {
         );
     }
     assert_eq!(first[col("work_injected")], 0.0);
-    assert_eq!(rows(&p.join("B/observables.csv")).len(), 101);
+    assert_eq!(csv_numbers(&p.join("B/observables.csv")).len(), 101);
 
     // eval: every disc (walls included) as a plain disc, contact forces only
     let out = ok(p, &["eval", "A/final.data", "--json", "--forces", "f.txt"]);

@@ -2,40 +2,14 @@
 //! and `export-lammps` with the import of a real LAMMPS run.
 //!
 //! Every AQS job is N = 64 with a few dozen AQS steps (about 10 ms a step), every MD job
-//! N = 120 for 20000 timesteps (about half a second), so the file runs in seconds. Tests that need an outside program (signac's Python, row, LAMMPS) print a note
-//! and return when it is missing.
+//! N = 120 for 20000 timesteps (about half a second), so the file runs in seconds. Tests
+//! that need an outside program (signac's Python, row, LAMMPS) are ignored; the LAMMPS one
+//! runs in CI by name once `.venv` exists.
 
-use assert_cmd::Command;
+use crate::util::{count_lines, exe, jamflow, kill_when, ok, read, start_and_kill, Kill};
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Output;
 use std::time::{Duration, Instant};
-
-fn jamflow(dir: &Path) -> Command {
-    let mut c = Command::cargo_bin("jamflow").expect("the jamflow binary is built");
-    c.current_dir(dir);
-    c
-}
-
-fn exe() -> PathBuf {
-    assert_cmd::cargo::cargo_bin("jamflow")
-}
-
-fn ok(dir: &Path, args: &[&str]) -> Output {
-    let out = jamflow(dir).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "`jamflow {}` failed ({:?})\nstderr: {}",
-        args.join(" "),
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn read(p: impl AsRef<Path>) -> String {
-    fs::read_to_string(p.as_ref()).unwrap_or_else(|e| panic!("{}: {e}", p.as_ref().display()))
-}
 
 const SPEC: &str = "[grid]
 protocol = \"aqs\"
@@ -83,8 +57,8 @@ fn ids_in(table: &str, state: &str) -> Vec<String> {
 // -------------------------------------------------------------------------------------------
 
 /// The same spec gives the same directories, byte for byte, and the ids are signac's: one
-/// pinned id computed by signac 2.4.1, and all of them re-checked by signac itself when a
-/// Python with signac is around (SIGNAC_PYTHON, else python3).
+/// pinned id computed by signac 2.4.1 (all of them are re-hashed by signac itself in
+/// `signac_rehashes_every_state_point`).
 #[test]
 fn init_is_stable_and_ids_are_signacs() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
@@ -117,24 +91,36 @@ fn init_is_stable_and_ids_are_signacs() {
         toml::from_str(&read(wa.join("workspace").join(id).join("run.toml"))).unwrap();
     assert_eq!(run["system"]["n"].as_integer(), Some(64));
     assert_eq!(run["aqs"]["steps"].as_integer(), Some(30));
+}
 
+/// signac itself opens the workspace, checks it, and finds every job under the id jamflow
+/// gave it (SIGNAC_PYTHON names the Python, else python3).
+#[test]
+#[ignore = "needs a Python with signac (`pip install signac`; SIGNAC_PYTHON names it)"]
+fn signac_rehashes_every_state_point() {
+    let d = tempfile::tempdir().unwrap();
+    let ws = init(d.path(), SPEC);
+    let names: Vec<String> = job_dirs(&ws)
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
     let py = std::env::var("SIGNAC_PYTHON").unwrap_or_else(|_| "python3".into());
-    let check = std::process::Command::new(&py)
+    let o = std::process::Command::new(&py)
         .arg("-c")
         .arg(
             "import signac, sys\np = signac.get_project(sys.argv[1])\np.check()\n\
              print(' '.join(sorted(j.id for j in p)))",
         )
-        .arg(&wa)
-        .output();
-    match check {
-        Ok(o) if o.status.success() => {
-            let ids = String::from_utf8(o.stdout).unwrap();
-            assert_eq!(ids.trim(), names(&wa).join(" "), "signac's ids");
-            eprintln!("signac opened the workspace and re-hashed every state point");
-        }
-        _ => eprintln!("note: no Python with signac ({py}); only the pinned signac id was checked"),
-    }
+        .arg(&ws)
+        .output()
+        .unwrap_or_else(|e| panic!("starting {py}: {e}"));
+    assert!(
+        o.status.success(),
+        "{py} with signac: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let ids = String::from_utf8(o.stdout).unwrap();
+    assert_eq!(ids.trim(), names.join(" "), "signac's ids");
 }
 
 /// Re-running init with more points adds only the new ones; a changed base spec for an
@@ -203,22 +189,8 @@ fn run_resumes_after_sigkill() {
 
     let mut killed = false;
     for _attempt in 0..3 {
-        let mut child = std::process::Command::new(exe())
-            .args(["run", ja.to_str().unwrap(), "--quiet"])
-            .spawn()
-            .unwrap();
-        let t0 = Instant::now();
-        let obs = ja.join("observables.csv");
-        while t0.elapsed() < Duration::from_secs(60) {
-            let rows = fs::read_to_string(&obs).map_or(0, |t| t.lines().count());
-            if rows > 50 || child.try_wait().unwrap().is_some() {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        if child.try_wait().unwrap().is_none() {
-            child.kill().unwrap(); // SIGKILL
-            child.wait().unwrap();
+        let args = ["run", ja.to_str().unwrap(), "--quiet"];
+        if start_and_kill(a.path(), &args, &ja.join("observables.csv"), 50) {
             killed = true;
             break;
         }
@@ -391,18 +363,11 @@ fn slurm_script_has_one_task_per_pending_job() {
 
 /// row reads the generated workflow.toml and the state points: it lists every directory
 /// with its value, its dry-run script runs `jamflow run workspace/<id>`, and a finished job
-/// (done.json) counts as completed. Skipped when `row` is not on PATH (ROW overrides).
+/// (done.json) counts as completed.
 #[test]
+#[ignore = "needs row (`cargo install row`; ROW names another binary)"]
 fn row_reads_the_workflow() {
     let row = std::env::var("ROW").unwrap_or_else(|_| "row".into());
-    if std::process::Command::new(&row)
-        .arg("--version")
-        .output()
-        .is_err()
-    {
-        eprintln!("note: row not found ({row}); `cargo install row` to run this test");
-        return;
-    }
     let d = tempfile::tempdir().unwrap();
     let ws = init(d.path(), SPEC);
     let j = job_dirs(&ws);
@@ -529,22 +494,8 @@ fn md_grid_inits_runs_resumes_and_counts() {
     // A: job 0 killed under `jamflow run`, after its first checkpoints
     let mut killed = false;
     for _attempt in 0..3 {
-        let mut child = std::process::Command::new(exe())
-            .args(["run", ja[0].to_str().unwrap(), "--quiet"])
-            .spawn()
-            .unwrap();
-        let t0 = Instant::now();
-        let obs = ja[0].join("observables.csv");
-        while t0.elapsed() < Duration::from_secs(60) {
-            let rows = fs::read_to_string(&obs).map_or(0, |t| t.lines().count());
-            if rows > 25 || child.try_wait().unwrap().is_some() {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        if child.try_wait().unwrap().is_none() {
-            child.kill().unwrap(); // SIGKILL
-            child.wait().unwrap();
+        let args = ["run", ja[0].to_str().unwrap(), "--quiet"];
+        if start_and_kill(a.path(), &args, &ja[0].join("observables.csv"), 25) {
             killed = true;
             break;
         }
@@ -641,13 +592,15 @@ fn md_grid_errors_are_named() {
 /// moves some by an ulp, so the two agree to ~1e-14, far inside), and the events against
 /// jamflow's rule.
 #[test]
+#[ignore = "needs the LAMMPS venv .venv/bin/lmp (`cargo xtask venv`)"]
 fn lammps_export_runs_and_imports() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let lmp = root.join(".venv/bin/lmp");
-    if !lmp.exists() {
-        eprintln!("note: {} missing; LAMMPS import not tested", lmp.display());
-        return;
-    }
+    assert!(
+        lmp.exists(),
+        "{} missing: run `cargo xtask venv`",
+        lmp.display()
+    );
     let d = tempfile::tempdir().unwrap();
     ok(
         d.path(),
@@ -751,29 +704,17 @@ fn lammps_export_runs_and_imports() {
 /// from their checkpoints.
 #[test]
 fn killed_sweep_resumes() {
-    use std::os::unix::process::CommandExt;
     let d = tempfile::tempdir().unwrap();
     let ws = init(d.path(), &SPEC.replace("steps = 30", "steps = 300"));
-    let mut sweep = std::process::Command::new(exe())
+    let mut sweep = std::process::Command::new(exe());
+    sweep
         .args(["sweep", "run", "ws", "--jobs", "2", "--quiet"])
-        .current_dir(d.path())
-        .process_group(0)
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
+        .current_dir(d.path());
     let started = |j: &PathBuf| {
-        j.join("checkpoint.bin").exists()
-            && fs::read_to_string(j.join("observables.csv")).is_ok_and(|t| t.lines().count() > 30)
+        j.join("checkpoint.bin").exists() && count_lines(&j.join("observables.csv")) > 30
     };
-    while t0.elapsed() < Duration::from_secs(60) && !job_dirs(&ws).iter().any(started) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let pgid = sweep.id().to_string();
-    std::process::Command::new("kill")
-        .args(["-KILL", "--", &format!("-{pgid}")])
-        .status()
-        .unwrap();
-    sweep.wait().unwrap();
+    let killed = kill_when(sweep, Kill::Group, || job_dirs(&ws).iter().any(started));
+    assert!(killed, "the sweep finished before it could be killed");
     // the group's children die too, and the kernel drops their locks as they go
     let t1 = Instant::now();
     while !ids_in(&status(d.path()), "running").is_empty() && t1.elapsed() < Duration::from_secs(10)
