@@ -2,7 +2,7 @@
 //! a few hundred coarse steps, about a second each), cross-checked against the engine's own
 //! `events.csv`, plus the input errors (exit code 2, the file and line named).
 
-use crate::util::{jamflow, json};
+use crate::util::{jamflow, json, ok, stderr, tmp};
 use serde_json::Value;
 use std::fs;
 use std::path::Path;
@@ -12,10 +12,11 @@ use std::sync::OnceLock;
 fn runs() -> &'static Path {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
     DIR.get_or_init(|| {
-        let t = tempfile::tempdir().unwrap();
+        let t = tmp();
         for (phi, name) in [("0.86", "r086"), ("0.9", "r090")] {
-            let out = jamflow(t.path())
-                .args([
+            ok(
+                t.path(),
+                &[
                     "aqs",
                     "--n",
                     "64",
@@ -34,13 +35,7 @@ fn runs() -> &'static Path {
                     "--quiet",
                     "--out",
                     name,
-                ])
-                .output()
-                .unwrap();
-            assert!(
-                out.status.success(),
-                "{}",
-                String::from_utf8_lossy(&out.stderr)
+                ],
             );
         }
         t
@@ -55,18 +50,14 @@ fn f(v: &Value) -> f64 {
 #[test]
 fn analyze_scaling_and_figures_on_real_runs() {
     let dir = runs();
-    let t = tempfile::tempdir().unwrap();
+    let t = tmp();
     let an = t.path().join("an");
     let out = jamflow(dir)
         .args(["analyze", "r086", "r090", "--transient", "0.02", "--out"])
         .arg(&an)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     for name in ["r086", "r090"] {
         let a = json(&an.join(name).join("analysis.json"));
         assert_eq!(a["schema"], "jamflow-analysis/1");
@@ -118,11 +109,7 @@ fn analyze_scaling_and_figures_on_real_runs() {
         .arg(&sc)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     let s = json(&sc.join("scaling.json"));
     assert_eq!(s["points"].as_array().unwrap().len(), 2);
     // two phi values: the pressure rises with phi, a power law is fitted, phi_c is not
@@ -144,11 +131,7 @@ fn analyze_scaling_and_figures_on_real_runs() {
         .arg(&figs)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", stderr(&out));
     for k in 1..=6 {
         let png: Vec<_> = fs::read_dir(&figs)
             .unwrap()
@@ -174,14 +157,14 @@ fn analyze_scaling_and_figures_on_real_runs() {
 #[test]
 fn bad_input_names_the_file_and_line() {
     let dir = runs();
-    let t = tempfile::tempdir().unwrap();
+    let t = tmp();
     // a missing run directory
     let out = jamflow(t.path())
         .args(["analyze", "nope"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("nope"));
+    assert!(stderr(&out).contains("nope"));
     // a corrupted observables.csv: the message names the file, the line and the column
     let bad = t.path().join("bad");
     fs::create_dir(&bad).unwrap();
@@ -193,7 +176,7 @@ fn bad_input_names_the_file_and_line() {
     lines[5] = lines[5].replacen(',', ",x", 2);
     fs::write(bad.join("observables.csv"), lines.join("\n")).unwrap();
     let out = jamflow(t.path()).args(["analyze", "bad"]).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
         err.contains("observables.csv:6") && err.contains("column"),
@@ -206,12 +189,12 @@ fn bad_input_names_the_file_and_line() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("jamflow analyze"));
+    assert!(stderr(&out).contains("jamflow analyze"));
     // a negative transient
     let out = jamflow(dir)
         .args(["analyze", "r090", "--transient", "-1"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("transient"));
+    assert!(stderr(&out).contains("transient"));
 }

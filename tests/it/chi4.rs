@@ -3,7 +3,7 @@
 //! same chi4.json and events.lammpstrj, the dump's displacement columns equal the snapshot
 //! differences, bad input exits with code 2, and --plot draws figures 7 and 8.
 
-use crate::util::{input_error, json, ok, read_npy, start_and_kill};
+use crate::util::{input_error, json, ok, read_npy, start_and_kill, stdout, tmp};
 use serde_json::Value;
 use std::fs;
 
@@ -40,7 +40,7 @@ const RUN: &[&str] = &[
 
 #[test]
 fn in_run_and_snapshot_chi4_agree_to_the_bit_and_survive_a_kill() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let p = d.path();
     fs::write(p.join("spec.toml"), SPEC).unwrap();
     ok(p, &[RUN, &["A"]].concat());
@@ -130,7 +130,7 @@ fn in_run_and_snapshot_chi4_agree_to_the_bit_and_survive_a_kill() {
 
 #[test]
 fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let p = d.path();
     fs::write(p.join("spec.toml"), "").unwrap();
     ok(p, &[RUN, &["A"]].concat());
@@ -191,7 +191,7 @@ fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
 
 #[test]
 fn chi4_bad_input_and_plots() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let p = d.path();
     input_error(p, &["chi4", "nope"], &["nope"]);
     fs::create_dir(p.join("empty")).unwrap();
@@ -241,9 +241,9 @@ fn chi4_bad_input_and_plots() {
 
 #[test]
 fn chi4_help_documents_every_flag() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let out = ok(d.path(), &["chi4", "--help"]);
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = stdout(&out);
     for f in [
         "<RUNS>...",
         "--out",

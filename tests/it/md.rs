@@ -2,7 +2,7 @@
 //! nothing written), the run-directory layout and columns, snapshots readable by the chi4
 //! analysis, and a bit-identical resume after SIGKILL.
 
-use crate::util::{count_lines, input_error, ok, start_and_kill};
+use crate::util::{count_lines, input_error, ok, start_and_kill, tmp};
 use std::fs;
 
 /// A small walled system: 120 mobile discs in a gap of 12 d.
@@ -10,7 +10,7 @@ const SPEC: &str = "[system]\nn = 120\nphi = 0.9\nseed = 4\n\n[md]\nstrain_rate 
 
 #[test]
 fn bad_input_is_named_and_writes_nothing() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let p = d.path();
     input_error(
         p,
@@ -55,7 +55,7 @@ fn bad_input_is_named_and_writes_nothing() {
 
 #[test]
 fn run_directory_has_the_aqs_shape_and_the_md_columns() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let p = d.path();
     let spec = SPEC.replace("steps = 30000", "steps = 1000");
     fs::write(p.join("s.toml"), spec).unwrap();
@@ -110,7 +110,7 @@ fn run_directory_has_the_aqs_shape_and_the_md_columns() {
 
 #[test]
 fn sigkill_and_resume_is_bit_identical() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let p = d.path();
     fs::write(p.join("s.toml"), SPEC).unwrap();
     ok(p, &["md", "--spec", "s.toml", "--quiet", "--out", "A"]);

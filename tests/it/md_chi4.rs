@@ -3,7 +3,7 @@
 //! the mobile region, leaves dgamma_avg unknown, and its chi4 at one window equals a direct
 //! evaluation of paper Eqs. 6-7 from the snapshot files; figures 9 and 10 draw from it.
 
-use crate::util::ok;
+use crate::util::{ok, tmp};
 use jamflow::analysis::chi4::{overlap, read_snapshot_index, read_snapshot_y, Chi4Result};
 use std::fs;
 
@@ -15,7 +15,7 @@ const SPEC: &str =
 
 #[test]
 fn chi4_of_a_walled_md_run() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     fs::write(d.path().join("md.toml"), SPEC).unwrap();
     ok(
         d.path(),

@@ -1,7 +1,7 @@
 //! `jamflow md --config`: an MD run that starts from a walled MD data file (a previous run's
 //! final.data) instead of a quench, its geometry checks, and `jamflow eval` on MD data files.
 
-use crate::util::{csv_numbers, input_error, ok};
+use crate::util::{csv_numbers, input_error, ok, tmp};
 use std::fs;
 
 /// 120 mobile discs between walls 12 d apart; one row per step, so the last row of a run is
@@ -18,7 +18,7 @@ const SPEC: &str = "[system]\nn = 120\nphi = 0.9\nseed = 4\n\n[md]\nstrain_rate 
 /// `jamflow eval` of the MD file gives the same potential energy.
 #[test]
 fn continuing_from_final_data_matches_the_last_sample() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let p = d.path();
     fs::write(p.join("s.toml"), SPEC).unwrap();
     ok(p, &["md", "--spec", "s.toml", "--quiet", "--out", "A"]);
@@ -98,7 +98,7 @@ fn continuing_from_final_data_matches_the_last_sample() {
 /// without its top wall, and a wrong diameter.
 #[test]
 fn mismatched_data_files_are_refused() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let p = d.path();
     fs::write(p.join("s.toml"), SPEC.replace("steps = 1000", "steps = 10")).unwrap();
     ok(p, &["md", "--spec", "s.toml", "--quiet", "--out", "A"]);

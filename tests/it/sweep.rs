@@ -6,7 +6,9 @@
 //! that need an outside program (signac's Python, row, LAMMPS) are ignored; the LAMMPS one
 //! runs in CI by name once `.venv` exists.
 
-use crate::util::{count_lines, exe, jamflow, kill_when, ok, read, start_and_kill, Kill};
+use crate::util::{
+    count_lines, exe, jamflow, kill_when, ok, read, start_and_kill, stderr, tmp, Kill,
+};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -61,7 +63,7 @@ fn ids_in(table: &str, state: &str) -> Vec<String> {
 /// `signac_rehashes_every_state_point`).
 #[test]
 fn init_is_stable_and_ids_are_signacs() {
-    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (a, b) = (tmp(), tmp());
     let (wa, wb) = (init(a.path(), SPEC), init(b.path(), SPEC));
     let names = |ws: &Path| -> Vec<String> {
         job_dirs(ws)
@@ -98,7 +100,7 @@ fn init_is_stable_and_ids_are_signacs() {
 #[test]
 #[ignore = "needs a Python with signac (`pip install signac`; SIGNAC_PYTHON names it)"]
 fn signac_rehashes_every_state_point() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let ws = init(d.path(), SPEC);
     let names: Vec<String> = job_dirs(&ws)
         .iter()
@@ -127,7 +129,7 @@ fn signac_rehashes_every_state_point() {
 /// existing point is refused (exit 2, naming the key) and changes nothing.
 #[test]
 fn reinit_adds_only_new_points() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let ws = init(d.path(), SPEC);
     let before = job_dirs(&ws);
     let marker = before[0].join("user-file");
@@ -142,7 +144,7 @@ fn reinit_adds_only_new_points() {
         d.path(),
         &["sweep", "init", "spec.toml", "--workspace", "ws"],
     );
-    let msg = String::from_utf8_lossy(&out.stderr);
+    let msg = stderr(&out);
     assert!(msg.contains("2 jobs created, 4 existing kept"), "{msg}");
     let after = job_dirs(&ws);
     assert_eq!(after.len(), 6);
@@ -165,7 +167,7 @@ fn reinit_adds_only_new_points() {
         .args(["sweep", "init", "spec.toml", "--workspace", "ws"])
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
         err.contains("aqs.steps") && err.contains("one state point is one run"),
@@ -182,7 +184,7 @@ fn run_resumes_after_sigkill() {
         .replace("phi = [0.86, 0.9]", "phi = 0.9")
         .replace("seed = [1, 2]", "seed = 1")
         .replace("steps = 30", "steps = 400");
-    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (a, b) = (tmp(), tmp());
     let (wa, wb) = (init(a.path(), &spec), init(b.path(), &spec));
     let (ja, jb) = (job_dirs(&wa).remove(0), job_dirs(&wb).remove(0));
     ok(b.path(), &["run", jb.to_str().unwrap(), "--quiet"]);
@@ -223,7 +225,7 @@ fn run_resumes_after_sigkill() {
     }
     // a done job is left alone
     let out = ok(a.path(), &["run", ja.to_str().unwrap()]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("done already"));
+    assert!(stderr(&out).contains("done already"));
 }
 
 /// One job with a broken run.toml fails (error.txt, sweep exit 1); the others finish;
@@ -231,7 +233,7 @@ fn run_resumes_after_sigkill() {
 /// --retry-failed.
 #[test]
 fn failing_job_leaves_the_others_done() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let ws = init(d.path(), SPEC);
     let bad = job_dirs(&ws)[1].clone();
     let orig = read(bad.join("run.toml"));
@@ -240,7 +242,7 @@ fn failing_job_leaves_the_others_done() {
         .args(["sweep", "run", "ws", "--jobs", "2"])
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
         err.contains("1 jobs failed") && err.contains("ETA"),
@@ -261,7 +263,7 @@ fn failing_job_leaves_the_others_done() {
     }
     // nothing to run: the failed job is left alone
     let out = ok(d.path(), &["sweep", "run", "ws"]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("0 jobs to run"));
+    assert!(stderr(&out).contains("0 jobs to run"));
     // fixed, and retried
     fs::write(bad.join("run.toml"), orig).unwrap();
     ok(
@@ -276,7 +278,7 @@ fn failing_job_leaves_the_others_done() {
 /// `jamflow run` refuses that job), error.txt is "failed", done.json is "done".
 #[test]
 fn status_counts_every_state() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let ws = init(d.path(), SPEC);
     let j = job_dirs(&ws);
     ok(d.path(), &["run", j[0].to_str().unwrap(), "--quiet"]);
@@ -299,7 +301,7 @@ fn status_counts_every_state() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("holds job.lock"));
+    assert!(stderr(&out).contains("holds job.lock"));
     drop(lock);
     assert!(status(d.path()).contains("1 done, 0 running, 1 failed, 2 pending"));
 }
@@ -308,7 +310,7 @@ fn status_counts_every_state() {
 /// `jamflow run` on the k-th pending job.
 #[test]
 fn slurm_script_has_one_task_per_pending_job() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let ws = init(d.path(), SPEC);
     ok(
         d.path(),
@@ -368,7 +370,7 @@ fn slurm_script_has_one_task_per_pending_job() {
 #[ignore = "needs row (`cargo install row`; ROW names another binary)"]
 fn row_reads_the_workflow() {
     let row = std::env::var("ROW").unwrap_or_else(|_| "row".into());
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let ws = init(d.path(), SPEC);
     let j = job_dirs(&ws);
     ok(d.path(), &["run", j[0].to_str().unwrap(), "--quiet"]);
@@ -442,7 +444,7 @@ profile_bins = 6
 /// uninterrupted sweep of the same spec; status then counts both done.
 #[test]
 fn md_grid_inits_runs_resumes_and_counts() {
-    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (a, b) = (tmp(), tmp());
     let (wa, wb) = (init(a.path(), MD_SPEC), init(b.path(), MD_SPEC));
     let (ja, jb) = (job_dirs(&wa), job_dirs(&wb));
     assert_eq!(ja.len(), 2);
@@ -476,7 +478,7 @@ fn md_grid_inits_runs_resumes_and_counts() {
         a.path(),
         &["sweep", "init", "spec.toml", "--workspace", "ws"],
     );
-    assert!(String::from_utf8_lossy(&out.stderr).contains("0 jobs created, 2 existing kept"));
+    assert!(stderr(&out).contains("0 jobs created, 2 existing kept"));
     let t = status(a.path());
     assert!(
         t.contains("2 jobs: 0 done, 0 running, 0 failed, 2 pending"),
@@ -547,16 +549,16 @@ fn md_grid_inits_runs_resumes_and_counts() {
         }
     }
     let out = ok(a.path(), &["run", ja[0].to_str().unwrap()]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("done already"));
+    assert!(stderr(&out).contains("done already"));
     let out = ok(a.path(), &["sweep", "slurm", "ws"]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("no pending jobs"));
+    assert!(stderr(&out).contains("no pending jobs"));
 }
 
 /// A strain rate in [base.md] is refused (the grid gives it), naming the key; so is a bad
 /// MD parameter, before anything is written.
 #[test]
 fn md_grid_errors_are_named() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     for (spec, needle) in [
         (
             MD_SPEC.replace("steps = 20000", "steps = 10\nstrain_rate = 1e-3"),
@@ -578,7 +580,7 @@ fn md_grid_errors_are_named() {
             .args(["sweep", "init", "spec.toml", "--workspace", "ws"])
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = stderr(&out);
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert!(err.contains(needle), "{needle}: {err}");
         assert!(!d.path().join("ws").exists());
@@ -601,7 +603,7 @@ fn lammps_export_runs_and_imports() {
         "{} missing: run `cargo xtask venv`",
         lmp.display()
     );
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     ok(
         d.path(),
         &[
@@ -704,7 +706,7 @@ fn lammps_export_runs_and_imports() {
 /// from their checkpoints.
 #[test]
 fn killed_sweep_resumes() {
-    let d = tempfile::tempdir().unwrap();
+    let d = tmp();
     let ws = init(d.path(), &SPEC.replace("steps = 30", "steps = 300"));
     let mut sweep = std::process::Command::new(exe());
     sweep
