@@ -75,7 +75,7 @@ fn run_directory_has_the_aqs_shape_and_the_md_columns() {
     let obs = fs::read_to_string(r.join("observables.csv")).unwrap();
     assert_eq!(
         obs.lines().next().unwrap(),
-        jamflow::protocol::md::MD_OBSERVABLES_HEADER
+        jamflow::run::columns::MD_OBSERVABLES.header()
     );
     assert_eq!(
         obs.lines().count(),

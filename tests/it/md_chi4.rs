@@ -4,7 +4,9 @@
 //! evaluation of paper Eqs. 6-7 from the snapshot files; figures 9 and 10 draw from it.
 
 use crate::util::{ok, tmp};
-use jamflow::analysis::chi4::{overlap, read_snapshot_index, read_snapshot_y, Chi4Result};
+use jamflow::io::npy::read_y as read_snapshot_y;
+use jamflow::observables::chi4::overlap;
+use jamflow::run::chi4::read_snapshot_index;
 use std::fs;
 
 /// 100 mobile discs in a gap of 10 d, 3000 steps at rate 1e-2 (strain 0.94), a snapshot
@@ -35,7 +37,7 @@ fn chi4_of_a_walled_md_run() {
             "6",
         ],
     );
-    let r = Chi4Result::read(&run.join("chi4.json")).unwrap();
+    let r = jamflow::run::chi4::read(&run.join("chi4.json")).unwrap();
     assert_eq!(r.sums.n, 100, "chi4 counts the mobile discs only");
     assert_eq!(r.sums.dgamma_avg, None, "MD runs have no elastic branches");
     // L = sqrt(L_x gap): L_x from the run's own data file, gap = 10 from the spec

@@ -52,9 +52,7 @@ fn continuing_from_final_data_matches_the_last_sample() {
     let last = csv_numbers(&p.join("A/observables.csv")).pop().unwrap();
     let first = csv_numbers(&p.join("B/observables.csv")).remove(0);
     assert_eq!((last[0], first[0]), (1000.0, 0.0), "step");
-    let h: Vec<&str> = jamflow::protocol::md::MD_OBSERVABLES_HEADER
-        .split(',')
-        .collect();
+    let h: Vec<&str> = jamflow::run::columns::MD_OBSERVABLES.names().collect();
     let col = |name: &str| h.iter().position(|c| *c == name).unwrap();
     for c in ["kinetic_energy", "contacts", "z"] {
         assert_eq!(first[col(c)], last[col(c)], "{c}");

@@ -634,12 +634,12 @@ fn lammps_export_runs_and_imports() {
         "lmp: {}",
         String::from_utf8_lossy(&o.stdout)
     );
-    let r = jamflow::io::lammps::import_lammps_run(&lx).unwrap();
+    let r = jamflow::run::lammps::import_lammps_run(&lx).unwrap();
     assert_eq!(r.rows, 101);
     let csv = read(lx.join("aqs.csv"));
     let obs = read(lx.join("observables.csv"));
     let head: Vec<&str> = obs.lines().next().unwrap().split(',').collect();
-    assert_eq!(head.join(","), jamflow::protocol::aqs::OBSERVABLES_HEADER);
+    assert_eq!(head.join(","), jamflow::run::columns::OBSERVABLES.header());
     let rows: Vec<Vec<f64>> = obs
         .lines()
         .skip(1)
@@ -666,7 +666,7 @@ fn lammps_export_runs_and_imports() {
         .collect();
     let want: Vec<usize> = (1..rows.len())
         .filter(|&k| {
-            jamflow::analysis::branches::is_event(
+            jamflow::observables::events::is_event(
                 rows[k - 1][4],
                 rows[k - 1][2],
                 rows[k][4],

@@ -9,10 +9,11 @@ use crate::lammps::{driver, read_csv, root};
 use crate::validate::Row;
 use anyhow::{Context, Result};
 use jamflow::analysis::stats::blocked_mean;
-use jamflow::io::lammps::write_md_data;
-use jamflow::io::spec::MdSpec;
+use jamflow::run::md::write_md_data;
+use jamflow::run::spec::MdSpec;
 use jamflow::potential::Harmonic;
-use jamflow::protocol::md::{start, Md, MdParams};
+use jamflow::protocol::md::{Md, MdParams};
+use jamflow::run::md::start;
 use jamflow::protocol::prepare::SystemParams;
 use std::path::{Path, PathBuf};
 
@@ -200,7 +201,7 @@ fn jamflow_t7(rate: &Rate, damping: f64) -> Result<Series> {
         std::process::id(),
         rate.rate
     ));
-    jamflow::protocol::md::run(&sp, &dir, true, true)?;
+    jamflow::run::md::run(&sp, &dir, true, &mut jamflow::run::progress::Quiet)?;
     let obs = read_csv(&dir.join("observables.csv"))?;
     let cols = columns(&obs, rate);
     let prof = profile_means(&read_csv(&dir.join("profile.csv"))?, rate);

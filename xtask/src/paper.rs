@@ -12,7 +12,7 @@
 
 use crate::lammps::root;
 use anyhow::{bail, Context, Result};
-use jamflow::analysis::branches::Segmentation;
+use jamflow::observables::events::Segmentation;
 use jamflow::analysis::distribution::Estimate;
 use jamflow::analysis::rundata::RunData;
 use jamflow::analysis::scaling::Scaling;
@@ -482,8 +482,8 @@ fn md_section(md_dirs: &[PathBuf], aqs_runs: &[PathBuf]) -> Result<String> {
     // the AQS chi_m of the same N and phi: the quasistatic limit
     let aqs_chi = |n: usize, phi: f64| -> Option<f64> {
         aqs_runs.iter().find_map(|d| {
-            let spec = jamflow::io::spec::AqsSpec::read(&d.join("run.toml")).ok()?;
-            let r = jamflow::analysis::chi4::Chi4Result::read(&d.join("chi4.json")).ok()?;
+            let spec = jamflow::run::spec::AqsSpec::read(&d.join("run.toml")).ok()?;
+            let r = jamflow::run::chi4::read(&d.join("chi4.json")).ok()?;
             (r.sums.n == n && spec.system.phi == phi)
                 .then(|| r.chi_m_at_a(A_MD).map(|c| c.1))
                 .flatten()
@@ -563,7 +563,7 @@ fn xi_over_l(runs: &[PathBuf]) -> Result<String> {
     let mut best: Option<(f64, String)> = None;
     let mut all = Vec::new();
     for d in runs {
-        let r = jamflow::analysis::chi4::Chi4Result::read(&d.join("chi4.json"))?;
+        let r = jamflow::run::chi4::read(&d.join("chi4.json"))?;
         if let Some(x) = r
             .peak
             .as_ref()

@@ -12,7 +12,7 @@
 use crate::lammps::{driver, read_csv, root};
 use crate::validate::Row;
 use anyhow::{Context, Result};
-use jamflow::analysis::branches::Segmentation;
+use jamflow::observables::events::Segmentation;
 use jamflow::analysis::stats::{blocked_mean, ks_two_sample};
 use jamflow::io::lammps::{read_data, write_data};
 use jamflow::minimize::{MinimizeParams, Minimizer};

@@ -5,7 +5,7 @@
 
 use crate::lammps::{driver, python, read_csv, read_json, root};
 use anyhow::{Context, Result};
-use jamflow::analysis::branches::Segmentation;
+use jamflow::observables::events::Segmentation;
 use jamflow::cell::Cell;
 use jamflow::contacts::contact_stats;
 use jamflow::io::lammps::{born_modulus_from_c66, read_data, write_data};
