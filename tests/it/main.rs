@@ -6,6 +6,7 @@
 mod analysis;
 mod chi4;
 mod cli;
+mod layers;
 mod md;
 mod md_chi4;
 mod md_config;
