@@ -4,7 +4,9 @@
 
 use crate::error::{Error, Result};
 use crate::observables::chi4::{Chi4Accumulator, Chi4Params, Chi4Result, Chi4Source};
-use crate::run::chi4::{self as chi4_files, box_length_of_run, dgamma_avg_of_run, md_spec_of_run, read_snapshot_index};
+use crate::run::chi4::{
+    self as chi4_files, box_length_of_run, dgamma_avg_of_run, md_spec_of_run, read_snapshot_index,
+};
 use crate::run::layout;
 use crate::run::spec::AqsSpec;
 use serde::{Deserialize, Serialize};
@@ -172,4 +174,3 @@ pub fn analyze_runs(dirs: &[PathBuf], opts: &Chi4Options) -> Result<Chi4Result> 
         .collect::<Result<Vec<_>>>()?;
     Chi4Result::merge(&rs)
 }
-

@@ -1,7 +1,10 @@
 //! Histograms (probability densities) and the moments of a sample with blocked errors.
 
 use crate::analysis::stats::{blocked_mean, BlockedMean};
+use crate::error::Result;
+use crate::run::table::{Column, Schema, Table, Value};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// How the bins of a [`Histogram`] are spaced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -129,47 +132,77 @@ impl Histogram {
             .collect()
     }
 
-    /// The table `lo,hi,center,count,density`, one row per bin.
+    /// The table `lo,hi,center,count,density`, one row per bin ([`HISTOGRAM`]).
     pub fn to_csv(&self) -> String {
-        let f = crate::io::fmt_f64;
-        let mut t = String::from("lo,hi,center,count,density\n");
-        for (k, c) in self.centers().iter().enumerate() {
-            t.push_str(&format!(
-                "{},{},{},{},{}\n",
-                f(self.edges[k]),
-                f(self.edges[k + 1]),
-                f(*c),
-                self.counts[k],
-                f(self.density[k])
-            ));
-        }
-        t
+        let rows: Vec<HistogramBin> = self
+            .centers()
+            .iter()
+            .enumerate()
+            .map(|(k, &center)| HistogramBin {
+                lo: self.edges[k],
+                hi: self.edges[k + 1],
+                center,
+                count: self.counts[k],
+                density: self.density[k],
+            })
+            .collect();
+        HISTOGRAM.text(&rows)
     }
 
     /// Reads a table written by [`Histogram::to_csv`].
-    pub fn from_csv(text: &str) -> Option<Histogram> {
-        let mut edges = Vec::new();
-        let mut counts = Vec::new();
-        let mut density = Vec::new();
-        for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
-            let v: Vec<&str> = line.split(',').collect();
-            if v.len() != 5 {
-                return None;
-            }
-            if edges.is_empty() {
-                edges.push(v[0].parse().ok()?);
-            }
-            edges.push(v[1].parse().ok()?);
-            counts.push(v[3].parse().ok()?);
-            density.push(v[4].parse().ok()?);
-        }
-        Some(Histogram {
+    pub fn from_csv(path: &Path, text: &str) -> Result<Histogram> {
+        let t = Table::parse(path, text)?;
+        let lo: Vec<f64> = t.column("lo")?;
+        let mut edges: Vec<f64> = lo.first().copied().into_iter().collect();
+        edges.extend(t.column::<f64>("hi")?);
+        Ok(Histogram {
             edges,
-            counts,
-            density,
+            counts: t.column("count")?,
+            density: t.column("density")?,
         })
     }
 }
+
+/// One bin of a histogram table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HistogramBin {
+    /// Lower edge.
+    pub lo: f64,
+    /// Upper edge.
+    pub hi: f64,
+    /// Centre.
+    pub center: f64,
+    /// Samples in the bin.
+    pub count: u64,
+    /// Probability density count / (total width).
+    pub density: f64,
+}
+
+/// The column list of a histogram table (`hist_<name>.csv` of `jamflow analyze`).
+pub static HISTOGRAM: Schema<HistogramBin> = Schema {
+    columns: &[
+        Column {
+            name: "lo",
+            value: |b| Value::Real(b.lo),
+        },
+        Column {
+            name: "hi",
+            value: |b| Value::Real(b.hi),
+        },
+        Column {
+            name: "center",
+            value: |b| Value::Real(b.center),
+        },
+        Column {
+            name: "count",
+            value: |b| Value::Int(b.count),
+        },
+        Column {
+            name: "density",
+            value: |b| Value::Real(b.density),
+        },
+    ],
+};
 
 /// Mean and width of a (possibly correlated, ordered) sample, each with a blocked standard
 /// error.
@@ -320,7 +353,7 @@ mod tests {
                 .map(|k| h.density[k] * (h.edges[k + 1] - h.edges[k]))
                 .sum();
             assert!((area - 1.0).abs() < 1e-12, "{area}");
-            let back = Histogram::from_csv(&h.to_csv()).unwrap();
+            let back = Histogram::from_csv(Path::new("h.csv"), &h.to_csv()).unwrap();
             assert_eq!(back, h);
         }
     }

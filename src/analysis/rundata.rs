@@ -3,8 +3,9 @@
 //! `events.csv`, `run.toml` and the starting minimum for N, phi and L.
 
 use crate::error::{Error, Result};
-use crate::run::spec::AqsSpec;
 use crate::run::layout as files;
+use crate::run::spec::AqsSpec;
+use crate::run::table::Table;
 use std::path::{Path, PathBuf};
 
 /// The recorded series of one AQS run, one entry per minimum (index 0: the starting minimum).
@@ -48,75 +49,19 @@ fn parse_err(path: &Path, line: usize, msg: String) -> Error {
     }
 }
 
-/// Reads the columns `names` of a CSV table with a header line; missing optional columns
-/// (`optional[i]`) come back as None.
-fn read_columns(path: &Path, names: &[&str], optional: &[bool]) -> Result<Vec<Option<Vec<f64>>>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| parse_err(path, 1, "empty file, expected a header line".into()))?
-        .split(',')
-        .map(str::trim)
-        .collect();
-    let mut idx = Vec::new();
-    for (k, name) in names.iter().enumerate() {
-        let i = header.iter().position(|h| h == name);
-        if i.is_none() && !optional[k] {
-            return Err(parse_err(path, 1, format!("missing column `{name}`")));
-        }
-        idx.push(i);
-    }
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
-    for (ln, line) in lines.enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != header.len() {
-            return Err(parse_err(
-                path,
-                ln + 2,
-                format!("{} fields, the header has {}", f.len(), header.len()),
-            ));
-        }
-        for (k, i) in idx.iter().enumerate() {
-            if let Some(i) = *i {
-                let v: f64 = f[i].trim().parse().map_err(|_| {
-                    parse_err(
-                        path,
-                        ln + 2,
-                        format!("column `{}`: `{}` is not a number", names[k], f[i]),
-                    )
-                })?;
-                cols[k].push(v);
-            }
-        }
-    }
-    Ok(idx.iter().zip(cols).map(|(i, c)| i.map(|_| c)).collect())
-}
-
 impl RunData {
     /// Reads the run directory `dir`.
     pub fn read(dir: &Path) -> Result<RunData> {
         let spec = AqsSpec::read(&dir.join(files::SPEC))?;
         let obs = dir.join(files::OBSERVABLES);
-        let names = [
-            "strain",
-            "energy",
-            "pressure",
-            "shear_stress",
-            "z",
-            "z_nr",
-            "shear_modulus",
-        ];
-        let mut c = read_columns(
-            &obs,
-            &names,
-            &[false, false, false, false, false, false, true],
-        )?;
-        let take = |c: &mut Vec<Option<Vec<f64>>>, k: usize| c[k].take().unwrap_or_default();
-        let strain = take(&mut c, 0);
+        let t = Table::read(&obs)?;
+        let strain: Vec<f64> = t.column("strain")?;
+        let (energy, pressure, stress) = (
+            t.column("energy")?,
+            t.column("pressure")?,
+            t.column("shear_stress")?,
+        );
+        let (z, z_nr) = (t.column("z")?, t.column("z_nr")?);
         if strain.len() < 2 {
             return Err(parse_err(
                 &obs,
@@ -125,10 +70,7 @@ impl RunData {
             ));
         }
         let events_path = dir.join(files::EVENTS);
-        let events_csv = match std::fs::read_to_string(&events_path) {
-            Ok(t) => t.lines().skip(1).filter(|l| !l.trim().is_empty()).count(),
-            Err(_) => 0,
-        };
+        let events_csv = Table::read(&events_path).map_or(0, |t| t.len());
         // N, phi and L from the starting minimum (right also for runs started from a file)
         let (n, phi, box_length) = match crate::io::lammps::read_data(&dir.join(files::INITIAL)) {
             Ok(st) => (st.len(), st.packing_fraction(), st.cell.lx),
@@ -145,12 +87,12 @@ impl RunData {
             box_length,
             dgamma: spec.aqs.dgamma,
             stress_drop_tol: spec.aqs.stress_drop_tol,
-            energy: take(&mut c, 1),
-            pressure: take(&mut c, 2),
-            stress: take(&mut c, 3),
-            z: take(&mut c, 4),
-            z_nr: take(&mut c, 5),
-            shear_modulus: c[6].take(),
+            energy,
+            pressure,
+            stress,
+            z,
+            z_nr,
+            shear_modulus: t.optional("shear_modulus")?,
             strain,
             events_csv,
         })

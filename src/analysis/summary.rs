@@ -2,13 +2,13 @@
 //! "Quasistatic simulations", figs. 1-6), every mean with a blocked standard error, written as
 //! `analysis.json` plus histogram tables.
 
-use crate::observables::events::Segmentation;
 use crate::analysis::distribution::{Binning, Estimate, Histogram, Moments};
 use crate::analysis::fit::{fit_cutoff_power_law, CutoffPowerLawFit};
 use crate::analysis::rundata::RunData;
 use crate::analysis::steady::{steady_window, SteadyWindow, Transient};
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
+use crate::observables::events::Segmentation;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -486,8 +486,8 @@ pub fn read_analysis(path: &Path) -> Result<Analysis> {
 
 /// Reads a histogram table of an analysis in `dir`.
 pub fn read_table(dir: &Path, a: &Analysis, name: &str) -> Option<Histogram> {
-    let f = a.tables.get(name)?;
-    Histogram::from_csv(&std::fs::read_to_string(dir.join(f)).ok()?)
+    let p = dir.join(a.tables.get(name)?);
+    Histogram::from_csv(&p, &std::fs::read_to_string(&p).ok()?).ok()
 }
 
 /// Reads, analyzes and writes one run; `out` None writes into the run directory.

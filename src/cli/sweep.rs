@@ -55,7 +55,6 @@ pub enum SweepCommand {
     },
 }
 
-
 /// Runs the command.
 pub fn run(c: SweepCommand) -> anyhow::Result<()> {
     use jamflow::sweep::{local, slurm, spec::SweepSpec, workspace};

@@ -1,8 +1,8 @@
 //! The paper's figures 7 and 8: chi4 against the probing length a for several strain
 //! windows gamma, and the peak height h / N against gamma / dgamma_avg. PNG and SVG.
 
-use crate::observables::chi4::Chi4Result;
 use crate::error::{Error, Result};
+use crate::observables::chi4::Chi4Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};

@@ -6,9 +6,9 @@
 
 use super::panel::{color, draw, DrawResult, Legend, Panel, Series, Style};
 use super::{save, WIDE};
+use crate::error::{Error, Result};
 use crate::observables::chi4::Chi4Result;
 use crate::run::chi4::md_spec_of_run;
-use crate::error::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -44,7 +44,8 @@ impl MdPoint {
 /// The MD run directories under `dirs`: each dir with an MD `run.toml` and a chi4.json,
 /// else its immediate subdirectories that have both (sorted).
 pub fn find_md_runs(dirs: &[PathBuf]) -> Vec<PathBuf> {
-    let is_run = |d: &Path| d.join(crate::run::layout::CHI4_JSON).exists() && md_spec_of_run(d).is_some();
+    let is_run =
+        |d: &Path| d.join(crate::run::layout::CHI4_JSON).exists() && md_spec_of_run(d).is_some();
     let mut out = Vec::new();
     for d in dirs {
         if is_run(d) {

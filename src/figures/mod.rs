@@ -152,9 +152,8 @@ pub fn draw_all_with_md(d: &FigureData, out: &Path, md_dirs: &[PathBuf]) -> Resu
             .filter_map(|(_, a)| {
                 let p = a.run.dir.join("chi4.json");
                 let phi = (a.run.phi * 1e4).round() / 1e4;
-                p.exists().then(|| {
-                    crate::run::chi4::read(&p).map(|r| (format!("φ = {phi}"), r))
-                })
+                p.exists()
+                    .then(|| crate::run::chi4::read(&p).map(|r| (format!("φ = {phi}"), r)))
             })
             .collect::<Result<_>>()?;
         files.extend(md::draw_md(out, &points, &aqs_groups(&aqs)?)?);

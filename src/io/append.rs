@@ -5,7 +5,6 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-
 /// An append-only text file (a CSV table or a dump) whose length is recorded at checkpoints,
 /// so that a resumed run can cut what was written after the last one.
 #[derive(Debug)]

@@ -24,7 +24,6 @@ pub fn write_npy_xy(path: &Path, xy: &[Vec2]) -> Result<()> {
     super::write_atomic(path, bytes.get_ref())
 }
 
-
 /// Reads `pos_<step>.npy` (an (N, 2) float64 array of unwrapped x, y) and returns y.
 pub fn read_y(path: &Path) -> Result<Vec<f64>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
@@ -43,4 +42,3 @@ pub fn read_y(path: &Path) -> Result<Vec<f64>> {
     let xy: Vec<f64> = npy.into_vec().map_err(|e| bad(e.to_string()))?;
     Ok(xy.chunks_exact(2).map(|p| p[1]).collect())
 }
-

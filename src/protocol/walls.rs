@@ -24,7 +24,6 @@ use serde::{Deserialize, Serialize};
 /// y boundary from coupling the two walls (it exceeds 1.4 + any skin up to 2.6).
 pub const Y_MARGIN: f64 = 4.0;
 
-
 /// Wall geometry (the paper's: gap 52.8 d between the inner edges, walls 4.2 d thick).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -38,7 +38,12 @@ pub struct Summary {
 
 /// Runs the AQS run of `spec` in the fresh directory `dir` (`force`: replace an existing run
 /// directory).
-pub fn run(spec: &AqsSpec, dir: &Path, force: bool, observer: &mut dyn Observer) -> Result<Summary> {
+pub fn run(
+    spec: &AqsSpec,
+    dir: &Path,
+    force: bool,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
     let state = start_state(spec)?;
     super::create_run_dir(dir, force)?;
     start_in(spec, state, dir, observer)
@@ -294,11 +299,13 @@ impl<P: PairPotential> AqsRun<P> {
                 &dir.join(layout::SNAPSHOTS).join(&file),
                 &self.aqs.sys.state.unwrapped(),
             )?;
-            tables.get(TABLE_INDEX).write_line(&SNAPSHOT_INDEX.row(&SnapshotRow {
-                step: s.step,
-                strain: s.strain,
-                file,
-            }))?;
+            tables
+                .get(TABLE_INDEX)
+                .write_line(&SNAPSHOT_INDEX.row(&SnapshotRow {
+                    step: s.step,
+                    strain: s.strain,
+                    file,
+                }))?;
         }
         if every(self.spec.output.dump_every) {
             let mut frame = String::new();
@@ -337,7 +344,13 @@ impl<P: PairPotential> AqsRun<P> {
             shear: lat1.shear - dg,
             ..lat1
         };
-        let d2 = d2min(&aqs.before, &now, lat0, lat1, self.spec.event_dump.d2min_cutoff)?;
+        let d2 = d2min(
+            &aqs.before,
+            &now,
+            lat0,
+            lat1,
+            self.spec.event_dump.d2min_cutoff,
+        )?;
         let (ux, uy): (Vec<f64>, Vec<f64>) = u.iter().map(|v| (v.x, v.y)).unzip();
         let un: Vec<f64> = u.iter().map(|v| v.norm()).collect();
         let mut frame = String::new();

@@ -32,11 +32,7 @@ pub fn export_aqs_job(spec: &AqsSpec, out: &Path, force: bool) -> Result<()> {
     spec.validate()?;
     let state = match &spec.config {
         Some(p) => read_data(p)?,
-        None => random_state(
-            spec.system.n,
-            spec.system.phi,
-            spec.system.seed,
-        )?,
+        None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
     };
     super::create_run_dir(out, force)?;
     write_data(&out.join(lammps_job::START), &state)?;
@@ -136,8 +132,10 @@ pub fn import_lammps_run(dir: &Path) -> Result<ImportSummary> {
     };
     let (step, strain, energy) = (count("step")?, f("strain")?, f("energy")?);
     let (pxx, pyy, pxy) = (f("pxx")?, f("pyy")?, f("pxy")?);
-    let (contacts, z, z_nr, rattlers) = (count("contacts")?, f("z")?, f("z_nr")?, count("rattlers")?);
-    let (iterations, force_evals, fnorm) = (count("iterations")?, count("force_evals")?, f("fnorm")?);
+    let (contacts, z, z_nr, rattlers) =
+        (count("contacts")?, f("z")?, f("z_nr")?, count("rattlers")?);
+    let (iterations, force_evals, fnorm) =
+        (count("iterations")?, count("force_evals")?, f("fnorm")?);
     let stop: Vec<String> = t.column("stop")?;
     let samples: Vec<Sample> = (0..t.len())
         .map(|k| Sample {
@@ -242,13 +240,8 @@ mod tests {
             ev.lines().nth(1),
             Some("2,0.0001,0.001,0.050000000000000044,")
         );
-        std::fs::write(
-            d.path().join(lammps_job::CSV),
-            csv.replace(",1.05,", ",x,"),
-        )
-        .unwrap();
+        std::fs::write(d.path().join(lammps_job::CSV), csv.replace(",1.05,", ",x,")).unwrap();
         let e = import_lammps_run(d.path()).unwrap_err().to_string();
         assert!(e.contains("aqs.csv:4") && e.contains("energy"), "{e}");
     }
 }
-

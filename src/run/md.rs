@@ -149,7 +149,12 @@ pub fn write_md_data<P: PairPotential>(path: &Path, md: &Md<P>) -> Result<()> {
 
 /// Runs the MD run of `spec` in directory `dir` (a fresh one, or `force` to replace a run
 /// directory).
-pub fn run(spec: &MdSpec, dir: &Path, force: bool, observer: &mut dyn Observer) -> Result<MdSummary> {
+pub fn run(
+    spec: &MdSpec,
+    dir: &Path,
+    force: bool,
+    observer: &mut dyn Observer,
+) -> Result<MdSummary> {
     spec.validate()?;
     if dir.exists() && !force {
         super::create_run_dir(dir, false)?; // the "exists" error, before any work
@@ -255,7 +260,8 @@ impl<P: PairPotential + Default> Protocol for MdRun<P> {
     fn begin(&mut self, dir: &Path, tables: &mut Tables) -> Result<()> {
         crate::io::write_atomic(&dir.join(layout::SPEC), self.spec.to_toml().as_bytes())?;
         write_md_data(&dir.join(layout::INITIAL), &self.md)?;
-        self.md.accumulate(&mut self.acc, self.spec.output.profile_bins);
+        self.md
+            .accumulate(&mut self.acc, self.spec.output.profile_bins);
         self.write_sample(dir, tables)
     }
 

@@ -1,11 +1,11 @@
 //! Run specs (`run.toml`): every parameter of an AQS or MD run, with defaults. Command-line
 //! flags override them; the fully resolved spec is written into the run directory.
 
-use crate::observables::chi4::Chi4Params;
-use crate::observables::d2min::EventDumpParams;
 use crate::error::{Error, Result};
 use crate::minimize::MinimizeParams;
 use crate::neighbor::NeighborParams;
+use crate::observables::chi4::Chi4Params;
+use crate::observables::d2min::EventDumpParams;
 use crate::protocol::aqs::AqsParams;
 use crate::protocol::prepare::SystemParams;
 use serde::{Deserialize, Serialize};

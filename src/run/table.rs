@@ -268,7 +268,9 @@ mod tests {
         let t = Table::parse(Path::new("t.csv"), "a,b\n1,2\n\nx,4\n").unwrap();
         let e = t.column::<f64>("a").unwrap_err().to_string();
         assert!(e.contains("t.csv:4") && e.contains("`x`"), "{e}");
-        let e = Table::parse(Path::new("t.csv"), "").unwrap_err().to_string();
+        let e = Table::parse(Path::new("t.csv"), "")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("t.csv:1"), "{e}");
     }
 }

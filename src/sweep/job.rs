@@ -4,10 +4,10 @@
 use super::workspace::files;
 use super::Protocol;
 use crate::error::{Error, Result};
-use crate::run::spec::AqsSpec;
 use crate::io::write_atomic;
 use crate::run::aqs;
 use crate::run::progress::Observer;
+use crate::run::spec::AqsSpec;
 use serde::Serialize;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::path::Path;

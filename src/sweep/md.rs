@@ -8,11 +8,11 @@
 
 use super::spec::{Base, Point};
 use crate::error::{Error, Result};
-use crate::run::spec::MdSpec;
 use crate::protocol::md::MdParams;
+use crate::protocol::prepare::SystemParams;
 use crate::run::md;
 use crate::run::progress::Observer;
-use crate::protocol::prepare::SystemParams;
+use crate::run::spec::MdSpec;
 use std::path::Path;
 
 /// The resolved MD run spec of an MD point. The timestep is resolved here (t_c / 50 unless
@@ -118,7 +118,10 @@ mod tests {
             (s.md.strain_rate, s.md.steps, s.md.damping),
             (1e-3, 500, 2.0)
         );
-        assert_eq!(s.md.dt, Some(crate::protocol::md::default_timestep(1.0, 1.0)));
+        assert_eq!(
+            s.md.dt,
+            Some(crate::protocol::md::default_timestep(1.0, 1.0))
+        );
         assert_eq!((s.walls.gap, s.output.sample_every), (12.0, 50));
         // the text round-trips, and is told apart from AQS by its [md] table
         let t = run_toml(&base, &point(1e-3)).unwrap();

@@ -24,11 +24,11 @@
 
 use super::Protocol;
 use crate::error::{Error, Result};
-use crate::run::spec::{AqsSpec, OutputParams};
 use crate::minimize::MinimizeParams;
 use crate::neighbor::NeighborParams;
 use crate::protocol::aqs::AqsParams;
 use crate::protocol::prepare::SystemParams;
+use crate::run::spec::{AqsSpec, OutputParams};
 use serde::{Deserialize, Deserializer, Serialize};
 use std::path::{Path, PathBuf};
 

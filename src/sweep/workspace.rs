@@ -107,10 +107,7 @@ pub fn init(spec: &SweepSpec, ws: &Path, jamflow: &Path) -> Result<InitReport> {
         }
         std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
         write_atomic(&tmp.join(files::STATEPOINT), sp_text.as_bytes())?;
-        write_atomic(
-            &tmp.join(crate::run::layout::SPEC),
-            run_toml.as_bytes(),
-        )?;
+        write_atomic(&tmp.join(crate::run::layout::SPEC), run_toml.as_bytes())?;
         std::fs::rename(&tmp, &dir).map_err(|e| Error::io(&dir, e))?;
         report.created.push(id.clone());
     }

@@ -39,7 +39,10 @@ fn imports(text: &str) -> Vec<String> {
                 .chars()
                 .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
                 .collect();
-            assert!(!name.is_empty(), "`crate::{{..}}` imports hide their module: {line}");
+            assert!(
+                !name.is_empty(),
+                "`crate::{{..}}` imports hide their module: {line}"
+            );
             // `crate::Error` and `crate::Result` are the root's re-exports of `error`
             let upper = name.starts_with(|c: char| c.is_ascii_uppercase());
             out.push(if upper { "error".to_string() } else { name });
@@ -111,7 +114,11 @@ fn every_module_imports_only_lower_layers() {
         }
     }
     upward.dedup();
-    assert!(upward.is_empty(), "imports against the layers:\n{}", upward.join("\n"));
+    assert!(
+        upward.is_empty(),
+        "imports against the layers:\n{}",
+        upward.join("\n")
+    );
 }
 
 #[test]

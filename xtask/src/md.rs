@@ -9,12 +9,12 @@ use crate::lammps::{driver, read_csv, root};
 use crate::validate::Row;
 use anyhow::{Context, Result};
 use jamflow::analysis::stats::blocked_mean;
-use jamflow::run::md::write_md_data;
-use jamflow::run::spec::MdSpec;
 use jamflow::potential::Harmonic;
 use jamflow::protocol::md::{Md, MdParams};
-use jamflow::run::md::start;
 use jamflow::protocol::prepare::SystemParams;
+use jamflow::run::md::start;
+use jamflow::run::md::write_md_data;
+use jamflow::run::spec::MdSpec;
 use std::path::{Path, PathBuf};
 
 fn s(p: &Path) -> &str {

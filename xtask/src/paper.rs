@@ -12,12 +12,12 @@
 
 use crate::lammps::root;
 use anyhow::{bail, Context, Result};
-use jamflow::observables::events::Segmentation;
 use jamflow::analysis::distribution::Estimate;
 use jamflow::analysis::rundata::RunData;
 use jamflow::analysis::scaling::Scaling;
 use jamflow::analysis::stats::ks_two_sample;
 use jamflow::analysis::steady::{steady_window, Transient};
+use jamflow::observables::events::Segmentation;
 use std::collections::VecDeque;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

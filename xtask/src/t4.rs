@@ -12,11 +12,11 @@
 use crate::lammps::{driver, read_csv, root};
 use crate::validate::Row;
 use anyhow::{Context, Result};
-use jamflow::observables::events::Segmentation;
 use jamflow::analysis::stats::{blocked_mean, ks_two_sample};
 use jamflow::io::lammps::{read_data, write_data};
 use jamflow::minimize::{MinimizeParams, Minimizer};
 use jamflow::neighbor::NeighborParams;
+use jamflow::observables::events::Segmentation;
 use jamflow::potential::Harmonic;
 use jamflow::protocol::aqs::{Aqs, AqsParams};
 use jamflow::protocol::prepare::random_state;

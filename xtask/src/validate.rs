@@ -5,12 +5,12 @@
 
 use crate::lammps::{driver, python, read_csv, read_json, root};
 use anyhow::{Context, Result};
-use jamflow::observables::events::Segmentation;
 use jamflow::cell::Cell;
 use jamflow::contacts::contact_stats;
 use jamflow::io::lammps::{born_modulus_from_c66, read_data, write_data};
 use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
 use jamflow::neighbor::NeighborParams;
+use jamflow::observables::events::Segmentation;
 use jamflow::potential::{Harmonic, PairPotential};
 use jamflow::protocol::aqs::{Aqs, AqsParams, Sample};
 use jamflow::protocol::prepare::{prepare, random_state};

@@ -273,7 +273,9 @@ fn parse(path: &Path, text: &str, style: AtomStyle) -> Result<MdData> {
             other if other.split_whitespace().next().is_some_and(is_number) => {
                 return Err(err(
                     ln,
-                    format!("more lines than the header's {natoms} atoms (or a stray line): `{other}`"),
+                    format!(
+                        "more lines than the header's {natoms} atoms (or a stray line): `{other}`"
+                    ),
                 ));
             }
             other => return Err(err(ln, format!("unsupported section `{other}`"))),
@@ -433,9 +435,9 @@ fn atom_type(tok: &str, style: AtomStyle) -> std::result::Result<u32, String> {
     match (style, ty) {
         (_, Some(t)) if (1..=style.max_types()).contains(&t) => Ok(t),
         (AtomStyle::Atomic, None) => Err(format!("bad atom type `{tok}`")),
-        (AtomStyle::Atomic, Some(t)) => Err(format!(
-            "atom type {t}: only 1 (small) and 2 (large) exist"
-        )),
+        (AtomStyle::Atomic, Some(t)) => {
+            Err(format!("atom type {t}: only 1 (small) and 2 (large) exist"))
+        }
         (AtomStyle::Sphere, _) => Err(format!(
             "atom type `{tok}`: 1/2 mobile, 3/4 bottom wall, 5/6 top wall (small/large)"
         )),
