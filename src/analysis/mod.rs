@@ -7,6 +7,7 @@ pub mod chi4;
 pub mod d2min;
 pub mod distribution;
 pub mod fit;
+pub mod paper;
 pub mod rundata;
 pub mod scaling;
 pub mod stats;

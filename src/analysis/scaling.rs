@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The paper's phi_c (0.8433), used for delta phi only when the runs cannot estimate it.
-pub const PAPER_PHI_C: f64 = 0.8433;
+pub const PAPER_PHI_C: f64 = crate::analysis::paper::get("phi_c").stated.value();
 
 /// One (N, phi) state point: its runs combined.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -17,9 +17,9 @@ use std::path::{Path, PathBuf};
 pub const SCHEMA: &str = "jamflow-analysis/1";
 
 /// The paper's rescaling of the width of P(g): Delta g ~ p^0.25 N^-1/2 (fig. 3).
-pub const PAPER_BETA_G: f64 = 0.25;
+pub const PAPER_BETA_G: f64 = crate::analysis::paper::get("beta_g").stated.value();
 /// The paper's rescaling of the width of P(z): Delta z ~ p^-0.35 N^-1/2 (fig. 4).
-pub const PAPER_BETA_Z: f64 = -0.35;
+pub const PAPER_BETA_Z: f64 = crate::analysis::paper::get("beta_z").stated.value();
 
 /// The choices of an analysis.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
