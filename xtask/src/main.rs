@@ -1,16 +1,31 @@
-//! Project tasks: `cargo xtask bench`, `validate`, `reference`, `reference-md`.
+//! Project tasks: `cargo xtask venv`, `validate`, `bench`, `paper`, `reference`,
+//! `reference-md`.
 
 mod bench;
-mod lammps;
-mod md;
+mod bench_md;
+mod lammps_env;
 mod paper;
-mod t4;
+mod pool;
 mod validate;
+
+// bench.rs (kept on another branch) still names the old module paths `crate::lammps` and
+// `crate::md::bench_md`; these two aliases keep it building until it says `lammps_env` and
+// `bench_md`.
+use bench_md as md;
+use lammps_env as lammps;
 
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(about = "jamflow project tasks")]
+#[command(
+    about = "jamflow project tasks",
+    after_help = "The LAMMPS side runs in the project venv .venv/ (PyPI lammps[mpi] and numpy). \
+                  `cargo xtask venv` makes or updates it and prints its python; validate, \
+                  reference and reference-md make it on first use; bench --vs-lammps needs \
+                  it made. CI \
+                  (.ci/run) calls `cargo xtask venv` before the tests, so that the LAMMPS tests \
+                  find .venv/bin/lmp."
+)]
 struct Cli {
     #[command(subcommand)]
     task: Task,
@@ -18,6 +33,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Task {
+    /// Create or update the project venv (.venv: lammps[mpi], numpy) and print its python path.
+    ///
+    /// Idempotent: a venv that already holds the pinned LAMMPS and numpy is left alone, so CI
+    /// calls it before every test run.
+    Venv,
     /// Speed: jamflow alone, `--vs-lammps` side by side (AQS and MD, ratios), `--scaling`.
     Bench(bench::BenchArgs),
     /// Compare jamflow with LAMMPS on the same inputs (tiers T0-T8).
@@ -32,12 +52,16 @@ enum Task {
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().task {
+        Task::Venv => {
+            println!("{}", lammps_env::python()?.display());
+            Ok(())
+        }
         Task::Bench(a) => bench::run(a),
         Task::Validate(a) => validate::run(a),
-        Task::Reference => t4::reference(&lammps::python()?),
-        Task::ReferenceMd => md::t7_reference(
-            &lammps::python()?,
-            &lammps::root().join("reference/t7"),
+        Task::Reference => validate::statistics::reference(&lammps_env::python()?),
+        Task::ReferenceMd => validate::flow_curve::t7_reference(
+            &lammps_env::python()?,
+            &lammps_env::root().join("reference/t7"),
             false,
         ),
         Task::Paper(a) => paper::run(a),

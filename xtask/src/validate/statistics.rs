@@ -9,8 +9,9 @@
 //! larger of (a) the spread of the seed means, std / sqrt(S), and (b) the Flyvbjerg-Petersen
 //! blocked error within seeds, combined. Both engines start from the same committed states.
 
-use crate::lammps::{driver, read_csv, root};
-use crate::validate::Row;
+use super::{Check, Ctx};
+use crate::lammps_env::{driver, read_csv, root};
+use crate::pool;
 use anyhow::{Context, Result};
 use jamflow::analysis::branches::Segmentation;
 use jamflow::analysis::stats::{blocked_mean, ks_two_sample};
@@ -218,27 +219,8 @@ fn lammps_run(
     Ok(())
 }
 
-/// Runs `jobs` on two worker threads (this machine has two cores), in order of submission.
-fn parallel<T: Send>(jobs: Vec<T>, f: impl Fn(T) -> Result<()> + Sync) -> Result<()> {
-    let queue = Mutex::new(jobs.into_iter().collect::<std::collections::VecDeque<_>>());
-    let errors = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..2 {
-            s.spawn(|| loop {
-                let Some(job) = queue.lock().unwrap().pop_front() else {
-                    break;
-                };
-                if let Err(e) = f(job) {
-                    errors.lock().unwrap().push(e);
-                }
-            });
-        }
-    });
-    match errors.into_inner().unwrap().pop() {
-        Some(e) => Err(e),
-        None => Ok(()),
-    }
-}
+/// Workers of T4 and `reference`: this machine has two cores.
+const WORKERS: usize = 2;
 
 fn header(py: &Path, e: &Ensemble, seed: u64, start: &Path) -> Result<String> {
     let version = std::process::Command::new(py)
@@ -279,10 +261,10 @@ pub fn reference(py: &Path) -> Result<()> {
         }
     }
     // starting states first (jamflow, fast), then LAMMPS
-    parallel(jobs.clone(), |(e, seed)| {
+    pool::run(jobs.clone(), WORKERS, "starting state", |(e, seed)| {
         start_file(&dir, &e, seed).map(|_| ())
     })?;
-    parallel(jobs, |(e, seed)| {
+    pool::run(jobs, WORKERS, "LAMMPS run", |(e, seed)| {
         let out = dir.join(format!("lammps_{}.csv", e.name(seed)));
         if out.exists() {
             return Ok(());
@@ -366,7 +348,9 @@ fn combine(per_seed: &[Vec<f64>]) -> (f64, f64, f64, usize) {
 }
 
 /// Compares jamflow (run fresh) with LAMMPS (committed reference, or fresh in quick mode).
-pub fn t4(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()> {
+pub fn run(cx: &mut Ctx, quick: bool) -> Result<()> {
+    let (py, work) = (cx.py.clone(), cx.work.clone());
+    let (py, work) = (py.as_path(), work.as_path());
     let (ensembles, refdir): (&[Ensemble], PathBuf) = if quick {
         (&QUICK, work.join("t4"))
     } else {
@@ -383,7 +367,7 @@ pub fn t4(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()
             start_file(&refdir, e, seed)?;
         }
         if quick {
-            parallel(seeds.clone(), |seed| {
+            pool::run(seeds.clone(), WORKERS, "LAMMPS run", |seed| {
                 let out = refdir.join(format!("lammps_{}.csv", e.name(seed)));
                 let start = start_file(&refdir, e, seed)?;
                 let w = work.join("t4work").join(e.name(seed));
@@ -392,7 +376,7 @@ pub fn t4(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()
             })?;
         }
         let results = Mutex::new(Vec::new());
-        parallel(seeds.clone(), |seed| {
+        pool::run(seeds.clone(), WORKERS, "jamflow run", |seed| {
             let s = jamflow_series(&start_file(&refdir, e, seed)?, e.steps)?;
             results.lock().unwrap().push((seed, s));
             Ok(())
@@ -426,28 +410,22 @@ pub fn t4(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()
                     "-".into()
                 }
             };
-            rows.push(row(
-                &case,
-                &format!(
+            cx.check(Check { tier: "T4", case: &case, quantity: &format!(
                     "mean {q} (n = {nj} / {nl}; Flyvbjerg-Petersen block {} / {}; SE {ej:.2e} / {el:.2e}); difference in combined SEs",
                     blocks(bj),
                     blocks(bl)
-                ),
-                mj,
-                ml,
-                (mj - ml).abs() / comb,
-                3.0,
-            ));
+                ), jamflow: mj, lammps: ml, difference: (mj - ml).abs() / comb, tolerance: 3.0 });
         }
         let (d, p) = ks_two_sample(&sj.drops, &sl.drops);
-        rows.push(row(
-            &case,
-            &format!("KS p-value of stress drops (D = {d:.3}, pass if p >= 0.01)"),
-            p,
-            p,
-            if p >= 0.01 { 0.0 } else { 1.0 },
-            0.0,
-        ));
+        cx.check(Check {
+            tier: "T4",
+            case: &case,
+            quantity: &format!("KS p-value of stress drops (D = {d:.3}, pass if p >= 0.01)"),
+            jamflow: p,
+            lammps: p,
+            difference: if p >= 0.01 { 0.0 } else { 1.0 },
+            tolerance: 0.0,
+        });
         let count = |s: &Stats| {
             s.samples["stress drop"]
                 .iter()
@@ -456,18 +434,15 @@ pub fn t4(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()
         };
         let (cj, cl) = (count(&sj), count(&sl));
         let enough = if quick { 0.0 } else { 100.0 };
-        rows.push(row(
-            &case,
-            &format!("plastic events in the window (>= {enough} each)"),
-            cj,
-            cl,
-            if cj.min(cl) >= enough { 0.0 } else { 1.0 },
-            0.0,
-        ));
+        cx.check(Check {
+            tier: "T4",
+            case: &case,
+            quantity: &format!("plastic events in the window (>= {enough} each)"),
+            jamflow: cj,
+            lammps: cl,
+            difference: if cj.min(cl) >= enough { 0.0 } else { 1.0 },
+            tolerance: 0.0,
+        });
     }
     Ok(())
-}
-
-fn row(case: &str, quantity: &str, j: f64, l: f64, diff: f64, tol: f64) -> Row {
-    Row::new("T4", case, quantity, j, l, diff, tol)
 }

@@ -1,153 +1,16 @@
-//! MD against LAMMPS: T6 (deterministic, 1000 steps from the same state), T7 (flow curve at
-//! three strain rates, steady-state means within 3 combined standard errors, with a wrong-b
-//! self-check that must fail) and the MD benchmark (us per step, jamflow vs `lmp`).
-//!
-//! Both engines start from the `initial.data` jamflow writes (`lammps-inputs/md.in` reads
-//! it); the LAMMPS side of the full T7 is committed in `reference/t7/`.
+//! T7: the walled MD flow curve at three strain rates against LAMMPS, steady-state means
+//! within 3 combined standard errors, with a wrong-b self-check that must fail; and
+//! `cargo xtask reference-md`, which makes LAMMPS's side once and commits it to
+//! `reference/t7/`. Both engines start from the `initial.data` jamflow writes.
 
-use crate::lammps::{driver, read_csv, root};
-use crate::validate::Row;
+use super::walled_md::{spec, LammpsMd};
+use super::{Check, Ctx, Row};
+use crate::lammps_env::{read_csv, root};
 use anyhow::{Context, Result};
 use jamflow::analysis::stats::blocked_mean;
 use jamflow::io::lammps::write_md_data;
-use jamflow::io::spec::MdSpec;
-use jamflow::potential::Harmonic;
-use jamflow::protocol::md::{start, Md, MdParams};
-use jamflow::protocol::prepare::SystemParams;
+use jamflow::protocol::md::start;
 use std::path::{Path, PathBuf};
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 paths")
-}
-
-/// The walled spec of the MD tiers: N mobile discs at phi = 0.9, the paper's walls.
-fn spec(n: usize, rate: f64, steps: u64, every: u64, damping: f64) -> MdSpec {
-    let mut sp = MdSpec {
-        system: SystemParams {
-            n,
-            phi: 0.9,
-            seed: 1,
-        },
-        md: MdParams {
-            strain_rate: rate,
-            steps,
-            damping,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    sp.minimize.ftol = 1e-10;
-    sp.output.sample_every = every;
-    sp.output.snapshot_every = 0;
-    sp.output.checkpoint_every = 0;
-    sp
-}
-
-/// Runs LAMMPS on `data` for the run of `md` (`steps` steps, `every` per row).
-#[allow(clippy::too_many_arguments)]
-fn lammps_md(
-    py: &Path,
-    md: &Md<Harmonic>,
-    data: &Path,
-    steps: u64,
-    every: u64,
-    out: &Path,
-    profile: Option<&Path>,
-    final_: Option<&Path>,
-    note: &str,
-) -> Result<()> {
-    let w = md.walls;
-    let (v, dt, b) = (md.wall_speed(), md.dt(), md.params.damping);
-    let (ylo, yhi) = (w.thickness, w.thickness + w.gap);
-    let strs = [
-        v.to_string(),
-        dt.to_string(),
-        steps.to_string(),
-        every.to_string(),
-        b.to_string(),
-        ylo.to_string(),
-        yhi.to_string(),
-    ];
-    let mut args = vec![
-        "--data",
-        s(data),
-        "--V",
-        &strs[0],
-        "--dt",
-        &strs[1],
-        "--steps",
-        &strs[2],
-        "--every",
-        &strs[3],
-        "--damping",
-        &strs[4],
-        "--ylo",
-        &strs[5],
-        "--yhi",
-        &strs[6],
-        "--out",
-        s(out),
-        "--note",
-        note,
-    ];
-    if let Some(p) = profile {
-        args.extend(["--profile", s(p)]);
-    }
-    if let Some(p) = final_ {
-        args.extend(["--final", s(p)]);
-    }
-    driver(py, "md", &args)
-}
-
-/// T6: 1000 steps of walled MD from the same state; positions and velocities agree to 1e-9.
-pub fn t6(rows: &mut Vec<Row>, py: &Path, work: &Path) -> Result<()> {
-    let dir = work.join("t6");
-    std::fs::create_dir_all(&dir)?;
-    for &(n, rate) in &[(400usize, 1e-3), (400, 1e-2)] {
-        let sp = spec(n, rate, 1000, 100, 1.0);
-        let mut md = start(&sp)?;
-        let data = dir.join(format!("initial_{n}_{rate}.data"));
-        write_md_data(&data, &md)?;
-        let (out, fin) = (dir.join("lammps.csv"), dir.join("final.csv"));
-        lammps_md(py, &md, &data, 1000, 100, &out, None, Some(&fin), "T6")?;
-        for _ in 0..1000 {
-            md.advance();
-        }
-        let u = md.state.unwrapped();
-        let lx = md.state.cell.lx;
-        let l = read_csv(&fin)?;
-        let (mut dx, mut dv) = (0.0f64, 0.0f64);
-        for r in &l {
-            let i = r["id"] as usize - 1;
-            let mut ddx = u[i].x - r["x"];
-            ddx -= lx * (ddx / lx).round();
-            dx = dx.max(ddx.abs()).max((u[i].y - r["y"]).abs());
-            dv = dv
-                .max((md.vel[i].x - r["vx"]).abs())
-                .max((md.vel[i].y - r["vy"]).abs());
-        }
-        let case = format!("walls N={n} phi=0.9 rate={rate:e}, 1000 steps");
-        rows.push(Row::new(
-            "T6",
-            &case,
-            "max abs position difference",
-            dx,
-            0.0,
-            dx,
-            1e-9,
-        ));
-        rows.push(Row::new(
-            "T6",
-            &case,
-            "max abs velocity difference",
-            dv,
-            0.0,
-            dv,
-            1e-9,
-        ));
-    }
-    Ok(())
-}
 
 /// One T7 ensemble: strain rate, steps of transient discarded, steps measured.
 struct Rate {
@@ -289,17 +152,16 @@ pub fn t7_reference(py: &Path, dir: &Path, quick: bool) -> Result<()> {
             "{T7_NOTE}; transient {} steps, measured {} steps, N = {T7_N} mobile, phi = 0.9, seed 1",
             r.transient, r.measured
         );
-        lammps_md(
-            py,
-            &md,
-            &data,
-            total,
-            r.every,
-            &csv,
-            Some(&prof),
-            None,
-            &note,
-        )?;
+        LammpsMd {
+            data: &data,
+            steps: total,
+            every: r.every,
+            out: &csv,
+            profile: Some(&prof),
+            final_state: None,
+            note: &note,
+        }
+        .run(py, &md)?;
     }
     Ok(())
 }
@@ -328,15 +190,15 @@ fn compare(rate: &Rate, dir: &Path, damping: f64, tier: &str) -> Result<(Vec<Row
         let se = (a.stderr.powi(2) + b.stderr.powi(2)).sqrt();
         let d = (a.mean - b.mean).abs();
         failed += if d <= 3.0 * se { 0 } else { 1 };
-        rows.push(Row::new(
+        rows.push(Row::from(Check {
             tier,
-            &case,
-            &format!("mean {q} (diff in k; tol 3 SE)"),
-            a.mean,
-            b.mean,
-            d,
-            3.0 * se,
-        ));
+            case: &case,
+            quantity: &format!("mean {q} (diff in k; tol 3 SE)"),
+            jamflow: a.mean,
+            lammps: b.mean,
+            difference: d,
+            tolerance: 3.0 * se,
+        }));
     }
     // the profile: the worst bin, in units of its combined standard error
     let mut worst: (f64, usize, f64, f64) = (0.0, 0, 0.0, 0.0);
@@ -355,35 +217,35 @@ fn compare(rate: &Rate, dir: &Path, damping: f64, tier: &str) -> Result<(Vec<Row
     }
     let zc = bonferroni_z(jp.len());
     failed += if worst.0 <= zc { 0 } else { 1 };
-    rows.push(Row::new(
+    rows.push(Row::from(Check {
         tier,
-        &case,
-        &format!(
+        case: &case,
+        quantity: &format!(
             "v_x profile, worst of {} bins (bin {}; diff in SE, tol 3 SE Bonferroni-corrected)",
             jp.len(),
             worst.1
         ),
-        worst.2,
-        worst.3,
-        worst.0,
-        zc,
-    ));
+        jamflow: worst.2,
+        lammps: worst.3,
+        difference: worst.0,
+        tolerance: zc,
+    }));
     Ok((rows, failed))
 }
 
 /// T7 and its self-check: the flow curve against LAMMPS (committed reference data, or a fresh
 /// short run with `quick`), then jamflow with b = 3 at the highest rate, which must fail.
-pub fn t7(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()> {
+pub fn run(cx: &mut Ctx, quick: bool) -> Result<()> {
     let dir = if quick {
-        let d = work.join("t7");
-        t7_reference(py, &d, true)?;
+        let d = cx.work.join("t7");
+        t7_reference(&cx.py, &d, true)?;
         d
     } else {
         root().join("reference/t7")
     };
     let rs = rates(quick);
     for r in &rs {
-        rows.extend(compare(r, &dir, 1.0, "T7")?.0);
+        cx.rows.extend(compare(r, &dir, 1.0, "T7")?.0);
     }
     // the check can fail: a wrong damping coefficient must be caught
     let (bad, failed) = compare(&rs[0], &dir, 3.0, "T7 sabotage")?;
@@ -392,83 +254,16 @@ pub fn t7(rows: &mut Vec<Row>, py: &Path, work: &Path, quick: bool) -> Result<()
     for r in &bad {
         eprintln!("  {r:?}");
     }
-    rows.push(Row::new(
-        "T7 self-check",
-        &format!("rate={:e}, jamflow b=3 vs LAMMPS b=1", rs[0].rate),
-        "comparisons that FAIL (must be >= 1)",
-        failed as f64,
-        nbad as f64,
-        if failed >= 1 { 0.0 } else { 1.0 },
-        0.5,
-    ));
+    cx.rows.push(Row::from(Check {
+        tier: "T7 self-check",
+        case: &format!("rate={:e}, jamflow b=3 vs LAMMPS b=1", rs[0].rate),
+        quantity: "comparisons that FAIL (must be >= 1)",
+        jamflow: failed as f64,
+        lammps: nbad as f64,
+        difference: if failed >= 1 { 0.0 } else { 1.0 },
+        tolerance: 0.5,
+    }));
     Ok(())
-}
-
-/// One line of the MD benchmark.
-#[derive(Clone, Debug, serde::Serialize)]
-pub struct MdBench {
-    /// Mobile discs.
-    pub n: usize,
-    /// Steps timed.
-    pub steps: u64,
-    /// jamflow, us per step.
-    pub jamflow_us: f64,
-    /// LAMMPS (`lmp`, its "Loop time"), us per step.
-    pub lammps_us: f64,
-    /// lammps_us / jamflow_us (> 1: jamflow faster).
-    pub ratio: f64,
-}
-
-/// Microseconds per walled MD step at rate 1e-3 for each N, jamflow vs `lmp` on the same
-/// deck and start state, in the same run (single thread both).
-pub fn bench_md(ns: &[usize], steps: u64) -> Result<Vec<MdBench>> {
-    let dir = root().join("target/bench-md");
-    std::fs::create_dir_all(&dir)?;
-    let lmp = root().join(".venv/bin/lmp");
-    let mut out = Vec::new();
-    for &n in ns {
-        let sp = spec(n, 1e-3, steps, 100, 1.0);
-        let mut md = start(&sp)?;
-        let data = dir.join(format!("initial_{n}.data"));
-        write_md_data(&data, &md)?;
-        let t0 = std::time::Instant::now();
-        for _ in 0..steps {
-            md.advance();
-        }
-        let jus = t0.elapsed().as_secs_f64() * 1e6 / steps as f64;
-        let o = std::process::Command::new(&lmp)
-            .current_dir(&dir)
-            .env("LD_LIBRARY_PATH", root().join(".venv/lib"))
-            .env("OMP_NUM_THREADS", "1")
-            .args([
-                "-in",
-                s(&root().join("lammps-inputs/md.in")),
-                "-log",
-                "none",
-            ])
-            .args(["-var", "data", s(&data)])
-            .args(["-var", "V", &md.wall_speed().to_string()])
-            .args(["-var", "dt", &md.dt().to_string()])
-            .args(["-var", "steps", &steps.to_string()])
-            .output()
-            .context("running lmp")?;
-        let text = String::from_utf8_lossy(&o.stdout);
-        let loop_s: f64 = text
-            .lines()
-            .find_map(|l| l.strip_prefix("Loop time of "))
-            .and_then(|l| l.split_whitespace().next())
-            .and_then(|x| x.parse().ok())
-            .with_context(|| format!("no `Loop time` in lmp output:\n{text}"))?;
-        let lus = loop_s * 1e6 / steps as f64;
-        out.push(MdBench {
-            n,
-            steps,
-            jamflow_us: jus,
-            lammps_us: lus,
-            ratio: lus / jus,
-        });
-    }
-    Ok(out)
 }
 
 #[cfg(test)]

@@ -1,5 +1,7 @@
-//! The LAMMPS side: a project venv with the PyPI `lammps` package, created on first use, and
-//! calls of `reference/lammps_driver.py`, which runs the decks in `lammps-inputs/`.
+//! The LAMMPS environment: the project venv with the PyPI `lammps` package (made by
+//! `cargo xtask venv`, or on first use by any task that needs it), calls of
+//! `reference/lammps_driver.py`, which runs the decks in `lammps-inputs/`, and readers of
+//! what the driver writes.
 
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -17,21 +19,48 @@ pub fn root() -> PathBuf {
         .to_path_buf()
 }
 
-/// The project venv's python, after creating the venv and installing LAMMPS if needed.
+/// What the validate tiers need in the venv, as pip requirements: LAMMPS (its `lmp` and
+/// Python module) and numpy (`lammps_driver.py` reads per-atom arrays with it).
+pub const REQUIREMENTS: [&str; 2] = [LAMMPS_PACKAGE, "numpy"];
+
+/// Exits 0 when the venv matches [`REQUIREMENTS`]: the pinned LAMMPS version (argv[1]),
+/// numpy, and the libmpi.so.12 of the `mpi` extra.
+const CHECK: &str = "import importlib.metadata as m, os, sys\n\
+                     assert m.version('lammps') == sys.argv[1]\n\
+                     import numpy\n\
+                     assert os.path.exists(os.path.join(sys.prefix, 'lib', 'libmpi.so.12'))";
+
+/// The project venv, `.venv/` at the repository root.
+pub fn venv_dir() -> PathBuf {
+    root().join(".venv")
+}
+
+/// The project venv's python, after creating the venv or installing [`REQUIREMENTS`] into it
+/// when they are missing or another version (`cargo xtask venv`; idempotent: a venv that
+/// matches is left alone).
 pub fn python() -> Result<PathBuf> {
-    let venv = root().join(".venv");
+    let venv = venv_dir();
     let py = venv.join("bin/python");
-    let ok = py.exists()
-        && Command::new(&py)
-            .args([
-                "-c",
-                "import importlib.metadata as m; m.version('lammps'); import numpy",
-            ])
-            .status()
-            .is_ok_and(|s| s.success());
-    if !ok {
+    let pinned = LAMMPS_PACKAGE
+        .split_once("==")
+        .map_or(LAMMPS_PACKAGE, |(_, v)| v);
+    let ok = |py: &Path| {
+        py.exists()
+            && Command::new(py)
+                .args(["-c", CHECK, pinned])
+                .stderr(std::process::Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+    };
+    if ok(&py) {
+        return Ok(py);
+    }
+    let packages = REQUIREMENTS.join(" ");
+    if py.exists() {
+        eprintln!("xtask: updating {} to {packages}", venv.display());
+    } else {
         eprintln!(
-            "xtask: creating {} with {LAMMPS_PACKAGE} and numpy (first use only)",
+            "xtask: creating {} with {packages} (first use only)",
             venv.display()
         );
         let st = Command::new("python3")
@@ -42,13 +71,20 @@ pub fn python() -> Result<PathBuf> {
         if !st.success() {
             bail!("python3 -m venv {} failed", venv.display());
         }
-        let st = Command::new(&py)
-            .args(["-m", "pip", "install", "--quiet", LAMMPS_PACKAGE, "numpy"])
-            .status()
-            .context("pip install lammps")?;
-        if !st.success() {
-            bail!("pip install {LAMMPS_PACKAGE} numpy failed");
-        }
+    }
+    let st = Command::new(&py)
+        .args(["-m", "pip", "install", "--quiet"])
+        .args(REQUIREMENTS)
+        .status()
+        .context("pip install lammps")?;
+    if !st.success() {
+        bail!("pip install {packages} failed");
+    }
+    if !ok(&py) {
+        bail!(
+            "{} still does not hold {packages} after pip install",
+            venv.display()
+        );
     }
     Ok(py)
 }

@@ -1,0 +1,183 @@
+//! What `cargo xtask paper` runs: the AQS set (the scaling runs, the runs near phi_c, the
+//! strain-step study) and the walled MD set, for `--quick`, `--full` and the hidden `--tiny`.
+
+use std::fmt::Write as _;
+
+/// What a run is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Group {
+    /// The scaling set (jammed, outside the intermittent regime).
+    Main,
+    /// Near phi_c: figure 1's intermittent curve and the jamming-event count.
+    NearPhiC,
+    /// The strain-step study (same N, phi and strain, three dgamma).
+    Convergence,
+}
+
+#[derive(Clone, Debug)]
+pub struct RunSpec {
+    pub n: usize,
+    pub phi: f64,
+    pub seed: u64,
+    pub steps: u64,
+    pub dgamma: f64,
+    pub group: Group,
+}
+
+impl RunSpec {
+    pub fn name(&self) -> String {
+        format!(
+            "N{}_phi{}_dg{:e}_steps{}_seed{}",
+            self.n, self.phi, self.dgamma, self.steps, self.seed
+        )
+    }
+}
+
+pub fn plan(full: bool, tiny: bool) -> Vec<RunSpec> {
+    let mut v = Vec::new();
+    let mut add = |n, phi, steps, dgamma, group| {
+        v.push(RunSpec {
+            n,
+            phi,
+            seed: 1,
+            steps,
+            dgamma,
+            group,
+        })
+    };
+    if tiny {
+        for phi in [0.86, 0.9] {
+            add(64, phi, 500, 2e-4, Group::Main);
+        }
+        add(64, 0.84, 300, 2e-4, Group::NearPhiC);
+        for (dg, steps) in [(1e-4, 600), (2e-4, 300), (4e-4, 150)] {
+            add(64, 0.9, steps, dg, Group::Convergence);
+        }
+    } else if full {
+        // strain 1.0 at 5e-5 per run; phi 0.847 for figure 1
+        for n in [900, 1600, 2500] {
+            for phi in [0.846, 0.848, 0.85, 0.86, 0.9] {
+                add(n, phi, 20_000, 5e-5, Group::Main);
+            }
+            for phi in [0.838, 0.84, 0.842, 0.844] {
+                add(n, phi, 20_000, 5e-5, Group::NearPhiC);
+            }
+        }
+        add(900, 0.847, 20_000, 5e-5, Group::Main);
+        // the strain-step study: the same strain 0.5 at N = 900, phi = 0.86
+        for (dg, steps) in [(2.5e-5, 20_000), (5e-5, 10_000), (1e-4, 5_000)] {
+            add(900, 0.86, steps, dg, Group::Convergence);
+        }
+    } else {
+        for phi in [0.846, 0.85, 0.86, 0.9] {
+            add(400, phi, 4000, 5e-5, Group::Main);
+            add(900, phi, 3000, 5e-5, Group::Main);
+        }
+        add(400, 0.843, 4000, 5e-5, Group::NearPhiC);
+    }
+    v
+}
+
+/// One walled MD run of the MD part (figures 9 and 10).
+#[derive(Clone, Debug)]
+pub struct MdRun {
+    pub n: usize,
+    pub phi: f64,
+    pub rate: f64,
+    /// Total strain gamma_dot t.
+    pub strain: f64,
+    /// Wall gap and thickness in d (None: the paper's 52.8 and 4.2).
+    pub walls: Option<(f64, f64)>,
+}
+
+/// The default MD timestep t_c / 50 = (pi/2) sqrt(m/k) / 50 at m = k = 1 (README).
+const MD_DT: f64 = std::f64::consts::PI / 100.0;
+
+/// Snapshot spacing of MD runs in strain: windows from 2e-3 up (chi4 grid below).
+pub const MD_SNAP_STRAIN: f64 = 1e-3;
+
+impl MdRun {
+    pub fn steps(&self) -> u64 {
+        (self.strain / (self.rate * MD_DT)).round() as u64
+    }
+    pub fn snapshot_every(&self) -> u64 {
+        ((self.snap_strain() / (self.rate * MD_DT)).round() as u64).max(1)
+    }
+    /// About a tenth of the run, at least 1000 steps, a multiple of the sample interval.
+    pub fn checkpoint_every(&self) -> u64 {
+        let k = self.snapshot_every();
+        ((self.steps() / 10).max(1000)).div_ceil(k) * k
+    }
+    pub fn snap_strain(&self) -> f64 {
+        if self.walls.is_some() {
+            5e-3
+        } else {
+            MD_SNAP_STRAIN
+        }
+    }
+    pub fn name(&self) -> String {
+        format!(
+            "md_N{}_phi{}_rate{:e}_strain{}",
+            self.n, self.phi, self.rate, self.strain
+        )
+    }
+    /// The spec `jamflow md --spec` reads (seed 1; samples every ~strain 1e-3).
+    pub fn spec(&self) -> String {
+        let mut s = format!(
+            "[system]\nn = {}\nphi = {}\nseed = 1\n[md]\nboundary = \"walls\"\nstrain_rate = {}\nsteps = {}\n\
+             [output]\nsample_every = {}\nsnapshot_every = {}\ncheckpoint_every = {}\n",
+            self.n,
+            self.phi,
+            self.rate,
+            self.steps(),
+            self.snapshot_every(),
+            self.snapshot_every(),
+            self.checkpoint_every()
+        );
+        if let Some((gap, th)) = self.walls {
+            let _ = write!(s, "[walls]\ngap = {gap}\nthickness = {th}\n");
+        }
+        s
+    }
+}
+
+/// The MD set. Sizing, measured on the loaded 2-core machine: a walled step at N = 400
+/// (phi = 0.9, L_x ~ 10) costs ~35 us, so `--quick` (four runs, 455k steps) costs about 20 s
+/// of MD plus chi4, well under its 4 min budget.
+pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
+    let run = |n, phi, rate, strain| MdRun {
+        n,
+        phi,
+        rate,
+        strain,
+        walls: None,
+    };
+    if tiny {
+        let t = |phi, rate| MdRun {
+            walls: Some((10.0, 2.0)),
+            ..run(64, phi, rate, 0.5)
+        };
+        vec![t(0.9, 1e-2), t(0.9, 3e-3), t(0.85, 1e-2)]
+    } else if full {
+        let mut v = Vec::new();
+        for n in [400, 900, 1600] {
+            for rate in [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5] {
+                // strain 1 (0.5 below 1e-4: 1.6M steps at 1e-5 already)
+                v.push(run(n, 0.9, rate, if rate < 1e-4 { 0.5 } else { 1.0 }));
+            }
+        }
+        for phi in [0.85, 0.87, 0.95, 1.0] {
+            v.push(run(900, phi, 1e-4, 1.0));
+        }
+        v
+    } else {
+        // 1e-4 too: a step costs ~35 us at N = 400, so a third rate for the saturation
+        // question adds ~12 s
+        vec![
+            run(400, 0.9, 1e-2, 3.0),
+            run(400, 0.9, 1e-3, 2.0),
+            run(400, 0.9, 1e-4, 1.0),
+            run(400, 0.85, 1e-3, 2.0),
+        ]
+    }
+}
