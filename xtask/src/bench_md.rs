@@ -2,16 +2,11 @@
 //! jamflow against `lmp` on the same deck and start state. It shares the walled spec of the
 //! MD tiers; it moves into bench/ when bench.rs is split there.
 
-use crate::lammps_env::root;
+use crate::lammps_env::{path_arg as s, root};
 use crate::validate::walled_md::spec;
 use anyhow::{Context, Result};
 use jamflow::io::lammps::write_md_data;
 use jamflow::protocol::md::start;
-use std::path::Path;
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 paths")
-}
 
 /// One line of the MD benchmark.
 #[derive(Clone, Debug, serde::Serialize)]

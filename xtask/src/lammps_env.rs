@@ -89,6 +89,11 @@ pub fn python() -> Result<PathBuf> {
     Ok(py)
 }
 
+/// A path as a command argument (the repository's paths are UTF-8).
+pub fn path_arg(p: &Path) -> &str {
+    p.to_str().expect("utf-8 paths")
+}
+
 /// Runs one driver subcommand, e.g. `driver(&py, "eval", &["--data", f, "--out", o])`.
 pub fn driver(py: &Path, sub: &str, args: &[&str]) -> Result<()> {
     let script = root().join("reference/lammps_driver.py");

@@ -16,7 +16,7 @@ mod report;
 use crate::lammps_env::root;
 use crate::pool;
 use anyhow::{bail, Context, Result};
-use plan::{md_plan, plan, Group, MdRun, RunSpec};
+use plan::{md_plan, plan, AqsRun, Group, MdRun};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -66,7 +66,7 @@ fn run_cmd(c: &mut Command, what: &str) -> Result<()> {
 }
 
 /// Runs (or resumes, or leaves alone when complete) one AQS run.
-fn aqs(bin: &Path, dir: &Path, r: &RunSpec) -> Result<()> {
+fn aqs(bin: &Path, dir: &Path, r: &AqsRun) -> Result<()> {
     let what = format!("jamflow aqs {}", dir.display());
     if dir.join("checkpoint.bin").exists() {
         // finished runs resume to their last step at once
@@ -99,7 +99,7 @@ fn aqs(bin: &Path, dir: &Path, r: &RunSpec) -> Result<()> {
 }
 
 /// Runs `runs` with `jobs` workers.
-fn run_all(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<()> {
+fn run_all(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<()> {
     let t0 = std::time::Instant::now();
     pool::run(runs.iter().cloned(), jobs, "run", |r| {
         let t = std::time::Instant::now();
@@ -118,7 +118,7 @@ fn run_all(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<()>
 /// one workspace per (N, steps, dgamma) under `base`, its grid the phi of those runs (seed 1,
 /// snapshots every 10 steps, a dump every 1000, as the named runs of `--quick`). A re-run
 /// resumes the pending jobs. Returns each run's job directory, in the order of `runs`.
-fn aqs_sweeps(bin: &Path, base: &Path, runs: &[RunSpec], jobs: usize) -> Result<Vec<PathBuf>> {
+fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<Vec<PathBuf>> {
     let mut groups: Vec<(usize, u64, f64, Vec<f64>)> = Vec::new();
     for r in runs {
         match groups

@@ -14,8 +14,10 @@ pub enum Group {
     Convergence,
 }
 
+/// One AQS run of the paper set: `jamflow aqs` at N discs, packing fraction phi and seed, for
+/// `steps` strain steps of `dgamma`.
 #[derive(Clone, Debug)]
-pub struct RunSpec {
+pub struct AqsRun {
     pub n: usize,
     pub phi: f64,
     pub seed: u64,
@@ -24,7 +26,8 @@ pub struct RunSpec {
     pub group: Group,
 }
 
-impl RunSpec {
+impl AqsRun {
+    /// The run directory's name.
     pub fn name(&self) -> String {
         format!(
             "N{}_phi{}_dg{:e}_steps{}_seed{}",
@@ -33,10 +36,11 @@ impl RunSpec {
     }
 }
 
-pub fn plan(full: bool, tiny: bool) -> Vec<RunSpec> {
+/// The AQS set of `--quick`, `--full` or `--tiny` (seed 1 throughout).
+pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
     let mut v = Vec::new();
     let mut add = |n, phi, steps, dgamma, group| {
-        v.push(RunSpec {
+        v.push(AqsRun {
             n,
             phi,
             seed: 1,
@@ -97,9 +101,11 @@ const MD_DT: f64 = std::f64::consts::PI / 100.0;
 pub const MD_SNAP_STRAIN: f64 = 1e-3;
 
 impl MdRun {
+    /// MD steps for the strain at the default timestep.
     pub fn steps(&self) -> u64 {
         (self.strain / (self.rate * MD_DT)).round() as u64
     }
+    /// Steps between snapshots (and samples).
     pub fn snapshot_every(&self) -> u64 {
         ((self.snap_strain() / (self.rate * MD_DT)).round() as u64).max(1)
     }
@@ -108,6 +114,7 @@ impl MdRun {
         let k = self.snapshot_every();
         ((self.steps() / 10).max(1000)).div_ceil(k) * k
     }
+    /// Strain between snapshots: [`MD_SNAP_STRAIN`], coarser for the tiny walled runs.
     pub fn snap_strain(&self) -> f64 {
         if self.walls.is_some() {
             5e-3
@@ -115,6 +122,7 @@ impl MdRun {
             MD_SNAP_STRAIN
         }
     }
+    /// The run directory's name.
     pub fn name(&self) -> String {
         format!(
             "md_N{}_phi{}_rate{:e}_strain{}",

@@ -2,7 +2,7 @@
 //! `jamflow::analysis::paper`) beside jamflow's, the strain-step study, the MD section and
 //! the figures.
 
-use super::plan::{Group, RunSpec, MD_SNAP_STRAIN};
+use super::plan::{AqsRun, Group, MD_SNAP_STRAIN};
 use anyhow::Result;
 use jamflow::analysis::branches::Segmentation;
 use jamflow::analysis::distribution::Estimate;
@@ -143,6 +143,8 @@ pub fn xi_over_l(runs: &[PathBuf]) -> Result<String> {
     })
 }
 
+/// The paper's numbers (from [`paper::PAPER`]) beside jamflow's estimates, then the
+/// strain-step study `conv`.
 fn table(s: &Scaling, quick: bool, conv: &str, xi: &str) -> String {
     let q = |why: &str| {
         if quick {
@@ -215,8 +217,8 @@ fn table(s: &Scaling, quick: bool, conv: &str, xi: &str) -> String {
 
 /// The strain-step study: dsigma_avg, dgamma_avg and the KS test of P(dsigma) against the
 /// dgamma = 5e-5 run.
-pub fn convergence(run_dirs: &[PathBuf], runs: &[RunSpec]) -> Result<String> {
-    let (conv, conv_dirs): (Vec<&RunSpec>, Vec<&PathBuf>) = runs
+pub fn convergence(run_dirs: &[PathBuf], runs: &[AqsRun]) -> Result<String> {
+    let (conv, conv_dirs): (Vec<&AqsRun>, Vec<&PathBuf>) = runs
         .iter()
         .zip(run_dirs)
         .filter(|(r, _)| r.group == Group::Convergence)
@@ -269,8 +271,9 @@ pub struct Report<'a> {
     pub mode: &'a str,
     /// A `--quick` set: the table says what it cannot estimate.
     pub quick: bool,
-    /// The AQS runs and their directories, in the same order.
-    pub runs: &'a [RunSpec],
+    /// The AQS runs.
+    pub runs: &'a [AqsRun],
+    /// Their directories, in the same order.
     pub run_dirs: &'a [PathBuf],
     /// The directories of the main group (chi4 per run).
     pub main_runs: &'a [PathBuf],

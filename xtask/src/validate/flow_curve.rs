@@ -254,7 +254,7 @@ pub fn run(cx: &mut Ctx, quick: bool) -> Result<()> {
     for r in &bad {
         eprintln!("  {r:?}");
     }
-    cx.rows.push(Row::from(Check {
+    cx.check(Check {
         tier: "T7 self-check",
         case: &format!("rate={:e}, jamflow b=3 vs LAMMPS b=1", rs[0].rate),
         quantity: "comparisons that FAIL (must be >= 1)",
@@ -262,7 +262,7 @@ pub fn run(cx: &mut Ctx, quick: bool) -> Result<()> {
         lammps: nbad as f64,
         difference: if failed >= 1 { 0.0 } else { 1.0 },
         tolerance: 0.5,
-    }));
+    });
     Ok(())
 }
 

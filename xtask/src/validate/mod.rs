@@ -30,7 +30,7 @@ pub mod walled_md;
 pub use report::{Check, Row};
 pub use sabotage::Sabotage;
 
-use crate::lammps_env::{driver, python, root};
+use crate::lammps_env::{driver, path_arg as s, python, root};
 use anyhow::Result;
 use jamflow::io::lammps::read_data;
 use jamflow::neighbor::NeighborParams;
@@ -199,11 +199,6 @@ impl Ctx {
     fn lmp(&self, sub: &str, args: &[&str]) -> Result<()> {
         driver(&self.py, sub, args)
     }
-}
-
-/// A path as a driver argument.
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 paths")
 }
 
 /// |a - b| / |b|.

@@ -41,6 +41,8 @@ const PRESHEAR: f64 = 0.3;
 const DGAMMA: f64 = 5e-5;
 /// LAMMPS runs are cut into chunks of this many steps, so `reference` can resume.
 const CHUNK: u64 = 500;
+/// Workers of T4 and `reference`: this machine has two cores.
+const WORKERS: usize = 2;
 
 /// The committed ensembles (full validate and `cargo xtask reference`).
 pub const FULL: [Ensemble; 2] = [
@@ -218,9 +220,6 @@ fn lammps_run(
     jamflow::io::write_atomic(out, format!("{header}{body}").as_bytes())?;
     Ok(())
 }
-
-/// Workers of T4 and `reference`: this machine has two cores.
-const WORKERS: usize = 2;
 
 fn header(py: &Path, e: &Ensemble, seed: u64, start: &Path) -> Result<String> {
     let version = std::process::Command::new(py)
