@@ -23,7 +23,7 @@ pub fn root() -> PathBuf {
 /// Python module) and numpy (`lammps_driver.py` reads per-atom arrays with it).
 pub const REQUIREMENTS: [&str; 2] = [LAMMPS_PACKAGE, "numpy"];
 
-/// Exits 0 when the venv matches [`REQUIREMENTS`]: the pinned LAMMPS version (argv[1]),
+/// Exits 0 when the venv matches [`REQUIREMENTS`]: the pinned LAMMPS version (`sys.argv[1]`),
 /// numpy, and the libmpi.so.12 of the `mpi` extra.
 const CHECK: &str = "import importlib.metadata as m, os, sys\n\
                      assert m.version('lammps') == sys.argv[1]\n\

@@ -33,7 +33,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Task {
-    /// Create or update the project venv (.venv: lammps[mpi], numpy) and print its python path.
+    /// Create or update the project venv (.venv: `lammps[mpi]`, numpy) and print its python path.
     ///
     /// Idempotent: a venv that already holds the pinned LAMMPS and numpy is left alone, so CI
     /// calls it before every test run.
