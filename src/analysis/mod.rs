@@ -5,6 +5,7 @@
 pub mod chi4;
 pub mod distribution;
 pub mod fit;
+pub mod paper;
 pub mod rundata;
 pub mod scaling;
 pub mod stats;
