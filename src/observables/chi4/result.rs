@@ -1,0 +1,221 @@
+//! The result: chi4 per window from the sums, its peaks, and runs merged exactly.
+
+use super::{add_sums, check_compatible, chi4_from_sums, WindowSums};
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Which path produced the sums.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum Chi4Source {
+    /// Streamed from `snapshots/` after the run.
+    Snapshots,
+    /// Accumulated during the AQS run (`[chi4] enabled = true`).
+    InRun,
+}
+
+/// The raw sums: everything needed to merge runs exactly. Part of `chi4.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Chi4Sums {
+    /// The path that produced the sums.
+    pub source: Chi4Source,
+    /// Run directories averaged.
+    pub runs: Vec<PathBuf>,
+    /// Number of discs N.
+    pub n: usize,
+    /// Box side L = sqrt(area), in d (None if unknown).
+    pub box_length: Option<f64>,
+    /// Origins below this cumulative strain were skipped.
+    pub transient: f64,
+    /// Strain between consecutive frames.
+    pub frame_dgamma: f64,
+    /// Mean elastic branch length dgamma_avg (None if unknown).
+    pub dgamma_avg: Option<f64>,
+    /// The probing lengths a, in d.
+    pub a: Vec<f64>,
+    /// Sums per window.
+    pub windows: Vec<WindowSums>,
+}
+
+/// chi4 of one window length: a row of figure 7.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Chi4Window {
+    /// Window length in frames.
+    pub lag: usize,
+    /// Mean strain of the window, gamma.
+    pub gamma: f64,
+    /// Windows averaged.
+    pub samples: u64,
+    /// <Q(gamma, a)> per a.
+    pub q_mean: Vec<f64>,
+    /// chi4(a, gamma) per a.
+    pub chi4: Vec<f64>,
+    /// a*(gamma): the grid value of a where chi4 peaks, in d.
+    pub a_star: f64,
+    /// h(gamma) = chi4(a*, gamma).
+    pub h: f64,
+    /// True when a* is the first or last grid value: the true peak may lie outside the
+    /// grid, and h is then a lower bound.
+    pub peak_at_edge: bool,
+}
+
+/// The absolute maximum of chi4 over a and gamma.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Chi4Peak {
+    /// gamma at the maximum.
+    pub gamma: f64,
+    /// a* at the maximum, in d.
+    pub a: f64,
+    /// The maximum h.
+    pub h: f64,
+    /// h / N (the paper finds it independent of N).
+    pub h_over_n: f64,
+    /// gamma / dgamma_avg at the maximum (None without dgamma_avg).
+    pub gamma_over_dgamma_avg: Option<f64>,
+    /// xi = sqrt(h), in d.
+    pub xi: f64,
+    /// xi / L (the paper: about 0.3; None without L).
+    pub xi_over_l: Option<f64>,
+}
+
+/// Everything `chi4.json` holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Chi4Result {
+    /// The raw sums (merge runs from these).
+    pub sums: Chi4Sums,
+    /// chi4 per window.
+    pub windows: Vec<Chi4Window>,
+    /// The absolute maximum (None before any window is complete).
+    pub peak: Option<Chi4Peak>,
+}
+
+impl Chi4Result {
+    /// chi4, peaks and the absolute maximum from the sums.
+    pub fn from_sums(sums: Chi4Sums) -> Chi4Result {
+        let windows: Vec<Chi4Window> = sums
+            .windows
+            .iter()
+            .filter(|w| w.samples > 0)
+            .map(|w| {
+                let m = w.samples as f64;
+                let chi4: Vec<f64> = w
+                    .sum_q
+                    .iter()
+                    .zip(&w.sum_q2)
+                    .map(|(&q, &q2)| chi4_from_sums(sums.n, w.samples, q, q2))
+                    .collect();
+                let (k, h) = argmax(&chi4);
+                Chi4Window {
+                    lag: w.lag,
+                    gamma: w.sum_gamma / m,
+                    samples: w.samples,
+                    q_mean: w.sum_q.iter().map(|q| q / m).collect(),
+                    a_star: sums.a[k],
+                    h,
+                    peak_at_edge: sums.a.len() > 1 && (k == 0 || k + 1 == sums.a.len()),
+                    chi4,
+                }
+            })
+            .collect();
+        let peak = windows
+            .iter()
+            .filter(|w| w.h.is_finite())
+            .max_by(|x, y| x.h.total_cmp(&y.h))
+            .map(|w| Chi4Peak {
+                gamma: w.gamma,
+                a: w.a_star,
+                h: w.h,
+                h_over_n: w.h / sums.n as f64,
+                gamma_over_dgamma_avg: sums.dgamma_avg.map(|d| w.gamma / d),
+                xi: w.h.max(0.0).sqrt(),
+                xi_over_l: sums.box_length.map(|l| w.h.max(0.0).sqrt() / l),
+            });
+        Chi4Result {
+            sums,
+            windows,
+            peak,
+        }
+    }
+
+    /// The index of the grid value of a nearest to `a` (in log a).
+    pub fn nearest_a(&self, a: f64) -> usize {
+        let (mut best, mut d) = (0, f64::INFINITY);
+        for (k, &x) in self.sums.a.iter().enumerate() {
+            let e = (x.ln() - a.ln()).abs();
+            if e < d {
+                (best, d) = (k, e);
+            }
+        }
+        best
+    }
+
+    /// The slice chi4(gamma) at the grid value of a nearest to `a` (the paper's MD figure 9
+    /// uses a = 0.01): pairs (gamma, chi4), ascending in gamma.
+    pub fn slice_at_a(&self, a: f64) -> Vec<(f64, f64)> {
+        let k = self.nearest_a(a);
+        self.windows.iter().map(|w| (w.gamma, w.chi4[k])).collect()
+    }
+
+    /// The peak of the slice at `a`: (gamma_m, chi_m = chi4(gamma_m)) (the paper's figure 10).
+    pub fn chi_m_at_a(&self, a: f64) -> Option<(f64, f64)> {
+        self.slice_at_a(a)
+            .into_iter()
+            .filter(|p| p.1.is_finite())
+            .max_by(|x, y| x.1.total_cmp(&y.1))
+    }
+
+    /// The merged result of several runs' results (their sums are added; see
+    /// [`Chi4Accumulator::merge`] for what must agree). L and dgamma_avg are averaged over
+    /// the runs that have them.
+    pub fn merge(results: &[Chi4Result]) -> Result<Chi4Result> {
+        let Some(first) = results.first() else {
+            return Err(Error::invalid("runs", "none", "no chi4 results to merge"));
+        };
+        let mut s = first.sums.clone();
+        for r in &results[1..] {
+            let o = &r.sums;
+            check_compatible(
+                (s.n, &s.a, s.frame_dgamma, s.transient),
+                (o.n, &o.a, o.frame_dgamma, o.transient),
+                s.windows
+                    .iter()
+                    .map(|w| w.lag)
+                    .eq(o.windows.iter().map(|w| w.lag)),
+            )?;
+            for (w, x) in s.windows.iter_mut().zip(&o.windows) {
+                add_sums(w, x);
+            }
+            s.runs.extend(o.runs.iter().cloned());
+            if o.source != s.source {
+                return Err(Error::invalid(
+                    "runs",
+                    format!("{:?} and {:?}", s.source, o.source),
+                    "merge results of one source (in-run sums count every step, snapshots only some)",
+                ));
+            }
+        }
+        let mean = |f: &dyn Fn(&Chi4Sums) -> Option<f64>| {
+            let v: Vec<f64> = results.iter().filter_map(|r| f(&r.sums)).collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        s.box_length = mean(&|x| x.box_length);
+        s.dgamma_avg = mean(&|x| x.dgamma_avg);
+        Ok(Chi4Result::from_sums(s))
+    }
+}
+
+fn argmax(v: &[f64]) -> (usize, f64) {
+    let mut best = (0, f64::NEG_INFINITY);
+    for (k, &x) in v.iter().enumerate() {
+        if x > best.1 {
+            best = (k, x);
+        }
+    }
+    if best.1 == f64::NEG_INFINITY {
+        (0, f64::NAN)
+    } else {
+        best
+    }
+}
