@@ -210,9 +210,9 @@ pub static HISTOGRAM: Schema<HistogramBin> = Schema {
 pub struct Moments {
     /// Number of samples.
     pub n: usize,
-    /// The mean <x> with its Flyvbjerg-Petersen error.
+    /// The mean `<x>` with its Flyvbjerg-Petersen error.
     pub mean: Estimate,
-    /// The variance <(x - <x>)^2>, its error blocked like the mean's (the series of squared
+    /// The variance `<(x - <x>)^2>`, its error blocked like the mean's (the series of squared
     /// deviations is as correlated as the series itself).
     pub variance: Estimate,
     /// The width sqrt(variance) (the paper's Delta g, Delta z), error propagated from the

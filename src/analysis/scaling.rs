@@ -28,13 +28,13 @@ pub struct StatePoint {
     pub runs: usize,
     /// Plastic events in all runs.
     pub events: usize,
-    /// <p>, in k.
+    /// `<p>`, in k.
     pub pressure: Estimate,
     /// sigma_y, in k.
     pub yield_stress: Estimate,
-    /// <sigma>, in k.
+    /// `<sigma>`, in k.
     pub stress: Estimate,
-    /// <(sigma - <sigma>)^2>, in k^2.
+    /// `<(sigma - <sigma>)^2>`, in k^2.
     pub stress_variance: Estimate,
     /// z_avg.
     pub z: Estimate,

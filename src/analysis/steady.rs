@@ -26,7 +26,7 @@ pub struct SteadyWindow {
     pub rule: Transient,
     /// The first index (minimum) of the steady window.
     pub first: usize,
-    /// The strain discarded, gamma[first] - gamma[0].
+    /// The strain discarded, `gamma[first] - gamma[0]`.
     #[serde(with = "crate::analysis::distribution::nullable")]
     pub transient_strain: f64,
     /// Minima in the window.

@@ -156,7 +156,7 @@ pub struct Analysis {
     /// The steady window.
     pub steady: SteadyWindow,
     /// Shear stress sigma over the steady minima, in k: its variance is the paper's stress
-    /// fluctuation <(sigma - <sigma>)^2>.
+    /// fluctuation `<(sigma - <sigma>)^2>`.
     pub stress: Moments,
     /// Pressure p, in k.
     pub pressure: Moments,

@@ -19,7 +19,7 @@ pub struct OutputParams {
     pub checkpoint_every: u64,
     /// Steps between LAMMPS dump frames (trajectory.lammpstrj).
     pub dump_every: u64,
-    /// Steps between position snapshots (snapshots/pos_<step>.npy).
+    /// Steps between position snapshots (`snapshots/pos_<step>.npy`).
     pub snapshot_every: u64,
 }
 

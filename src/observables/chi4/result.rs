@@ -167,7 +167,7 @@ impl Chi4Result {
     }
 
     /// The merged result of several runs' results (their sums are added; see
-    /// [`Chi4Accumulator::merge`] for what must agree). L and dgamma_avg are averaged over
+    /// [`super::Chi4Accumulator::merge`] for what must agree). L and dgamma_avg are averaged over
     /// the runs that have them.
     pub fn merge(results: &[Chi4Result]) -> Result<Chi4Result> {
         let Some(first) = results.first() else {
