@@ -2,6 +2,7 @@
 
 use crate::cell::Cell;
 use crate::neighbor::Neighbors;
+use crate::pair::{pair_force, Contact, PairView};
 use crate::potential::PairPotential;
 use crate::vec2::Vec2;
 use serde::Serialize;
@@ -65,26 +66,133 @@ impl Evaluation {
     }
 }
 
-/// One pair of the list: `(V, r_ij, f)` if it is in contact (0 < r_ij < r_c), with f the
-/// force on j (away from i). The one kernel of both force loops, so they share their bits.
+/// The dissipative pair force of eq. (2) on disc j, -b [(v_j - v_i) . r_hat] r_hat, for a pair
+/// at separation `d` = r_j - r_i (any length > 0) with relative velocity `dv` = v_j - v_i.
+/// The force on i is its negative. In k d when b is in sqrt(m k) and v in d sqrt(k/m).
+///
+/// ```
+/// use jamflow::protocol::md::damping_force;
+/// use jamflow::vec2::Vec2;
+/// // j approaches i head-on along x at speed 2: pushed back with b v_n = 2
+/// let f = damping_force(Vec2::new(1.0, 0.0), Vec2::new(-2.0, 0.5), 1.0);
+/// assert_eq!(f, Vec2::new(2.0, 0.0)); // the tangential part 0.5 is not damped
+/// ```
 #[inline(always)]
-fn pair_term<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    potential: &P,
-    i: usize,
-    j: usize,
-    image: [i8; 2],
-) -> Option<(f64, Vec2, Vec2)> {
-    let d = cell.separation(pos[i], pos[j], image);
-    let rc = radius[i] + radius[j];
-    let r2 = d.norm2();
-    if r2 < rc * rc && r2 > 0.0 {
-        let r = r2.sqrt();
-        Some((potential.energy(r, rc), d, d * (potential.force(r, rc) / r)))
-    } else {
-        None
+pub fn damping_force(d: Vec2, dv: Vec2, b: f64) -> Vec2 {
+    let vn = dv.dot(d) / d.norm2();
+    d * (-b * vn)
+}
+
+/// The MD damping of eq. (2), evaluated in the same pass as the contact forces: every contact
+/// with a mobile disc (index < `n_mobile`) gets F_ij = -b [(v_i - v_j) . r_hat] r_hat.
+/// Pairs of two frozen (wall) discs move rigidly and are not damped.
+#[derive(Clone, Copy, Debug)]
+pub struct Damping<'a> {
+    /// Velocities (lab frame), in d sqrt(k/m).
+    pub vel: &'a [Vec2],
+    /// Damping coefficient b, in sqrt(m k).
+    pub b: f64,
+    /// Mobile discs are 0..n_mobile.
+    pub n_mobile: usize,
+    /// x velocity of the image one box up, gamma_dot L_y (0 with walls).
+    pub bdot: f64,
+}
+
+/// Pair sums of one damped force pass over the pairs that involve a mobile disc.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct PairSums {
+    /// Virial W_ab = sum w r_ij,a f_ij,b of contact + damping forces (LAMMPS sign), in
+    /// k d^2, with w = 1 for two mobile discs and 1/2 for a mobile and a wall disc.
+    pub wxx: f64,
+    /// See `wxx`.
+    pub wyy: f64,
+    /// See `wxx`.
+    pub wxy: f64,
+    /// Dissipated power sum b v_n^2 over the contacts, in k d^2 / time.
+    pub dissipated: f64,
+    /// Power injected through the Lees-Edwards boundary, -gamma_dot L_y sum_pairs n f_j,x.
+    pub boundary_power: f64,
+    /// Contacts with at least one mobile disc.
+    pub contacts: usize,
+    /// Contact ends on mobile discs (2 per mobile-mobile contact, 1 per mobile-wall one).
+    pub mobile_ends: usize,
+}
+
+impl PairSums {
+    fn add(&mut self, o: &PairSums) {
+        self.wxx += o.wxx;
+        self.wyy += o.wyy;
+        self.wxy += o.wxy;
+        self.dissipated += o.dissipated;
+        self.boundary_power += o.boundary_power;
+        self.contacts += o.contacts;
+        self.mobile_ends += o.mobile_ends;
+    }
+}
+
+/// What a force pass adds to the contact force `f` (on j) of contact `c`: the total pair
+/// force on j, with its own sums in `s`. Static, so the undamped pass costs nothing extra.
+trait PairExtra: Sync {
+    fn add(&self, c: &Contact, f: Vec2, s: &mut PairSums) -> Vec2;
+}
+
+/// No extra force (minimization, AQS).
+impl PairExtra for () {
+    #[inline(always)]
+    fn add(&self, _c: &Contact, f: Vec2, _s: &mut PairSums) -> Vec2 {
+        f
+    }
+}
+
+impl PairExtra for Damping<'_> {
+    #[inline(always)]
+    fn add(&self, c: &Contact, f: Vec2, s: &mut PairSums) -> Vec2 {
+        let nm = self.n_mobile;
+        if c.i >= nm && c.j >= nm {
+            return f;
+        }
+        let shift = c.image[1] as f64 * self.bdot;
+        let dv = self.vel[c.j] - self.vel[c.i] + Vec2::new(shift, 0.0);
+        let fd = damping_force(c.d, dv, self.b);
+        let vn = dv.dot(c.d) / c.r;
+        s.dissipated += self.b * vn * vn;
+        let f = f + fd;
+        // the mobile discs' share of the virial: half of a pair with a wall disc, as a
+        // sum of LAMMPS per-atom virials (compute stress/atom) over the mobile group
+        let both = c.i < nm && c.j < nm;
+        let w = if both { 1.0 } else { 0.5 };
+        s.wxx += w * c.d.x * f.x;
+        s.wyy += w * c.d.y * f.y;
+        s.wxy += w * c.d.x * f.y;
+        s.boundary_power -= shift * f.x;
+        s.contacts += 1;
+        s.mobile_ends += 1 + usize::from(both);
+        f
+    }
+}
+
+/// Partial sums of one chunk of pairs: energy, W_xx, W_yy, W_xy, contacts, and the extra
+/// sums.
+#[derive(Clone, Copy, Default)]
+struct ChunkSums {
+    e: f64,
+    wxx: f64,
+    wyy: f64,
+    wxy: f64,
+    contacts: usize,
+    extra: PairSums,
+}
+
+impl ChunkSums {
+    /// Adds contact `c` with energy `de` and contact force `f` on j; returns the total force.
+    #[inline(always)]
+    fn add<X: PairExtra>(&mut self, extra: &X, c: &Contact, de: f64, f: Vec2) -> Vec2 {
+        self.e += de;
+        self.wxx += c.d.x * f.x;
+        self.wyy += c.d.y * f.y;
+        self.wxy += c.d.x * f.y;
+        self.contacts += 1;
+        extra.add(c, f, &mut self.extra)
     }
 }
 
@@ -98,86 +206,102 @@ pub fn evaluate<P: PairPotential>(
     potential: &P,
     out: &mut Evaluation,
 ) {
-    if neighbors.pairs.len() >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
-        return evaluate_parallel(pos, radius, cell, neighbors, potential, out);
-    }
-    out.forces.clear();
-    out.forces.resize(pos.len(), Vec2::ZERO);
-    let forces = &mut out.forces;
-    let mut energy = 0.0;
-    let mut virial = [[0.0; 2]; 2];
-    let mut contacts = 0;
-    for (chunk, images) in neighbors
-        .pairs
-        .chunks(CHUNK)
-        .zip(neighbors.images.chunks(CHUNK))
-    {
-        let (mut e, mut wxx, mut wyy, mut wxy) = (0.0, 0.0, 0.0, 0.0);
-        for (&[i, j], &[m, n]) in chunk.iter().zip(images) {
-            let (i, j) = (i as usize, j as usize);
-            if let Some((de, d, f)) = pair_term(pos, radius, cell, potential, i, j, [m, n]) {
-                e += de;
-                forces[j] += f;
-                forces[i] -= f;
-                wxx += d.x * f.x;
-                wyy += d.y * f.y;
-                wxy += d.x * f.y;
-                contacts += 1;
-            }
+    pass(
+        &PairView::new(pos, radius, cell, neighbors),
+        potential,
+        &(),
+        out,
+    );
+}
+
+/// [`evaluate`] with the MD damping of eq. (2) fused in: `out.forces` holds contact +
+/// damping forces, `out.energy`, `out.virial` and `out.contacts` those of the contact forces
+/// alone (as [`evaluate`]), and the returned sums are over the pairs with a mobile disc.
+pub fn evaluate_damped<P: PairPotential>(
+    view: &PairView,
+    potential: &P,
+    damping: &Damping,
+    out: &mut Evaluation,
+) -> PairSums {
+    pass(view, potential, damping, out)
+}
+
+/// The force pass: sequential, or over fixed chunks in parallel with the same bits.
+fn pass<P: PairPotential, X: PairExtra>(
+    view: &PairView,
+    potential: &P,
+    extra: &X,
+    out: &mut Evaluation,
+) -> PairSums {
+    let np = view.len();
+    let (mut energy, mut virial, mut contacts) = (0.0, [[0.0; 2]; 2], 0);
+    let mut total = PairSums::default();
+    let mut add = |s: &ChunkSums| {
+        energy += s.e;
+        virial[0][0] += s.wxx;
+        virial[1][1] += s.wyy;
+        virial[0][1] += s.wxy;
+        contacts += s.contacts;
+        total.add(&s.extra);
+    };
+    if np >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
+        pass_parallel(view, potential, extra, out)
+            .iter()
+            .for_each(add);
+    } else {
+        out.forces.clear();
+        out.forces.resize(view.pos.len(), Vec2::ZERO);
+        let forces = &mut out.forces;
+        for a in (0..np).step_by(CHUNK) {
+            let mut s = ChunkSums::default();
+            view.for_each_contact_in(a..(a + CHUNK).min(np), |c| {
+                let (de, f) = pair_force(potential, &c);
+                let f = s.add(extra, &c, de, f);
+                forces[c.j] += f;
+                forces[c.i] -= f;
+            });
+            add(&s);
         }
-        energy += e;
-        virial[0][0] += wxx;
-        virial[1][1] += wyy;
-        virial[0][1] += wxy;
     }
     virial[1][0] = virial[0][1];
     out.energy = energy;
     out.virial = virial;
     out.contacts = contacts;
+    total
 }
 
-/// Partial sums of one chunk of pairs: energy, W_xx, W_yy, W_xy, contacts.
-type ChunkSums = (f64, f64, f64, f64, usize);
-
-/// The same evaluation in two parallel passes with the same bits as the sequential loop:
-/// pair forces and chunk sums over fixed chunks, then a per-disc gather of the incident
-/// pair forces in pair order (`Neighbors::incident`), then the chunk sums added in order.
-fn evaluate_parallel<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
+/// The same pass in two parallel phases with the same bits as the sequential loop: pair
+/// forces and chunk sums over fixed chunks, then a per-disc gather of the incident pair
+/// forces in pair order (`Neighbors::incident`). The chunk sums are added in order by
+/// [`pass`].
+fn pass_parallel<P: PairPotential, X: PairExtra>(
+    view: &PairView,
     potential: &P,
+    extra: &X,
     out: &mut Evaluation,
-) {
+) -> Vec<ChunkSums> {
     use rayon::prelude::*;
-    let np = neighbors.pairs.len();
+    let np = view.len();
     out.pair_forces.resize(np, Vec2::ZERO);
     let sums: Vec<ChunkSums> = out
         .pair_forces
         .par_chunks_mut(CHUNK)
-        .zip(neighbors.pairs.par_chunks(CHUNK))
-        .zip(neighbors.images.par_chunks(CHUNK))
-        .map(|((fs, chunk), images)| {
-            let (mut e, mut wxx, mut wyy, mut wxy, mut c) = (0.0, 0.0, 0.0, 0.0, 0);
-            for ((f, &[i, j]), &[m, n]) in fs.iter_mut().zip(chunk).zip(images) {
-                let (i, j) = (i as usize, j as usize);
-                *f = Vec2::ZERO;
-                if let Some((de, d, fp)) = pair_term(pos, radius, cell, potential, i, j, [m, n]) {
-                    e += de;
-                    *f = fp;
-                    wxx += d.x * fp.x;
-                    wyy += d.y * fp.y;
-                    wxy += d.x * fp.y;
-                    c += 1;
-                }
-            }
-            (e, wxx, wyy, wxy, c)
+        .enumerate()
+        .map(|(ci, fs)| {
+            let a = ci * CHUNK;
+            fs.fill(Vec2::ZERO);
+            let mut s = ChunkSums::default();
+            view.for_each_contact_in(a..a + fs.len(), |c| {
+                let (de, f) = pair_force(potential, &c);
+                fs[c.pair - a] = s.add(extra, &c, de, f);
+            });
+            s
         })
         .collect();
     let pf = &out.pair_forces;
-    let (start, inc) = (&neighbors.incident_start, &neighbors.incident);
-    out.forces.resize(pos.len(), Vec2::ZERO);
+    let nb = view.neighbors;
+    let (start, inc) = (&nb.incident_start, &nb.incident);
+    out.forces.resize(view.pos.len(), Vec2::ZERO);
     out.forces.par_iter_mut().enumerate().for_each(|(k, fk)| {
         let mut acc = Vec2::ZERO;
         for &e in &inc[start[k] as usize..start[k + 1] as usize] {
@@ -192,18 +316,7 @@ fn evaluate_parallel<P: PairPotential>(
         }
         *fk = acc;
     });
-    let (mut energy, mut virial, mut contacts) = (0.0, [[0.0; 2]; 2], 0);
-    for (e, wxx, wyy, wxy, c) in sums {
-        energy += e;
-        virial[0][0] += wxx;
-        virial[1][1] += wyy;
-        virial[0][1] += wxy;
-        contacts += c;
-    }
-    virial[1][0] = virial[0][1];
-    out.energy = energy;
-    out.virial = virial;
-    out.contacts = contacts;
+    sums
 }
 
 /// The contacts (i, j, r_ij < r_c) among the candidate pairs of `neighbors`, in list order.
@@ -213,18 +326,7 @@ pub fn contact_pairs(
     cell: &Cell,
     neighbors: &Neighbors,
 ) -> Vec<[u32; 2]> {
-    neighbors
-        .pairs
-        .iter()
-        .zip(&neighbors.images)
-        .filter(|(&[i, j], &im)| {
-            let (i, j) = (i as usize, j as usize);
-            let rc = radius[i] + radius[j];
-            let r2 = cell.separation(pos[i], pos[j], im).norm2();
-            r2 < rc * rc && r2 > 0.0
-        })
-        .map(|(&p, _)| p)
-        .collect()
+    PairView::new(pos, radius, cell, neighbors).contact_pairs()
 }
 
 #[cfg(test)]

@@ -9,8 +9,9 @@
 //!   removed, which removes the two rigid translations of the periodic network. Inactive and
 //!   pinned discs carry no DOF; every per-disc field in and out of this module has length N
 //!   and holds 0 for them.
-//! * Contacts: pairs of the neighbor list with r_ij < r_c = r_i + r_j (exactly the test of
-//!   [`crate::force::evaluate`], bit for bit) whose two discs are both active. Contacts with a
+//! * Contacts: pairs of the neighbor list with r_ij < r_c = r_i + r_j (the one contact test
+//!   of [`crate::pair::PairView::contact`], which the force pass uses too) whose two discs
+//!   are both active. Contacts with a
 //!   rattler are left out of H, Xi and G_Born alike: a rattler is free to move, so whatever
 //!   affine stiffness it brings is relaxed away exactly.
 //! * Pair block: with r_ij = r_j - r_i + lattice shift, r = |r_ij|, n = r_ij / r,
@@ -31,6 +32,7 @@
 
 use crate::cell::Cell;
 use crate::neighbor::Neighbors;
+use crate::pair::{pair_block, PairView};
 use crate::potential::PairPotential;
 use crate::vec2::Vec2;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -136,63 +138,42 @@ impl Hessian {
     }
 }
 
-/// The 2x2 pair block K = V'' n n^T + (V'/r)(I - n n^T) as (K_xx, K_xy, K_yy), in k.
-#[inline(always)]
-fn pair_block<P: PairPotential>(potential: &P, d: Vec2, r: f64, rc: f64) -> [f64; 3] {
-    let s = potential.stiffness(r, rc);
-    let t = -potential.force(r, rc) / r; // V'/r
-    let (nx, ny) = (d.x / r, d.y / r);
-    [
-        s * nx * nx + t * (1.0 - nx * nx),
-        (s - t) * nx * ny,
-        s * ny * ny + t * (1.0 - ny * ny),
-    ]
-}
-
-/// Calls `f(i, j, r_ij, K)` for every contact between active discs, in list order. The
-/// separation and the contact test repeat [`crate::force::evaluate`] operation for operation.
+/// Calls `f(i, j, r_ij, K)` for every contact between active discs, in list order, with K
+/// the contact's [`pair_block`]. The contacts are the force pass's, through the one pair
+/// kernel [`PairView::contact`].
 fn for_each_contact<P: PairPotential, F: FnMut(usize, usize, Vec2, [f64; 3])>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
+    view: &PairView,
     potential: &P,
     active: &[bool],
-    f: F,
+    mut f: F,
 ) {
-    for_each_pair(pos, radius, cell, neighbors, potential, active, false, f)
+    for_each_pair(view, potential, active, false, |i, j, c| {
+        if let Some((d, k)) = c {
+            f(i, j, d, k)
+        }
+    })
 }
 
-/// As [`for_each_contact`]; with `all`, also every other list pair of active discs, with
-/// K = 0.
-#[allow(clippy::too_many_arguments)]
-fn for_each_pair<P: PairPotential, F: FnMut(usize, usize, Vec2, [f64; 3])>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
+/// Calls `f(i, j, Some((r_ij, K)))` for every contact between active discs, in list order;
+/// with `all`, also `f(i, j, None)` for every other list pair of active discs.
+fn for_each_pair<P: PairPotential, F: FnMut(usize, usize, Option<(Vec2, [f64; 3])>)>(
+    view: &PairView,
     potential: &P,
     active: &[bool],
     all: bool,
     mut f: F,
 ) {
-    assert_eq!(pos.len(), radius.len(), "one radius per disc");
-    assert_eq!(pos.len(), active.len(), "one active flag per disc");
-    for (&[i, j], &[m, n]) in neighbors.pairs.iter().zip(&neighbors.images) {
-        let (i, j) = (i as usize, j as usize);
+    assert_eq!(view.pos.len(), active.len(), "one active flag per disc");
+    view.for_each_pair(|i, j, c| {
         if !(active[i] && active[j]) {
-            continue;
+            return;
         }
-        let d = cell.separation(pos[i], pos[j], [m, n]);
-        let rc = radius[i] + radius[j];
-        let r2 = d.norm2();
-        if r2 < rc * rc && r2 > 0.0 {
-            let r = r2.sqrt();
-            f(i, j, d, pair_block(potential, d, r, rc));
-        } else if all {
-            f(i, j, d, [0.0; 3]);
+        match c {
+            Some(c) => f(i, j, Some((c.d, pair_block(potential, &c)))),
+            None if all => f(i, j, None),
+            None => {}
         }
-    }
+    });
 }
 
 /// Assembles the Hessian H = d^2E/dx dx, in k, of the contacts between active discs
@@ -207,7 +188,8 @@ pub fn assemble<P: PairPotential>(
     potential: &P,
     active: &[bool],
 ) -> Hessian {
-    assemble_with(pos, radius, cell, neighbors, potential, active, false)
+    let view = PairView::new(pos, radius, cell, neighbors);
+    assemble_with(&view, potential, active, false)
 }
 
 /// The same matrix as [`assemble`], with explicit zero blocks for every neighbor-list pair
@@ -222,20 +204,17 @@ pub fn assemble_on_neighbors<P: PairPotential>(
     potential: &P,
     active: &[bool],
 ) -> Hessian {
-    assemble_with(pos, radius, cell, neighbors, potential, active, true)
+    let view = PairView::new(pos, radius, cell, neighbors);
+    assemble_with(&view, potential, active, true)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn assemble_with<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
+    view: &PairView,
     potential: &P,
     active: &[bool],
     on_neighbors: bool,
 ) -> Hessian {
-    let n = pos.len();
+    let n = view.pos.len();
     let mut block_of = vec![NO_DOF; n];
     let mut disc_of = Vec::new();
     let pinned = active.iter().position(|&a| a);
@@ -250,19 +229,11 @@ fn assemble_with<P: PairPotential>(
     // bi < bj whenever both exist
     let mut list: Vec<(u32, u32, [f64; 3])> = Vec::new();
     let mut contacts = 0;
-    for_each_pair(
-        pos,
-        radius,
-        cell,
-        neighbors,
-        potential,
-        active,
-        on_neighbors,
-        |i, j, _, k| {
-            contacts += usize::from(k != [0.0; 3]);
-            list.push((block_of[i], block_of[j], k));
-        },
-    );
+    for_each_pair(view, potential, active, on_neighbors, |i, j, c| {
+        let k = c.map_or([0.0; 3], |(_, k)| k);
+        contacts += usize::from(k != [0.0; 3]);
+        list.push((block_of[i], block_of[j], k));
+    });
     // upper neighbours of each block (lo < hi, in column hi), in increasing lo: counting sort
     // by hi of a list already ordered by lo
     let mut start = vec![0usize; nb + 1];
@@ -368,19 +339,12 @@ pub fn affine_force<P: PairPotential>(
     active: &[bool],
 ) -> Vec<Vec2> {
     let mut xi = vec![Vec2::ZERO; pos.len()];
-    for_each_contact(
-        pos,
-        radius,
-        cell,
-        neighbors,
-        potential,
-        active,
-        |i, j, d, k| {
-            let f = Vec2::new(k[0], k[1]) * d.y;
-            xi[j] -= f;
-            xi[i] += f;
-        },
-    );
+    let view = PairView::new(pos, radius, cell, neighbors);
+    for_each_contact(&view, potential, active, |i, j, d, k| {
+        let f = Vec2::new(k[0], k[1]) * d.y;
+        xi[j] -= f;
+        xi[i] += f;
+    });
     xi
 }
 
@@ -399,17 +363,10 @@ pub fn born_modulus<P: PairPotential>(
     active: &[bool],
 ) -> f64 {
     let mut b = 0.0;
-    for_each_contact(
-        pos,
-        radius,
-        cell,
-        neighbors,
-        potential,
-        active,
-        |_, _, d, k| {
-            b += d.y * d.y * k[0];
-        },
-    );
+    let view = PairView::new(pos, radius, cell, neighbors);
+    for_each_contact(&view, potential, active, |_, _, d, k| {
+        b += d.y * d.y * k[0];
+    });
     b / cell.area()
 }
 
@@ -1101,10 +1058,7 @@ mod tests {
             let mut xi_round = vec![0.0; 64];
             let mut born_abs = 0.0;
             for_each_contact(
-                &s.pos,
-                &s.radius,
-                &s.cell,
-                &sys.neighbors,
+                &PairView::new(&s.pos, &s.radius, &s.cell, &sys.neighbors),
                 &sys.potential,
                 &active,
                 |i, j, d, k| {

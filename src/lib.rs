@@ -27,6 +27,7 @@ pub mod hessian;
 pub mod io;
 pub mod minimize;
 pub mod neighbor;
+pub mod pair;
 pub mod potential;
 pub mod protocol;
 pub mod state;

@@ -3,7 +3,7 @@
 //!
 //! **Forces.** The harmonic contact forces of eq. (1) ([`crate::force::evaluate`]) plus the
 //! dissipative pair force of eq. (2), F_ij = -b [(v_i - v_j) . r_hat_ij] r_hat_ij, for every
-//! pair in contact ([`damping_force`]).
+//! pair in contact ([`damping_force`]), summed in the same pass over the pairs.
 //!
 //! **Integrator.** Velocity Verlet in the order of LAMMPS `fix nve`: half kick
 //! v += (dt/2) F/m, drift x += dt v, forces from the new positions *and the half-step
@@ -22,16 +22,16 @@
 //! relative to its original (velocities are lab-frame; a disc wrapped through the y boundary
 //! has its x velocity shifted by the same amount).
 
-use crate::cell::Cell;
 use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
-use crate::force::{evaluate, Evaluation};
+use crate::force::{evaluate_damped, Damping, Evaluation};
 use crate::io::checkpoint;
 use crate::io::lammps::write_md_data;
 use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
 use crate::io::spec::MdSpec;
 use crate::io::{fmt_f64, write_atomic, Progress};
 use crate::neighbor::Neighbors;
+use crate::pair::PairView;
 use crate::potential::{Harmonic, PairPotential};
 use crate::protocol::walls::{build_walls, WallParams, WalledState};
 use crate::state::State;
@@ -195,42 +195,7 @@ impl MdOutputParams {
     }
 }
 
-/// The dissipative pair force of eq. (2) on disc j, -b [(v_j - v_i) . r_hat] r_hat, for a pair
-/// at separation `d` = r_j - r_i (any length > 0) with relative velocity `dv` = v_j - v_i.
-/// The force on i is its negative. In k d when b is in sqrt(m k) and v in d sqrt(k/m).
-///
-/// ```
-/// use jamflow::protocol::md::damping_force;
-/// use jamflow::vec2::Vec2;
-/// // j approaches i head-on along x at speed 2: pushed back with b v_n = 2
-/// let f = damping_force(Vec2::new(1.0, 0.0), Vec2::new(-2.0, 0.5), 1.0);
-/// assert_eq!(f, Vec2::new(2.0, 0.0)); // the tangential part 0.5 is not damped
-/// ```
-#[inline(always)]
-pub fn damping_force(d: Vec2, dv: Vec2, b: f64) -> Vec2 {
-    let vn = dv.dot(d) / d.norm2();
-    d * (-b * vn)
-}
-
-/// Pair sums of one force evaluation over the pairs that involve a mobile disc.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PairSums {
-    /// Virial W_ab = sum w r_ij,a f_ij,b of contact + damping forces (LAMMPS sign), in
-    /// k d^2, with w = 1 for two mobile discs and 1/2 for a mobile and a wall disc.
-    pub wxx: f64,
-    /// See `wxx`.
-    pub wyy: f64,
-    /// See `wxx`.
-    pub wxy: f64,
-    /// Dissipated power sum b v_n^2 over the contacts, in k d^2 / time.
-    pub dissipated: f64,
-    /// Power injected through the Lees-Edwards boundary, -gamma_dot L_y sum_pairs n f_j,x.
-    pub boundary_power: f64,
-    /// Contacts with at least one mobile disc.
-    pub contacts: usize,
-    /// Contact ends on mobile discs (2 per mobile-mobile contact, 1 per mobile-wall one).
-    pub mobile_ends: usize,
-}
+pub use crate::force::{damping_force, PairSums};
 
 /// An MD run in memory.
 #[derive(Clone, Debug)]
@@ -484,8 +449,8 @@ impl<P: PairPotential> Md<P> {
     }
 
     /// Rebuilds the list if stale (shifting the x velocity of discs wrapped through a
-    /// Lees-Edwards y boundary), evaluates the contact forces with [`evaluate`], then adds the
-    /// damping forces of eq. (2) from the current (half-step) velocities.
+    /// Lees-Edwards y boundary), then evaluates the contact forces and the damping forces of
+    /// eq. (2) from the current (half-step) velocities in one pass ([`evaluate_damped`]).
     pub fn compute_forces(&mut self) {
         let le = self.params.boundary == Boundary::LeesEdwards;
         if self.neighbors.is_stale(&self.state) {
@@ -503,28 +468,22 @@ impl<P: PairPotential> Md<P> {
             }
         }
         let st = &self.state;
-        evaluate(
-            &st.pos,
-            &st.radius,
-            &st.cell,
-            &self.neighbors,
-            &self.potential,
-            &mut self.eval,
-        );
         let bdot = if le {
             self.params.strain_rate * st.cell.ly
         } else {
             0.0
         };
-        self.sums = damping_pass(
-            st,
-            &self.vel,
-            &self.neighbors,
-            &self.potential,
-            self.params.damping,
-            self.n_mobile,
+        let damping = Damping {
+            vel: &self.vel,
+            b: self.params.damping,
+            n_mobile: self.n_mobile,
             bdot,
-            &mut self.eval.forces,
+        };
+        self.sums = evaluate_damped(
+            &PairView::of(st, &self.neighbors),
+            &self.potential,
+            &damping,
+            &mut self.eval,
         );
     }
 
@@ -708,61 +667,6 @@ impl<P: PairPotential> Md<P> {
         );
         contact_stats(self.state.len(), &c)
     }
-}
-
-/// The damping pass: for every pair with a mobile disc in contact, adds the force of
-/// eq. (2) to `forces` and sums the virial (contact + damping), the dissipated power and the
-/// Lees-Edwards boundary power. `bdot` = gamma_dot L_y is the x velocity of the image one box
-/// up (0 with walls). Pairs of two frozen discs move rigidly and are skipped.
-#[allow(clippy::too_many_arguments)]
-pub fn damping_pass<P: PairPotential>(
-    state: &State,
-    vel: &[Vec2],
-    neighbors: &Neighbors,
-    potential: &P,
-    b: f64,
-    n_mobile: usize,
-    bdot: f64,
-    forces: &mut [Vec2],
-) -> PairSums {
-    let (pos, radius, cell): (&[Vec2], &[f64], &Cell) = (&state.pos, &state.radius, &state.cell);
-    let nm = n_mobile as u32;
-    let mut s = PairSums::default();
-    for (&[i, j], &im) in neighbors.pairs.iter().zip(&neighbors.images) {
-        if i >= nm && j >= nm {
-            continue;
-        }
-        let (i, j) = (i as usize, j as usize);
-        let d = cell.separation(pos[i], pos[j], im);
-        let rc = radius[i] + radius[j];
-        let r2 = d.norm2();
-        if !(r2 < rc * rc && r2 > 0.0) {
-            continue;
-        }
-        let r = r2.sqrt();
-        let shift = im[1] as f64 * bdot;
-        let dv = vel[j] - vel[i] + Vec2::new(shift, 0.0);
-        let fd = damping_force(d, dv, b);
-        forces[j] += fd;
-        forces[i] -= fd;
-        let vn = dv.dot(d) / r;
-        s.dissipated += b * vn * vn;
-        let f = d * (potential.force(r, rc) / r) + fd;
-        // the mobile discs' share of the virial: half of a pair with a wall disc, as a
-        // sum of LAMMPS per-atom virials (compute stress/atom) over the mobile group
-        let w = if i < n_mobile && j < n_mobile {
-            1.0
-        } else {
-            0.5
-        };
-        s.wxx += w * d.x * f.x;
-        s.wyy += w * d.y * f.y;
-        s.wxy += w * d.x * f.y;
-        s.boundary_power -= shift * f.x;
-        s.contacts += 1;
-        s.mobile_ends += 1 + usize::from(i < n_mobile && j < n_mobile);
-    }
-    s
 }
 
 /// Everything a resumed MD run needs (written between two averaging windows).
