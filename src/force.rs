@@ -26,6 +26,8 @@ pub struct Evaluation {
     pub contacts: usize,
     /// Per-pair forces of the parallel path (scratch).
     pair_forces: Vec<Vec2>,
+    /// Damped contacts and their damping forces on j, of [`evaluate_damped`] (scratch).
+    damped: Vec<(u32, Vec2)>,
 }
 
 /// Below this many pairs the force loop runs sequentially (threads cost more than they save).
@@ -118,38 +120,14 @@ pub struct PairSums {
     pub mobile_ends: usize,
 }
 
-impl PairSums {
-    fn add(&mut self, o: &PairSums) {
-        self.wxx += o.wxx;
-        self.wyy += o.wyy;
-        self.wxy += o.wxy;
-        self.dissipated += o.dissipated;
-        self.boundary_power += o.boundary_power;
-        self.contacts += o.contacts;
-        self.mobile_ends += o.mobile_ends;
-    }
-}
-
-/// What a force pass adds to the contact force `f` (on j) of contact `c`: the total pair
-/// force on j, with its own sums in `s`. Static, so the undamped pass costs nothing extra.
-trait PairExtra: Sync {
-    fn add(&self, c: &Contact, f: Vec2, s: &mut PairSums) -> Vec2;
-}
-
-/// No extra force (minimization, AQS).
-impl PairExtra for () {
+impl Damping<'_> {
+    /// The damping force on j of contact `c` with contact force `f` on j, None for a pair of
+    /// two frozen discs; adds the pair's terms to `s`.
     #[inline(always)]
-    fn add(&self, _c: &Contact, f: Vec2, _s: &mut PairSums) -> Vec2 {
-        f
-    }
-}
-
-impl PairExtra for Damping<'_> {
-    #[inline(always)]
-    fn add(&self, c: &Contact, f: Vec2, s: &mut PairSums) -> Vec2 {
+    fn add(&self, c: &Contact, f: Vec2, s: &mut PairSums) -> Option<Vec2> {
         let nm = self.n_mobile;
         if c.i >= nm && c.j >= nm {
-            return f;
+            return None;
         }
         let shift = c.image[1] as f64 * self.bdot;
         let dv = self.vel[c.j] - self.vel[c.i] + Vec2::new(shift, 0.0);
@@ -167,12 +145,11 @@ impl PairExtra for Damping<'_> {
         s.boundary_power -= shift * f.x;
         s.contacts += 1;
         s.mobile_ends += 1 + usize::from(both);
-        f
+        Some(fd)
     }
 }
 
-/// Partial sums of one chunk of pairs: energy, W_xx, W_yy, W_xy, contacts, and the extra
-/// sums.
+/// Partial sums of one chunk of pairs: energy, W_xx, W_yy, W_xy, contacts.
 #[derive(Clone, Copy, Default)]
 struct ChunkSums {
     e: f64,
@@ -180,24 +157,48 @@ struct ChunkSums {
     wyy: f64,
     wxy: f64,
     contacts: usize,
-    extra: PairSums,
 }
 
 impl ChunkSums {
-    /// Adds contact `c` with energy `de` and contact force `f` on j; returns the total force.
+    /// Adds contact `c` with energy `de` and contact force `f` on j.
     #[inline(always)]
-    fn add<X: PairExtra>(&mut self, extra: &X, c: &Contact, de: f64, f: Vec2) -> Vec2 {
+    fn add(&mut self, c: &Contact, de: f64, f: Vec2) {
         self.e += de;
         self.wxx += c.d.x * f.x;
         self.wyy += c.d.y * f.y;
         self.wxy += c.d.x * f.y;
         self.contacts += 1;
-        extra.add(c, f, &mut self.extra)
+    }
+}
+
+/// Totals of the chunk sums, added in chunk order.
+#[derive(Default)]
+struct Totals {
+    energy: f64,
+    virial: [[f64; 2]; 2],
+    contacts: usize,
+}
+
+impl Totals {
+    fn add(&mut self, s: &ChunkSums) {
+        self.energy += s.e;
+        self.virial[0][0] += s.wxx;
+        self.virial[1][1] += s.wyy;
+        self.virial[0][1] += s.wxy;
+        self.contacts += s.contacts;
+    }
+
+    fn store(mut self, out: &mut Evaluation) {
+        self.virial[1][0] = self.virial[0][1];
+        out.energy = self.energy;
+        out.virial = self.virial;
+        out.contacts = self.contacts;
     }
 }
 
 /// Evaluates energy, forces, virial and contacts of the pairs of `neighbors` for positions
-/// `pos`, radii `radius` and box `cell`, into `out`.
+/// `pos`, radii `radius` and box `cell`, into `out`: sequentially, or in parallel over fixed
+/// chunks with the same bits.
 pub fn evaluate<P: PairPotential>(
     pos: &[Vec2],
     radius: &[f64],
@@ -206,80 +207,74 @@ pub fn evaluate<P: PairPotential>(
     potential: &P,
     out: &mut Evaluation,
 ) {
-    pass(
-        &PairView::new(pos, radius, cell, neighbors),
-        potential,
-        &(),
-        out,
-    );
+    let view = PairView::new(pos, radius, cell, neighbors);
+    if view.len() >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
+        return evaluate_parallel(&view, potential, out);
+    }
+    out.forces.clear();
+    out.forces.resize(pos.len(), Vec2::ZERO);
+    let forces = &mut out.forces;
+    let mut t = Totals::default();
+    let np = view.len();
+    for a in (0..np).step_by(CHUNK) {
+        let mut s = ChunkSums::default();
+        view.for_each_contact_in(a..(a + CHUNK).min(np), |c| {
+            let (de, f) = pair_force(potential, &c);
+            s.add(&c, de, f);
+            forces[c.j] += f;
+            forces[c.i] -= f;
+        });
+        t.add(&s);
+    }
+    t.store(out);
 }
 
-/// [`evaluate`] with the MD damping of eq. (2) fused in: `out.forces` holds contact +
-/// damping forces, `out.energy`, `out.virial` and `out.contacts` those of the contact forces
-/// alone (as [`evaluate`]), and the returned sums are over the pairs with a mobile disc.
+/// [`evaluate`] with the MD damping of eq. (2) in the same pass over the pairs: `out.forces`
+/// holds contact + damping forces; `out.energy`, `out.virial` and `out.contacts` are those
+/// of the contact forces alone, as [`evaluate`] gives them; the returned sums are over the
+/// pairs with a mobile disc. The damping forces are added after all contact forces, in pair
+/// order, and the sums run in pair order: the bits of a contact pass followed by a damping
+/// pass, at any thread count. Sequential (MD runs hold far fewer than
+/// [`PARALLEL_MIN_PAIRS`] pairs).
 pub fn evaluate_damped<P: PairPotential>(
     view: &PairView,
     potential: &P,
     damping: &Damping,
     out: &mut Evaluation,
 ) -> PairSums {
-    pass(view, potential, damping, out)
-}
-
-/// The force pass: sequential, or over fixed chunks in parallel with the same bits.
-fn pass<P: PairPotential, X: PairExtra>(
-    view: &PairView,
-    potential: &P,
-    extra: &X,
-    out: &mut Evaluation,
-) -> PairSums {
+    out.forces.clear();
+    out.forces.resize(view.pos.len(), Vec2::ZERO);
+    out.damped.clear();
+    let (forces, damped) = (&mut out.forces, &mut out.damped);
+    let mut t = Totals::default();
+    let mut sums = PairSums::default();
     let np = view.len();
-    let (mut energy, mut virial, mut contacts) = (0.0, [[0.0; 2]; 2], 0);
-    let mut total = PairSums::default();
-    let mut add = |s: &ChunkSums| {
-        energy += s.e;
-        virial[0][0] += s.wxx;
-        virial[1][1] += s.wyy;
-        virial[0][1] += s.wxy;
-        contacts += s.contacts;
-        total.add(&s.extra);
-    };
-    if np >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
-        pass_parallel(view, potential, extra, out)
-            .iter()
-            .for_each(add);
-    } else {
-        out.forces.clear();
-        out.forces.resize(view.pos.len(), Vec2::ZERO);
-        let forces = &mut out.forces;
-        for a in (0..np).step_by(CHUNK) {
-            let mut s = ChunkSums::default();
-            view.for_each_contact_in(a..(a + CHUNK).min(np), |c| {
-                let (de, f) = pair_force(potential, &c);
-                let f = s.add(extra, &c, de, f);
-                forces[c.j] += f;
-                forces[c.i] -= f;
-            });
-            add(&s);
-        }
+    for a in (0..np).step_by(CHUNK) {
+        let mut s = ChunkSums::default();
+        view.for_each_contact_in(a..(a + CHUNK).min(np), |c| {
+            let (de, f) = pair_force(potential, &c);
+            s.add(&c, de, f);
+            forces[c.j] += f;
+            forces[c.i] -= f;
+            if let Some(fd) = damping.add(&c, f, &mut sums) {
+                damped.push((c.pair as u32, fd));
+            }
+        });
+        t.add(&s);
     }
-    virial[1][0] = virial[0][1];
-    out.energy = energy;
-    out.virial = virial;
-    out.contacts = contacts;
-    total
+    for &(k, fd) in damped.iter() {
+        let (i, j) = view.ends(k as usize);
+        forces[j] += fd;
+        forces[i] -= fd;
+    }
+    t.store(out);
+    sums
 }
 
-/// The same pass in two parallel phases with the same bits as the sequential loop: pair
-/// forces and chunk sums over fixed chunks, then a per-disc gather of the incident pair
-/// forces in pair order (`Neighbors::incident`). The chunk sums are added in order by
-/// [`pass`].
-fn pass_parallel<P: PairPotential, X: PairExtra>(
-    view: &PairView,
-    potential: &P,
-    extra: &X,
-    out: &mut Evaluation,
-) -> Vec<ChunkSums> {
+/// The same evaluation in two parallel passes with the same bits as the sequential loop:
+/// pair forces and chunk sums over fixed chunks, then a per-disc gather of the incident
+/// pair forces in pair order (`Neighbors::incident`), then the chunk sums added in order.
+fn evaluate_parallel<P: PairPotential>(view: &PairView, potential: &P, out: &mut Evaluation) {
     use rayon::prelude::*;
     let np = view.len();
     out.pair_forces.resize(np, Vec2::ZERO);
@@ -293,7 +288,8 @@ fn pass_parallel<P: PairPotential, X: PairExtra>(
             let mut s = ChunkSums::default();
             view.for_each_contact_in(a..a + fs.len(), |c| {
                 let (de, f) = pair_force(potential, &c);
-                fs[c.pair - a] = s.add(extra, &c, de, f);
+                s.add(&c, de, f);
+                fs[c.pair - a] = f;
             });
             s
         })
@@ -316,7 +312,9 @@ fn pass_parallel<P: PairPotential, X: PairExtra>(
         }
         *fk = acc;
     });
-    sums
+    let mut t = Totals::default();
+    sums.iter().for_each(|s| t.add(s));
+    t.store(out);
 }
 
 /// The contacts (i, j, r_ij < r_c) among the candidate pairs of `neighbors`, in list order.
