@@ -5,6 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use jamflow::io::fmt_f64;
 use jamflow::io::spec::AqsSpec;
 use jamflow::minimize::MinimizerKind;
+use jamflow::potential::{PotentialKind, PotentialSpec};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -132,6 +133,9 @@ struct ExportLammpsArgs {
     /// Minimizer.
     #[arg(long, value_enum, default_value_t = MinimizerKind::Cg)]
     minimizer: MinimizerKind,
+    /// Pair potential (k = 1): `harmonic/cut`, or `lepton` for hertzian.
+    #[arg(long, value_enum, default_value_t = PotentialKind::Harmonic)]
+    potential: PotentialKind,
     /// Job directory to write.
     #[arg(long)]
     out: PathBuf,
@@ -158,6 +162,9 @@ struct PrepareArgs {
     /// Force tolerance |F|_2 of the quench.
     #[arg(long, allow_hyphen_values = true, default_value_t = 1e-12)]
     ftol: f64,
+    /// Pair potential of the quench (k = 1).
+    #[arg(long, value_enum, default_value_t = PotentialKind::Harmonic)]
+    potential: PotentialKind,
     /// Output data file.
     #[arg(long)]
     out: PathBuf,
@@ -170,7 +177,7 @@ struct AqsArgs {
     #[arg(long)]
     spec: Option<PathBuf>,
     /// Continue the killed or finished run in this directory (takes no other flags).
-    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "steps", "dgamma", "ftol", "minimizer", "checkpoint_every", "dump_every", "snapshot_every", "force"])]
+    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "potential", "steps", "dgamma", "ftol", "minimizer", "checkpoint_every", "dump_every", "snapshot_every", "force"])]
     resume: Option<PathBuf>,
     /// Start from this LAMMPS data file instead of a random quench.
     #[arg(long, conflicts_with_all = ["n", "phi", "seed"])]
@@ -184,6 +191,9 @@ struct AqsArgs {
     /// Seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Pair potential (overrides the spec's `[potential] kind`, keeping its k).
+    #[arg(long, value_enum)]
+    potential: Option<PotentialKind>,
     /// Strain steps.
     #[arg(long)]
     steps: Option<u64>,
@@ -230,6 +240,9 @@ struct EvalArgs {
     /// Also write the rattler ids, one per line, to this file.
     #[arg(long)]
     rattlers: Option<PathBuf>,
+    /// Pair potential (k = 1).
+    #[arg(long, value_enum, default_value_t = PotentialKind::Harmonic)]
+    potential: PotentialKind,
 }
 
 #[derive(Args)]
@@ -286,7 +299,7 @@ struct MdArgs {
     #[arg(long)]
     spec: Option<PathBuf>,
     /// Continue the killed or finished run in this directory (takes no other flags).
-    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "boundary", "strain_rate", "steps", "dt", "damping", "mass", "sample_every", "snapshot_every", "checkpoint_every", "force"])]
+    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "potential", "boundary", "strain_rate", "steps", "dt", "damping", "mass", "sample_every", "snapshot_every", "checkpoint_every", "force"])]
     resume: Option<PathBuf>,
     /// Start from this walled MD data file (e.g. a run's final.data) instead of a quench.
     #[arg(long)]
@@ -300,6 +313,9 @@ struct MdArgs {
     /// Seed of the quench.
     #[arg(long)]
     seed: Option<u64>,
+    /// Pair potential (overrides the spec's `[potential] kind`, keeping its k).
+    #[arg(long, value_enum)]
+    potential: Option<PotentialKind>,
     /// Boundary conditions.
     #[arg(long, value_enum)]
     boundary: Option<jamflow::protocol::md::Boundary>,
@@ -419,7 +435,10 @@ fn prepare(a: PrepareArgs) -> anyhow::Result<()> {
         ftol: a.ftol,
         ..Default::default()
     };
-    let (state, out) = jamflow::protocol::prepare::prepare(a.n, a.phi, a.seed, params)?;
+    let potential = PotentialSpec::new(a.potential, 1.0);
+    let (state, out) = jamflow::with_potential!(potential, |p| {
+        jamflow::protocol::prepare::prepare_with(a.n, a.phi, a.seed, params, p)
+    })?;
     jamflow::io::lammps::write_data(&a.out, &state)?;
     eprintln!(
         "wrote {}: N={} phi={} |F|={:.3e} after {} iterations ({} force evaluations)",
@@ -447,6 +466,7 @@ fn aqs(a: AqsArgs) -> anyhow::Result<()> {
     a.n.inspect(|&v| sys.n = v);
     a.phi.inspect(|&v| sys.phi = v);
     a.seed.inspect(|&v| sys.seed = v);
+    set_potential(&mut spec.potential, a.potential);
     a.steps.inspect(|&v| spec.aqs.steps = v);
     a.dgamma.inspect(|&v| spec.aqs.dgamma = v);
     a.ftol.inspect(|&v| spec.minimize.ftol = v);
@@ -488,7 +508,10 @@ fn report(dir: &std::path::Path, s: &jamflow::protocol::aqs::Summary) -> anyhow:
 
 fn eval(a: EvalArgs) -> anyhow::Result<()> {
     let state = jamflow::io::lammps::read_any_data(&a.data)?;
-    let r = jamflow::protocol::evaluate_state(state);
+    let potential = PotentialSpec::new(a.potential, 1.0);
+    let r = jamflow::with_potential!(potential, |p| {
+        jamflow::protocol::evaluate_state_with(state, p)
+    });
     if let Some(p) = &a.forces {
         let mut t = String::from("# id fx fy\n");
         for (i, f) in r.forces.iter().enumerate() {
@@ -618,6 +641,7 @@ fn export_lammps(a: ExportLammpsArgs) -> anyhow::Result<()> {
     spec.aqs.dgamma = a.dgamma;
     spec.minimize.ftol = a.ftol;
     spec.minimize.minimizer = a.minimizer;
+    spec.potential = PotentialSpec::new(a.potential, 1.0);
     jamflow::io::lammps::export_aqs_job(&spec, &a.out, a.force)?;
     eprintln!(
         "wrote {}: run it with `cd {} && mpirun -np 4 lmp -in job.in` (or `lmp -in job.in`)",
@@ -757,6 +781,7 @@ fn md(a: MdArgs) -> anyhow::Result<()> {
     a.n.inspect(|&v| sys.n = v);
     a.phi.inspect(|&v| sys.phi = v);
     a.seed.inspect(|&v| sys.seed = v);
+    set_potential(&mut spec.potential, a.potential);
     let md = &mut spec.md;
     a.boundary.inspect(|&v| md.boundary = v);
     a.strain_rate.inspect(|&v| md.strain_rate = v);
@@ -857,6 +882,13 @@ fn figures(a: FiguresArgs) -> anyhow::Result<()> {
 
 /// `--config` overrides the spec's data file; run.toml must work from any directory, so the
 /// data file's absolute path is recorded.
+/// The `--potential` override: another kind with the spec's k.
+fn set_potential(spec: &mut PotentialSpec, flag: Option<PotentialKind>) {
+    if let Some(kind) = flag {
+        *spec = PotentialSpec::new(kind, spec.k());
+    }
+}
+
 fn set_config(config: &mut Option<PathBuf>, flag: Option<PathBuf>) {
     if flag.is_some() {
         *config = flag;

@@ -117,6 +117,146 @@ impl PairPotential for Hertzian {
     }
 }
 
+/// The pair potentials a run can use (the `kind` of a spec's `[potential]` table).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum PotentialKind {
+    /// [`Harmonic`], the paper's eq. (1).
+    #[default]
+    Harmonic,
+    /// [`Hertzian`].
+    Hertzian,
+}
+
+impl PotentialKind {
+    /// The name in specs and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            PotentialKind::Harmonic => "harmonic",
+            PotentialKind::Hertzian => "hertzian",
+        }
+    }
+}
+
+/// The `[potential]` table of a run spec: `kind = "harmonic"` (the default) or
+/// `"hertzian"`, and the prefactor `k` (default 1). A spec without the table is harmonic
+/// with k = 1, so old specs and run directories read as before.
+///
+/// Dispatched once, at the start of a run, into the static generic code with
+/// [`with_potential!`](crate::with_potential).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "PotentialTable", into = "PotentialTable")]
+pub enum PotentialSpec {
+    /// V = k (r_c - r)^2.
+    Harmonic(Harmonic),
+    /// V = k (r_c - r)^(5/2).
+    Hertzian(Hertzian),
+}
+
+impl Default for PotentialSpec {
+    fn default() -> Self {
+        PotentialSpec::Harmonic(Harmonic::default())
+    }
+}
+
+/// The TOML form of [`PotentialSpec`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PotentialTable {
+    #[serde(default)]
+    kind: PotentialKind,
+    #[serde(default = "unit_k")]
+    k: f64,
+}
+
+fn unit_k() -> f64 {
+    1.0
+}
+
+impl From<PotentialTable> for PotentialSpec {
+    fn from(t: PotentialTable) -> Self {
+        PotentialSpec::new(t.kind, t.k)
+    }
+}
+
+impl From<PotentialSpec> for PotentialTable {
+    fn from(p: PotentialSpec) -> Self {
+        PotentialTable {
+            kind: p.kind(),
+            k: p.k(),
+        }
+    }
+}
+
+impl PotentialSpec {
+    /// The potential of `kind` with prefactor `k`.
+    pub fn new(kind: PotentialKind, k: f64) -> PotentialSpec {
+        match kind {
+            PotentialKind::Harmonic => PotentialSpec::Harmonic(Harmonic { k }),
+            PotentialKind::Hertzian => PotentialSpec::Hertzian(Hertzian { k }),
+        }
+    }
+
+    /// Its kind.
+    pub fn kind(&self) -> PotentialKind {
+        match self {
+            PotentialSpec::Harmonic(_) => PotentialKind::Harmonic,
+            PotentialSpec::Hertzian(_) => PotentialKind::Hertzian,
+        }
+    }
+
+    /// Its prefactor k.
+    pub fn k(&self) -> f64 {
+        match self {
+            PotentialSpec::Harmonic(p) => p.k,
+            PotentialSpec::Hertzian(p) => p.k,
+        }
+    }
+
+    /// True for the default (harmonic, k = 1).
+    pub fn is_default(&self) -> bool {
+        *self == PotentialSpec::default()
+    }
+
+    /// [`PairPotential::contact_stiffness`] of the potential, in k.
+    pub fn contact_stiffness(&self) -> f64 {
+        crate::with_potential!(*self, |p| p.contact_stiffness())
+    }
+
+    /// Checks that k is positive; `prefix` names the TOML table in errors.
+    pub fn validate(&self, prefix: &str) -> crate::Result<()> {
+        let k = self.k();
+        if !(k.is_finite() && k > 0.0) {
+            return Err(crate::Error::invalid(
+                &format!("{prefix}k"),
+                k,
+                "the potential's prefactor must be positive",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Runs `body` with `p` bound to the concrete potential of a [`PotentialSpec`]: the one
+/// dispatch from the spec's enum to the static generic code (each arm is monomorphized, so
+/// the force loop never sees the enum).
+///
+/// ```
+/// use jamflow::potential::{PairPotential, PotentialKind, PotentialSpec};
+/// let spec = PotentialSpec::new(PotentialKind::Hertzian, 2.0);
+/// let e = jamflow::with_potential!(spec, |p| p.energy(0.75, 1.0));
+/// assert_eq!(e, 0.0625); // 2 (1/4)^(5/2)
+/// ```
+#[macro_export]
+macro_rules! with_potential {
+    ($spec:expr, |$p:ident| $body:expr) => {
+        match $spec {
+            $crate::potential::PotentialSpec::Harmonic($p) => $body,
+            $crate::potential::PotentialSpec::Hertzian($p) => $body,
+        }
+    };
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -159,5 +299,34 @@ mod tests {
         assert_eq!(p.stiffness(rc, rc), 0.0);
         let kc = p.contact_stiffness();
         assert!((kc - 1.7 * 3.75 * 0.1).abs() < 1e-14, "{kc}");
+    }
+
+    #[derive(Debug, PartialEq, Serialize, Deserialize)]
+    struct Spec {
+        #[serde(default)]
+        potential: PotentialSpec,
+    }
+
+    #[test]
+    fn the_potential_table_reads_defaults_round_trips_and_names_bad_keys() {
+        let read = |t: &str| toml::from_str::<Spec>(t);
+        assert_eq!(read("").unwrap().potential, PotentialSpec::default());
+        assert!(read("").unwrap().potential.is_default());
+        let h = read("[potential]\nkind = \"hertzian\"\n")
+            .unwrap()
+            .potential;
+        assert_eq!(h, PotentialSpec::Hertzian(Hertzian { k: 1.0 }));
+        let h = read("[potential]\nkind = \"hertzian\"\nk = 2.5\n").unwrap();
+        assert_eq!(h.potential, PotentialSpec::Hertzian(Hertzian { k: 2.5 }));
+        assert_eq!(read(&toml::to_string(&h).unwrap()).unwrap(), h);
+        let e = read("[potential]\nkind = \"hertz\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("hertz") && e.contains("line 2"), "{e}");
+        let e = read("[potential]\nkx = 1.0\n").unwrap_err().to_string();
+        assert!(e.contains("kx"), "{e}");
+        let bad = PotentialSpec::new(PotentialKind::Hertzian, -1.0);
+        let e = bad.validate("potential.").unwrap_err().to_string();
+        assert!(e.contains("potential.k"), "{e}");
     }
 }

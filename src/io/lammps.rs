@@ -654,10 +654,14 @@ pub fn dump_frame_with_columns(
 }
 
 /// The decks an exported LAMMPS job runs (copies of `lammps-inputs/`).
-const EXPORT_DECKS: [(&str, &str); 4] = [
+const EXPORT_DECKS: [(&str, &str); 5] = [
     ("aqs.in", include_str!("../../lammps-inputs/aqs.in")),
     ("aqsrow.in", include_str!("../../lammps-inputs/aqsrow.in")),
     ("common.in", include_str!("../../lammps-inputs/common.in")),
+    (
+        "hertzian.in",
+        include_str!("../../lammps-inputs/hertzian.in"),
+    ),
     (
         "minstats.in",
         include_str!("../../lammps-inputs/minstats.in"),
@@ -684,6 +688,22 @@ pub mod export_files {
 /// `mpirun -np K lmp -in job.in` from `out`.
 pub fn export_aqs_job(spec: &crate::io::spec::AqsSpec, out: &Path, force: bool) -> Result<()> {
     spec.validate()?;
+    // the pair style: common.in's harmonic/cut (k = 1), or hertzian.in's lepton expression
+    let pair = match spec.potential {
+        crate::potential::PotentialSpec::Harmonic(h) if h.k == 1.0 => String::new(),
+        crate::potential::PotentialSpec::Harmonic(h) => {
+            return Err(Error::invalid(
+                "potential.k",
+                h.k,
+                "export-lammps writes harmonic/cut with k = 1 (common.in); use k = 1",
+            ))
+        }
+        crate::potential::PotentialSpec::Hertzian(h) => format!(
+            "variable        pair_deck  index hertzian.in\n\
+             variable        k          index {}\n",
+            crate::io::fmt_f64(h.k)
+        ),
+    };
     let state = match &spec.config {
         Some(p) => read_data(p)?,
         None => crate::protocol::prepare::random_state(
@@ -725,6 +745,7 @@ pub fn export_aqs_job(spec: &crate::io::spec::AqsSpec, out: &Path, force: bool) 
          variable        dt         index {dt}\n\
          variable        out        index {csv}\n\
          variable        write_data index {fin}\n\
+         {pair}\
          include         ${{deckdir}}/aqs.in\n",
         env!("CARGO_PKG_VERSION"),
         start = export_files::START,

@@ -6,6 +6,7 @@ use crate::analysis::d2min::EventDumpParams;
 use crate::error::{Error, Result};
 use crate::minimize::MinimizeParams;
 use crate::neighbor::NeighborParams;
+use crate::potential::PotentialSpec;
 use crate::protocol::aqs::AqsParams;
 use crate::protocol::prepare::SystemParams;
 use serde::{Deserialize, Serialize};
@@ -61,6 +62,10 @@ pub struct AqsSpec {
     /// N, phi and seed for a fresh configuration.
     #[serde(default)]
     pub system: SystemParams,
+    /// The pair potential (`[potential]`; harmonic if absent, and not written when it is
+    /// the default, so harmonic run.toml files read and compare as before).
+    #[serde(default, skip_serializing_if = "PotentialSpec::is_default")]
+    pub potential: PotentialSpec,
     /// The strain protocol.
     #[serde(default)]
     pub aqs: AqsParams,
@@ -91,6 +96,7 @@ impl Default for AqsSpec {
             jamflow_version: version(),
             config: None,
             system: SystemParams::default(),
+            potential: PotentialSpec::default(),
             aqs: AqsParams::default(),
             minimize: MinimizeParams::default(),
             neighbor: NeighborParams::default(),
@@ -122,6 +128,7 @@ impl AqsSpec {
         if self.config.is_none() {
             self.system.validate("system.")?;
         }
+        self.potential.validate("potential.")?;
         self.aqs.validate("aqs.")?;
         self.minimize.validate("minimize.")?;
         self.chi4.validate("chi4.")?;
@@ -177,6 +184,10 @@ pub struct MdSpec {
     /// N (mobile discs), phi (over the whole box, walls included) and seed of the quench.
     #[serde(default)]
     pub system: SystemParams,
+    /// The pair potential (`[potential]`; harmonic if absent, and not written when it is
+    /// the default, so harmonic run.toml files read and compare as before).
+    #[serde(default, skip_serializing_if = "PotentialSpec::is_default")]
+    pub potential: PotentialSpec,
     /// Boundary, strain rate, steps, dt, damping, mass.
     #[serde(default)]
     pub md: crate::protocol::md::MdParams,
@@ -200,6 +211,7 @@ impl Default for MdSpec {
             jamflow_version: version(),
             config: None,
             system: SystemParams::default(),
+            potential: PotentialSpec::default(),
             md: Default::default(),
             walls: Default::default(),
             minimize: MinimizeParams::default(),
@@ -230,7 +242,9 @@ impl MdSpec {
         if self.config.is_none() {
             self.system.validate("system.")?;
         }
-        self.md.validate("md.")?;
+        self.potential.validate("potential.")?;
+        self.md
+            .validate("md.", self.potential.contact_stiffness())?;
         if self.md.boundary == crate::protocol::md::Boundary::Walls {
             self.walls.validate("walls.")?;
         }

@@ -145,7 +145,7 @@ pub(super) fn minimize<P: PairPotential>(
         Some(st) => st.clone_from(&sys.state),
         None => s.start = Some(sys.state.clone()),
     }
-    let kc = sys.potential.stiffness(1.0, 1.0);
+    let kc = sys.potential.contact_stiffness();
     let active_now: Vec<bool> = rattlers(sys.state.len(), &sys.contacts())
         .iter()
         .map(|r| !r)

@@ -14,7 +14,7 @@ use crate::io::spec::AqsSpec;
 use crate::io::{fmt_f64, write_atomic, Progress};
 use crate::minimize::{MinimizeParams, Minimizer, Outcome};
 use crate::neighbor::Neighbors;
-use crate::potential::{Harmonic, PairPotential};
+use crate::potential::PairPotential;
 use crate::protocol::prepare::random_state;
 use crate::state::State;
 use crate::system::System;
@@ -521,7 +521,18 @@ pub fn run_in_place(spec: &AqsSpec, dir: &Path, quiet: bool) -> Result<Summary> 
 fn start_in(spec: &AqsSpec, state: State, dir: &Path, quiet: bool) -> Result<Summary> {
     std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
     write_atomic(&dir.join(files::SPEC), spec.to_toml().as_bytes())?;
-    let sys = System::new(state, Harmonic::default(), spec.neighbor);
+    crate::with_potential!(spec.potential, |p| {
+        let sys = System::new(state, p, spec.neighbor);
+        start_system(spec, sys, dir, quiet)
+    })
+}
+
+fn start_system<P: PairPotential>(
+    spec: &AqsSpec,
+    sys: System<P>,
+    dir: &Path,
+    quiet: bool,
+) -> Result<Summary> {
     let mut aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
     write_data(&dir.join(files::INITIAL), &aqs.sys.state)?;
     let mut out = Outputs {
@@ -572,11 +583,13 @@ pub fn resume(dir: &Path, quiet: bool) -> Result<Summary> {
             .transpose()?,
         chi4: ck.chi4,
     };
-    let sys = System::from_parts(ck.state, ck.neighbors, Harmonic::default());
     let mut minimizer = Minimizer::new(spec.minimize);
     minimizer.set_line_step(ck.line_step);
-    let aqs = Aqs::resumed(sys, minimizer, spec.aqs, ck.last);
-    drive(&spec, dir, aqs, out, ck.unconverged, quiet)
+    crate::with_potential!(spec.potential, |p| {
+        let sys = System::from_parts(ck.state, ck.neighbors, p);
+        let aqs = Aqs::resumed(sys, minimizer, spec.aqs, ck.last);
+        drive(&spec, dir, aqs, out, ck.unconverged, quiet)
+    })
 }
 
 fn drive<P: PairPotential>(

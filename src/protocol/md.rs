@@ -32,8 +32,8 @@ use crate::io::spec::MdSpec;
 use crate::io::{fmt_f64, write_atomic, Progress};
 use crate::neighbor::Neighbors;
 use crate::pair::PairView;
-use crate::potential::{Harmonic, PairPotential};
-use crate::protocol::walls::{build_walls, WallParams, WalledState};
+use crate::potential::PairPotential;
+use crate::protocol::walls::{build_walls_with, WallParams, WalledState};
 use crate::state::State;
 use crate::vec2::Vec2;
 use serde::{Deserialize, Serialize};
@@ -92,25 +92,31 @@ impl Default for MdParams {
     }
 }
 
-/// Contact time t_c = (pi/2) sqrt(m/k) of two discs of mass `mass` (a spring 2k on the
-/// reduced mass m/2), in sqrt(m/k).
-pub fn contact_time(mass: f64, k: f64) -> f64 {
-    0.5 * std::f64::consts::PI * (mass / k).sqrt()
+/// Contact time t_c = pi sqrt(m / (2 k_c)) of two discs of mass `mass` joined by a contact
+/// of stiffness `stiffness` = k_c = V'' (on the reduced mass m/2), in sqrt(m/k): half a
+/// period of the linearized contact. For the harmonic potential k_c = 2k, so
+/// t_c = (pi/2) sqrt(m/k); for a nonlinear one k_c is
+/// [`PairPotential::contact_stiffness`], the stiffness at the reference overlap.
+pub fn contact_time(mass: f64, stiffness: f64) -> f64 {
+    std::f64::consts::PI * (mass / (2.0 * stiffness)).sqrt()
 }
 
-/// The default timestep t_c / 50 (0.0314 at m = k = 1).
-pub fn default_timestep(mass: f64, k: f64) -> f64 {
-    contact_time(mass, k) / 50.0
+/// The default timestep t_c / 50 (0.0314 for harmonic contacts at m = k = 1).
+pub fn default_timestep(mass: f64, stiffness: f64) -> f64 {
+    contact_time(mass, stiffness) / 50.0
 }
 
 impl MdParams {
-    /// The timestep in use.
-    pub fn timestep(&self) -> f64 {
-        self.dt.unwrap_or_else(|| default_timestep(self.mass, 1.0))
+    /// The timestep in use, for contacts of stiffness `stiffness`
+    /// ([`PairPotential::contact_stiffness`]).
+    pub fn timestep(&self, stiffness: f64) -> f64 {
+        self.dt
+            .unwrap_or_else(|| default_timestep(self.mass, stiffness))
     }
 
-    /// Checks ranges; `prefix` names the TOML table in errors.
-    pub fn validate(&self, prefix: &str) -> Result<()> {
+    /// Checks ranges, the timestep against the contact time of contacts of stiffness
+    /// `stiffness`; `prefix` names the TOML table in errors.
+    pub fn validate(&self, prefix: &str, stiffness: f64) -> Result<()> {
         let f = |k: &str| format!("{prefix}{k}");
         if !(self.strain_rate.is_finite() && self.strain_rate >= 0.0 && self.strain_rate <= 0.1) {
             return Err(Error::invalid(
@@ -126,7 +132,7 @@ impl MdParams {
             return Err(Error::invalid(&f("damping"), self.damping, "must be >= 0"));
         }
         if let Some(dt) = self.dt {
-            let tc = contact_time(self.mass, 1.0);
+            let tc = contact_time(self.mass, stiffness);
             if !(dt.is_finite() && dt > 0.0 && dt <= tc / 10.0) {
                 return Err(Error::invalid(
                     &f("dt"),
@@ -379,7 +385,7 @@ impl<P: PairPotential> Md<P> {
             n_bottom,
             wall_x0,
             params: MdParams {
-                dt: Some(params.timestep()),
+                dt: Some(params.timestep(potential.contact_stiffness())),
                 ..params
             },
             walls,
@@ -415,7 +421,7 @@ impl<P: PairPotential> Md<P> {
             wall_x0: Vec::new(),
             params: MdParams {
                 boundary: Boundary::LeesEdwards,
-                dt: Some(params.timestep()),
+                dt: Some(params.timestep(potential.contact_stiffness())),
                 ..params
             },
             walls: WallParams::default(),
@@ -440,7 +446,7 @@ impl<P: PairPotential> Md<P> {
 
     /// The timestep.
     pub fn dt(&self) -> f64 {
-        self.params.timestep()
+        self.params.timestep(self.potential.contact_stiffness())
     }
 
     /// Top-wall velocity V = gamma_dot gap (walls), in d sqrt(k/m).
@@ -720,28 +726,28 @@ impl MdOutputs {
 }
 
 /// The starting configuration of `spec` (walls quenched from a liquid, or a quenched
-/// Lees-Edwards box), with the forces evaluated once.
-pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
+/// Lees-Edwards box) with the pair potential `potential` (the spec's, dispatched by the
+/// caller), with the forces evaluated once.
+pub fn start<P: PairPotential>(spec: &MdSpec, potential: P) -> Result<Md<P>> {
     spec.validate()?;
     if let Some(path) = &spec.config {
-        return start_from_data(spec, path);
+        return start_from_data(spec, path, potential);
     }
     let sp = &spec.system;
     Ok(match spec.md.boundary {
         Boundary::Walls => {
-            let ws = build_walls(sp.n, sp.phi, sp.seed, spec.walls, spec.minimize)?;
-            Md::walled(
-                ws,
-                Harmonic::default(),
-                spec.md,
-                spec.walls,
-                spec.neighbor.skin,
-            )
+            let ws = build_walls_with(sp.n, sp.phi, sp.seed, spec.walls, spec.minimize, potential)?;
+            Md::walled(ws, potential, spec.md, spec.walls, spec.neighbor.skin)
         }
         Boundary::LeesEdwards => {
-            let (state, _) =
-                crate::protocol::prepare::prepare(sp.n, sp.phi, sp.seed, spec.minimize)?;
-            Md::lees_edwards(state, Harmonic::default(), spec.md, spec.neighbor.skin)
+            let (state, _) = crate::protocol::prepare::prepare_with(
+                sp.n,
+                sp.phi,
+                sp.seed,
+                spec.minimize,
+                potential,
+            )?;
+            Md::lees_edwards(state, potential, spec.md, spec.neighbor.skin)
         }
     })
 }
@@ -755,7 +761,11 @@ pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
 /// of the first sample differ from its last by O(b dt |a|); positions, velocities and
 /// energies carry over exactly). The box must be the spec's: orthogonal, of height
 /// gap + 2 thickness + [`crate::protocol::walls::Y_MARGIN`], with both walls present.
-pub fn start_from_data(spec: &MdSpec, path: &Path) -> Result<Md<Harmonic>> {
+pub fn start_from_data<P: PairPotential>(
+    spec: &MdSpec,
+    path: &Path,
+    potential: P,
+) -> Result<Md<P>> {
     let bad = |msg: String| Error::invalid("config", path.display(), &msg);
     if spec.md.boundary != Boundary::Walls {
         return Err(bad(
@@ -803,13 +813,7 @@ pub fn start_from_data(spec: &MdSpec, path: &Path) -> Result<Md<Harmonic>> {
         n_mobile: nm,
         n_bottom: nb,
     };
-    let mut md = Md::walled(
-        ws,
-        Harmonic::default(),
-        spec.md,
-        spec.walls,
-        spec.neighbor.skin,
-    );
+    let mut md = Md::walled(ws, potential, spec.md, spec.walls, spec.neighbor.skin);
     md.vel[..nm].copy_from_slice(&vel[..nm]);
     md.compute_forces();
     Ok(md)
@@ -822,9 +826,11 @@ pub fn run(spec: &MdSpec, dir: &Path, force: bool, quiet: bool) -> Result<MdSumm
         create_run_dir(dir, false)?; // the "exists" error, before any work
     }
     // the start (a quench, or reading `config`) may fail on bad input: before writing
-    let md = start(spec)?;
-    create_run_dir(dir, force)?;
-    run_from(spec, dir, md, quiet)
+    crate::with_potential!(spec.potential, |p| {
+        let md = start(spec, p)?;
+        create_run_dir(dir, force)?;
+        run_from(spec, dir, md, quiet)
+    })
 }
 
 /// Starts the MD run of `spec` in the existing directory `dir`, keeping the files it holds
@@ -833,12 +839,21 @@ pub fn run(spec: &MdSpec, dir: &Path, force: bool, quiet: bool) -> Result<MdSumm
 pub fn run_in_place(spec: &MdSpec, dir: &Path, quiet: bool) -> Result<MdSummary> {
     spec.validate()?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let md = start(spec)?;
-    run_from(spec, dir, md, quiet)
+    crate::with_potential!(spec.potential, |p| run_from(
+        spec,
+        dir,
+        start(spec, p)?,
+        quiet
+    ))
 }
 
 /// Writes the run's files in `dir` and drives `md` (the start of `spec`) to its end.
-fn run_from(spec: &MdSpec, dir: &Path, md: Md<Harmonic>, quiet: bool) -> Result<MdSummary> {
+fn run_from<P: PairPotential>(
+    spec: &MdSpec,
+    dir: &Path,
+    md: Md<P>,
+    quiet: bool,
+) -> Result<MdSummary> {
     let mut spec = spec.clone();
     spec.md.dt = Some(md.dt());
     std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::io(dir, e))?;
@@ -874,13 +889,26 @@ pub fn resume(dir: &Path, quiet: bool) -> Result<MdSummary> {
         profile: AppendFile::reopen(&dir.join(files::PROFILE), ck.lengths[1])?,
         index: AppendFile::reopen(&dir.join("snapshots/index.csv"), ck.lengths[2])?,
     };
+    crate::with_potential!(spec.potential, |p| resume_with(
+        &spec, dir, ck, out, p, quiet
+    ))
+}
+
+fn resume_with<P: PairPotential>(
+    spec: &MdSpec,
+    dir: &Path,
+    ck: MdCheckpoint,
+    out: MdOutputs,
+    potential: P,
+    quiet: bool,
+) -> Result<MdSummary> {
     let mut eval = Evaluation::default();
     eval.forces = ck.forces;
     let mut md = Md {
         state: ck.state,
         vel: ck.vel,
         neighbors: ck.neighbors,
-        potential: Harmonic::default(),
+        potential,
         eval,
         sums: PairSums::default(),
         n_mobile: ck.n_mobile,
@@ -893,13 +921,13 @@ pub fn resume(dir: &Path, quiet: bool) -> Result<MdSummary> {
         work_dissipated: ck.work_dissipated,
     };
     md.params.dt = Some(md.dt());
-    drive(&spec, dir, md, out, quiet)
+    drive(spec, dir, md, out, quiet)
 }
 
-fn drive(
+fn drive<P: PairPotential>(
     spec: &MdSpec,
     dir: &Path,
-    mut md: Md<Harmonic>,
+    mut md: Md<P>,
     mut out: MdOutputs,
     quiet: bool,
 ) -> Result<MdSummary> {
@@ -940,7 +968,7 @@ fn drive(
     })
 }
 
-fn write_snapshot(dir: &Path, md: &Md<Harmonic>, out: &mut MdOutputs) -> Result<()> {
+fn write_snapshot<P: PairPotential>(dir: &Path, md: &Md<P>, out: &mut MdOutputs) -> Result<()> {
     let name = format!("pos_{:08}.npy", md.step);
     let u = md.state.unwrapped();
     write_npy_xy(&dir.join("snapshots").join(&name), &u[..md.n_mobile])?;
@@ -954,10 +982,10 @@ fn write_snapshot(dir: &Path, md: &Md<Harmonic>, out: &mut MdOutputs) -> Result<
     Ok(())
 }
 
-fn write_sample(
+fn write_sample<P: PairPotential>(
     spec: &MdSpec,
     dir: &Path,
-    md: &Md<Harmonic>,
+    md: &Md<P>,
     acc: &mut Accumulator,
     out: &mut MdOutputs,
 ) -> Result<MdSample> {
@@ -994,7 +1022,7 @@ fn write_sample(
     Ok(s)
 }
 
-fn checkpoint_now(dir: &Path, md: &Md<Harmonic>, out: &mut MdOutputs) -> Result<()> {
+fn checkpoint_now<P: PairPotential>(dir: &Path, md: &Md<P>, out: &mut MdOutputs) -> Result<()> {
     let ck = MdCheckpoint {
         state: md.state.clone(),
         vel: md.vel.clone(),
@@ -1016,6 +1044,7 @@ mod tests {
     use super::*;
     use crate::cell::Cell;
     use crate::minimize::MinimizeParams;
+    use crate::potential::Harmonic;
     use crate::state::Species;
     use rand::{RngExt, SeedableRng};
 
@@ -1122,7 +1151,7 @@ mod tests {
 
     #[test]
     fn without_driving_the_energy_decays_to_rest_at_the_default_timestep() {
-        let dt = default_timestep(1.0, 1.0);
+        let dt = default_timestep(1.0, 2.0);
         let mut md = kicked(dt, 1.0, 0.5);
         let e0 = energy(&md);
         let u_min = md.eval.energy;

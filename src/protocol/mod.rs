@@ -8,7 +8,7 @@ pub mod walls;
 
 use crate::contacts::contact_stats;
 use crate::neighbor::NeighborParams;
-use crate::potential::Harmonic;
+use crate::potential::{Harmonic, PairPotential};
 use crate::state::State;
 use crate::system::System;
 use crate::vec2::Vec2;
@@ -62,10 +62,16 @@ pub struct EvalReport {
     pub rattler_ids: Vec<usize>,
 }
 
-/// Evaluates one configuration without minimizing (the analog of LAMMPS `run 0`).
+/// Evaluates one configuration without minimizing (the analog of LAMMPS `run 0`), with
+/// harmonic contacts.
 pub fn evaluate_state(state: State) -> EvalReport {
+    evaluate_state_with(state, Harmonic::default())
+}
+
+/// [`evaluate_state`] with the pair potential `potential`.
+pub fn evaluate_state_with<P: PairPotential>(state: State, potential: P) -> EvalReport {
     let phi = state.packing_fraction();
-    let sys = System::new(state, Harmonic::default(), NeighborParams::default());
+    let sys = System::new(state, potential, NeighborParams::default());
     let st = sys.stress();
     let c = contact_stats(sys.state.len(), &sys.contacts());
     EvalReport {

@@ -88,21 +88,29 @@ pub fn random_state(n: usize, phi: f64, seed: u64) -> Result<State> {
     State::new(cell, pos, species)
 }
 
-/// Random discs at `phi`, quenched with `params` to an inherent state (|F|_2 <= ftol).
-/// Returns the minimized state and what the minimizer did.
+/// Random discs at `phi`, quenched with `params` to an inherent state (|F|_2 <= ftol) of
+/// harmonic contacts (the paper's). Returns the minimized state and what the minimizer did.
 pub fn prepare(
     n: usize,
     phi: f64,
     seed: u64,
     params: crate::minimize::MinimizeParams,
 ) -> Result<(State, crate::minimize::Outcome)> {
+    prepare_with(n, phi, seed, params, crate::potential::Harmonic::default())
+}
+
+/// [`prepare`], quenched to an inherent state of the pair potential `potential`.
+pub fn prepare_with<P: crate::potential::PairPotential>(
+    n: usize,
+    phi: f64,
+    seed: u64,
+    params: crate::minimize::MinimizeParams,
+    potential: P,
+) -> Result<(State, crate::minimize::Outcome)> {
     params.validate("")?;
     let state = random_state(n, phi, seed)?;
-    let mut sys = crate::system::System::new(
-        state,
-        crate::potential::Harmonic::default(),
-        crate::neighbor::NeighborParams::default(),
-    );
+    let mut sys =
+        crate::system::System::new(state, potential, crate::neighbor::NeighborParams::default());
     let out = crate::minimize::Minimizer::new(params).minimize(&mut sys);
     Ok((sys.state, out))
 }

@@ -13,7 +13,7 @@ use crate::cell::Cell;
 use crate::error::{Error, Result};
 use crate::minimize::{MinimizeParams, Minimizer};
 use crate::neighbor::NeighborParams;
-use crate::potential::Harmonic;
+use crate::potential::{Harmonic, PairPotential};
 use crate::state::{Species, State};
 use crate::system::System;
 use crate::vec2::Vec2;
@@ -100,13 +100,26 @@ pub struct WalledState {
 /// Quenches N_tot random discs at `phi` in a periodic `lx x h` box (ChaCha8 stream `seed`)
 /// with `minimize`, then freezes the lowest and the highest (N_tot - N)/2 discs as the walls,
 /// so that exactly `n_mobile` discs move. On average each frozen band is `thickness` thick;
-/// the mobile discs keep the quench's random mixture of species.
+/// the mobile discs keep the quench's random mixture of species. Harmonic contacts; see
+/// [`build_walls_with`] for another potential.
 pub fn build_walls(
     n_mobile: usize,
     phi: f64,
     seed: u64,
     walls: WallParams,
     minimize: MinimizeParams,
+) -> Result<WalledState> {
+    build_walls_with(n_mobile, phi, seed, walls, minimize, Harmonic::default())
+}
+
+/// [`build_walls`], quenched with the pair potential `potential`.
+pub fn build_walls_with<P: PairPotential>(
+    n_mobile: usize,
+    phi: f64,
+    seed: u64,
+    walls: WallParams,
+    minimize: MinimizeParams,
+    potential: P,
 ) -> Result<WalledState> {
     walls.validate("walls.")?;
     crate::protocol::prepare::SystemParams {
@@ -137,7 +150,7 @@ pub fn build_walls(
         })
         .collect();
     let state = State::new(cell, pos, species)?;
-    let mut sys = System::new(state, Harmonic::default(), NeighborParams::default());
+    let mut sys = System::new(state, potential, NeighborParams::default());
     Minimizer::new(minimize).minimize(&mut sys);
     let quenched = sys.state.wrapped_positions();
     let mut order: Vec<usize> = (0..nt).collect();

@@ -36,13 +36,14 @@ pub fn md_spec(base: &Base, point: &Point) -> Result<MdSpec> {
         None => MdParams::default(),
     };
     params.strain_rate = rate;
-    params.dt = Some(params.timestep());
+    params.dt = Some(params.timestep(point.potential.contact_stiffness()));
     Ok(MdSpec {
         system: SystemParams {
             n: point.n,
             phi: point.phi,
             seed: point.seed,
         },
+        potential: point.potential,
         md: params,
         walls: base.walls,
         minimize: base.minimize,
@@ -99,6 +100,7 @@ mod tests {
             phi: 0.9,
             seed: 3,
             strain_rate: Some(rate),
+            potential: Default::default(),
         }
     }
 
@@ -116,7 +118,7 @@ mod tests {
             (s.md.strain_rate, s.md.steps, s.md.damping),
             (1e-3, 500, 2.0)
         );
-        assert_eq!(s.md.dt, Some(md::default_timestep(1.0, 1.0)));
+        assert_eq!(s.md.dt, Some(md::default_timestep(1.0, 2.0)));
         assert_eq!((s.walls.gap, s.output.sample_every), (12.0, 50));
         // the text round-trips, and is told apart from AQS by its [md] table
         let t = run_toml(&base, &point(1e-3)).unwrap();

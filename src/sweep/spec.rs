@@ -75,6 +75,11 @@ pub struct Grid {
 #[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Base {
+    /// The pair potential of every job (`[base.potential]`; harmonic if absent). A
+    /// potential other than the default enters the state point, so job ids of harmonic
+    /// sweeps stay as they were.
+    #[serde(default)]
+    pub potential: crate::potential::PotentialSpec,
     /// The AQS protocol of the AQS jobs.
     #[serde(default)]
     pub aqs: AqsParams,
@@ -125,11 +130,14 @@ pub struct Point {
     pub seed: u64,
     /// MD shear rate (None for AQS).
     pub strain_rate: Option<f64>,
+    /// The pair potential (in the state point only when it is not the default).
+    pub potential: crate::potential::PotentialSpec,
 }
 
 impl Point {
-    /// The signac state point: `{"protocol", "n", "phi", "seed"}` and, for MD,
-    /// `"strain_rate"`.
+    /// The signac state point: `{"protocol", "n", "phi", "seed"}`, for MD
+    /// `"strain_rate"`, and `"potential": {"kind", "k"}` unless it is the default (harmonic,
+    /// k = 1), so the ids of harmonic jobs do not depend on the potential's existence.
     pub fn statepoint(&self) -> serde_json::Value {
         let mut m = serde_json::Map::new();
         m.insert("protocol".into(), self.protocol.name().into());
@@ -138,6 +146,12 @@ impl Point {
         m.insert("seed".into(), self.seed.into());
         if let Some(r) = self.strain_rate {
             m.insert("strain_rate".into(), r.into());
+        }
+        if !self.potential.is_default() {
+            m.insert(
+                "potential".into(),
+                serde_json::to_value(self.potential).expect("a potential serializes"),
+            );
         }
         serde_json::Value::Object(m)
     }
@@ -168,12 +182,19 @@ impl Point {
             .and_then(|x| x.as_u64())
             .ok_or_else(|| bad("`seed` must be a whole number"))?;
         let strain_rate = o.get("strain_rate").and_then(|x| x.as_f64());
+        let potential = match o.get("potential") {
+            None => Default::default(),
+            Some(p) => {
+                serde_json::from_value(p.clone()).map_err(|e| bad(&format!("`potential`: {e}")))?
+            }
+        };
         Ok(Point {
             protocol,
             n,
             phi,
             seed,
             strain_rate,
+            potential,
         })
     }
 }
@@ -251,6 +272,7 @@ impl SweepSpec {
                 phi: g.phi[0],
                 seed: g.seed[0],
                 strain_rate: None,
+                potential: self.base.potential,
             })?
             .validate()
             .map_err(|e| spec_err(format!("[base]: {e}")))?;
@@ -265,6 +287,7 @@ impl SweepSpec {
                         phi: g.phi[0],
                         seed: g.seed[0],
                         strain_rate: Some(strain_rate),
+                        potential: self.base.potential,
                     },
                 )
                 .and_then(|s| s.validate())
@@ -293,6 +316,7 @@ impl SweepSpec {
                                 phi,
                                 seed,
                                 strain_rate,
+                                potential: self.base.potential,
                             });
                         }
                     }
@@ -312,6 +336,7 @@ impl SweepSpec {
                 phi: p.phi,
                 seed: p.seed,
             },
+            potential: p.potential,
             aqs: b.aqs,
             minimize: b.minimize,
             neighbor: b.neighbor,
@@ -396,12 +421,28 @@ mod tests {
             phi: 0.9,
             seed: 2,
             strain_rate: Some(1e-5),
+            potential: Default::default(),
         };
         let back = Point::from_statepoint(Path::new("x"), &p.statepoint()).unwrap();
         assert_eq!(p, back);
         // the id signac 2.4.1 gives this state point
         assert_eq!(
             super::super::statepoint::job_id(&p.statepoint()).unwrap(),
+            "5b54ac54e84a3c85cb9626bbbeca7ec1"
+        );
+        // another potential is a coordinate of the state point (another job)
+        let q = Point {
+            potential: crate::potential::PotentialSpec::new(
+                crate::potential::PotentialKind::Hertzian,
+                1.0,
+            ),
+            ..p
+        };
+        let sp = q.statepoint();
+        assert_eq!(sp["potential"]["kind"], "hertzian");
+        assert_eq!(Point::from_statepoint(Path::new("x"), &sp).unwrap(), q);
+        assert_ne!(
+            super::super::statepoint::job_id(&sp).unwrap(),
             "5b54ac54e84a3c85cb9626bbbeca7ec1"
         );
     }

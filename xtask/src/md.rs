@@ -158,7 +158,7 @@ struct Rate {
 }
 
 fn rates(quick: bool) -> Vec<Rate> {
-    let dt = jamflow::protocol::md::default_timestep(1.0, 1.0);
+    let dt = jamflow::protocol::md::default_timestep(1.0, 2.0);
     // strains: transient and window, converted to steps at the default dt
     let (gt, gw) = if quick { (0.1, 0.3) } else { (0.3, 2.0) };
     [1e-2, 1e-3, 1e-4]
