@@ -191,7 +191,11 @@ def _header(D: Deck, deck: str, parameters: dict) -> dict:
 
 def cmd_eval(a):
     params = {"data": os.path.abspath(a.data)}
-    D = Deck("eval.in", {"data": params["data"]}, a.lammps_log).run()
+    v = {"data": params["data"]}
+    if a.pair_deck:  # another pair style than common.in's harmonic/cut (e.g. hertzian.in)
+        params.update(pair_deck=a.pair_deck, k=a.k)
+        v.update(pair_deck=a.pair_deck, k=a.k)
+    D = Deck("eval.in", v, a.lammps_log).run()
     try:
         out = _header(D, "eval.in", params)
         out["energy"] = D.thermo("pe")
@@ -453,6 +457,9 @@ def main(argv=None):
 
     sp = sub.add_parser("eval", help="energy, pressure tensor, forces (run 0)")
     common(sp, "output JSON ('-' = stdout)")
+    sp.add_argument("--pair-deck", default=None,
+                    help="deck replacing harmonic/cut, included by common.in (hertzian.in)")
+    sp.add_argument("--k", type=float, default=1.0, help="prefactor k of --pair-deck")
     sp.set_defaults(func=cmd_eval)
 
     sp = sub.add_parser("born", help="Born term C66 of compute born/matrix, analytic and numdiff")

@@ -861,7 +861,7 @@ mod tests {
         System::new(st, Harmonic::default(), NeighborParams::default())
     }
 
-    fn forces(sys: &System<Harmonic>, pos: &[Vec2], cell: &Cell) -> Evaluation {
+    fn forces<P: PairPotential>(sys: &System<P>, pos: &[Vec2], cell: &Cell) -> Evaluation {
         let mut e = Evaluation::default();
         evaluate(
             pos,
@@ -874,7 +874,7 @@ mod tests {
         e
     }
 
-    fn hessian_of(sys: &System<Harmonic>, active: &[bool]) -> Hessian {
+    fn hessian_of<P: PairPotential>(sys: &System<P>, active: &[bool]) -> Hessian {
         let s = &sys.state;
         assemble(
             &s.pos,
@@ -894,7 +894,7 @@ mod tests {
     }
 
     /// Smallest pair distance among the candidate pairs.
-    fn min_distance(sys: &System<Harmonic>) -> f64 {
+    fn min_distance<P: PairPotential>(sys: &System<P>) -> f64 {
         let s = &sys.state;
         sys.neighbors
             .pairs
@@ -908,7 +908,7 @@ mod tests {
 
     /// Smallest |r - r_c| over the candidate pairs: FD with step h is exact to rounding
     /// only if no contact opens or closes within the perturbation.
-    fn min_gap(sys: &System<Harmonic>) -> f64 {
+    fn min_gap<P: PairPotential>(sys: &System<P>) -> f64 {
         let s = &sys.state;
         sys.neighbors
             .pairs
@@ -934,6 +934,117 @@ mod tests {
             }
         }
         panic!("CG did not reach ftol 1e-12");
+    }
+
+    #[test]
+    fn hertzian_forces_stress_and_hessian_are_finite_differences() {
+        use crate::potential::Hertzian;
+        let pot = Hertzian { k: 1.3 };
+        for (seed, tilt) in [(1u64, 0.0), (2, 0.3)] {
+            let mut st = random_state(64, 0.9, seed).unwrap();
+            st.cell.tilt = tilt;
+            let sys = System::new(st, pot, NeighborParams::default());
+            let (pos, cell) = (&sys.state.pos, sys.state.cell);
+            // V'' ~ (r_c - r)^(1/2) has unbounded derivatives at contact: central differences
+            // with step fd are accurate only while fd << every overlap and gap (checked), with
+            // a truncation error ~ (fd / min(gap, r))^2 relative, plus rounding eps |V| / fd
+            let fd = 1e-6;
+            let gap = min_gap(&sys).min(min_distance(&sys));
+            assert!(gap > 100.0 * fd, "a contact changes within the FD step");
+            let trunc = 10.0 * (fd / gap).powi(2);
+            let energy = |p: &[Vec2], c: &Cell| forces(&sys, p, c).energy;
+            // forces = -dE/dx
+            for disc in [0, 17, 40, 63] {
+                for c in 0..2 {
+                    let e = |s: f64| {
+                        let mut p = pos.clone();
+                        let q = if c == 0 {
+                            &mut p[disc].x
+                        } else {
+                            &mut p[disc].y
+                        };
+                        let before = *q;
+                        *q += s;
+                        let taken = *q - before;
+                        (energy(&p, &cell), taken)
+                    };
+                    let ((ep, hp), (em, hm)) = (e(fd), e(-fd));
+                    let want = -(ep - em) / (hp - hm);
+                    let f = sys.eval.forces[disc];
+                    let got = if c == 0 { f.x } else { f.y };
+                    assert!(
+                        (got - want).abs() <= 1e-8 + trunc * (1.0 + got.abs()),
+                        "F[{disc}].{c} = {got} vs FD {want}"
+                    );
+                }
+            }
+            // stress: A sigma = dE/dgamma under x += gamma y (tilt strain += gamma), and
+            // W_xx = -dE/de under the dilation x *= 1 + e of positions and box
+            let sheared = |g: f64| {
+                let p: Vec<Vec2> = pos.iter().map(|q| Vec2::new(q.x + g * q.y, q.y)).collect();
+                let mut c = cell;
+                c.tilt += g;
+                energy(&p, &c)
+            };
+            let a = cell.area();
+            let sigma_fd = (sheared(fd) - sheared(-fd)) / (2.0 * fd * a);
+            let sigma = sys.stress().shear_stress;
+            assert!(
+                (sigma - sigma_fd).abs() <= 1e-9 + trunc * sigma.abs(),
+                "sigma {sigma} vs FD {sigma_fd}"
+            );
+            if tilt == 0.0 {
+                let dilated = |e: f64| {
+                    let p: Vec<Vec2> = pos
+                        .iter()
+                        .map(|q| Vec2::new(q.x * (1.0 + e), q.y))
+                        .collect();
+                    let mut c = cell;
+                    c.lx *= 1.0 + e;
+                    energy(&p, &c)
+                };
+                let wxx_fd = -(dilated(fd) - dilated(-fd)) / (2.0 * fd);
+                let wxx = sys.eval.virial[0][0];
+                assert!(
+                    (wxx - wxx_fd).abs() <= 1e-8 + trunc * wxx.abs(),
+                    "W_xx {wxx} vs FD {wxx_fd}"
+                );
+            }
+            // Hessian = -dF/dx, column by column
+            let active = vec![true; 64];
+            let h = hessian_of(&sys, &active);
+            assert_eq!(h.contacts, sys.eval.contacts);
+            for b in 0..h.disc_of.len() {
+                let disc = h.disc_of[b] as usize;
+                for c in 0..2 {
+                    let shift = |s: f64| {
+                        let mut p = pos.clone();
+                        let q = if c == 0 {
+                            &mut p[disc].x
+                        } else {
+                            &mut p[disc].y
+                        };
+                        let before = *q;
+                        *q += s;
+                        let taken = *q - before;
+                        (forces(&sys, &p, &cell).forces, taken)
+                    };
+                    let ((fp, hp), (fm, hm)) = (shift(fd), shift(-fd));
+                    for b2 in 0..h.disc_of.len() {
+                        let d2 = h.disc_of[b2] as usize;
+                        let df = (fp[d2] - fm[d2]) * (-1.0 / (hp - hm));
+                        for (row, want) in [(2 * b2, df.x), (2 * b2 + 1, df.y)] {
+                            let got = h.get(row, 2 * b + c);
+                            assert!(
+                                (got - want).abs() <= 1e-9 + trunc * (1.0 + got.abs()),
+                                "tilt {tilt}: H[{row}][{}] = {got} vs FD {want}",
+                                2 * b + c
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

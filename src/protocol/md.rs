@@ -1230,7 +1230,7 @@ mod tests {
             gap: 12.0,
             thickness: 3.0,
         };
-        let ws = build_walls(120, 0.9, 2, w, mp).unwrap();
+        let ws = crate::protocol::walls::build_walls(120, 0.9, 2, w, mp).unwrap();
         let params = MdParams {
             strain_rate: rate,
             dt: Some(dt),

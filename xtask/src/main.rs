@@ -6,6 +6,7 @@ mod md;
 mod paper;
 mod t4;
 mod validate;
+mod validate_hertzian;
 
 use clap::{Parser, Subcommand};
 

@@ -105,7 +105,7 @@ pub fn t6(rows: &mut Vec<Row>, py: &Path, work: &Path) -> Result<()> {
     std::fs::create_dir_all(&dir)?;
     for &(n, rate) in &[(400usize, 1e-3), (400, 1e-2)] {
         let sp = spec(n, rate, 1000, 100, 1.0);
-        let mut md = start(&sp)?;
+        let mut md = start(&sp, Harmonic::default())?;
         let data = dir.join(format!("initial_{n}_{rate}.data"));
         write_md_data(&data, &md)?;
         let (out, fin) = (dir.join("lammps.csv"), dir.join("final.csv"));
@@ -281,7 +281,7 @@ pub fn t7_reference(py: &Path, dir: &Path, quick: bool) -> Result<()> {
     for r in rates(quick) {
         let total = r.transient + r.measured;
         let sp = spec(T7_N, r.rate, total, r.every, 1.0);
-        let md = start(&sp)?;
+        let md = start(&sp, Harmonic::default())?;
         let data = dir.join(format!("initial_rate{:e}.data", r.rate));
         write_md_data(&data, &md)?;
         let (csv, prof) = reference_files(dir, &r);
@@ -428,7 +428,7 @@ pub fn bench_md(ns: &[usize], steps: u64) -> Result<Vec<MdBench>> {
     let mut out = Vec::new();
     for &n in ns {
         let sp = spec(n, 1e-3, steps, 100, 1.0);
-        let mut md = start(&sp)?;
+        let mut md = start(&sp, Harmonic::default())?;
         let data = dir.join(format!("initial_{n}.data"));
         write_md_data(&data, &md)?;
         let t0 = std::time::Instant::now();

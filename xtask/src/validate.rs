@@ -216,6 +216,10 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         crate::md::t7(&mut cx.rows, &cx.py, &cx.work, a.quick)?;
         timed("T7", t0);
     }
+    if want("th") {
+        crate::validate_hertzian::run(&mut cx.rows, &cx.py, &cx.work, a.quick)?;
+        timed("TH", t0);
+    }
     report(
         &cx.rows,
         &root().join(&a.out),
