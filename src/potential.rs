@@ -21,10 +21,10 @@ pub trait PairPotential: Copy + Send + Sync {
 /// The reference overlap h_ref = r_c - r = 0.01 d of [`PairPotential::contact_stiffness`].
 ///
 /// A Hertzian contact has zero stiffness at contact (V'' ~ h^(1/2)), so a typical stiffness
-/// needs a typical overlap. 0.01 d is about the mean overlap of the paper's densest states
-/// (harmonic pressures up to ~1e-2 k at phi = 0.9, with h ~ p d / k) and an upper end for
-/// states near jamming: a time step that resolves a contact at h_ref resolves the softer,
-/// shallower contacts too (the Hertzian contact time grows as h^(-1/4)).
+/// needs a typical overlap. 0.01 d is the upper end of the overlaps of the paper's states
+/// (mean overlaps of a few 1e-3 d at phi = 0.9, less towards jamming), so the stiffness is not
+/// underestimated: the Hertzian contact time grows as h^(-1/4) when the overlap shrinks, and
+/// a time step t_c(h_ref) / 50 still resolves a contact ten times deeper (t_c / 28 there).
 pub const REFERENCE_OVERLAP: f64 = 0.01;
 
 /// The paper's eq. (1): V(r) = k (r - r_c)^2 for r < r_c (LAMMPS `pair_style harmonic/cut`).

@@ -1,9 +1,10 @@
 //! Dissipative molecular dynamics at a finite strain rate, on the AQS engine's state, cell,
 //! neighbor list and force kernel, between rough walls (the paper) or in a Lees-Edwards box.
 //!
-//! **Forces.** The harmonic contact forces of eq. (1) ([`crate::force::evaluate`]) plus the
-//! dissipative pair force of eq. (2), F_ij = -b [(v_i - v_j) . r_hat_ij] r_hat_ij, for every
-//! pair in contact ([`damping_force`]), summed in the same pass over the pairs.
+//! **Forces.** The contact forces of the run's pair potential (eq. (1) for the harmonic
+//! one) plus the dissipative pair force of eq. (2), F_ij = -b [(v_i - v_j) . r_hat_ij]
+//! r_hat_ij, for every pair in contact ([`damping_force`]), in the same pass over the pairs
+//! ([`crate::force::evaluate_damped`]).
 //!
 //! **Integrator.** Velocity Verlet in the order of LAMMPS `fix nve`: half kick
 //! v += (dt/2) F/m, drift x += dt v, forces from the new positions *and the half-step
@@ -14,7 +15,9 @@
 //!
 //! **Timestep.** A binary contact of two discs of mass m is a spring 2k on the reduced mass
 //! m/2: it lasts t_c = pi / omega_0 with omega_0 = sqrt(4k/m), t_c = (pi/2) sqrt(m/k) (1.571
-//! at m = k = 1). The default dt is t_c / 50 ([`default_timestep`]).
+//! at m = k = 1). For another potential the spring is its
+//! [`crate::potential::PairPotential::contact_stiffness`]. The default dt is t_c / 50
+//! ([`default_timestep`]).
 //!
 //! **Driving.** With walls, the top wall moves at V = gamma_dot * gap in x, the bottom wall
 //! is fixed, and the nominal strain is gamma = gamma_dot t. In a Lees-Edwards box the tilt
