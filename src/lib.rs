@@ -29,6 +29,7 @@ pub mod io;
 pub mod minimize;
 pub mod neighbor;
 pub mod observables;
+pub mod pair;
 pub mod potential;
 pub mod protocol;
 pub mod run;

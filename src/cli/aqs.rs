@@ -14,7 +14,7 @@ pub struct AqsArgs {
     #[arg(long)]
     pub spec: Option<PathBuf>,
     /// Continue the killed or finished run in this directory (takes no other flags).
-    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "steps", "dgamma", "ftol", "minimizer", "checkpoint_every", "dump_every", "snapshot_every", "force"])]
+    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "potential", "steps", "dgamma", "ftol", "minimizer", "checkpoint_every", "dump_every", "snapshot_every", "force"])]
     pub resume: Option<PathBuf>,
     #[command(flatten)]
     pub system: SystemFlags,
@@ -60,7 +60,8 @@ pub fn run(a: AqsArgs) -> anyhow::Result<()> {
         Some(p) => AqsSpec::read(p)?,
         None => AqsSpec::default(),
     };
-    a.system.apply(&mut spec.system, &mut spec.config);
+    a.system
+        .apply(&mut spec.system, &mut spec.config, &mut spec.potential);
     a.steps.inspect(|&v| spec.aqs.steps = v);
     a.dgamma.inspect(|&v| spec.aqs.dgamma = v);
     a.ftol.inspect(|&v| spec.minimize.ftol = v);

@@ -3,6 +3,7 @@
 use anyhow::Context;
 use clap::Args;
 use jamflow::io::fmt_f64;
+use jamflow::potential::{PotentialKind, PotentialSpec};
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -19,12 +20,18 @@ pub struct EvalArgs {
     /// Also write the rattler ids, one per line, to this file.
     #[arg(long)]
     pub rattlers: Option<PathBuf>,
+    /// Pair potential (k = 1).
+    #[arg(long, value_enum, default_value_t = PotentialKind::Harmonic)]
+    pub potential: PotentialKind,
 }
 
 /// Runs the command.
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let state = jamflow::io::lammps::read_any_data(&a.data)?;
-    let r = jamflow::protocol::evaluate_state(state);
+    let potential = PotentialSpec::new(a.potential, 1.0);
+    let r = jamflow::with_potential!(potential, |p| {
+        jamflow::protocol::evaluate_state_with(state, p)
+    });
     if let Some(p) = &a.forces {
         let mut t = String::from("# id fx fy\n");
         for (i, f) in r.forces.iter().enumerate() {

@@ -2,6 +2,7 @@
 
 use clap::Args;
 use jamflow::minimize::MinimizerKind;
+use jamflow::potential::{PotentialKind, PotentialSpec};
 use jamflow::run::spec::AqsSpec;
 use std::path::PathBuf;
 
@@ -32,6 +33,9 @@ pub struct ExportLammpsArgs {
     /// Minimizer.
     #[arg(long, value_enum, default_value_t = MinimizerKind::Cg)]
     pub minimizer: MinimizerKind,
+    /// Pair potential (k = 1): `harmonic/cut`, or `lepton` for hertzian.
+    #[arg(long, value_enum, default_value_t = PotentialKind::Harmonic)]
+    pub potential: PotentialKind,
     /// Job directory to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -51,6 +55,7 @@ pub fn run(a: ExportLammpsArgs) -> anyhow::Result<()> {
     spec.aqs.dgamma = a.dgamma;
     spec.minimize.ftol = a.ftol;
     spec.minimize.minimizer = a.minimizer;
+    spec.potential = PotentialSpec::new(a.potential, 1.0);
     jamflow::run::lammps::export_aqs_job(&spec, &a.out, a.force)?;
     eprintln!(
         "wrote {}: run it with `cd {} && mpirun -np 4 lmp -in job.in` (or `lmp -in job.in`)",

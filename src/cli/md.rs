@@ -12,7 +12,7 @@ pub struct MdArgs {
     #[arg(long)]
     pub spec: Option<PathBuf>,
     /// Continue the killed or finished run in this directory (takes no other flags).
-    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "boundary", "strain_rate", "steps", "dt", "damping", "mass", "sample_every", "snapshot_every", "checkpoint_every", "force"])]
+    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "potential", "boundary", "strain_rate", "steps", "dt", "damping", "mass", "sample_every", "snapshot_every", "checkpoint_every", "force"])]
     pub resume: Option<PathBuf>,
     #[command(flatten)]
     pub system: SystemFlags,
@@ -74,7 +74,8 @@ pub fn run(a: MdArgs) -> anyhow::Result<()> {
         Some(p) => jamflow::run::spec::MdSpec::read(p)?,
         None => jamflow::run::spec::MdSpec::default(),
     };
-    a.system.apply(&mut spec.system, &mut spec.config);
+    a.system
+        .apply(&mut spec.system, &mut spec.config, &mut spec.potential);
     let md = &mut spec.md;
     a.boundary.inspect(|&v| md.boundary = v);
     a.strain_rate.inspect(|&v| md.strain_rate = v);

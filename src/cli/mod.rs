@@ -15,6 +15,7 @@ mod scaling;
 mod sweep;
 
 use clap::{Args, Parser, Subcommand};
+use jamflow::potential::{PotentialKind, PotentialSpec};
 use jamflow::protocol::prepare::SystemParams;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -101,15 +102,26 @@ pub struct SystemFlags {
     /// Seed of the random configuration.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Pair potential (overrides the spec's `[potential] kind`, keeping its k).
+    #[arg(long, value_enum)]
+    pub potential: Option<PotentialKind>,
 }
 
 impl SystemFlags {
-    /// Applies the flags given to a spec's `[system]` table and `config`.
-    pub fn apply(self, system: &mut SystemParams, config: &mut Option<PathBuf>) {
+    /// Applies the flags given to a spec's `[system]` table, `config` and `[potential]`.
+    pub fn apply(
+        self,
+        system: &mut SystemParams,
+        config: &mut Option<PathBuf>,
+        potential: &mut PotentialSpec,
+    ) {
         set_config(config, self.config);
         self.n.inspect(|&v| system.n = v);
         self.phi.inspect(|&v| system.phi = v);
         self.seed.inspect(|&v| system.seed = v);
+        if let Some(kind) = self.potential {
+            *potential = PotentialSpec::new(kind, potential.k());
+        }
     }
 }
 

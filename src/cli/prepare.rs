@@ -2,6 +2,7 @@
 
 use clap::Args;
 use jamflow::minimize::MinimizerKind;
+use jamflow::potential::{PotentialKind, PotentialSpec};
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -22,6 +23,9 @@ pub struct PrepareArgs {
     /// Force tolerance |F|_2 of the quench.
     #[arg(long, allow_hyphen_values = true, default_value_t = 1e-12)]
     pub ftol: f64,
+    /// Pair potential of the quench (k = 1).
+    #[arg(long, value_enum, default_value_t = PotentialKind::Harmonic)]
+    pub potential: PotentialKind,
     /// Output data file.
     #[arg(long)]
     pub out: PathBuf,
@@ -34,7 +38,10 @@ pub fn run(a: PrepareArgs) -> anyhow::Result<()> {
         ftol: a.ftol,
         ..Default::default()
     };
-    let (state, out) = jamflow::protocol::prepare::prepare(a.n, a.phi, a.seed, params)?;
+    let potential = PotentialSpec::new(a.potential, 1.0);
+    let (state, out) = jamflow::with_potential!(potential, |p| {
+        jamflow::protocol::prepare::prepare_with(a.n, a.phi, a.seed, params, p)
+    })?;
     jamflow::io::lammps::write_data(&a.out, &state)?;
     eprintln!(
         "wrote {}: N={} phi={} |F|={:.3e} after {} iterations ({} force evaluations)",

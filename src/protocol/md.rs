@@ -1,9 +1,10 @@
 //! Dissipative molecular dynamics at a finite strain rate, on the AQS engine's state, cell,
 //! neighbor list and force kernel, between rough walls (the paper) or in a Lees-Edwards box.
 //!
-//! **Forces.** The harmonic contact forces of eq. (1) ([`crate::force::evaluate`]) plus the
-//! dissipative pair force of eq. (2), F_ij = -b [(v_i - v_j) . r_hat_ij] r_hat_ij, for every
-//! pair in contact ([`damping_force`]).
+//! **Forces.** The contact forces of the run's pair potential (eq. (1) for the harmonic
+//! one) plus the dissipative pair force of eq. (2), F_ij = -b [(v_i - v_j) . r_hat_ij]
+//! r_hat_ij, for every pair in contact ([`damping_force`]), in the same pass over the pairs
+//! ([`crate::force::evaluate_damped`]).
 //!
 //! **Integrator.** Velocity Verlet in the order of LAMMPS `fix nve`: half kick
 //! v += (dt/2) F/m, drift x += dt v, forces from the new positions *and the half-step
@@ -14,7 +15,9 @@
 //!
 //! **Timestep.** A binary contact of two discs of mass m is a spring 2k on the reduced mass
 //! m/2: it lasts t_c = pi / omega_0 with omega_0 = sqrt(4k/m), t_c = (pi/2) sqrt(m/k) (1.571
-//! at m = k = 1). The default dt is t_c / 50 ([`default_timestep`]).
+//! at m = k = 1). For another potential the spring is its
+//! [`crate::potential::PairPotential::contact_stiffness`]. The default dt is t_c / 50
+//! ([`default_timestep`]).
 //!
 //! **Driving.** With walls, the top wall moves at V = gamma_dot * gap in x, the bottom wall
 //! is fixed, and the nominal strain is gamma = gamma_dot t. In a Lees-Edwards box the tilt
@@ -22,11 +25,11 @@
 //! relative to its original (velocities are lab-frame; a disc wrapped through the y boundary
 //! has its x velocity shifted by the same amount).
 
-use crate::cell::Cell;
 use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
-use crate::force::{evaluate, Evaluation};
+use crate::force::{evaluate_damped, Damping, Evaluation};
 use crate::neighbor::Neighbors;
+use crate::pair::PairView;
 use crate::potential::PairPotential;
 use crate::protocol::walls::{WallParams, WalledState};
 use crate::state::State;
@@ -88,25 +91,31 @@ impl Default for MdParams {
     }
 }
 
-/// Contact time t_c = (pi/2) sqrt(m/k) of two discs of mass `mass` (a spring 2k on the
-/// reduced mass m/2), in sqrt(m/k).
-pub fn contact_time(mass: f64, k: f64) -> f64 {
-    0.5 * std::f64::consts::PI * (mass / k).sqrt()
+/// Contact time t_c = pi sqrt(m / (2 k_c)) of two discs of mass `mass` joined by a contact
+/// of stiffness `stiffness` = k_c = V'' (on the reduced mass m/2), in sqrt(m/k): half a
+/// period of the linearized contact. For the harmonic potential k_c = 2k, so
+/// t_c = (pi/2) sqrt(m/k); for a nonlinear one k_c is
+/// [`PairPotential::contact_stiffness`], the stiffness at the reference overlap.
+pub fn contact_time(mass: f64, stiffness: f64) -> f64 {
+    std::f64::consts::PI * (mass / (2.0 * stiffness)).sqrt()
 }
 
-/// The default timestep t_c / 50 (0.0314 at m = k = 1).
-pub fn default_timestep(mass: f64, k: f64) -> f64 {
-    contact_time(mass, k) / 50.0
+/// The default timestep t_c / 50 (0.0314 for harmonic contacts at m = k = 1).
+pub fn default_timestep(mass: f64, stiffness: f64) -> f64 {
+    contact_time(mass, stiffness) / 50.0
 }
 
 impl MdParams {
-    /// The timestep in use.
-    pub fn timestep(&self) -> f64 {
-        self.dt.unwrap_or_else(|| default_timestep(self.mass, 1.0))
+    /// The timestep in use, for contacts of stiffness `stiffness`
+    /// ([`PairPotential::contact_stiffness`]).
+    pub fn timestep(&self, stiffness: f64) -> f64 {
+        self.dt
+            .unwrap_or_else(|| default_timestep(self.mass, stiffness))
     }
 
-    /// Checks ranges; `prefix` names the TOML table in errors.
-    pub fn validate(&self, prefix: &str) -> Result<()> {
+    /// Checks ranges, the timestep against the contact time of contacts of stiffness
+    /// `stiffness`; `prefix` names the TOML table in errors.
+    pub fn validate(&self, prefix: &str, stiffness: f64) -> Result<()> {
         let f = |k: &str| format!("{prefix}{k}");
         if !(self.strain_rate.is_finite() && self.strain_rate >= 0.0 && self.strain_rate <= 0.1) {
             return Err(Error::invalid(
@@ -122,7 +131,7 @@ impl MdParams {
             return Err(Error::invalid(&f("damping"), self.damping, "must be >= 0"));
         }
         if let Some(dt) = self.dt {
-            let tc = contact_time(self.mass, 1.0);
+            let tc = contact_time(self.mass, stiffness);
             if !(dt.is_finite() && dt > 0.0 && dt <= tc / 10.0) {
                 return Err(Error::invalid(
                     &f("dt"),
@@ -191,42 +200,7 @@ impl MdOutputParams {
     }
 }
 
-/// The dissipative pair force of eq. (2) on disc j, -b [(v_j - v_i) . r_hat] r_hat, for a pair
-/// at separation `d` = r_j - r_i (any length > 0) with relative velocity `dv` = v_j - v_i.
-/// The force on i is its negative. In k d when b is in sqrt(m k) and v in d sqrt(k/m).
-///
-/// ```
-/// use jamflow::protocol::md::damping_force;
-/// use jamflow::vec2::Vec2;
-/// // j approaches i head-on along x at speed 2: pushed back with b v_n = 2
-/// let f = damping_force(Vec2::new(1.0, 0.0), Vec2::new(-2.0, 0.5), 1.0);
-/// assert_eq!(f, Vec2::new(2.0, 0.0)); // the tangential part 0.5 is not damped
-/// ```
-#[inline(always)]
-pub fn damping_force(d: Vec2, dv: Vec2, b: f64) -> Vec2 {
-    let vn = dv.dot(d) / d.norm2();
-    d * (-b * vn)
-}
-
-/// Pair sums of one force evaluation over the pairs that involve a mobile disc.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PairSums {
-    /// Virial W_ab = sum w r_ij,a f_ij,b of contact + damping forces (LAMMPS sign), in
-    /// k d^2, with w = 1 for two mobile discs and 1/2 for a mobile and a wall disc.
-    pub wxx: f64,
-    /// See `wxx`.
-    pub wyy: f64,
-    /// See `wxx`.
-    pub wxy: f64,
-    /// Dissipated power sum b v_n^2 over the contacts, in k d^2 / time.
-    pub dissipated: f64,
-    /// Power injected through the Lees-Edwards boundary, -gamma_dot L_y sum_pairs n f_j,x.
-    pub boundary_power: f64,
-    /// Contacts with at least one mobile disc.
-    pub contacts: usize,
-    /// Contact ends on mobile discs (2 per mobile-mobile contact, 1 per mobile-wall one).
-    pub mobile_ends: usize,
-}
+pub use crate::force::{damping_force, PairSums};
 
 /// An MD run in memory.
 #[derive(Clone, Debug)]
@@ -408,7 +382,7 @@ impl<P: PairPotential> Md<P> {
             n_bottom,
             wall_x0,
             params: MdParams {
-                dt: Some(params.timestep()),
+                dt: Some(params.timestep(potential.contact_stiffness())),
                 ..params
             },
             walls,
@@ -444,7 +418,7 @@ impl<P: PairPotential> Md<P> {
             wall_x0: Vec::new(),
             params: MdParams {
                 boundary: Boundary::LeesEdwards,
-                dt: Some(params.timestep()),
+                dt: Some(params.timestep(potential.contact_stiffness())),
                 ..params
             },
             walls: WallParams::default(),
@@ -469,7 +443,7 @@ impl<P: PairPotential> Md<P> {
 
     /// The timestep.
     pub fn dt(&self) -> f64 {
-        self.params.timestep()
+        self.params.timestep(self.potential.contact_stiffness())
     }
 
     /// Top-wall velocity V = gamma_dot gap (walls), in d sqrt(k/m).
@@ -478,8 +452,8 @@ impl<P: PairPotential> Md<P> {
     }
 
     /// Rebuilds the list if stale (shifting the x velocity of discs wrapped through a
-    /// Lees-Edwards y boundary), evaluates the contact forces with [`evaluate`], then adds the
-    /// damping forces of eq. (2) from the current (half-step) velocities.
+    /// Lees-Edwards y boundary), then evaluates the contact forces and the damping forces of
+    /// eq. (2) from the current (half-step) velocities in one pass ([`evaluate_damped`]).
     pub fn compute_forces(&mut self) {
         let le = self.params.boundary == Boundary::LeesEdwards;
         if self.neighbors.is_stale(&self.state) {
@@ -497,28 +471,22 @@ impl<P: PairPotential> Md<P> {
             }
         }
         let st = &self.state;
-        evaluate(
-            &st.pos,
-            &st.radius,
-            &st.cell,
-            &self.neighbors,
-            &self.potential,
-            &mut self.eval,
-        );
         let bdot = if le {
             self.params.strain_rate * st.cell.ly
         } else {
             0.0
         };
-        self.sums = damping_pass(
-            st,
-            &self.vel,
-            &self.neighbors,
-            &self.potential,
-            self.params.damping,
-            self.n_mobile,
+        let damping = Damping {
+            vel: &self.vel,
+            b: self.params.damping,
+            n_mobile: self.n_mobile,
             bdot,
-            &mut self.eval.forces,
+        };
+        self.sums = evaluate_damped(
+            &PairView::of(st, &self.neighbors),
+            &self.potential,
+            &damping,
+            &mut self.eval,
         );
     }
 
@@ -770,68 +738,12 @@ impl<P: PairPotential> Md<P> {
     }
 }
 
-/// The damping pass: for every pair with a mobile disc in contact, adds the force of
-/// eq. (2) to `forces` and sums the virial (contact + damping), the dissipated power and the
-/// Lees-Edwards boundary power. `bdot` = gamma_dot L_y is the x velocity of the image one box
-/// up (0 with walls). Pairs of two frozen discs move rigidly and are skipped.
-#[allow(clippy::too_many_arguments)]
-pub fn damping_pass<P: PairPotential>(
-    state: &State,
-    vel: &[Vec2],
-    neighbors: &Neighbors,
-    potential: &P,
-    b: f64,
-    n_mobile: usize,
-    bdot: f64,
-    forces: &mut [Vec2],
-) -> PairSums {
-    let (pos, radius, cell): (&[Vec2], &[f64], &Cell) = (&state.pos, &state.radius, &state.cell);
-    let nm = n_mobile as u32;
-    let mut s = PairSums::default();
-    for (&[i, j], &im) in neighbors.pairs.iter().zip(&neighbors.images) {
-        if i >= nm && j >= nm {
-            continue;
-        }
-        let (i, j) = (i as usize, j as usize);
-        let d = cell.separation(pos[i], pos[j], im);
-        let rc = radius[i] + radius[j];
-        let r2 = d.norm2();
-        if !(r2 < rc * rc && r2 > 0.0) {
-            continue;
-        }
-        let r = r2.sqrt();
-        let shift = im[1] as f64 * bdot;
-        let dv = vel[j] - vel[i] + Vec2::new(shift, 0.0);
-        let fd = damping_force(d, dv, b);
-        forces[j] += fd;
-        forces[i] -= fd;
-        let vn = dv.dot(d) / r;
-        s.dissipated += b * vn * vn;
-        let f = d * (potential.force(r, rc) / r) + fd;
-        // the mobile discs' share of the virial: half of a pair with a wall disc, as a
-        // sum of LAMMPS per-atom virials (compute stress/atom) over the mobile group
-        let w = if i < n_mobile && j < n_mobile {
-            1.0
-        } else {
-            0.5
-        };
-        s.wxx += w * d.x * f.x;
-        s.wyy += w * d.y * f.y;
-        s.wxy += w * d.x * f.y;
-        s.boundary_power -= shift * f.x;
-        s.contacts += 1;
-        s.mobile_ends += 1 + usize::from(i < n_mobile && j < n_mobile);
-    }
-    s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::cell::Cell;
     use crate::minimize::MinimizeParams;
     use crate::potential::Harmonic;
-    use crate::protocol::walls::build_walls;
     use crate::state::Species;
     use rand::{RngExt, SeedableRng};
 
@@ -938,7 +850,7 @@ mod tests {
 
     #[test]
     fn without_driving_the_energy_decays_to_rest_at_the_default_timestep() {
-        let dt = default_timestep(1.0, 1.0);
+        let dt = default_timestep(1.0, 2.0);
         let mut md = kicked(dt, 1.0, 0.5);
         let e0 = energy(&md);
         let u_min = md.eval.energy;
@@ -1017,7 +929,7 @@ mod tests {
             gap: 12.0,
             thickness: 3.0,
         };
-        let ws = build_walls(120, 0.9, 2, w, mp).unwrap();
+        let ws = crate::protocol::walls::build_walls(120, 0.9, 2, w, mp).unwrap();
         let params = MdParams {
             strain_rate: rate,
             dt: Some(dt),

@@ -13,7 +13,7 @@ use crate::minimize::Minimizer;
 use crate::neighbor::Neighbors;
 use crate::observables::chi4::{Chi4Accumulator, Chi4Source};
 use crate::observables::d2min::{d2min, nonaffine_displacements, Lattice};
-use crate::potential::{Harmonic, PairPotential};
+use crate::potential::PairPotential;
 use crate::protocol::aqs::{Aqs, Event, Sample};
 use crate::protocol::prepare::random_state;
 use crate::state::State;
@@ -60,7 +60,14 @@ pub fn run_in_place(spec: &AqsSpec, dir: &Path, observer: &mut dyn Observer) -> 
 
 /// Continues the run in `dir` from its checkpoint, bit-identically.
 pub fn resume(dir: &Path, observer: &mut dyn Observer) -> Result<Summary> {
-    driver::resume::<AqsRun<Harmonic>>(dir, observer)
+    let spec = AqsSpec::read(&dir.join(layout::SPEC))?;
+    spec.validate()?;
+    crate::with_potential!(spec.potential, |p| driver::resume(
+        dir,
+        spec,
+        observer,
+        |spec: AqsSpec, saved| Ok(AqsRun::restore(spec, saved, p))
+    ))
 }
 
 /// The validated spec's starting configuration (not yet minimized).
@@ -90,7 +97,18 @@ fn start_in(
     dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
-    let sys = System::new(state, Harmonic::default(), spec.neighbor);
+    crate::with_potential!(spec.potential, |p| {
+        let sys = System::new(state, p, spec.neighbor);
+        start_system(spec, sys, dir, observer)
+    })
+}
+
+fn start_system<P: PairPotential>(
+    spec: &AqsSpec,
+    sys: System<P>,
+    dir: &Path,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
     let aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
     let chi4 = spec
         .chi4
@@ -136,16 +154,10 @@ struct AqsSaved {
     chi4: Option<Chi4Accumulator>,
 }
 
-impl<P: PairPotential + Default> Protocol for AqsRun<P> {
+impl<P: PairPotential> Protocol for AqsRun<P> {
     type Spec = AqsSpec;
     type Saved = AqsSaved;
     type Summary = Summary;
-
-    fn read_spec(dir: &Path) -> Result<AqsSpec> {
-        let spec = AqsSpec::read(&dir.join(layout::SPEC))?;
-        spec.validate()?;
-        Ok(spec)
-    }
 
     fn tables(spec: &AqsSpec) -> Vec<TableFile> {
         let mut t = vec![
@@ -173,20 +185,6 @@ impl<P: PairPotential + Default> Protocol for AqsRun<P> {
             });
         }
         t
-    }
-
-    fn restore(spec: AqsSpec, s: AqsSaved) -> Result<Self> {
-        let sys = System::from_parts(s.state, s.neighbors, P::default());
-        let mut minimizer = Minimizer::new(spec.minimize);
-        minimizer.set_line_step(s.line_step);
-        let aqs = Aqs::resumed(sys, minimizer, spec.aqs, s.last);
-        Ok(AqsRun {
-            evals0: aqs.sys.force_evals,
-            spec,
-            aqs,
-            unconverged: s.unconverged,
-            chi4: s.chi4,
-        })
     }
 
     fn done(&self) -> u64 {
@@ -271,6 +269,21 @@ impl<P: PairPotential + Default> Protocol for AqsRun<P> {
 }
 
 impl<P: PairPotential> AqsRun<P> {
+    /// The run a checkpoint saved, continued with the spec's potential `potential`.
+    fn restore(spec: AqsSpec, s: AqsSaved, potential: P) -> Self {
+        let sys = System::from_parts(s.state, s.neighbors, potential);
+        let mut minimizer = Minimizer::new(spec.minimize);
+        minimizer.set_line_step(s.line_step);
+        let aqs = Aqs::resumed(sys, minimizer, spec.aqs, s.last);
+        AqsRun {
+            evals0: aqs.sys.force_evals,
+            spec,
+            aqs,
+            unconverged: s.unconverged,
+            chi4: s.chi4,
+        }
+    }
+
     /// The rows of the latest minimum: observables, the event, snapshots and dump frames.
     fn write_rows(&mut self, dir: &Path, tables: &mut Tables, event: Option<Event>) -> Result<()> {
         let s = self.aqs.last;

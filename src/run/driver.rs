@@ -81,12 +81,8 @@ pub trait Protocol: Sized {
     /// What a finished run reports.
     type Summary;
 
-    /// Reads the spec of the run in `dir`.
-    fn read_spec(dir: &Path) -> Result<Self::Spec>;
     /// The tables the run appends to, in a fixed order.
     fn tables(spec: &Self::Spec) -> Vec<TableFile>;
-    /// Restores the run from a checkpoint.
-    fn restore(spec: Self::Spec, saved: Self::Saved) -> Result<Self>;
     /// Steps done.
     fn done(&self) -> u64;
     /// Steps of the whole run.
@@ -129,10 +125,15 @@ pub fn start<P: Protocol>(
     drive(run, dir, tables, observer)
 }
 
-/// Continues the run in `dir` from its checkpoint. The rows written after the checkpoint are
-/// cut first, so the result is bit-identical to an uninterrupted run.
-pub fn resume<P: Protocol>(dir: &Path, observer: &mut dyn Observer) -> Result<P::Summary> {
-    let spec = P::read_spec(dir)?;
+/// Continues the run in `dir` (whose spec is `spec`) from its checkpoint, the protocol made
+/// by `restore` from the checkpointed state. The rows written after the checkpoint are cut
+/// first, so the result is bit-identical to an uninterrupted run.
+pub fn resume<P: Protocol>(
+    dir: &Path,
+    spec: P::Spec,
+    observer: &mut dyn Observer,
+    restore: impl FnOnce(P::Spec, P::Saved) -> Result<P>,
+) -> Result<P::Summary> {
     let path = dir.join(super::layout::CHECKPOINT);
     if !path.exists() {
         return Err(Error::Checkpoint {
@@ -143,7 +144,7 @@ pub fn resume<P: Protocol>(dir: &Path, observer: &mut dyn Observer) -> Result<P:
     let ck: Checkpoint<P::Saved> = checkpoint::load(&path)?;
     super::remove_stale_temps(dir)?;
     let tables = Tables::reopen(dir, &P::tables(&spec), &ck.lengths)?;
-    let run = P::restore(spec, ck.state)?;
+    let run = restore(spec, ck.state)?;
     drive(run, dir, tables, observer)
 }
 

@@ -10,15 +10,17 @@ use crate::hessian::Response;
 use crate::io::lammps::{pxy_from_shear_stress, read_data, write_data};
 use crate::io::write_atomic;
 use crate::observables::events::is_event;
+use crate::potential::PotentialSpec;
 use crate::protocol::aqs::{Event, Sample};
 use crate::protocol::prepare::random_state;
 use std::path::Path;
 
 /// The decks an exported LAMMPS job runs (copies of `lammps-inputs/`).
-const EXPORT_DECKS: [&str; 4] = [
+const EXPORT_DECKS: [&str; 5] = [
     include_str!("../../lammps-inputs/aqs.in"),
     include_str!("../../lammps-inputs/aqsrow.in"),
     include_str!("../../lammps-inputs/common.in"),
+    include_str!("../../lammps-inputs/hertzian.in"),
     include_str!("../../lammps-inputs/minstats.in"),
 ];
 
@@ -30,6 +32,22 @@ const EXPORT_DECKS: [&str; 4] = [
 /// `mpirun -np K lmp -in job.in` from `out`.
 pub fn export_aqs_job(spec: &AqsSpec, out: &Path, force: bool) -> Result<()> {
     spec.validate()?;
+    // the pair style: common.in's harmonic/cut (k = 1), or hertzian.in's lepton expression
+    let pair = match spec.potential {
+        PotentialSpec::Harmonic(h) if h.k == 1.0 => String::new(),
+        PotentialSpec::Harmonic(h) => {
+            return Err(Error::invalid(
+                "potential.k",
+                h.k,
+                "export-lammps writes harmonic/cut with k = 1 (common.in); use k = 1",
+            ))
+        }
+        PotentialSpec::Hertzian(h) => format!(
+            "variable        pair_deck  index hertzian.in\n\
+             variable        k          index {}\n",
+            crate::io::fmt_f64(h.k)
+        ),
+    };
     let state = match &spec.config {
         Some(p) => read_data(p)?,
         None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
@@ -67,6 +85,7 @@ pub fn export_aqs_job(spec: &AqsSpec, out: &Path, force: bool) -> Result<()> {
          variable        dt         index {dt}\n\
          variable        out        index {csv}\n\
          variable        write_data index {fin}\n\
+         {pair}\
          include         ${{deckdir}}/aqs.in\n",
         env!("CARGO_PKG_VERSION"),
         start = lammps_job::START,

@@ -65,7 +65,13 @@ pub mod lammps_job {
     /// LAMMPS's final configuration.
     pub const FINAL: &str = "final.data";
     /// The decks the job runs, copies of `lammps-inputs/`.
-    pub const DECKS: [&str; 4] = ["aqs.in", "aqsrow.in", "common.in", "minstats.in"];
+    pub const DECKS: [&str; 5] = [
+        "aqs.in",
+        "aqsrow.in",
+        "common.in",
+        "hertzian.in",
+        "minstats.in",
+    ];
 }
 
 /// What a run itself writes at the top of its directory (AQS and MD together).
@@ -101,6 +107,7 @@ pub const ADDED_FILES: &[&str] = &[
     lammps_job::DECKS[1],
     lammps_job::DECKS[2],
     lammps_job::DECKS[3],
+    lammps_job::DECKS[4],
     "log.lammps",
 ];
 

@@ -9,9 +9,9 @@ use super::spec::MdSpec;
 use crate::error::{Error, Result};
 use crate::io::lammps::{read_md_data, sphere_data_text, MdData};
 use crate::io::npy::write_npy_xy;
-use crate::potential::{Harmonic, PairPotential};
+use crate::potential::PairPotential;
 use crate::protocol::md::{Accumulator, Boundary, Md, MdSample, MdSaved};
-use crate::protocol::walls::{build_walls, WalledState};
+use crate::protocol::walls::{build_walls_with, WalledState};
 use serde::Serialize;
 use std::path::Path;
 
@@ -27,28 +27,28 @@ pub struct MdSummary {
 }
 
 /// The starting configuration of `spec` (walls quenched from a liquid, or a quenched
-/// Lees-Edwards box), with the forces evaluated once.
-pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
+/// Lees-Edwards box) with the pair potential `potential` (the spec's, dispatched by the
+/// caller), with the forces evaluated once.
+pub fn start<P: PairPotential>(spec: &MdSpec, potential: P) -> Result<Md<P>> {
     spec.validate()?;
     if let Some(path) = &spec.config {
-        return start_from_data(spec, path);
+        return start_from_data(spec, path, potential);
     }
     let sp = &spec.system;
     Ok(match spec.md.boundary {
         Boundary::Walls => {
-            let ws = build_walls(sp.n, sp.phi, sp.seed, spec.walls, spec.minimize)?;
-            Md::walled(
-                ws,
-                Harmonic::default(),
-                spec.md,
-                spec.walls,
-                spec.neighbor.skin,
-            )
+            let ws = build_walls_with(sp.n, sp.phi, sp.seed, spec.walls, spec.minimize, potential)?;
+            Md::walled(ws, potential, spec.md, spec.walls, spec.neighbor.skin)
         }
         Boundary::LeesEdwards => {
-            let (state, _) =
-                crate::protocol::prepare::prepare(sp.n, sp.phi, sp.seed, spec.minimize)?;
-            Md::lees_edwards(state, Harmonic::default(), spec.md, spec.neighbor.skin)
+            let (state, _) = crate::protocol::prepare::prepare_with(
+                sp.n,
+                sp.phi,
+                sp.seed,
+                spec.minimize,
+                potential,
+            )?;
+            Md::lees_edwards(state, potential, spec.md, spec.neighbor.skin)
         }
     })
 }
@@ -62,7 +62,11 @@ pub fn start(spec: &MdSpec) -> Result<Md<Harmonic>> {
 /// of the first sample differ from its last by O(b dt |a|); positions, velocities and
 /// energies carry over exactly). The box must be the spec's: orthogonal, of height
 /// gap + 2 thickness + [`crate::protocol::walls::Y_MARGIN`], with both walls present.
-pub fn start_from_data(spec: &MdSpec, path: &Path) -> Result<Md<Harmonic>> {
+pub fn start_from_data<P: PairPotential>(
+    spec: &MdSpec,
+    path: &Path,
+    potential: P,
+) -> Result<Md<P>> {
     let bad = |msg: String| Error::invalid("config", path.display(), &msg);
     if spec.md.boundary != Boundary::Walls {
         return Err(bad(
@@ -110,13 +114,7 @@ pub fn start_from_data(spec: &MdSpec, path: &Path) -> Result<Md<Harmonic>> {
         n_mobile: nm,
         n_bottom: nb,
     };
-    let mut md = Md::walled(
-        ws,
-        Harmonic::default(),
-        spec.md,
-        spec.walls,
-        spec.neighbor.skin,
-    );
+    let mut md = Md::walled(ws, potential, spec.md, spec.walls, spec.neighbor.skin);
     md.vel[..nm].copy_from_slice(&vel[..nm]);
     md.compute_forces();
     Ok(md)
@@ -160,9 +158,11 @@ pub fn run(
         super::create_run_dir(dir, false)?; // the "exists" error, before any work
     }
     // the start (a quench, or reading `config`) may fail on bad input: before writing
-    let md = start(spec)?;
-    super::create_run_dir(dir, force)?;
-    run_from(spec, dir, md, observer)
+    crate::with_potential!(spec.potential, |p| {
+        let md = start(spec, p)?;
+        super::create_run_dir(dir, force)?;
+        run_from(spec, dir, md, observer)
+    })
 }
 
 /// Starts the MD run of `spec` in the existing directory `dir`, keeping the files it holds
@@ -171,16 +171,27 @@ pub fn run(
 pub fn run_in_place(spec: &MdSpec, dir: &Path, observer: &mut dyn Observer) -> Result<MdSummary> {
     spec.validate()?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let md = start(spec)?;
-    run_from(spec, dir, md, observer)
+    crate::with_potential!(spec.potential, |p| run_from(
+        spec,
+        dir,
+        start(spec, p)?,
+        observer
+    ))
 }
 
 /// Continues the MD run in `dir` from its checkpoint, bit-identically.
 pub fn resume(dir: &Path, observer: &mut dyn Observer) -> Result<MdSummary> {
-    driver::resume::<MdRun<Harmonic>>(dir, observer)
+    let spec = MdSpec::read(&dir.join(layout::SPEC))?;
+    spec.validate()?;
+    crate::with_potential!(spec.potential, |p| driver::resume(
+        dir,
+        spec,
+        observer,
+        |spec: MdSpec, saved| Ok(MdRun::restore(spec, saved, p))
+    ))
 }
 
-fn run_from<P: PairPotential + Default>(
+fn run_from<P: PairPotential>(
     spec: &MdSpec,
     dir: &Path,
     md: Md<P>,
@@ -211,16 +222,10 @@ struct MdRun<P: PairPotential> {
     last: Option<MdSample>,
 }
 
-impl<P: PairPotential + Default> Protocol for MdRun<P> {
+impl<P: PairPotential> Protocol for MdRun<P> {
     type Spec = MdSpec;
     type Saved = MdSaved;
     type Summary = MdSummary;
-
-    fn read_spec(dir: &Path) -> Result<MdSpec> {
-        let spec = MdSpec::read(&dir.join(layout::SPEC))?;
-        spec.validate()?;
-        Ok(spec)
-    }
 
     fn tables(_spec: &MdSpec) -> Vec<TableFile> {
         vec![
@@ -237,16 +242,6 @@ impl<P: PairPotential + Default> Protocol for MdRun<P> {
                 header: Some(SNAPSHOT_INDEX.header()),
             },
         ]
-    }
-
-    fn restore(spec: MdSpec, saved: MdSaved) -> Result<Self> {
-        let md = Md::restore(saved, P::default(), spec.md, spec.walls);
-        Ok(MdRun {
-            spec,
-            md,
-            acc: Accumulator::default(),
-            last: None,
-        })
     }
 
     fn done(&self) -> u64 {
@@ -314,6 +309,17 @@ impl<P: PairPotential + Default> Protocol for MdRun<P> {
 }
 
 impl<P: PairPotential> MdRun<P> {
+    /// The run a checkpoint saved, continued with the spec's potential `potential`.
+    fn restore(spec: MdSpec, saved: MdSaved, potential: P) -> Self {
+        let md = Md::restore(saved, potential, spec.md, spec.walls);
+        MdRun {
+            spec,
+            md,
+            acc: Accumulator::default(),
+            last: None,
+        }
+    }
+
     fn write_snapshot(&self, dir: &Path, tables: &mut Tables) -> Result<()> {
         let md = &self.md;
         let file = layout::snapshot_name(md.step);

@@ -38,13 +38,14 @@ pub fn md_spec(base: &Base, point: &Point) -> Result<MdSpec> {
         None => MdParams::default(),
     };
     params.strain_rate = rate;
-    params.dt = Some(params.timestep());
+    params.dt = Some(params.timestep(point.potential.contact_stiffness()));
     Ok(MdSpec {
         system: SystemParams {
             n: point.n,
             phi: point.phi,
             seed: point.seed,
         },
+        potential: point.potential,
         md: params,
         walls: base.walls,
         minimize: base.minimize,
@@ -101,6 +102,7 @@ mod tests {
             phi: 0.9,
             seed: 3,
             strain_rate: Some(rate),
+            potential: Default::default(),
         }
     }
 
@@ -120,7 +122,7 @@ mod tests {
         );
         assert_eq!(
             s.md.dt,
-            Some(crate::protocol::md::default_timestep(1.0, 1.0))
+            Some(crate::protocol::md::default_timestep(1.0, 2.0))
         );
         assert_eq!((s.walls.gap, s.output.sample_every), (12.0, 50));
         // the text round-trips, and is told apart from AQS by its [md] table

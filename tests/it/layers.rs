@@ -12,6 +12,7 @@ const LAYERS: &[&str] = &[
     "state",
     "potential",
     "neighbor",
+    "pair",
     "contacts",
     "force",
     "hessian",
@@ -43,9 +44,14 @@ fn imports(text: &str) -> Vec<String> {
                 !name.is_empty(),
                 "`crate::{{..}}` imports hide their module: {line}"
             );
-            // `crate::Error` and `crate::Result` are the root's re-exports of `error`
+            // `crate::Error` and `crate::Result` are the root's re-exports of `error`, and
+            // `crate::with_potential!` is `potential`'s exported macro
             let upper = name.starts_with(|c: char| c.is_ascii_uppercase());
-            out.push(if upper { "error".to_string() } else { name });
+            out.push(match name.as_str() {
+                _ if upper => "error".to_string(),
+                "with_potential" => "potential".to_string(),
+                _ => name,
+            });
         }
     }
     out

@@ -32,7 +32,7 @@ pub fn bench_md(ns: &[usize], steps: u64) -> Result<Vec<MdBench>> {
     let mut out = Vec::new();
     for &n in ns {
         let sp = spec(n, 1e-3, steps, 100, 1.0);
-        let mut md = start(&sp)?;
+        let mut md = start(&sp, jamflow::potential::Harmonic::default())?;
         let data = dir.join(format!("initial_{n}.data"));
         write_md_data(&data, &md)?;
         let t0 = std::time::Instant::now();

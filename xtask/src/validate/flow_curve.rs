@@ -20,7 +20,7 @@ struct Rate {
 }
 
 fn rates(quick: bool) -> Vec<Rate> {
-    let dt = jamflow::protocol::md::default_timestep(1.0, 1.0);
+    let dt = jamflow::protocol::md::default_timestep(1.0, 2.0);
     // strains: transient and window, converted to steps at the default dt
     let (gt, gw) = if quick { (0.1, 0.3) } else { (0.3, 2.0) };
     [1e-2, 1e-3, 1e-4]
@@ -143,7 +143,7 @@ pub fn t7_reference(py: &Path, dir: &Path, quick: bool) -> Result<()> {
     for r in rates(quick) {
         let total = r.transient + r.measured;
         let sp = spec(T7_N, r.rate, total, r.every, 1.0);
-        let md = start(&sp)?;
+        let md = start(&sp, jamflow::potential::Harmonic::default())?;
         let data = dir.join(format!("initial_rate{:e}.data", r.rate));
         write_md_data(&data, &md)?;
         let (csv, prof) = reference_files(dir, &r);

@@ -13,7 +13,7 @@ pub fn run(cx: &mut Ctx) -> Result<()> {
     std::fs::create_dir_all(&dir)?;
     for &(n, rate) in &[(400usize, 1e-3), (400, 1e-2)] {
         let sp = spec(n, rate, 1000, 100, 1.0);
-        let mut md = start(&sp)?;
+        let mut md = start(&sp, jamflow::potential::Harmonic::default())?;
         let data = dir.join(format!("initial_{n}_{rate}.data"));
         write_md_data(&data, &md)?;
         let (out, fin) = (dir.join("lammps.csv"), dir.join("final.csv"));

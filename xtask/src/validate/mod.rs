@@ -14,11 +14,13 @@
 //! | T6 | [`md_trajectory`] | 1000 walled MD steps from the same state |
 //! | T7 | [`flow_curve`] | the walled MD flow curve at three strain rates, and its self-check |
 //! | T8 | [`born`] | the Born shear modulus against `compute born/matrix` |
+//! | TH | [`hertzian`] | the Hertzian potential against `pair_style lepton`: energy, stresses, forces |
 
 mod aqs_stress;
 mod born;
 mod energy_forces;
 pub mod flow_curve;
+mod hertzian;
 mod md_trajectory;
 mod minimize;
 mod rattlers;
@@ -68,17 +70,19 @@ enum Tier {
     T6,
     T7,
     T8,
+    TH,
 }
 
 impl Tier {
     /// The order they run in: the exact one-shot comparisons first, then the self-check, then
     /// the statistical and MD tiers.
-    const ORDER: [Tier; 9] = [
+    const ORDER: [Tier; 10] = [
         Tier::T1,
         Tier::T2,
         Tier::T3,
         Tier::T5,
         Tier::T8,
+        Tier::TH,
         Tier::T0,
         Tier::T4,
         Tier::T6,
@@ -97,6 +101,7 @@ impl Tier {
             Tier::T6 => "t6",
             Tier::T7 => "t7",
             Tier::T8 => "t8",
+            Tier::TH => "th",
         }
     }
 
@@ -112,6 +117,7 @@ impl Tier {
             Tier::T6 => "T6",
             Tier::T7 => "T7",
             Tier::T8 => "T8",
+            Tier::TH => "TH",
         }
     }
 
@@ -126,6 +132,7 @@ impl Tier {
             Tier::T6 => md_trajectory::run(cx),
             Tier::T7 => flow_curve::run(cx, quick),
             Tier::T8 => born::run(cx, quick),
+            Tier::TH => hertzian::run(cx, quick),
         }
     }
 }
