@@ -1,8 +1,9 @@
 //! Histograms (probability densities) and the moments of a sample with blocked errors.
 
 use crate::analysis::stats::{blocked_mean, BlockedMean};
+use crate::column;
 use crate::error::Result;
-use crate::run::table::{Column, Schema, Table, Value};
+use crate::run::table::{Schema, Table, Value};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -181,26 +182,11 @@ pub struct HistogramBin {
 /// The column list of a histogram table (`hist_<name>.csv` of `jamflow analyze`).
 pub static HISTOGRAM: Schema<HistogramBin> = Schema {
     columns: &[
-        Column {
-            name: "lo",
-            value: |b| Value::Real(b.lo),
-        },
-        Column {
-            name: "hi",
-            value: |b| Value::Real(b.hi),
-        },
-        Column {
-            name: "center",
-            value: |b| Value::Real(b.center),
-        },
-        Column {
-            name: "count",
-            value: |b| Value::Int(b.count),
-        },
-        Column {
-            name: "density",
-            value: |b| Value::Real(b.density),
-        },
+        column!("lo", |b| Value::Real(b.lo)),
+        column!("hi", |b| Value::Real(b.hi)),
+        column!("center", |b| Value::Real(b.center)),
+        column!("count", |b| Value::Int(b.count)),
+        column!("density", |b| Value::Real(b.density)),
     ],
 };
 

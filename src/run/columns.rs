@@ -1,219 +1,85 @@
 //! The column list of every table a run writes: each generates the table's header and rows
 //! (and names the columns its readers take), so the schema is written once.
 
-use super::table::{Column, Schema, Value};
+use super::table::{Schema, Value};
+use crate::column;
 use crate::protocol::aqs::{Event, Sample};
 use crate::protocol::md::{MdSample, ProfileBin};
 
 /// `observables.csv` of an AQS run: one row per minimum (step 0: the starting minimum).
 pub static OBSERVABLES: Schema<Sample> = Schema {
     columns: &[
-        Column {
-            name: "step",
-            value: |s| Value::Int(s.step),
-        },
-        Column {
-            name: "strain",
-            value: |s| Value::Real(s.strain),
-        },
-        Column {
-            name: "energy",
-            value: |s| Value::Real(s.energy),
-        },
-        Column {
-            name: "pressure",
-            value: |s| Value::Real(s.pressure),
-        },
-        Column {
-            name: "shear_stress",
-            value: |s| Value::Real(s.shear_stress),
-        },
-        Column {
-            name: "pxx",
-            value: |s| Value::Real(s.pxx),
-        },
-        Column {
-            name: "pyy",
-            value: |s| Value::Real(s.pyy),
-        },
-        Column {
-            name: "contacts",
-            value: |s| Value::Int(s.contacts as u64),
-        },
-        Column {
-            name: "z",
-            value: |s| Value::Real(s.z),
-        },
-        Column {
-            name: "z_nr",
-            value: |s| Value::Real(s.z_nr),
-        },
-        Column {
-            name: "rattlers",
-            value: |s| Value::Int(s.rattlers as u64),
-        },
-        Column {
-            name: "iterations",
-            value: |s| Value::Int(s.iterations),
-        },
-        Column {
-            name: "force_evals",
-            value: |s| Value::Int(s.force_evals),
-        },
-        Column {
-            name: "residual_force",
-            value: |s| Value::Real(s.residual_force),
-        },
-        Column {
-            name: "converged",
-            value: |s| Value::Flag(s.converged),
-        },
-        Column {
-            name: "born_modulus",
-            value: |s| Value::Real(s.response.born_modulus),
-        },
-        Column {
-            name: "shear_modulus",
-            value: |s| Value::Real(s.response.shear_modulus),
-        },
-        Column {
-            name: "lowest_eigenvalue",
-            value: |s| Value::Real(s.response.lowest_eigenvalue),
-        },
+        column!("step", |s| Value::Int(s.step)),
+        column!("strain", |s| Value::Real(s.strain)),
+        column!("energy", |s| Value::Real(s.energy)),
+        column!("pressure", |s| Value::Real(s.pressure)),
+        column!("shear_stress", |s| Value::Real(s.shear_stress)),
+        column!("pxx", |s| Value::Real(s.pxx)),
+        column!("pyy", |s| Value::Real(s.pyy)),
+        column!("contacts", |s| Value::Int(s.contacts as u64)),
+        column!("z", |s| Value::Real(s.z)),
+        column!("z_nr", |s| Value::Real(s.z_nr)),
+        column!("rattlers", |s| Value::Int(s.rattlers as u64)),
+        column!("iterations", |s| Value::Int(s.iterations)),
+        column!("force_evals", |s| Value::Int(s.force_evals)),
+        column!("residual_force", |s| Value::Real(s.residual_force)),
+        column!("converged", |s| Value::Flag(s.converged)),
+        column!("born_modulus", |s| Value::Real(s.response.born_modulus)),
+        column!("shear_modulus", |s| Value::Real(s.response.shear_modulus)),
+        column!("lowest_eigenvalue", |s| Value::Real(
+            s.response.lowest_eigenvalue
+        )),
     ],
 };
 
 /// `events.csv` of an AQS run: one row per plastic event.
 pub static EVENTS: Schema<Event> = Schema {
     columns: &[
-        Column {
-            name: "step",
-            value: |e| Value::Int(e.step),
-        },
-        Column {
-            name: "strain",
-            value: |e| Value::Real(e.strain),
-        },
-        Column {
-            name: "stress_drop",
-            value: |e| Value::Real(e.stress_drop),
-        },
-        Column {
-            name: "energy_drop",
-            value: |e| Value::Real(e.energy_drop),
-        },
-        Column {
-            name: "moved",
-            value: |e| Value::MaybeInt(e.moved.map(|m| m as u64)),
-        },
+        column!("step", |e| Value::Int(e.step)),
+        column!("strain", |e| Value::Real(e.strain)),
+        column!("stress_drop", |e| Value::Real(e.stress_drop)),
+        column!("energy_drop", |e| Value::Real(e.energy_drop)),
+        column!("moved", |e| Value::MaybeInt(e.moved.map(|m| m as u64))),
     ],
 };
 
 /// `observables.csv` of an MD run: one row per output interval.
 pub static MD_OBSERVABLES: Schema<MdSample> = Schema {
     columns: &[
-        Column {
-            name: "step",
-            value: |s| Value::Int(s.step),
-        },
-        Column {
-            name: "time",
-            value: |s| Value::Real(s.time),
-        },
-        Column {
-            name: "strain",
-            value: |s| Value::Real(s.strain),
-        },
-        Column {
-            name: "shear_stress_wall",
-            value: |s| Value::Real(s.shear_stress_wall),
-        },
-        Column {
-            name: "shear_stress_bottom",
-            value: |s| Value::Real(s.shear_stress_bottom),
-        },
-        Column {
-            name: "normal_stress_wall",
-            value: |s| Value::Real(s.normal_stress_wall),
-        },
-        Column {
-            name: "shear_stress_virial",
-            value: |s| Value::Real(s.shear_stress_virial),
-        },
-        Column {
-            name: "pressure",
-            value: |s| Value::Real(s.pressure),
-        },
-        Column {
-            name: "pxx",
-            value: |s| Value::Real(s.pxx),
-        },
-        Column {
-            name: "pyy",
-            value: |s| Value::Real(s.pyy),
-        },
-        Column {
-            name: "kinetic_energy",
-            value: |s| Value::Real(s.kinetic_energy),
-        },
-        Column {
-            name: "potential_energy",
-            value: |s| Value::Real(s.potential_energy),
-        },
-        Column {
-            name: "contacts",
-            value: |s| Value::Real(s.contacts),
-        },
-        Column {
-            name: "z",
-            value: |s| Value::Real(s.z),
-        },
-        Column {
-            name: "power_injected",
-            value: |s| Value::Real(s.power_injected),
-        },
-        Column {
-            name: "power_dissipated",
-            value: |s| Value::Real(s.power_dissipated),
-        },
-        Column {
-            name: "work_injected",
-            value: |s| Value::Real(s.work_injected),
-        },
-        Column {
-            name: "work_dissipated",
-            value: |s| Value::Real(s.work_dissipated),
-        },
+        column!("step", |s| Value::Int(s.step)),
+        column!("time", |s| Value::Real(s.time)),
+        column!("strain", |s| Value::Real(s.strain)),
+        column!("shear_stress_wall", |s| Value::Real(s.shear_stress_wall)),
+        column!("shear_stress_bottom", |s| Value::Real(
+            s.shear_stress_bottom
+        )),
+        column!("normal_stress_wall", |s| Value::Real(s.normal_stress_wall)),
+        column!("shear_stress_virial", |s| Value::Real(
+            s.shear_stress_virial
+        )),
+        column!("pressure", |s| Value::Real(s.pressure)),
+        column!("pxx", |s| Value::Real(s.pxx)),
+        column!("pyy", |s| Value::Real(s.pyy)),
+        column!("kinetic_energy", |s| Value::Real(s.kinetic_energy)),
+        column!("potential_energy", |s| Value::Real(s.potential_energy)),
+        column!("contacts", |s| Value::Real(s.contacts)),
+        column!("z", |s| Value::Real(s.z)),
+        column!("power_injected", |s| Value::Real(s.power_injected)),
+        column!("power_dissipated", |s| Value::Real(s.power_dissipated)),
+        column!("work_injected", |s| Value::Real(s.work_injected)),
+        column!("work_dissipated", |s| Value::Real(s.work_dissipated)),
     ],
 };
 
 /// `profile.csv` of an MD run.
 pub static PROFILE: Schema<ProfileBin> = Schema {
     columns: &[
-        Column {
-            name: "step",
-            value: |r| Value::Int(r.step),
-        },
-        Column {
-            name: "strain",
-            value: |r| Value::Real(r.strain),
-        },
-        Column {
-            name: "bin",
-            value: |r| Value::Int(r.bin as u64),
-        },
-        Column {
-            name: "y",
-            value: |r| Value::Real(r.y),
-        },
-        Column {
-            name: "vx",
-            value: |r| Value::Real(r.vx),
-        },
-        Column {
-            name: "samples",
-            value: |r| Value::Int(r.samples),
-        },
+        column!("step", |r| Value::Int(r.step)),
+        column!("strain", |r| Value::Real(r.strain)),
+        column!("bin", |r| Value::Int(r.bin as u64)),
+        column!("y", |r| Value::Real(r.y)),
+        column!("vx", |r| Value::Real(r.vx)),
+        column!("samples", |r| Value::Int(r.samples)),
     ],
 };
 
@@ -231,18 +97,9 @@ pub struct SnapshotRow {
 /// `snapshots/index.csv`.
 pub static SNAPSHOT_INDEX: Schema<SnapshotRow> = Schema {
     columns: &[
-        Column {
-            name: "step",
-            value: |r| Value::Int(r.step),
-        },
-        Column {
-            name: "strain",
-            value: |r| Value::Real(r.strain),
-        },
-        Column {
-            name: "file",
-            value: |r| Value::Text(&r.file),
-        },
+        column!("step", |r| Value::Int(r.step)),
+        column!("strain", |r| Value::Real(r.strain)),
+        column!("file", |r| Value::Text(&r.file)),
     ],
 };
 
@@ -266,30 +123,12 @@ pub struct Chi4Row {
 /// `chi4.csv`.
 pub static CHI4_TABLE: Schema<Chi4Row> = Schema {
     columns: &[
-        Column {
-            name: "lag",
-            value: |r| Value::Int(r.lag as u64),
-        },
-        Column {
-            name: "gamma",
-            value: |r| Value::Real(r.gamma),
-        },
-        Column {
-            name: "samples",
-            value: |r| Value::Int(r.samples),
-        },
-        Column {
-            name: "a",
-            value: |r| Value::Real(r.a),
-        },
-        Column {
-            name: "q_mean",
-            value: |r| Value::Real(r.q_mean),
-        },
-        Column {
-            name: "chi4",
-            value: |r| Value::Real(r.chi4),
-        },
+        column!("lag", |r| Value::Int(r.lag as u64)),
+        column!("gamma", |r| Value::Real(r.gamma)),
+        column!("samples", |r| Value::Int(r.samples)),
+        column!("a", |r| Value::Real(r.a)),
+        column!("q_mean", |r| Value::Real(r.q_mean)),
+        column!("chi4", |r| Value::Real(r.chi4)),
     ],
 };
 
@@ -321,45 +160,17 @@ pub struct Chi4PeakRow {
 /// `chi4_peaks.csv`.
 pub static CHI4_PEAKS: Schema<Chi4PeakRow> = Schema {
     columns: &[
-        Column {
-            name: "lag",
-            value: |r| Value::Int(r.lag as u64),
-        },
-        Column {
-            name: "gamma",
-            value: |r| Value::Real(r.gamma),
-        },
-        Column {
-            name: "samples",
-            value: |r| Value::Int(r.samples),
-        },
-        Column {
-            name: "a_star",
-            value: |r| Value::Real(r.a_star),
-        },
-        Column {
-            name: "h",
-            value: |r| Value::Real(r.h),
-        },
-        Column {
-            name: "h_over_n",
-            value: |r| Value::Real(r.h_over_n),
-        },
-        Column {
-            name: "gamma_over_dgamma_avg",
-            value: |r| Value::Maybe(r.gamma_over_dgamma_avg),
-        },
-        Column {
-            name: "xi",
-            value: |r| Value::Real(r.xi),
-        },
-        Column {
-            name: "xi_over_l",
-            value: |r| Value::Maybe(r.xi_over_l),
-        },
-        Column {
-            name: "peak_at_edge",
-            value: |r| Value::Flag(r.peak_at_edge),
-        },
+        column!("lag", |r| Value::Int(r.lag as u64)),
+        column!("gamma", |r| Value::Real(r.gamma)),
+        column!("samples", |r| Value::Int(r.samples)),
+        column!("a_star", |r| Value::Real(r.a_star)),
+        column!("h", |r| Value::Real(r.h)),
+        column!("h_over_n", |r| Value::Real(r.h_over_n)),
+        column!("gamma_over_dgamma_avg", |r| Value::Maybe(
+            r.gamma_over_dgamma_avg
+        )),
+        column!("xi", |r| Value::Real(r.xi)),
+        column!("xi_over_l", |r| Value::Maybe(r.xi_over_l)),
+        column!("peak_at_edge", |r| Value::Flag(r.peak_at_edge)),
     ],
 };

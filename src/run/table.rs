@@ -52,6 +52,18 @@ pub struct Column<R> {
     pub value: fn(&R) -> Value<'_>,
 }
 
+/// A [`Column`] from its header name and a closure giving the value of a record:
+/// `column!("step", |s| Value::Int(s.step))`.
+#[macro_export]
+macro_rules! column {
+    ($name:literal, $value:expr) => {
+        $crate::run::table::Column {
+            name: $name,
+            value: $value,
+        }
+    };
+}
+
 /// The column list of one table, over row records `R`.
 pub struct Schema<R: 'static> {
     /// The columns, in file order.

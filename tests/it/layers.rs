@@ -45,11 +45,12 @@ fn imports(text: &str) -> Vec<String> {
                 "`crate::{{..}}` imports hide their module: {line}"
             );
             // `crate::Error` and `crate::Result` are the root's re-exports of `error`, and
-            // `crate::with_potential!` is `potential`'s exported macro
+            // `crate::with_potential!` and `crate::column!` are `potential`'s and `run`'s macros
             let upper = name.starts_with(|c: char| c.is_ascii_uppercase());
             out.push(match name.as_str() {
                 _ if upper => "error".to_string(),
                 "with_potential" => "potential".to_string(),
+                "column" => "run".to_string(),
                 _ => name,
             });
         }
