@@ -86,7 +86,7 @@ impl<P: PairPotential> System<P> {
     /// predictor of the next strain step.
     pub fn elastic_response(
         &self,
-        solver: &mut crate::hessian::NewtonSolver,
+        solver: &mut crate::hessian::FactorCache,
         eigenvalue: bool,
     ) -> (crate::hessian::Response, Vec<Vec2>) {
         use crate::hessian::{lowest_nontrivial_eigenvalue, shear_response, Response};

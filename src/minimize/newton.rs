@@ -15,7 +15,7 @@
 use super::cg::line_search;
 use super::{MinimizeParams, Outcome, StopReason};
 use crate::contacts::rattlers;
-use crate::hessian::{assemble_on_neighbors, NewtonSolver};
+use crate::hessian::{assemble_on_neighbors, FactorCache};
 use crate::potential::PairPotential;
 use crate::state::State;
 use crate::system::System;
@@ -53,7 +53,7 @@ impl Default for NewtonParams {
 /// What the fast path keeps between minimizations.
 #[derive(Debug)]
 pub(super) struct NewtonScratch {
-    solver: NewtonSolver,
+    solver: FactorCache,
     /// Non-rattlers of the factorized Hessian.
     active: Vec<bool>,
     /// The factorization exists and may be reused.
@@ -71,7 +71,7 @@ impl Default for NewtonScratch {
     fn default() -> Self {
         NewtonScratch {
             // supernodal: about 2x faster than simplicial at N = 900 (same bits on one CPU)
-            solver: NewtonSolver::with_factorization(crate::hessian::Factorization::Supernodal),
+            solver: FactorCache::with_factorization(crate::hessian::Factorization::Supernodal),
             active: Vec::new(),
             valid: false,
             start: None,

@@ -5,7 +5,7 @@ use crate::cell::nonaffine_displacement;
 use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
 use crate::force::Stress;
-use crate::hessian::{NewtonSolver, Response};
+use crate::hessian::{FactorCache, Response};
 use crate::minimize::{MinimizeParams, Minimizer, Outcome};
 use crate::potential::PairPotential;
 use crate::system::System;
@@ -214,7 +214,7 @@ pub struct Aqs<P: PairPotential> {
     /// Unwrapped positions at the previous minimum (the start of the latest step).
     pub before: Vec<Vec2>,
     /// Factorizations for the modulus (a cache: results do not depend on it).
-    solver: NewtonSolver,
+    solver: FactorCache,
     /// Non-affine velocity H^+ Xi at `last` (empty: no prediction).
     velocity: Vec<Vec2>,
 }
@@ -223,7 +223,7 @@ impl<P: PairPotential> Aqs<P> {
     /// Minimizes the starting configuration (step 0) and returns the run.
     pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
         let out = minimizer.minimize(&mut sys);
-        let mut solver = NewtonSolver::new();
+        let mut solver = FactorCache::new();
         let (response, velocity) = respond(&sys, &mut solver, &params);
         let last = sample(&sys, 0, &out, response);
         Aqs {
@@ -245,7 +245,7 @@ impl<P: PairPotential> Aqs<P> {
         params: AqsParams,
         last: Sample,
     ) -> Aqs<P> {
-        let mut solver = NewtonSolver::new();
+        let mut solver = FactorCache::new();
         let velocity = if params.predictor {
             sys.compute();
             respond(&sys, &mut solver, &params).1
@@ -312,7 +312,7 @@ impl<P: PairPotential> Aqs<P> {
 /// The elastic response of a minimum, as `params` asks for it.
 fn respond<P: PairPotential>(
     sys: &System<P>,
-    solver: &mut NewtonSolver,
+    solver: &mut FactorCache,
     params: &AqsParams,
 ) -> (Response, Vec<Vec2>) {
     if params.modulus {

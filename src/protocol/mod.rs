@@ -91,7 +91,7 @@ pub fn evaluate_state_with<P: PairPotential>(state: State, potential: P) -> Eval
             rattlers: c.rattlers,
             force_norm: sys.eval.force_norm(),
             response: sys
-                .elastic_response(&mut crate::hessian::NewtonSolver::new(), true)
+                .elastic_response(&mut crate::hessian::FactorCache::new(), true)
                 .0,
         },
         forces: sys.eval.forces.clone(),

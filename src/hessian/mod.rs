@@ -30,20 +30,19 @@
 //! supernodal factorization) select SIMD code paths at run time, so bits may differ between
 //! CPUs with different vector extensions.
 
-use crate::cell::Cell;
-use crate::neighbor::Neighbors;
-use crate::pair::{pair_block, PairView};
-use crate::potential::PairPotential;
-use crate::vec2::Vec2;
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::{LltError, LltRegularization};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymbolicCholeskyRaw, SymmetricOrdering,
+mod assemble;
+mod cholesky;
+mod eigen;
+mod moduli;
+
+pub use assemble::{assemble, assemble_on_neighbors};
+pub use cholesky::{FactorCache, Factorization, NotPositiveDefinite};
+pub use eigen::{lowest_eigenvalue, lowest_nontrivial_eigenvalue};
+pub use moduli::{
+    affine_force, born_modulus, shear_modulus, shear_response, Response, ShearModulus,
 };
-use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par, Side};
+
+use crate::vec2::Vec2;
 
 /// Marks a disc without DOFs (inactive or pinned) in [`Hessian::block_of`].
 pub const NO_DOF: u32 = u32::MAX;
@@ -138,722 +137,24 @@ impl Hessian {
     }
 }
 
-/// Calls `f(i, j, r_ij, K)` for every contact between active discs, in list order, with K
-/// the contact's [`pair_block`]. The contacts are the force pass's, through the one pair
-/// kernel [`PairView::contact`].
-fn for_each_contact<P: PairPotential, F: FnMut(usize, usize, Vec2, [f64; 3])>(
-    view: &PairView,
-    potential: &P,
-    active: &[bool],
-    mut f: F,
-) {
-    for_each_pair(view, potential, active, false, |i, j, c| {
-        if let Some((d, k)) = c {
-            f(i, j, d, k)
-        }
-    })
-}
-
-/// Calls `f(i, j, Some((r_ij, K)))` for every contact between active discs, in list order;
-/// with `all`, also `f(i, j, None)` for every other list pair of active discs.
-fn for_each_pair<P: PairPotential, F: FnMut(usize, usize, Option<(Vec2, [f64; 3])>)>(
-    view: &PairView,
-    potential: &P,
-    active: &[bool],
-    all: bool,
-    mut f: F,
-) {
-    assert_eq!(view.pos.len(), active.len(), "one active flag per disc");
-    view.for_each_pair(|i, j, c| {
-        if !(active[i] && active[j]) {
-            return;
-        }
-        match c {
-            Some(c) => f(i, j, Some((c.d, pair_block(potential, &c)))),
-            None if all => f(i, j, None),
-            None => {}
-        }
-    });
-}
-
-/// Assembles the Hessian H = d^2E/dx dx, in k, of the contacts between active discs
-/// (`active[i]` false for rattlers), over the active discs' DOFs with the lowest-index active
-/// disc pinned. `pos`, `radius` (in d), `cell` and `neighbors` are those of the force
-/// evaluation ([`crate::system::System`]'s state and list). O(contacts).
-pub fn assemble<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
-    potential: &P,
-    active: &[bool],
-) -> Hessian {
-    let view = PairView::new(pos, radius, cell, neighbors);
-    assemble_with(&view, potential, active, false)
-}
-
-/// The same matrix as [`assemble`], with explicit zero blocks for every neighbor-list pair
-/// of active discs that is not in contact: its sparsity pattern, and so faer's symbolic
-/// analysis in [`NewtonSolver`], survives contacts opening and closing until the neighbor
-/// list is rebuilt. Costs ~30% more fill.
-pub fn assemble_on_neighbors<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
-    potential: &P,
-    active: &[bool],
-) -> Hessian {
-    let view = PairView::new(pos, radius, cell, neighbors);
-    assemble_with(&view, potential, active, true)
-}
-
-fn assemble_with<P: PairPotential>(
-    view: &PairView,
-    potential: &P,
-    active: &[bool],
-    on_neighbors: bool,
-) -> Hessian {
-    let n = view.pos.len();
-    let mut block_of = vec![NO_DOF; n];
-    let mut disc_of = Vec::new();
-    let pinned = active.iter().position(|&a| a);
-    for i in 0..n {
-        if active[i] && Some(i) != pinned {
-            block_of[i] = disc_of.len() as u32;
-            disc_of.push(i as u32);
-        }
-    }
-    let nb = disc_of.len();
-    // the contacts, as (block of i, block of j, K); blocks increase with the disc index, so
-    // bi < bj whenever both exist
-    let mut list: Vec<(u32, u32, [f64; 3])> = Vec::new();
-    let mut contacts = 0;
-    for_each_pair(view, potential, active, on_neighbors, |i, j, c| {
-        let k = c.map_or([0.0; 3], |(_, k)| k);
-        contacts += usize::from(k != [0.0; 3]);
-        list.push((block_of[i], block_of[j], k));
-    });
-    // upper neighbours of each block (lo < hi, in column hi), in increasing lo: counting sort
-    // by hi of a list already ordered by lo
-    let mut start = vec![0usize; nb + 1];
-    for &(a, b, _) in &list {
-        if a != NO_DOF && b != NO_DOF {
-            start[b as usize + 1] += 1;
-        }
-    }
-    for b in 0..nb {
-        start[b + 1] += start[b];
-    }
-    let mut upper = vec![0u32; start[nb]];
-    let mut fill = start.clone();
-    // slot of each contact's off-diagonal block within its column's neighbour list
-    let mut slot = vec![usize::MAX; list.len()];
-    for (c, &(a, b, _)) in list.iter().enumerate() {
-        if a == NO_DOF || b == NO_DOF {
-            continue;
-        }
-        let b = b as usize;
-        let f = fill[b];
-        if f > start[b] && upper[f - 1] == a {
-            slot[c] = f - 1 - start[b]; // the same pair twice (through two images): merge
-        } else {
-            upper[f] = a;
-            slot[c] = f - start[b];
-            fill[b] += 1;
-        }
-    }
-    let deg: Vec<usize> = (0..nb).map(|b| fill[b] - start[b]).collect();
-    // columns 2b (2 deg + 1 rows) and 2b + 1 (2 deg + 2 rows)
-    let dim = 2 * nb;
-    let mut col_ptr = Vec::with_capacity(dim + 1);
-    col_ptr.push(0usize);
-    let mut row_idx = Vec::new();
-    for b in 0..nb {
-        let nbrs = &upper[start[b]..start[b] + deg[b]];
-        for c in 0..2 {
-            for &a in nbrs {
-                row_idx.push(2 * a as usize);
-                row_idx.push(2 * a as usize + 1);
-            }
-            row_idx.push(2 * b);
-            if c == 1 {
-                row_idx.push(2 * b + 1);
-            }
-            col_ptr.push(row_idx.len());
-        }
-    }
-    let mut values = vec![0.0; row_idx.len()];
-    let diag = |values: &mut [f64], b: usize, k: &[f64; 3]| {
-        let (c0, c1) = (col_ptr[2 * b], col_ptr[2 * b + 1]);
-        let d = 2 * deg[b];
-        values[c0 + d] += k[0]; // (2b, 2b)
-        values[c1 + d] += k[1]; // (2b, 2b+1)
-        values[c1 + d + 1] += k[2]; // (2b+1, 2b+1)
-    };
-    for (c, &(a, b, k)) in list.iter().enumerate() {
-        if a != NO_DOF {
-            diag(&mut values, a as usize, &k);
-        }
-        if b != NO_DOF {
-            diag(&mut values, b as usize, &k);
-        }
-        if a != NO_DOF && b != NO_DOF {
-            let (b, s) = (b as usize, 2 * slot[c]);
-            let (c0, c1) = (col_ptr[2 * b], col_ptr[2 * b + 1]);
-            values[c0 + s] -= k[0]; // (2a, 2b)
-            values[c0 + s + 1] -= k[1]; // (2a+1, 2b)
-            values[c1 + s] -= k[1]; // (2a, 2b+1)
-            values[c1 + s + 1] -= k[2]; // (2a+1, 2b+1)
-        }
-    }
-    Hessian {
-        n,
-        pinned,
-        block_of,
-        disc_of,
-        contacts,
-        col_ptr,
-        row_idx,
-        values,
-    }
-}
-
-/// The affine force field Xi_i = dF_i/dgamma |_affine, in k d per unit strain: the rate of
-/// change of the force F_i = -dE/dx_i on disc `i` when the configuration is sheared affinely
-/// (x += dgamma y, tilt += dgamma) without relaxing. Equivalently Xi = -d^2E/(dx dgamma) in
-/// Maloney & Lemaitre's affine coordinates. After an affine step dgamma from a minimum the
-/// forces are Xi dgamma + O(dgamma^2), and the non-affine relaxation u solves
-/// H u = Xi dgamma (the linear response dx/dgamma = (y, 0) + H^+ Xi).
-///
-/// Per contact, F_j = -V'(r) n and F_i = -F_j depend on r_ij only, and
-/// d r_ij/dgamma = (y_ij, 0), so dF_j/dgamma = -K (y_ij, 0) = -y_ij (K_xx, K_xy) and
-/// dF_i/dgamma = +y_ij (K_xx, K_xy). Over the contacts between active discs (see
-/// [`assemble`]); inactive discs get 0, the pinned disc gets its value. O(contacts).
-pub fn affine_force<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
-    potential: &P,
-    active: &[bool],
-) -> Vec<Vec2> {
-    let mut xi = vec![Vec2::ZERO; pos.len()];
-    let view = PairView::new(pos, radius, cell, neighbors);
-    for_each_contact(&view, potential, active, |i, j, d, k| {
-        let f = Vec2::new(k[0], k[1]) * d.y;
-        xi[j] -= f;
-        xi[i] += f;
-    });
-    xi
-}
-
-/// The Born (affine) shear modulus G_Born = (1/A) d^2E/dgamma^2 |_affine, in k, of the
-/// contacts between active discs.
-///
-/// Per contact, r(gamma) = |(x + gamma y, y)| with (x, y) = r_ij, so dr/dgamma = x y / r and
-/// d^2r/dgamma^2 = (y^2 - (x y / r)^2) / r, hence
-/// d^2V/dgamma^2 = V'' (x y / r)^2 + (V'/r) (y^2 - (x y / r)^2) = y^2 K_xx. O(contacts).
-pub fn born_modulus<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
-    potential: &P,
-    active: &[bool],
-) -> f64 {
-    let mut b = 0.0;
-    let view = PairView::new(pos, radius, cell, neighbors);
-    for_each_contact(&view, potential, active, |_, _, d, k| {
-        b += d.y * d.y * k[0];
-    });
-    b / cell.area()
-}
-
-/// The shear modulus of a minimum and its two parts, in k (2D stress per unit strain).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct ShearModulus {
-    /// Born (affine) term G_Born = (1/A) d^2E/dgamma^2 |_affine, in k.
-    pub born: f64,
-    /// Non-affine relaxation Xi^T H^+ Xi / A >= 0, in k.
-    pub relaxation: f64,
-    /// G = born - relaxation, in k: d sigma / d gamma along the elastic branch.
-    pub g: f64,
-}
-
-/// The shear modulus G = G_Born - Xi^T H^+ Xi / A, in k, of the minimum `pos` (Maloney &
-/// Lemaitre 2006), over the contacts between active discs (`active[i]` false for rattlers).
-///
-/// G is d sigma / d gamma along the elastic branch, with sigma = (1/A) dE/dgamma = -P_xy:
-/// the slope of the stress-strain curve of AQS at this minimum, as long as no contact opens or
-/// closes. Along the branch dx/dgamma = (y, 0) + v with H v = Xi, and
-/// d(A sigma)/dx_i = -Xi_i - F_i,x e_y, so A dsigma/dgamma = A G_Born - Xi . v - sum F_x v_y:
-/// the last term vanishes at force balance, which is where this G holds. Xi^T H^+ Xi is computed as Xi . u with H u = Xi solved on the
-/// pinned Hessian: u is H^+ Xi up to a translation, which Xi (summing to zero) does not see.
-///
-/// Assembles and factorizes H in `solver` (reusing its symbolic analysis when the contact
-/// network is unchanged; on return `solver` holds this factorization, ready for
-/// [`lowest_eigenvalue`]). Fails if the pinned Hessian is not positive definite: the
-/// configuration is not a strict minimum of the active network (saddle, floppy modes,
-/// undetected rattler clusters). Cost: one assembly, one factorization, one solve.
-pub fn shear_modulus<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
-    potential: &P,
-    active: &[bool],
-    solver: &mut NewtonSolver,
-) -> Result<ShearModulus, NotPositiveDefinite> {
-    shear_response(pos, radius, cell, neighbors, potential, active, solver).map(|(m, _)| m)
-}
-
-/// [`shear_modulus`] and the non-affine velocity v = H^+ Xi (in d per unit strain, 0 on
-/// inactive discs, up to a rigid translation): along the elastic branch
-/// dx/dgamma = (y, 0) + v, so after an affine step dgamma the linear-response predictor of
-/// the next minimum is x + (dgamma y, 0) + v dgamma.
-pub fn shear_response<P: PairPotential>(
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
-    potential: &P,
-    active: &[bool],
-    solver: &mut NewtonSolver,
-) -> Result<(ShearModulus, Vec<Vec2>), NotPositiveDefinite> {
-    let h = assemble(pos, radius, cell, neighbors, potential, active);
-    solver.factorize(&h)?;
-    let xi = affine_force(pos, radius, cell, neighbors, potential, active);
-    let u = solver.solve(&xi);
-    let a = cell.area();
-    let born = born_modulus(pos, radius, cell, neighbors, potential, active);
-    let relaxation = crate::vec2::field_dot(&xi, &u) / a;
-    Ok((
-        ShearModulus {
-            born,
-            relaxation,
-            g: born - relaxation,
-        },
-        u,
-    ))
-}
-
-/// The per-step elastic response reported in `observables.csv` and by `jamflow eval`.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Response {
-    /// G_Born = (1/A) d^2E/dgamma^2 at fixed affine map, in k (NaN if not computed).
-    pub born_modulus: f64,
-    /// G = G_Born - Xi^T H^+ Xi / A, in k: the slope g of the elastic branch (NaN if the
-    /// Hessian is not positive definite, or not computed).
-    pub shear_modulus: f64,
-    /// Lowest non-trivial eigenvalue of the rattler-free Hessian, in k (NaN if not computed).
-    pub lowest_eigenvalue: f64,
-}
-
-impl Response {
-    /// Nothing computed.
-    pub const UNDEFINED: Response = Response {
-        born_modulus: f64::NAN,
-        shear_modulus: f64::NAN,
-        lowest_eigenvalue: f64::NAN,
-    };
-}
-
-/// The pinned Hessian is not (numerically) positive definite: a Cholesky pivot was <= 0.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
-#[error(
-    "the Hessian is not positive definite: Cholesky pivot {pivot} of {dim} is not positive \
-     (DOF {dof}, disc {disc}); the configuration is not a strict minimum"
-)]
-pub struct NotPositiveDefinite {
-    /// 0-based position of the failing pivot in the fill-reducing elimination order.
-    pub pivot: usize,
-    /// Number of DOFs of the matrix.
-    pub dim: usize,
-    /// The DOF (in [`Hessian`] numbering) eliminated at that pivot.
-    pub dof: usize,
-    /// The disc owning that DOF (its x DOF if `dof` is even, y if odd).
-    pub disc: usize,
-}
-
-/// Which of faer's two sparse Cholesky variants to use.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Factorization {
-    /// faer's choice from the flop count per nonzero of L (its default). On these networks it
-    /// picks simplicial at N = 900 and supernodal at N = 10000.
-    #[default]
-    Auto,
-    /// Column by column, scalar code: the same bits on any x86-64 CPU for a given binary.
-    /// About 6x slower than supernodal to factorize at N = 10000 (2x at N = 900).
-    Simplicial,
-    /// Blocked, with faer's dense kernels, which pick SIMD code paths (AVX2/FMA, AVX-512) at
-    /// run time: fastest, the same bits on the same CPU, possibly not across CPUs.
-    Supernodal,
-}
-
-/// Sparse Cholesky H = L L^T of the pinned Hessian, for Newton steps H dx = F and for the
-/// linear response. Caches faer's symbolic analysis (AMD ordering, elimination tree, the
-/// pattern of L) and reuses it while the sparsity pattern of H (the contact network between
-/// active discs, and the active set) is unchanged; re-analyses when it changes.
-///
-/// Sequential (`Par::Seq`) and deterministic.
-#[derive(Debug, Default)]
-pub struct NewtonSolver {
-    kind: Factorization,
-    symbolic: Option<SymbolicCholesky<usize>>,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    l_values: Vec<f64>,
-    factorized: bool,
-    n: usize,
-    disc_of: Vec<u32>,
-    analyses: u64,
-    factorizations: u64,
-}
-
-impl NewtonSolver {
-    /// An empty solver ([`Factorization::Auto`]); the first [`NewtonSolver::factorize`]
-    /// analyses.
-    pub fn new() -> NewtonSolver {
-        NewtonSolver::default()
-    }
-
-    /// An empty solver using the given factorization variant.
-    pub fn with_factorization(kind: Factorization) -> NewtonSolver {
-        NewtonSolver {
-            kind,
-            ..Default::default()
-        }
-    }
-
-    /// Symbolic analyses done so far (one per change of sparsity pattern).
-    pub fn analyses(&self) -> u64 {
-        self.analyses
-    }
-
-    /// Numeric factorizations attempted so far.
-    pub fn factorizations(&self) -> u64 {
-        self.factorizations
-    }
-
-    /// True if the last [`NewtonSolver::factorize`] succeeded (solves are available).
-    pub fn is_factorized(&self) -> bool {
-        self.factorized
-    }
-
-    /// Number of DOFs of the factorized matrix.
-    pub fn dim(&self) -> usize {
-        2 * self.disc_of.len()
-    }
-
-    /// Stored entries of the factor L (0 before the first analysis).
-    pub fn factor_nnz(&self) -> usize {
-        self.symbolic.as_ref().map_or(0, |s| s.len_val())
-    }
-
-    /// True if faer chose its supernodal (blocked, dense-kernel) factorization for the current
-    /// pattern rather than the simplicial (column-by-column) one.
-    pub fn is_supernodal(&self) -> bool {
-        matches!(
-            self.symbolic.as_ref().map(|s| s.raw()),
-            Some(SymbolicCholeskyRaw::Supernodal(_))
-        )
-    }
-
-    /// Factorizes H = L L^T, re-running the symbolic analysis only if the sparsity pattern of
-    /// `h` differs from the one analysed last. Fails, leaving the solver unfactorized, if a
-    /// pivot is not positive (H is indefinite or singular to rounding: not a strict minimum).
-    /// Cost: an O(nnz) pattern comparison, plus the analysis when the pattern changed, plus
-    /// the numeric factorization (O(nnz(L)) memory, roughly O(N^1.5) flops for a 2D network
-    /// under nested-dissection-like orderings).
-    pub fn factorize(&mut self, h: &Hessian) -> Result<(), NotPositiveDefinite> {
-        self.factorized = false;
-        self.factorizations += 1;
-        self.n = h.n;
-        self.disc_of.clone_from(&h.disc_of);
-        let dim = h.dim();
-        if dim == 0 {
-            self.factorized = true;
-            return Ok(());
-        }
-        let pattern = SymbolicSparseColMatRef::new_checked(dim, dim, &h.col_ptr, None, &h.row_idx);
-        if self.symbolic.is_none() || self.col_ptr != h.col_ptr || self.row_idx != h.row_idx {
-            let symbolic = factorize_symbolic_cholesky(
-                pattern,
-                Side::Upper,
-                SymmetricOrdering::Amd,
-                CholeskySymbolicParams {
-                    supernodal_flop_ratio_threshold: match self.kind {
-                        Factorization::Auto => SupernodalThreshold::AUTO,
-                        Factorization::Simplicial => SupernodalThreshold::FORCE_SIMPLICIAL,
-                        Factorization::Supernodal => SupernodalThreshold::FORCE_SUPERNODAL,
-                    },
-                    ..Default::default()
-                },
-            )
-            .expect("symbolic Cholesky analysis failed (out of memory or index overflow)");
-            self.l_values.clear();
-            self.l_values.resize(symbolic.len_val(), 0.0);
-            self.symbolic = Some(symbolic);
-            self.col_ptr.clone_from(&h.col_ptr);
-            self.row_idx.clone_from(&h.row_idx);
-            self.analyses += 1;
-        }
-        let symbolic = self.symbolic.as_ref().expect("analysed above");
-        let mat = SparseColMatRef::new(pattern, &h.values);
-        let mut mem = MemBuffer::new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-        );
-        let result = symbolic.factorize_numeric_llt::<f64>(
-            &mut self.l_values,
-            mat,
-            Side::Upper,
-            LltRegularization::default(), // no regularization: a pivot <= 0 is an error
-            Par::Seq,
-            MemStack::new(&mut mem),
-            Default::default(),
-        );
-        match result {
-            Ok(_) => {
-                self.factorized = true;
-                Ok(())
-            }
-            Err(LltError::NonPositivePivot { index }) => {
-                // faer reports the simplicial pivot 1-based and the supernodal one 0-based
-                let pivot = match symbolic.raw() {
-                    SymbolicCholeskyRaw::Simplicial(_) => index.saturating_sub(1),
-                    SymbolicCholeskyRaw::Supernodal(_) => index,
-                }
-                .min(dim - 1);
-                let dof = match symbolic.perm() {
-                    Some(p) => p.arrays().0[pivot],
-                    None => pivot,
-                };
-                Err(NotPositiveDefinite {
-                    pivot,
-                    dim,
-                    dof,
-                    disc: h.disc_of[dof / 2] as usize,
-                })
-            }
-        }
-    }
-
-    /// Solves H dx = rhs for a per-disc field `rhs` (length N; entries of inactive and pinned
-    /// discs are ignored) and returns dx per disc (0 on inactive and pinned discs). With
-    /// rhs = F (forces, k d) this is the Newton step dx (in d) to the minimum of the local
-    /// quadratic model; with rhs = Xi dgamma it is the non-affine linear response.
-    /// Cost: two sparse triangular solves, O(nnz(L)). Panics if not factorized.
-    pub fn solve(&self, rhs: &[Vec2]) -> Vec<Vec2> {
-        assert_eq!(rhs.len(), self.n, "one vector per disc");
-        let mut x = Vec::with_capacity(self.dim());
-        for &d in &self.disc_of {
-            let p = rhs[d as usize];
-            x.push(p.x);
-            x.push(p.y);
-        }
-        self.solve_dofs(&mut x);
-        let mut v = vec![Vec2::ZERO; self.n];
-        for (b, &d) in self.disc_of.iter().enumerate() {
-            v[d as usize] = Vec2::new(x[2 * b], x[2 * b + 1]);
-        }
-        v
-    }
-
-    /// Overwrites the DOF vector `x` with H^-1 x.
-    fn solve_dofs(&self, x: &mut [f64]) {
-        assert!(
-            self.factorized,
-            "NewtonSolver::solve before a successful factorize"
-        );
-        let dim = self.dim();
-        assert_eq!(x.len(), dim);
-        if dim == 0 {
-            return;
-        }
-        let symbolic = self.symbolic.as_ref().expect("factorized");
-        let llt = LltRef::<'_, usize, f64>::new(symbolic, &self.l_values);
-        let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(x, dim, 1),
-            Par::Seq,
-            MemStack::new(&mut mem),
-        );
-    }
-}
-
-/// Relative tolerance of the inverse iteration of [`lowest_eigenvalue`] and
-/// [`lowest_nontrivial_eigenvalue`].
-const EIG_TOL: f64 = 1e-7;
-/// Iteration cap of the inverse iteration.
-const EIG_MAX_ITER: usize = 20_000;
-/// Consecutive iterations that must meet the stopping rule.
-const EIG_CONFIRM: usize = 3;
-/// Fewest iterations of the inverse iteration.
-const EIG_MIN_ITER: usize = 6;
-
-/// Deterministic start vector: a fixed pseudo-random sequence (splitmix64), mean-free.
-fn start_vector(dim: usize) -> Vec<f64> {
-    let mut z: u64 = 0x9E37_79B9_7F4A_7C15;
-    let mut v: Vec<f64> = (0..dim)
-        .map(|_| {
-            z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut x = z;
-            x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            x ^= x >> 31;
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        })
-        .collect();
-    let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
-    v.iter_mut().for_each(|a| *a /= norm);
-    v
-}
-
-/// Inverse iteration x <- A^+ x / |.| for a PSD operator `apply_inv` on (a subspace of) R^dim,
-/// with the Rayleigh quotient of A at y = A^+ x, theta = (x . y) / (y . y) (no product with A
-/// needed, since A y = x on the subspace). theta decreases monotonically to the lowest
-/// eigenvalue, its change delta_k shrinking by rho = (lambda_1 / lambda_2)^2 per iteration
-/// once the higher modes have died out. Stops when the geometrically extrapolated remaining
-/// change delta_k rho / (1 - rho) (rho estimated as delta_k / delta_(k-1)) is below
-/// `EIG_TOL` theta, or delta_k is at rounding level, on `EIG_CONFIRM` consecutive iterations
-/// and not before `EIG_MIN_ITER`: early ratios mix the fast decay of the high modes with the
-/// slow one of lambda_2 and can look converged when they are not.
-fn inverse_iteration(
-    mut x: Vec<f64>,
-    mut apply_inv: impl FnMut(&[f64]) -> Vec<f64>,
-) -> (f64, usize) {
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
-    let mut theta = f64::INFINITY;
-    let mut delta_old = f64::NAN;
-    let mut hits = 0;
-    for it in 1..=EIG_MAX_ITER {
-        let y = apply_inv(&x);
-        let yy = dot(&y, &y);
-        let t = dot(&x, &y) / yy;
-        let norm = yy.sqrt();
-        x = y.into_iter().map(|a| a / norm).collect();
-        let delta = theta - t;
-        theta = t;
-        let rho = delta / delta_old;
-        delta_old = delta;
-        let done = delta <= 4.0 * f64::EPSILON * theta
-            || (rho > 0.0 && rho < 1.0 && delta * rho / (1.0 - rho) <= EIG_TOL * theta);
-        hits = if done { hits + 1 } else { 0 };
-        if hits >= EIG_CONFIRM && it >= EIG_MIN_ITER {
-            return (theta, it);
-        }
-    }
-    (theta, EIG_MAX_ITER)
-}
-
-/// The lowest eigenvalue, in k, of the pinned, rattler-free Hessian held factorized by
-/// `solver` (after [`NewtonSolver::factorize`] or [`shear_modulus`]), by inverse iteration
-/// with shift 0 from a fixed pseudo-random start vector. NaN if H has no DOF.
-///
-/// Returns a Rayleigh quotient, so an upper bound of the true value, converged to ~1e-7
-/// relative (see the stopping rule of the private `inverse_iteration`; checked against a
-/// dense eigensolver to ~1e-7).
-///
-/// Beware: pinning a disc makes the two translations of the other discs *almost* free, held
-/// only through the pinned disc's contacts, like a point force in a 2D elastic sheet. That
-/// leaves a spurious soft mode that falls with N, its prefactor set by the pinned disc's
-/// neighbourhood: at minima of phi = 0.9 this pinned value is 3.8e-4, 4.3e-4 and 9.7e-6 at
-/// N = 256, 900 and 10^4, against 1.4e-2, 2.4e-3 and 7.2e-4 for the lowest physical mode. It is positive exactly when the network is a strict minimum, but it is no
-/// measure of how close to an instability the network is; use
-/// [`lowest_nontrivial_eigenvalue`] for that. (By Cauchy interlacing it lies between 0 and
-/// the lowest non-trivial eigenvalue of the unpinned Hessian.)
-///
-/// Cost: one solve (two triangular solves, O(nnz(L))) per iteration, at least 6; the count
-/// grows like 1 / ln(lambda_2 / lambda_1) (6 to 15 on the minima tested), capped at 20000.
-/// At N = 10^4, ~20 ms. Panics if `solver` is not factorized.
-pub fn lowest_eigenvalue(solver: &NewtonSolver) -> f64 {
-    lowest_eigenvalue_iter(solver).0
-}
-
-/// [`lowest_eigenvalue`] and its iteration count.
-fn lowest_eigenvalue_iter(solver: &NewtonSolver) -> (f64, usize) {
-    assert!(
-        solver.factorized,
-        "lowest_eigenvalue needs a factorized solver"
-    );
-    let dim = solver.dim();
-    if dim == 0 {
-        return (f64::NAN, 0);
-    }
-    inverse_iteration(start_vector(dim), |x| {
-        let mut y = x.to_vec();
-        solver.solve_dofs(&mut y);
-        y
-    })
-}
-
-/// The lowest eigenvalue, in k, of the *unpinned* rattler-free Hessian on the subspace
-/// orthogonal to the two rigid translations: its lowest non-trivial eigenvalue, the stiffness
-/// of the softest vibrational mode, independent of the pinned disc. From the pinned
-/// factorization held by `solver`. NaN if H has no DOF.
-///
-/// For x orthogonal to the translations, H^+ x is the pinned solve (with the pinned disc's
-/// displacement 0) projected orthogonally to the translations, so inverse iteration runs on
-/// that operator over all 2 x active DOFs. Same accuracy and stopping rule as
-/// [`lowest_eigenvalue`]; the gap to the next mode is usually smaller, so it takes more
-/// iterations (10 to 94 on the minima tested; ~0.2 s at N = 10^4). Panics if `solver` is not
-/// factorized.
-pub fn lowest_nontrivial_eigenvalue(solver: &NewtonSolver) -> f64 {
-    lowest_nontrivial_eigenvalue_iter(solver).0
-}
-
-/// [`lowest_nontrivial_eigenvalue`] and its iteration count.
-fn lowest_nontrivial_eigenvalue_iter(solver: &NewtonSolver) -> (f64, usize) {
-    assert!(
-        solver.factorized,
-        "lowest_nontrivial_eigenvalue needs a factorized solver"
-    );
-    let nb = solver.disc_of.len();
-    if nb == 0 {
-        return (f64::NAN, 0);
-    }
-    // full vector: block 0 = pinned disc, then the DOF blocks
-    let project = |v: &mut [f64]| {
-        let m = (nb + 1) as f64;
-        let (mut sx, mut sy) = (0.0, 0.0);
-        for b in 0..=nb {
-            sx += v[2 * b];
-            sy += v[2 * b + 1];
-        }
-        for b in 0..=nb {
-            v[2 * b] -= sx / m;
-            v[2 * b + 1] -= sy / m;
-        }
-    };
-    let mut x = start_vector(2 * (nb + 1));
-    project(&mut x);
-    let norm = x.iter().map(|a| a * a).sum::<f64>().sqrt();
-    x.iter_mut().for_each(|a| *a /= norm);
-    inverse_iteration(x, |x| {
-        let mut y = vec![0.0; x.len()];
-        let mut r = x[2..].to_vec();
-        solver.solve_dofs(&mut r);
-        y[2..].copy_from_slice(&r);
-        project(&mut y);
-        y
-    })
-}
-
 #[cfg(test)]
 mod tests {
+    use super::assemble::for_each_contact;
+    use super::eigen::{lowest_eigenvalue_iter, lowest_nontrivial_eigenvalue_iter};
     use super::*;
+    use crate::cell::Cell;
     use crate::contacts::rattlers;
     use crate::force::{evaluate, Evaluation};
     use crate::minimize::{MinimizeParams, Minimizer};
     use crate::neighbor::NeighborParams;
+    use crate::pair::PairView;
     use crate::potential::Harmonic;
+    use crate::potential::PairPotential;
     use crate::protocol::prepare::random_state;
     use crate::state::{Species, State};
     use crate::system::System;
     use crate::vec2::field_norm;
+    use faer::Side;
 
     fn system(n: usize, phi: f64, seed: u64, tilt: f64) -> System<Harmonic> {
         let mut st = random_state(n, phi, seed).unwrap();
@@ -1222,7 +523,7 @@ mod tests {
         let (sys, ftol) = minimized(256, 0.9, 11);
         let active = active_of(&sys);
         let s = &sys.state;
-        let mut solver = NewtonSolver::new();
+        let mut solver = FactorCache::new();
         let g = shear_modulus(
             &s.pos,
             &s.radius,
@@ -1291,7 +592,7 @@ mod tests {
         a.state.shear_affine(1e-5);
         a.compute();
         let f0 = a.eval.force_norm();
-        let mut solver = NewtonSolver::new();
+        let mut solver = FactorCache::new();
         let mut history = vec![f0];
         for _ in 0..2 {
             let s = &a.state;
@@ -1363,7 +664,7 @@ mod tests {
             let (sys, _) = minimized(n, 0.9, seed);
             let active = active_of(&sys);
             let h = hessian_of(&sys, &active);
-            let mut solver = NewtonSolver::new();
+            let mut solver = FactorCache::new();
             solver.factorize(&h).unwrap();
             let (lam, it) = lowest_eigenvalue_iter(&solver);
             let (lam_nt, it_nt) = lowest_nontrivial_eigenvalue_iter(&solver);
@@ -1430,7 +731,7 @@ mod tests {
             Factorization::Simplicial,
             Factorization::Supernodal,
         ] {
-            let mut solver = NewtonSolver::with_factorization(kind);
+            let mut solver = FactorCache::with_factorization(kind);
             let err = solver.factorize(&h).unwrap_err();
             eprintln!("{kind:?}: {err}");
             assert_eq!(err.dim, 4);
@@ -1446,7 +747,7 @@ mod tests {
         let sys = System::new(st, Harmonic::default(), NeighborParams::default());
         let h = hessian_of(&sys, &[true; 2]);
         assert_eq!(h.dim(), 2);
-        assert!(NewtonSolver::new().factorize(&h).is_err());
+        assert!(FactorCache::new().factorize(&h).is_err());
     }
 
     /// A harmonic force with the stiffness sign flipped: every contact is a saddle.
@@ -1478,7 +779,7 @@ mod tests {
             &Softening,
             &active,
         );
-        let mut solver = NewtonSolver::new();
+        let mut solver = FactorCache::new();
         let err = solver.factorize(&h).unwrap_err();
         assert!(active[err.disc] && Some(err.disc) != h.pinned, "{err:?}");
         // the true potential at the same minimum factorizes, reusing the same analysis
@@ -1493,7 +794,7 @@ mod tests {
         let (sys, _) = minimized(128, 0.9, 8);
         let active = active_of(&sys);
         let h = hessian_of(&sys, &active);
-        let mut s1 = NewtonSolver::new();
+        let mut s1 = FactorCache::new();
         s1.factorize(&h).unwrap();
         let mut rhs = sys.eval.forces.clone();
         for (k, r) in rhs.iter_mut().enumerate() {
@@ -1519,7 +820,7 @@ mod tests {
         assert_ne!(h2.values, h.values);
         s1.factorize(&h2).unwrap();
         assert_eq!((s1.analyses(), s1.factorizations()), (1, 2));
-        let mut s2 = NewtonSolver::new();
+        let mut s2 = FactorCache::new();
         s2.factorize(&h2).unwrap();
         let (a, b) = (s1.solve(&rhs), s2.solve(&rhs));
         assert!(a
@@ -1573,7 +874,7 @@ mod tests {
                 Factorization::Simplicial,
                 Factorization::Supernodal,
             ] {
-                let mut solver = NewtonSolver::with_factorization(kind);
+                let mut solver = FactorCache::with_factorization(kind);
                 let t = Instant::now();
                 solver.factorize(&h).unwrap();
                 let t_first = t.elapsed();
