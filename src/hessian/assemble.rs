@@ -63,7 +63,7 @@ pub fn assemble<P: PairPotential>(
 
 /// The same matrix as [`assemble`], with explicit zero blocks for every neighbor-list pair
 /// of active discs that is not in contact: its sparsity pattern, and so faer's symbolic
-/// analysis in [`FactorCache`], survives contacts opening and closing until the neighbor
+/// analysis in [`super::FactorCache`], survives contacts opening and closing until the neighbor
 /// list is rebuilt. Costs ~30% more fill.
 pub fn assemble_on_neighbors<P: PairPotential>(
     pos: &[Vec2],

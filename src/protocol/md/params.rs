@@ -63,7 +63,7 @@ impl Default for MdParams {
 /// of stiffness `stiffness` = k_c = V'' (on the reduced mass m/2), in sqrt(m/k): half a
 /// period of the linearized contact. For the harmonic potential k_c = 2k, so
 /// t_c = (pi/2) sqrt(m/k); for a nonlinear one k_c is
-/// [`PairPotential::contact_stiffness`], the stiffness at the reference overlap.
+/// [`crate::potential::PairPotential::contact_stiffness`], the stiffness at the reference overlap.
 pub fn contact_time(mass: f64, stiffness: f64) -> f64 {
     std::f64::consts::PI * (mass / (2.0 * stiffness)).sqrt()
 }
