@@ -11,14 +11,29 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, fsync, then
-/// rename, so that a reader (or a killed run) never sees half a file.
+/// rename, so that a reader (or a killed run) never sees half a file. A failed write removes
+/// its temporary file, and the error names `path`, never the temporary one; a `path` that is
+/// a directory is the caller's mistake (an input error), refused before anything is written.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::invalid(
+            "output file",
+            path.display(),
+            "is a directory: give a file name",
+        ));
+    }
     let tmp = temp_path(path);
-    let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    f.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
-    f.sync_all().map_err(|e| Error::io(&tmp, e))?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    let written = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+    })();
+    written.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
 }
 
 /// Reads a text file; a file that is not UTF-8 text (a binary file given by mistake) is a

@@ -45,22 +45,39 @@ pub fn run(
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
     let state = start_state(spec)?;
-    super::create_run_dir(dir, force)?;
-    start_in(spec, state, dir, observer)
+    let replaced = super::replace_run_dir(dir, force)?;
+    let lock = super::RunLock::take(dir)?;
+    start_in(spec, state, dir, &lock, replaced, observer)
 }
 
 /// Starts the AQS run of `spec` in the existing directory `dir` without removing anything
 /// else in it (a sweep's job directory, which also holds its state point): the run's own
-/// files are (re)created. Use [`run`] for a fresh directory.
-pub fn run_in_place(spec: &AqsSpec, dir: &Path, observer: &mut dyn Observer) -> Result<Summary> {
+/// files are (re)created. The caller holds the directory's `lock`. Use [`run`] for a fresh
+/// directory.
+pub fn run_in_place(
+    spec: &AqsSpec,
+    dir: &Path,
+    lock: &super::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
     let state = start_state(spec)?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    start_in(spec, state, dir, observer)
+    start_in(spec, state, dir, lock, super::Replaced::none(), observer)
 }
 
-/// Continues the run in `dir` from its checkpoint, bit-identically.
+/// Continues the run in `dir` from its checkpoint, bit-identically, under its lock.
 pub fn resume(dir: &Path, observer: &mut dyn Observer) -> Result<Summary> {
-    driver::resume::<AqsRun<Harmonic>>(dir, observer)
+    let lock = super::RunLock::take(dir)?;
+    resume_locked(dir, &lock, observer)
+}
+
+/// [`resume`] by a caller that holds the directory's `lock` (a sweep job).
+pub fn resume_locked(
+    dir: &Path,
+    lock: &super::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    driver::resume::<AqsRun<Harmonic>>(dir, lock, observer)
 }
 
 /// The validated spec's starting configuration (not yet minimized).
@@ -88,6 +105,8 @@ fn start_in(
     spec: &AqsSpec,
     state: State,
     dir: &Path,
+    lock: &super::RunLock,
+    replaced: super::Replaced,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
     let sys = System::new(state, Harmonic::default(), spec.neighbor);
@@ -104,7 +123,7 @@ fn start_in(
         aqs,
         chi4,
     };
-    driver::start(run, spec, dir, observer)
+    driver::start(run, spec, dir, lock, replaced, observer)
 }
 
 /// The tables, in [`Protocol::tables`] order.
@@ -145,6 +164,13 @@ impl<P: PairPotential + Default> Protocol for AqsRun<P> {
         let spec = AqsSpec::read(&dir.join(layout::SPEC))?;
         spec.validate()?;
         Ok(spec)
+    }
+
+    fn frozen(spec: &AqsSpec) -> String {
+        let mut s = spec.clone();
+        s.aqs.steps = 0;
+        s.jamflow_version.clear();
+        s.to_toml()
     }
 
     fn tables(spec: &AqsSpec) -> Vec<TableFile> {

@@ -4,10 +4,17 @@
 //! appends to, writes its rows into them, and gives what a checkpoint must hold. The driver
 //! owns the files: it opens the tables, records their lengths in each checkpoint, and on
 //! resume cuts what was written after the last one, so a killed run resumes to the same bits.
+//!
+//! A resume trusts nothing it reads: the checkpoint's bytes are checksummed
+//! ([`crate::io::checkpoint`]), its schema and the tables' headers must be this jamflow's,
+//! the spec must be the one the run started with (only `steps` may change), and each table's
+//! checkpointed prefix must match the CRC-32 the checkpoint recorded. Every refusal happens
+//! before any file is touched. The caller holds the run directory's [`RunLock`].
 
 use super::progress::Observer;
+use super::{Replaced, RunLock};
 use crate::error::{Error, Result};
-use crate::io::append::AppendFile;
+use crate::io::append::{self, AppendFile, Mark};
 use crate::io::checkpoint;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::path::Path;
@@ -41,34 +48,57 @@ impl Tables {
         Ok(Tables { files })
     }
 
-    fn reopen(dir: &Path, list: &[TableFile], lengths: &[u64]) -> Result<Tables> {
-        if lengths.len() != list.len() {
+    fn reopen(dir: &Path, list: &[TableFile], marks: &[Mark]) -> Result<Tables> {
+        if marks.len() != list.len() {
             return Err(Error::Checkpoint {
                 path: dir.join(super::layout::CHECKPOINT),
                 msg: format!(
                     "records {} tables, the spec has {}: was the spec edited?",
-                    lengths.len(),
+                    marks.len(),
                     list.len()
                 ),
             });
         }
+        // every table is checked before any is cut
+        for (t, &m) in list.iter().zip(marks) {
+            append::verify(&dir.join(t.path), m)?;
+        }
         let files = list
             .iter()
-            .zip(lengths)
-            .map(|(t, &len)| AppendFile::reopen(&dir.join(t.path), len))
+            .zip(marks)
+            .map(|(t, &m)| AppendFile::reopen(&dir.join(t.path), m))
             .collect::<Result<_>>()?;
         Ok(Tables { files })
     }
 
-    fn sync(&mut self) -> Result<Vec<u64>> {
+    fn sync(&mut self) -> Result<Vec<Mark>> {
         self.files.iter_mut().map(AppendFile::sync).collect()
     }
 }
 
-/// What `checkpoint.bin` holds: the tables' lengths, and the protocol's state.
+/// The schema of what `checkpoint.bin` holds ([`Checkpoint`] and the protocols' saved
+/// states). Bump it when either changes; a checkpoint of another schema is refused with the
+/// jamflow version that wrote it.
+pub const SCHEMA: u32 = 2;
+
+/// The leading fields of every [`Checkpoint`], read first to check the schema.
+#[derive(Deserialize)]
+struct Head {
+    schema: u32,
+    jamflow_version: String,
+}
+
+/// What `checkpoint.bin` holds: versions, the frozen spec's hash, each table's header and
+/// mark (length and prefix CRC-32), and the protocol's state.
 #[derive(Serialize, Deserialize)]
 struct Checkpoint<S> {
-    lengths: Vec<u64>,
+    schema: u32,
+    jamflow_version: String,
+    /// CRC-32 of [`Protocol::frozen`] of the spec the run started with.
+    spec_hash: u32,
+    /// The tables' header lines (their column schema), in [`Protocol::tables`] order.
+    headers: Vec<Option<String>>,
+    marks: Vec<Mark>,
     state: S,
 }
 
@@ -83,6 +113,9 @@ pub trait Protocol: Sized {
 
     /// Reads the spec of the run in `dir`.
     fn read_spec(dir: &Path) -> Result<Self::Spec>;
+    /// The spec as text with the keys a resume may change (`steps`, the version) blanked:
+    /// what a resume must find unchanged.
+    fn frozen(spec: &Self::Spec) -> String;
     /// The tables the run appends to, in a fixed order.
     fn tables(spec: &Self::Spec) -> Vec<TableFile>;
     /// Restores the run from a checkpoint.
@@ -114,24 +147,50 @@ pub trait Protocol: Sized {
     fn summary(&self, steps_now: u64, seconds: f64) -> Self::Summary;
 }
 
-/// Starts `run` in the existing directory `dir`: writes its start, the first checkpoint, and
-/// drives it to its end.
+/// Starts `run` in the existing directory `dir`, whose lock the caller holds: writes its
+/// start and the first checkpoint, then removes the run it `replaced`, and drives it to its
+/// end.
 pub fn start<P: Protocol>(
     mut run: P,
     spec: &P::Spec,
     dir: &Path,
+    _lock: &RunLock,
+    mut replaced: Replaced,
     observer: &mut dyn Observer,
 ) -> Result<P::Summary> {
     std::fs::create_dir_all(dir.join(super::layout::SNAPSHOTS)).map_err(|e| Error::io(dir, e))?;
-    let mut tables = Tables::create(dir, &P::tables(spec))?;
+    let list = P::tables(spec);
+    let mut tables = Tables::create(dir, &list)?;
+    let ids = Ids::of::<P>(spec, &list);
     run.begin(dir, &mut tables)?;
-    save_checkpoint(&mut run, dir, &mut tables)?;
-    drive(run, dir, tables, observer)
+    save_checkpoint(&mut run, dir, &mut tables, &ids)?;
+    replaced.commit()?;
+    drive(run, dir, tables, &ids, observer)
 }
 
-/// Continues the run in `dir` from its checkpoint. The rows written after the checkpoint are
-/// cut first, so the result is bit-identical to an uninterrupted run.
-pub fn resume<P: Protocol>(dir: &Path, observer: &mut dyn Observer) -> Result<P::Summary> {
+/// What every checkpoint of a run repeats: the frozen spec's hash and the tables' headers.
+struct Ids {
+    spec_hash: u32,
+    headers: Vec<Option<String>>,
+}
+
+impl Ids {
+    fn of<P: Protocol>(spec: &P::Spec, list: &[TableFile]) -> Ids {
+        Ids {
+            spec_hash: crc32fast::hash(P::frozen(spec).as_bytes()),
+            headers: list.iter().map(|t| t.header.clone()).collect(),
+        }
+    }
+}
+
+/// Continues the run in `dir` (whose lock the caller holds) from its checkpoint, once the
+/// checkpoint, the spec and the tables are verified. The rows written after the checkpoint
+/// are cut first, so the result is bit-identical to an uninterrupted run.
+pub fn resume<P: Protocol>(
+    dir: &Path,
+    _lock: &RunLock,
+    observer: &mut dyn Observer,
+) -> Result<P::Summary> {
     let spec = P::read_spec(dir)?;
     let path = dir.join(super::layout::CHECKPOINT);
     if !path.exists() {
@@ -140,17 +199,66 @@ pub fn resume<P: Protocol>(dir: &Path, observer: &mut dyn Observer) -> Result<P:
             msg: "missing: the run was stopped before its first checkpoint; start it again with --force".into(),
         });
     }
-    let ck: Checkpoint<P::Saved> = checkpoint::load(&path)?;
+    let bad = |msg: String| Error::Checkpoint {
+        path: path.clone(),
+        msg,
+    };
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    let body = checkpoint::verify(&path, &bytes)?;
+    match checkpoint::peek::<Head>(body) {
+        Some(h) if h.schema == SCHEMA => {}
+        Some(h) => {
+            return Err(bad(format!(
+                "written by jamflow {} (checkpoint schema {}); this jamflow {} resumes schema {SCHEMA} only: finish the run with the jamflow that started it",
+                h.jamflow_version,
+                h.schema,
+                env!("CARGO_PKG_VERSION")
+            )))
+        }
+        None => return Err(bad("corrupt: no schema header".into())),
+    }
+    let ck: Checkpoint<P::Saved> = checkpoint::decode(&path, body)?;
+    let list = P::tables(&spec);
+    let ids = Ids::of::<P>(&spec, &list);
+    if ids.spec_hash != ck.spec_hash {
+        return Err(Error::Spec {
+            path: dir.join(super::layout::SPEC),
+            msg: "changed since the run started (the checkpoint holds the hash of the spec it started with): only `steps` may change before a resume; undo the edit, or start a new run".into(),
+        });
+    }
+    if ids.headers != ck.headers {
+        let differs = list
+            .iter()
+            .zip(&ck.headers)
+            .find(|(t, h)| &t.header != *h)
+            .map_or("a table", |(t, _)| t.path);
+        return Err(bad(format!(
+            "{differs} was written by jamflow {} with other columns than this jamflow {} writes; finish the run with the jamflow that started it",
+            ck.jamflow_version,
+            env!("CARGO_PKG_VERSION")
+        )));
+    }
+    let tables = Tables::reopen(dir, &list, &ck.marks)?;
     super::remove_stale_temps(dir)?;
-    let tables = Tables::reopen(dir, &P::tables(&spec), &ck.lengths)?;
     let run = P::restore(spec, ck.state)?;
-    drive(run, dir, tables, observer)
+    if run.total() < run.done() {
+        return Err(Error::invalid(
+            "steps",
+            run.total(),
+            &format!(
+                "the run has done {} steps already; `steps` may only be extended",
+                run.done()
+            ),
+        ));
+    }
+    drive(run, dir, tables, &ids, observer)
 }
 
 fn drive<P: Protocol>(
     mut run: P,
     dir: &Path,
     mut tables: Tables,
+    ids: &Ids,
     observer: &mut dyn Observer,
 ) -> Result<P::Summary> {
     let t0 = std::time::Instant::now();
@@ -160,7 +268,7 @@ fn drive<P: Protocol>(
     while run.done() < total {
         let due = run.advance(dir, &mut tables, observer)?;
         if due || run.done() == total {
-            save_checkpoint(&mut run, dir, &mut tables)?;
+            save_checkpoint(&mut run, dir, &mut tables, ids)?;
         }
         observer.step(run.done(), &|| run.status());
     }
@@ -169,9 +277,18 @@ fn drive<P: Protocol>(
     Ok(run.summary(run.done() - step0, t0.elapsed().as_secs_f64()))
 }
 
-fn save_checkpoint<P: Protocol>(run: &mut P, dir: &Path, tables: &mut Tables) -> Result<()> {
+fn save_checkpoint<P: Protocol>(
+    run: &mut P,
+    dir: &Path,
+    tables: &mut Tables,
+    ids: &Ids,
+) -> Result<()> {
     let ck = Checkpoint {
-        lengths: tables.sync()?,
+        schema: SCHEMA,
+        jamflow_version: env!("CARGO_PKG_VERSION").to_string(),
+        spec_hash: ids.spec_hash,
+        headers: ids.headers.clone(),
+        marks: tables.sync()?,
         state: run.save(),
     };
     checkpoint::save(&dir.join(super::layout::CHECKPOINT), &ck)?;

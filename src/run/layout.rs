@@ -112,6 +112,13 @@ pub fn snapshot_name(step: u64) -> String {
     format!("pos_{step:08}.npy")
 }
 
+/// True if `name` (a file name inside [`SNAPSHOTS`]) is one jamflow writes there.
+pub fn is_snapshot_file(name: &str) -> bool {
+    name == "index.csv"
+        || (name.starts_with("pos_") && name.ends_with(".npy"))
+        || name.ends_with(".tmp")
+}
+
 /// True if `name` (a file name at the top of a run directory) is one jamflow writes there.
 pub fn is_jamflow_file(name: &str) -> bool {
     RUN_FILES.contains(&name)

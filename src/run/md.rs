@@ -161,29 +161,48 @@ pub fn run(
     }
     // the start (a quench, or reading `config`) may fail on bad input: before writing
     let md = start(spec)?;
-    super::create_run_dir(dir, force)?;
-    run_from(spec, dir, md, observer)
+    let replaced = super::replace_run_dir(dir, force)?;
+    let lock = super::RunLock::take(dir)?;
+    run_from(spec, dir, md, &lock, replaced, observer)
 }
 
 /// Starts the MD run of `spec` in the existing directory `dir`, keeping the files it holds
 /// besides the run's own (a sweep job's state point, lock and log): the run's tables are
 /// created anew, so a leftover of a run killed before its first checkpoint is overwritten.
-pub fn run_in_place(spec: &MdSpec, dir: &Path, observer: &mut dyn Observer) -> Result<MdSummary> {
+/// The caller holds the directory's `lock`.
+pub fn run_in_place(
+    spec: &MdSpec,
+    dir: &Path,
+    lock: &super::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<MdSummary> {
     spec.validate()?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let md = start(spec)?;
-    run_from(spec, dir, md, observer)
+    run_from(spec, dir, md, lock, super::Replaced::none(), observer)
 }
 
-/// Continues the MD run in `dir` from its checkpoint, bit-identically.
+/// Continues the MD run in `dir` from its checkpoint, bit-identically, under its lock.
 pub fn resume(dir: &Path, observer: &mut dyn Observer) -> Result<MdSummary> {
-    driver::resume::<MdRun<Harmonic>>(dir, observer)
+    let lock = super::RunLock::take(dir)?;
+    resume_locked(dir, &lock, observer)
+}
+
+/// [`resume`] by a caller that holds the directory's `lock` (a sweep job).
+pub fn resume_locked(
+    dir: &Path,
+    lock: &super::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<MdSummary> {
+    driver::resume::<MdRun<Harmonic>>(dir, lock, observer)
 }
 
 fn run_from<P: PairPotential + Default>(
     spec: &MdSpec,
     dir: &Path,
     md: Md<P>,
+    lock: &super::RunLock,
+    replaced: super::Replaced,
     observer: &mut dyn Observer,
 ) -> Result<MdSummary> {
     let mut spec = spec.clone();
@@ -194,7 +213,7 @@ fn run_from<P: PairPotential + Default>(
         acc: Accumulator::default(),
         last: None,
     };
-    driver::start(run, &spec, dir, observer)
+    driver::start(run, &spec, dir, lock, replaced, observer)
 }
 
 const TABLE_OBSERVABLES: usize = 0;
@@ -220,6 +239,13 @@ impl<P: PairPotential + Default> Protocol for MdRun<P> {
         let spec = MdSpec::read(&dir.join(layout::SPEC))?;
         spec.validate()?;
         Ok(spec)
+    }
+
+    fn frozen(spec: &MdSpec) -> String {
+        let mut s = spec.clone();
+        s.md.steps = 0;
+        s.jamflow_version.clear();
+        s.to_toml()
     }
 
     fn tables(_spec: &MdSpec) -> Vec<TableFile> {

@@ -23,7 +23,8 @@ pub mod spec;
 pub mod table;
 
 use crate::error::{Error, Result};
-use std::path::Path;
+use std::fs::{File, OpenOptions, TryLockError};
+use std::path::{Path, PathBuf};
 
 /// Removes temporary files that a killed atomic write left in the run directory `dir` and its
 /// snapshots.
@@ -32,8 +33,51 @@ pub fn remove_stale_temps(dir: &Path) -> Result<()> {
     crate::io::remove_stale_temps(&dir.join(layout::SNAPSHOTS))
 }
 
-/// Creates a fresh run directory. An existing one is an error unless `force`, which removes it.
+/// A run directory that `--force` moved aside: restored if the new run fails before its
+/// first checkpoint, removed once that checkpoint is written ([`Replaced::commit`]), so a
+/// failure never leaves the user with neither run.
+#[derive(Debug, Default)]
+pub struct Replaced {
+    /// (the old run, moved aside; the path it came from)
+    moved: Option<(PathBuf, PathBuf)>,
+}
+
+impl Replaced {
+    /// Nothing was replaced.
+    pub fn none() -> Replaced {
+        Replaced::default()
+    }
+
+    /// The new run has started: removes the old one.
+    pub fn commit(&mut self) -> Result<()> {
+        if let Some((aside, _)) = self.moved.take() {
+            std::fs::remove_dir_all(&aside).map_err(|e| Error::io(&aside, e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Replaced {
+    fn drop(&mut self) {
+        // not committed: the new run failed before its first checkpoint; put the old one back
+        if let Some((aside, path)) = self.moved.take() {
+            let _ = std::fs::remove_dir_all(&path);
+            let _ = std::fs::rename(&aside, &path);
+        }
+    }
+}
+
+/// Creates a fresh run directory. An existing one is an error unless `force` and it is a
+/// jamflow run directory ([`check_replaceable`]), which is then removed once the new one
+/// exists.
 pub fn create_run_dir(path: &Path, force: bool) -> Result<()> {
+    replace_run_dir(path, force)?.commit()
+}
+
+/// Creates a fresh run directory, as [`create_run_dir`], but keeps a replaced run aside
+/// until [`Replaced::commit`] (after the new run's first checkpoint).
+pub fn replace_run_dir(path: &Path, force: bool) -> Result<Replaced> {
+    let mut replaced = Replaced::none();
     if path.exists() {
         if !path.is_dir() {
             return Err(Error::invalid(
@@ -45,7 +89,213 @@ pub fn create_run_dir(path: &Path, force: bool) -> Result<()> {
         if !force {
             return Err(Error::RunDirExists(path.to_path_buf()));
         }
-        std::fs::remove_dir_all(path).map_err(|e| Error::io(path, e))?;
+        check_replaceable(path)?;
+        let Some(_lock) = RunLock::try_take(path)? else {
+            return Err(held(path));
+        };
+        let name = path.file_name().unwrap_or_default().to_string_lossy();
+        let aside = path.with_file_name(format!(".{name}.replaced.{}", std::process::id()));
+        std::fs::rename(path, &aside).map_err(|e| Error::io(path, e))?;
+        replaced.moved = Some((aside, path.to_path_buf()));
     }
-    std::fs::create_dir_all(path).map_err(|e| Error::io(path, e))
+    std::fs::create_dir_all(path).map_err(|e| Error::io(path, e))?;
+    Ok(replaced)
+}
+
+/// Refuses (exit 2) to let `--force` replace `path` unless it is a jamflow run directory: a
+/// `run.toml` with a `jamflow_version`, and nothing but the files jamflow writes there
+/// ([`layout::is_jamflow_file`]); never `.`, `..`, `/`, the home directory or one of the
+/// current directory's ancestors.
+pub fn check_replaceable(path: &Path) -> Result<()> {
+    let refuse = |why: &str| {
+        Error::invalid(
+            "out",
+            path.display(),
+            &format!(
+                "--force replaces only a jamflow run directory, and {why}; nothing was removed"
+            ),
+        )
+    };
+    let canon = path.canonicalize().map_err(|e| Error::io(path, e))?;
+    let cwd = std::env::current_dir()
+        .ok()
+        .and_then(|c| c.canonicalize().ok());
+    let home = std::env::var_os("HOME").and_then(|h| Path::new(&h).canonicalize().ok());
+    if canon.parent().is_none()
+        || cwd.is_some_and(|c| c.starts_with(&canon))
+        || home.is_some_and(|h| h == canon)
+        || path.file_name().is_none()
+    {
+        return Err(refuse(
+            "this is the root, the home directory, or the current directory or one above it",
+        ));
+    }
+    let spec = std::fs::read_to_string(path.join(layout::SPEC)).unwrap_or_default();
+    if !spec.lines().any(|l| l.starts_with("jamflow_version")) {
+        return Err(refuse(&format!(
+            "it has no {} with a jamflow_version",
+            layout::SPEC
+        )));
+    }
+    let stray = |dir: &Path, ok: &dyn Fn(&str, bool) -> bool| -> Result<Option<String>> {
+        for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+            let e = e.map_err(|e| Error::io(dir, e))?;
+            let name = e.file_name().to_string_lossy().into_owned();
+            let is_dir = e
+                .file_type()
+                .map_err(|err| Error::io(e.path(), err))?
+                .is_dir();
+            if !ok(&name, is_dir) {
+                return Ok(Some(e.path().display().to_string()));
+            }
+        }
+        Ok(None)
+    };
+    let top = |name: &str, is_dir: bool| {
+        layout::is_jamflow_file(name) && (is_dir == (name == layout::SNAPSHOTS))
+    };
+    if let Some(f) = stray(path, &top)? {
+        return Err(refuse(&format!(
+            "it holds {f}, which jamflow did not write"
+        )));
+    }
+    let snaps = path.join(layout::SNAPSHOTS);
+    if snaps.is_dir() {
+        let inner = |name: &str, is_dir: bool| !is_dir && layout::is_snapshot_file(name);
+        if let Some(f) = stray(&snaps, &inner)? {
+            return Err(refuse(&format!(
+                "it holds {f}, which jamflow did not write"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// An exclusive advisory lock (flock) on `DIR/job.lock`: one process per run directory. It
+/// is released when dropped or when the process dies, however it dies, so a killed run never
+/// leaves a stale lock behind.
+#[derive(Debug)]
+pub struct RunLock {
+    _file: File,
+}
+
+fn open_lock(dir: &Path) -> Result<File> {
+    let p = dir.join(layout::LOCK);
+    OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&p)
+        .map_err(|e| Error::io(&p, e))
+}
+
+impl RunLock {
+    /// Takes the lock of the run directory `dir`, or returns None when another process
+    /// holds it.
+    pub fn try_take(dir: &Path) -> Result<Option<RunLock>> {
+        if !dir.is_dir() {
+            return Err(Error::io(
+                dir,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "no such run directory"),
+            ));
+        }
+        let f = open_lock(dir)?;
+        match f.try_lock() {
+            Ok(()) => Ok(Some(RunLock { _file: f })),
+            Err(TryLockError::WouldBlock) => Ok(None),
+            Err(TryLockError::Error(e)) => Err(Error::io(dir.join(layout::LOCK), e)),
+        }
+    }
+
+    /// Takes the lock of `dir`; another process holding it is an input error (exit 2) that
+    /// names that process.
+    pub fn take(dir: &Path) -> Result<RunLock> {
+        RunLock::try_take(dir)?.ok_or_else(|| held(dir))
+    }
+}
+
+/// True when some process holds the lock of `dir`.
+pub fn is_locked(dir: &Path) -> bool {
+    if !dir.join(layout::LOCK).exists() {
+        return false;
+    }
+    match open_lock(dir) {
+        Ok(f) => matches!(f.try_lock(), Err(TryLockError::WouldBlock)),
+        Err(_) => false,
+    }
+}
+
+/// The error of a run directory whose lock another process holds.
+fn held(dir: &Path) -> Error {
+    let who = lock_holder(&dir.join(layout::LOCK))
+        .map(|pid| format!("process {pid}"))
+        .unwrap_or_else(|| "another process".into());
+    Error::invalid(
+        "DIR",
+        dir.display(),
+        &format!("{who} is running this run directory (it holds job.lock); wait for it or stop it"),
+    )
+}
+
+/// The pid holding the flock on `path`, from /proc/locks (Linux), matched by inode.
+fn lock_holder(path: &Path) -> Option<u32> {
+    use std::os::unix::fs::MetadataExt;
+    let ino = std::fs::metadata(path).ok()?.ino();
+    let locks = std::fs::read_to_string("/proc/locks").ok()?;
+    locks.lines().find_map(|l| {
+        // "1: FLOCK  ADVISORY  WRITE 12345 08:01:1234567 0 EOF"
+        let t: Vec<&str> = l.split_whitespace().collect();
+        let dev_ino = t.get(5)?;
+        let i: u64 = dev_ino.rsplit(':').next()?.parse().ok()?;
+        (t.get(1) == Some(&"FLOCK") && i == ino).then(|| t.get(4)?.parse().ok())?
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_uncommitted_replacement_restores_the_old_run() {
+        let d = tempfile::tempdir().unwrap();
+        let run = d.path().join("run");
+        std::fs::create_dir(&run).unwrap();
+        std::fs::write(run.join(layout::SPEC), "jamflow_version = \"0\"\n").unwrap();
+        std::fs::write(run.join(layout::OBSERVABLES), "old").unwrap();
+        let r = replace_run_dir(&run, true).unwrap();
+        assert!(
+            !run.join(layout::OBSERVABLES).exists(),
+            "the new directory is empty"
+        );
+        std::fs::write(run.join(layout::OBSERVABLES), "new, half-written").unwrap();
+        drop(r); // the new run failed before its first checkpoint
+        assert_eq!(
+            std::fs::read_to_string(run.join(layout::OBSERVABLES)).unwrap(),
+            "old"
+        );
+        let mut r = replace_run_dir(&run, true).unwrap();
+        r.commit().unwrap();
+        drop(r);
+        assert!(!run.join(layout::OBSERVABLES).exists());
+        assert_eq!(
+            std::fs::read_dir(d.path()).unwrap().count(),
+            1,
+            "nothing left aside"
+        );
+    }
+
+    #[test]
+    fn force_refuses_what_jamflow_did_not_write() {
+        let d = tempfile::tempdir().unwrap();
+        let run = d.path().join("run");
+        std::fs::create_dir_all(run.join(layout::SNAPSHOTS)).unwrap();
+        assert!(check_replaceable(&run).is_err(), "no run.toml");
+        std::fs::write(run.join(layout::SPEC), "jamflow_version = \"0\"\n").unwrap();
+        check_replaceable(&run).unwrap();
+        std::fs::write(run.join(layout::SNAPSHOTS).join("mine.txt"), "").unwrap();
+        assert!(
+            check_replaceable(&run).is_err(),
+            "a stray file in snapshots/"
+        );
+    }
 }

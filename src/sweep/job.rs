@@ -9,7 +9,6 @@ use crate::run::aqs;
 use crate::run::progress::Observer;
 use crate::run::spec::AqsSpec;
 use serde::Serialize;
-use std::fs::{File, OpenOptions, TryLockError};
 use std::path::Path;
 
 /// The contents of `done.json`.
@@ -38,61 +37,24 @@ pub enum JobOutcome {
     AlreadyDone,
 }
 
-/// An exclusive advisory lock (flock) on `DIR/job.lock`, released when dropped or when the
-/// process dies, however it dies: a killed job never leaves a stale lock behind.
-#[derive(Debug)]
-pub struct JobLock {
-    _file: File,
-}
-
-fn open_lock(dir: &Path) -> Result<File> {
-    let p = dir.join(files::LOCK);
-    OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&p)
-        .map_err(|e| Error::io(&p, e))
-}
+/// The job's lock: the run layer's lock of its run directory.
+pub use crate::run::RunLock as JobLock;
 
 /// Takes the job's lock, or returns None when another process holds it.
 pub fn try_lock(dir: &Path) -> Result<Option<JobLock>> {
-    if !dir.is_dir() {
-        return Err(Error::io(
-            dir,
-            std::io::Error::new(std::io::ErrorKind::NotFound, "no such job directory"),
-        ));
-    }
-    let f = open_lock(dir)?;
-    match f.try_lock() {
-        Ok(()) => Ok(Some(JobLock { _file: f })),
-        Err(TryLockError::WouldBlock) => Ok(None),
-        Err(TryLockError::Error(e)) => Err(Error::io(dir.join(files::LOCK), e)),
-    }
+    JobLock::try_take(dir)
 }
 
 /// True when some process holds the job's lock.
 pub fn is_running(dir: &Path) -> bool {
-    if !dir.join(files::LOCK).exists() {
-        return false;
-    }
-    match open_lock(dir) {
-        Ok(f) => matches!(f.try_lock(), Err(TryLockError::WouldBlock)),
-        Err(_) => false,
-    }
+    crate::run::is_locked(dir)
 }
 
 /// Runs the job in `dir` to its end: starts it from run.toml, or resumes it from its
 /// checkpoint. A finished job (done.json) is left alone. On failure the error goes to
 /// `error.txt` as well as to the caller.
 pub fn run_job(dir: &Path, observer: &mut dyn Observer) -> Result<JobOutcome> {
-    let Some(_lock) = try_lock(dir)? else {
-        return Err(Error::invalid(
-            "DIR",
-            dir.display(),
-            "another process is running this job (it holds job.lock)",
-        ));
-    };
+    let lock = JobLock::take(dir)?;
     if dir.join(files::DONE).exists() {
         return Ok(JobOutcome::AlreadyDone);
     }
@@ -100,7 +62,7 @@ pub fn run_job(dir: &Path, observer: &mut dyn Observer) -> Result<JobOutcome> {
     if err_path.exists() {
         std::fs::remove_file(&err_path).map_err(|e| Error::io(&err_path, e))?;
     }
-    match run_unlocked(dir, observer) {
+    match run_locked(dir, &lock, observer) {
         Ok(rec) => {
             let text = serde_json::to_string_pretty(&rec).expect("a record serializes");
             write_atomic(&dir.join(files::DONE), format!("{text}\n").as_bytes())?;
@@ -113,7 +75,7 @@ pub fn run_job(dir: &Path, observer: &mut dyn Observer) -> Result<JobOutcome> {
     }
 }
 
-fn run_unlocked(dir: &Path, observer: &mut dyn Observer) -> Result<DoneRecord> {
+fn run_locked(dir: &Path, lock: &JobLock, observer: &mut dyn Observer) -> Result<DoneRecord> {
     let spec_path = dir.join(crate::run::layout::SPEC);
     let text = std::fs::read_to_string(&spec_path).map_err(|e| Error::io(&spec_path, e))?;
     let protocol = Protocol::of_run_toml(&spec_path, &text)?;
@@ -122,15 +84,15 @@ fn run_unlocked(dir: &Path, observer: &mut dyn Observer) -> Result<DoneRecord> {
     let (steps, unconverged) = match protocol {
         Protocol::Aqs => {
             let s = if resumed {
-                aqs::resume(dir, observer)?
+                aqs::resume_locked(dir, lock, observer)?
             } else {
                 let spec = AqsSpec::parse(&spec_path, &text)?;
                 clear_run_files(dir)?;
-                aqs::run_in_place(&spec, dir, observer)?
+                aqs::run_in_place(&spec, dir, lock, observer)?
             };
             (s.steps, s.unconverged)
         }
-        Protocol::Md => (super::md::run_job(dir, observer)?, 0),
+        Protocol::Md => (super::md::run_job(dir, lock, observer)?, 0),
     };
     Ok(DoneRecord {
         protocol,

@@ -11,5 +11,6 @@ mod md;
 mod md_chi4;
 mod md_config;
 mod physics;
+mod safety;
 mod sweep;
 mod util;

@@ -1,0 +1,293 @@
+//! Issue 13: jamflow never loses or corrupts a user's data. `--force` replaces only a jamflow
+//! run directory; a failed write leaves no temporary file; a resume verifies the checkpoint's
+//! checksum and schema, the frozen spec and the tables' checkpointed prefixes; one process per
+//! run directory.
+
+use crate::util::{input_error, ok, read, tmp};
+use std::fs;
+use std::path::Path;
+
+const AQS: [&str; 9] = [
+    "aqs", "--n", "64", "--phi", "0.9", "--steps", "4", "--quiet", "--out",
+];
+
+/// A small walled MD run: 40 mobile discs, 400 steps, a checkpoint every 200.
+const MD_SPEC: &str = "[system]\nn = 40\nphi = 0.9\nseed = 4\n\n[md]\nstrain_rate = 1e-2\nsteps = 400\n\n[walls]\ngap = 8.0\nthickness = 3.0\n\n[minimize]\nftol = 1e-10\n\n[output]\nsample_every = 100\nsnapshot_every = 0\ncheckpoint_every = 200\nprofile_bins = 4\n";
+
+fn aqs(dir: &Path, out: &str) {
+    ok(dir, &[&AQS[..], &[out]].concat());
+}
+
+fn md(dir: &Path, out: &str) {
+    fs::write(dir.join("md.toml"), MD_SPEC).unwrap();
+    ok(dir, &["md", "--spec", "md.toml", "--quiet", "--out", out]);
+}
+
+/// Every file under `dir` with its bytes.
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for e in fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            v.extend(files(&p));
+        } else {
+            v.push((p.display().to_string(), fs::read(&p).unwrap()));
+        }
+    }
+    v.sort();
+    v
+}
+
+fn temps(dir: &Path) -> Vec<String> {
+    fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect()
+}
+
+#[test]
+fn force_never_removes_a_directory_that_is_not_a_jamflow_run() {
+    let d = tmp();
+    let p = d.path();
+    fs::create_dir_all(p.join("some/dir")).unwrap();
+    fs::write(p.join("some/dir/thesis.tex"), "mine").unwrap();
+    input_error(
+        p,
+        &[&AQS[..], &["some/dir", "--force"]].concat(),
+        &["some/dir", "run.toml", "nothing was removed"],
+    );
+    assert_eq!(read(p.join("some/dir/thesis.tex")), "mine");
+
+    // the current directory (and its parent) are never replaced
+    fs::write(p.join("notes.txt"), "mine").unwrap();
+    for out in [".", ".."] {
+        input_error(
+            p,
+            &[&AQS[..], &[out, "--force"]].concat(),
+            &["nothing was removed"],
+        );
+    }
+    assert_eq!(read(p.join("notes.txt")), "mine");
+
+    // a run directory holding a file of the user's is not replaced either
+    aqs(p, "run");
+    fs::write(p.join("run/my_notes.txt"), "mine").unwrap();
+    let before = files(&p.join("run"));
+    input_error(
+        p,
+        &[&AQS[..], &["run", "--force"]].concat(),
+        &["my_notes.txt", "nothing was removed"],
+    );
+    assert_eq!(files(&p.join("run")), before);
+
+    // a plain run directory (analyze's files included) is replaced, and nothing is left aside
+    fs::remove_file(p.join("run/my_notes.txt")).unwrap();
+    fs::write(p.join("run/analysis.json"), "{}").unwrap();
+    ok(p, &[&AQS[..], &["run", "--force"]].concat());
+    assert!(!p.join("run/analysis.json").exists());
+    let left: Vec<_> = fs::read_dir(p)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("replaced"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+#[test]
+fn force_keeps_the_old_run_when_the_new_one_fails_to_start() {
+    let d = tmp();
+    let p = d.path();
+    md(p, "r");
+    let before = files(&p.join("r"));
+    // a spec that cannot start fails before the old run is touched (the restore of a run
+    // moved aside is the unit test run::tests::an_uncommitted_replacement_restores_the_old_run)
+    fs::write(
+        p.join("bad.toml"),
+        MD_SPEC.replace("strain_rate = 1e-2", "strain_rate = 0.5"),
+    )
+    .unwrap();
+    input_error(
+        p,
+        &[
+            "md", "--spec", "bad.toml", "--quiet", "--out", "r", "--force",
+        ],
+        &["md.strain_rate"],
+    );
+    assert_eq!(files(&p.join("r")), before);
+}
+
+#[test]
+fn a_failed_write_leaves_no_temporary_file_and_names_the_users_path() {
+    let d = tmp();
+    let p = d.path();
+    fs::create_dir(p.join("DIR")).unwrap();
+    let err = input_error(
+        p,
+        &["prepare", "--n", "16", "--phi", "0.9", "--out", "DIR"],
+        &["DIR", "is a directory"],
+    );
+    assert!(!err.contains(".tmp"), "{err}");
+    assert!(temps(p).is_empty(), "{:?}", temps(p));
+    ok(
+        p,
+        &["prepare", "--n", "16", "--phi", "0.9", "--out", "a.data"],
+    );
+    let err = input_error(
+        p,
+        &["eval", "a.data", "--forces", "DIR"],
+        &["DIR", "is a directory"],
+    );
+    assert!(!err.contains(".tmp"), "{err}");
+    assert!(temps(p).is_empty(), "{:?}", temps(p));
+}
+
+/// Each damaged checkpoint is refused with exit 2 and the run left as it was.
+fn refuses_damaged_checkpoints(p: &Path, cmd: &str, run: &str) {
+    let ck = p.join(run).join("checkpoint.bin");
+    let good = fs::read(&ck).unwrap();
+    let mut flipped_mid = good.clone();
+    flipped_mid[good.len() / 2] ^= 0x01;
+    let mut flipped_end = good.clone();
+    *flipped_end.last_mut().unwrap() ^= 0x80;
+    let mut appended = good.clone();
+    appended.extend_from_slice(b"garbage");
+    let truncated = good[..good.len() - 3].to_vec();
+    for (what, bytes, needle) in [
+        ("a byte in the middle", flipped_mid, "checksum"),
+        ("the last byte", flipped_end, "checksum"),
+        ("garbage appended", appended, "garbage"),
+        ("truncated", truncated, "truncated"),
+    ] {
+        fs::write(&ck, &bytes).unwrap();
+        let before = files(&p.join(run));
+        let err = input_error(
+            p,
+            &[cmd, "--resume", run, "--quiet"],
+            &["checkpoint", needle],
+        );
+        assert!(!err.contains("panicked"), "{what}: {err}");
+        assert_eq!(files(&p.join(run)), before, "{what}: the run changed");
+    }
+    fs::write(&ck, &good).unwrap();
+    ok(p, &[cmd, "--resume", run, "--quiet"]);
+}
+
+#[test]
+fn resume_refuses_a_damaged_checkpoint_aqs_and_md() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    refuses_damaged_checkpoints(p, "aqs", "a");
+    md(p, "m");
+    refuses_damaged_checkpoints(p, "md", "m");
+}
+
+#[test]
+fn resume_refuses_a_checkpoint_of_the_old_format_naming_it() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    let ck = p.join("a/checkpoint.bin");
+    let mut old = b"JAMFLOW1".to_vec();
+    old.extend_from_slice(&fs::read(&ck).unwrap()[20..]);
+    fs::write(&ck, old).unwrap();
+    input_error(
+        p,
+        &["aqs", "--resume", "a", "--quiet"],
+        &["format 1", "--force"],
+    );
+}
+
+#[test]
+fn resume_refuses_edited_tables_naming_the_file() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    let obs = p.join("a/observables.csv");
+    let good = read(&obs);
+    // one digit of a value in the checkpointed prefix
+    let at = good.find("\n1,").unwrap() + 6;
+    let mut edited = good.clone().into_bytes();
+    edited[at] = if edited[at] == b'7' { b'3' } else { b'7' };
+    fs::write(&obs, &edited).unwrap();
+    input_error(
+        p,
+        &["aqs", "--resume", "a", "--quiet"],
+        &["observables.csv", "edited"],
+    );
+    assert_eq!(
+        fs::read(&obs).unwrap(),
+        edited,
+        "a refused resume cut the table"
+    );
+    // the header
+    fs::write(&obs, good.replacen("step,strain", "Step,strain", 1)).unwrap();
+    input_error(
+        p,
+        &["aqs", "--resume", "a", "--quiet"],
+        &["observables.csv", "edited"],
+    );
+    fs::write(&obs, &good).unwrap();
+    ok(p, &["aqs", "--resume", "a", "--quiet"]);
+}
+
+#[test]
+fn resume_refuses_a_changed_spec_but_extends_steps() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    let spec = p.join("a/run.toml");
+    let good = read(&spec);
+    for (from, to) in [
+        ("dgamma = 0.00005", "dgamma = 0.0001"),
+        ("checkpoint_every = ", "checkpoint_every = 9"),
+    ] {
+        assert!(good.contains(from), "{from}");
+        fs::write(&spec, good.replacen(from, to, 1)).unwrap();
+        input_error(
+            p,
+            &["aqs", "--resume", "a", "--quiet"],
+            &["run.toml", "steps"],
+        );
+    }
+    fs::write(&spec, good.replacen("steps = 4", "steps = 6", 1)).unwrap();
+    ok(p, &["aqs", "--resume", "a", "--quiet"]);
+    assert_eq!(read(p.join("a/observables.csv")).lines().count(), 1 + 7);
+    fs::write(&spec, good.replacen("steps = 4", "steps = 2", 1)).unwrap();
+    input_error(
+        p,
+        &["aqs", "--resume", "a", "--quiet"],
+        &["steps", "extended"],
+    );
+}
+
+#[test]
+fn one_process_per_run_directory() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    md(p, "m");
+    for (cmd, run) in [("aqs", "a"), ("md", "m")] {
+        let lock = fs::File::create(p.join(run).join("job.lock")).unwrap();
+        lock.lock().unwrap();
+        let before = files(&p.join(run));
+        input_error(
+            p,
+            &[cmd, "--resume", run, "--quiet"],
+            &["holds job.lock", &format!("process {}", std::process::id())],
+        );
+        assert_eq!(files(&p.join(run)), before);
+        drop(lock);
+        ok(p, &[cmd, "--resume", run, "--quiet"]);
+    }
+    // --force does not replace a run another process is writing
+    let lock = fs::File::create(p.join("a/job.lock")).unwrap();
+    lock.lock().unwrap();
+    input_error(
+        p,
+        &[&AQS[..], &["a", "--force"]].concat(),
+        &["holds job.lock"],
+    );
+    assert!(p.join("a/checkpoint.bin").exists());
+}
