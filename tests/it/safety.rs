@@ -291,3 +291,78 @@ fn one_process_per_run_directory() {
     );
     assert!(p.join("a/checkpoint.bin").exists());
 }
+
+/// `a.data` (16 discs at phi = 0.9) with `edit` applied to its lines; returns the 1-based
+/// line of atom id 1.
+fn edited_data(p: &Path, name: &str, edit: impl Fn(&mut Vec<String>, usize)) -> usize {
+    if !p.join("a.data").exists() {
+        ok(
+            p,
+            &["prepare", "--n", "16", "--phi", "0.9", "--out", "a.data"],
+        );
+    }
+    let mut lines: Vec<String> = read(p.join("a.data")).lines().map(String::from).collect();
+    let at = lines.iter().position(|l| l.starts_with("1 1 ")).unwrap();
+    edit(&mut lines, at);
+    fs::write(p.join(name), lines.join("\n") + "\n").unwrap();
+    at + 1
+}
+
+#[test]
+fn impossible_configurations_are_refused_at_input_naming_disc_and_line() {
+    let d = tmp();
+    let p = d.path();
+    // coincident discs: atom 2 moved onto atom 1
+    let l1 = edited_data(p, "same.data", |l, at| {
+        let t: Vec<String> = l[at].split_whitespace().map(String::from).collect();
+        let u: Vec<String> = l[at + 1].split_whitespace().map(String::from).collect();
+        l[at + 1] = format!("{} {} {} {} {}", u[0], u[1], t[2], t[3], t[4]);
+    });
+    for cmd in [
+        &["eval", "same.data"][..],
+        &["aqs", "--config", "same.data", "--out", "r"],
+    ] {
+        input_error(
+            p,
+            cmd,
+            &[
+                &format!("same.data:{}", l1 + 1),
+                "atom id 2",
+                "atom id 1",
+                "coincident",
+            ],
+        );
+    }
+    // a coordinate so far out that wrapping would lose its digits
+    for far in ["1e20", "1e300"] {
+        let l1 = edited_data(p, "far.data", |l, at| {
+            l[at + 2] = l[at + 2].replacen(" 1 ", &format!(" 1 {far} "), 1);
+            let t: Vec<&str> = l[at + 2].split_whitespace().collect();
+            l[at + 2] = format!("{} {} {} {} {}", t[0], t[1], t[2], t[4], t[5]);
+        });
+        input_error(
+            p,
+            &["eval", "far.data"],
+            &[
+                &format!("far.data:{}", l1 + 2),
+                "atom id 3",
+                "1000 box lengths",
+            ],
+        );
+    }
+    // 16 discs in a 3 x 3 box: phi far above what prepare accepts, named at the box line
+    edited_data(p, "dense.data", |l, _| {
+        for k in 0..l.len() {
+            if l[k].ends_with("xlo xhi") || l[k].ends_with("ylo yhi") {
+                let tail = &l[k][l[k].len() - 7..];
+                l[k] = format!("0 3 {tail}");
+            }
+        }
+    });
+    input_error(
+        p,
+        &["eval", "dense.data"],
+        &["dense.data:9", "phi = 2.066", "1.2"],
+    );
+    assert!(!p.join("r").exists());
+}

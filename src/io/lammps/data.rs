@@ -5,6 +5,7 @@
 use super::MAX_ATOMS;
 use crate::cell::Cell;
 use crate::error::{Error, Result};
+use crate::protocol::prepare::MAX_PHI;
 use crate::state::{Species, State};
 use crate::vec2::Vec2;
 use std::fmt::Write as _;
@@ -217,6 +218,8 @@ struct Header {
     tilted: bool,
     /// Index of the first section line.
     end: usize,
+    /// The line of the box (the last of `xlo xhi`, `ylo yhi`, `xy xz yz`).
+    box_line: usize,
 }
 
 /// One parser for both styles; `path` is only used in error messages.
@@ -238,6 +241,7 @@ fn parse(path: &Path, text: &str, style: AtomStyle) -> Result<MdData> {
     let mut pos = vec![None; natoms];
     let mut types = vec![0u32; natoms];
     let mut vel = vec![None; natoms];
+    let mut atom_line = vec![0usize; natoms];
     let mut has_velocities = false;
     let mut k = h.end;
     while k < lines.len() {
@@ -357,6 +361,17 @@ fn parse(path: &Path, text: &str, style: AtomStyle) -> Result<MdData> {
             }
             let xc = style.x_column();
             let mut p = Vec2::new(num(t[xc], bl, "x")?, num(t[xc + 1], bl, "y")?) - h.origin;
+            // wrapping a coordinate this far out would lose its digits (LAMMPS wraps any)
+            if p.x.abs() > FAR * lx.max(ly) || p.y.abs() > FAR * ly {
+                return Err(err(
+                    bl,
+                    format!(
+                        "atom id {id}: ({}, {}) lies more than {FAR} box lengths outside the box, where wrapping loses its precision",
+                        t[xc],
+                        t[xc + 1]
+                    ),
+                ));
+            }
             if t.len() == imaged {
                 let im = |s: &str| {
                     s.parse::<i64>()
@@ -367,6 +382,7 @@ fn parse(path: &Path, text: &str, style: AtomStyle) -> Result<MdData> {
             }
             types[id - 1] = ty;
             pos[id - 1] = Some(p);
+            atom_line[id - 1] = bl;
         }
     }
     let pos: Vec<Vec2> = pos
@@ -410,7 +426,39 @@ fn parse(path: &Path, text: &str, style: AtomStyle) -> Result<MdData> {
     }
     let count = |g: u32| groups.iter().filter(|x| x.0 == g).count();
     let species = groups.iter().map(|x| x.1).collect();
-    let state = State::new(h.cell, pos, species).map_err(|e| err(1, e.to_string()))?;
+    let state = State::new(h.cell, pos, species).map_err(|e| err(h.box_line, e.to_string()))?;
+    // two discs at one point have no overlap direction: the force loop would skip the pair
+    let mut seen = std::collections::HashMap::with_capacity(natoms);
+    for (i, &p) in state.pos.iter().enumerate() {
+        let w = state.cell.wrap(p).0;
+        let key = (w.x.to_bits(), w.y.to_bits());
+        if let Some(j) = seen.insert(key, i) {
+            return Err(err(
+                atom_line[i],
+                format!(
+                    "atom id {} sits at exactly the position of atom id {} (line {}): coincident discs",
+                    i + 1,
+                    j + 1,
+                    atom_line[j]
+                ),
+            ));
+        }
+    }
+    let phi = state
+        .species
+        .iter()
+        .map(|s| std::f64::consts::PI * s.radius() * s.radius())
+        .sum::<f64>()
+        / state.cell.area();
+    if phi > MAX_PHI {
+        return Err(err(
+            h.box_line,
+            format!(
+                "{natoms} discs in a box of area {:.6} give a packing fraction phi = {phi:.3}, above the {MAX_PHI} that prepare accepts",
+                state.cell.area()
+            ),
+        ));
+    }
     Ok(MdData {
         state,
         vel: vel.into_iter().map(|v| v.unwrap_or(Vec2::ZERO)).collect(),
@@ -421,6 +469,9 @@ fn parse(path: &Path, text: &str, style: AtomStyle) -> Result<MdData> {
         tilted: h.tilted,
     })
 }
+
+/// How far outside the box (in box lengths) a raw coordinate may lie.
+const FAR: f64 = 1000.0;
 
 fn strip(l: &str) -> &str {
     l.split('#').next().unwrap_or("").trim()
@@ -534,6 +585,7 @@ fn parse_header(
         origin: Vec2::new(xlo, ylo),
         tilted,
         end: k,
+        box_line,
     })
 }
 
