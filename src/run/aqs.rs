@@ -236,6 +236,15 @@ impl<P: PairPotential + Default> Protocol for AqsRun<P> {
         observer: &mut dyn Observer,
     ) -> Result<bool> {
         let (s, event) = self.aqs.advance();
+        for (what, x) in [
+            ("energy", s.energy),
+            ("shear stress", s.shear_stress),
+            ("pressure", s.pressure),
+        ] {
+            if !x.is_finite() {
+                return Err(driver::diverged(dir, s.step, what, x));
+            }
+        }
         if !s.converged {
             self.unconverged += 1;
             observer.warn(&format!(

@@ -105,6 +105,17 @@ pub fn start_from_data(spec: &MdSpec, path: &Path) -> Result<Md<Harmonic>> {
         )));
     }
     let vel = d.vel;
+    // the neighbor list stays valid while no disc moves more than half the skin per step
+    let (dt, skin) = (spec.md.timestep(), spec.neighbor.skin);
+    let speed = |i: usize| vel[i].x.hypot(vel[i].y);
+    if let Some(i) = (0..nm).find(|&i| !(speed(i) * dt <= 0.5 * skin)) {
+        return Err(bad(format!(
+            "atom id {} (Velocities): |v| = {:e} d/t moves it {:e} d per timestep dt = {dt:e}, more than half the neighbor skin ({skin} d / 2)",
+            i + 1,
+            speed(i),
+            speed(i) * dt
+        )));
+    }
     let ws = WalledState {
         state: d.state,
         n_mobile: nm,
@@ -358,6 +369,17 @@ impl<P: PairPotential> MdRun<P> {
     /// Writes the sample of the interval summed so far, and starts the next interval.
     fn write_sample(&mut self, dir: &Path, tables: &mut Tables) -> Result<()> {
         let s = self.md.sample(&self.acc);
+        for (what, x) in [
+            ("kinetic energy", s.kinetic_energy),
+            ("potential energy", s.potential_energy),
+            ("virial shear stress", s.shear_stress_virial),
+            ("wall shear stress", s.shear_stress_wall),
+            ("pressure", s.pressure),
+        ] {
+            if !x.is_finite() {
+                return Err(driver::diverged(dir, s.step, what, x));
+            }
+        }
         let obs = tables.get(TABLE_OBSERVABLES);
         obs.write_line(&MD_OBSERVABLES.row(&s))?;
         obs.flush()?;

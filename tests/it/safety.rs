@@ -366,3 +366,26 @@ fn impossible_configurations_are_refused_at_input_naming_disc_and_line() {
     );
     assert!(!p.join("r").exists());
 }
+
+#[test]
+fn md_velocities_that_break_the_neighbor_list_are_refused_at_input() {
+    let d = tmp();
+    let p = d.path();
+    md(p, "m");
+    let text = read(p.join("m/final.data"));
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let at = lines.iter().position(|l| l == "Velocities").unwrap() + 2;
+    assert!(lines[at].starts_with("1 "));
+    for v in ["1e200", "20"] {
+        lines[at] = format!("1 {v} 0 0 0 0 0");
+        fs::write(p.join("v.data"), lines.join("\n") + "\n").unwrap();
+        input_error(
+            p,
+            &[
+                "md", "--spec", "md.toml", "--config", "v.data", "--quiet", "--out", "m2",
+            ],
+            &["v.data", "atom id 1", "Velocities", "skin"],
+        );
+        assert!(!p.join("m2").exists());
+    }
+}
