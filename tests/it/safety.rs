@@ -389,3 +389,187 @@ fn md_velocities_that_break_the_neighbor_list_are_refused_at_input() {
         assert!(!p.join("m2").exists());
     }
 }
+
+/// Fuzzing: every mutated data file, spec and checkpoint gives Ok or a clean error, never a
+/// panic. 10^4 cases per parser (about a second each in release).
+mod fuzz {
+    use jamflow::io::lammps::{data_file_text, parse_data, parse_md_data};
+    use jamflow::run::spec::{AqsSpec, MdSpec};
+    use proptest::prelude::*;
+    use std::path::Path;
+
+    const CASES: u32 = 10_000;
+
+    /// Tokens that parsers stumble on, spliced in for a whitespace-separated token.
+    const NASTY: &[&str] = &[
+        "nan",
+        "inf",
+        "-inf",
+        "1e308",
+        "-1e308",
+        "1e-320",
+        "-0",
+        "0",
+        "-1",
+        "18446744073709551616",
+        "99999999999999999999",
+        "",
+        "Atoms",
+        "Velocities",
+        "# sphere",
+        "atoms",
+        "xy",
+        "\u{0}",
+        "\u{fffd}",
+        "[",
+        "]",
+        "=",
+        "\"",
+        "1e20",
+        "3",
+        "7",
+    ];
+
+    /// A mutation of `text`: byte replacements, token replacements from [`NASTY`], line
+    /// deletions or duplications, and a truncation.
+    #[derive(Clone, Debug)]
+    struct Mutation {
+        bytes: Vec<(usize, u8)>,
+        tokens: Vec<(usize, usize)>,
+        lines: Vec<(usize, bool)>,
+        cut: Option<usize>,
+    }
+
+    fn mutation() -> impl Strategy<Value = Mutation> {
+        (
+            prop::collection::vec((any::<usize>(), any::<u8>()), 0..4),
+            prop::collection::vec((any::<usize>(), 0..NASTY.len()), 0..4),
+            prop::collection::vec((any::<usize>(), any::<bool>()), 0..3),
+            prop::option::weighted(0.1, any::<usize>()),
+        )
+            .prop_map(|(bytes, tokens, lines, cut)| Mutation {
+                bytes,
+                tokens,
+                lines,
+                cut,
+            })
+    }
+
+    fn apply(text: &str, m: &Mutation) -> String {
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        for &(at, dup) in &m.lines {
+            let i = at % lines.len().max(1);
+            if i < lines.len() {
+                if dup {
+                    let l = lines[i].clone();
+                    lines.insert(i, l);
+                } else {
+                    lines.remove(i);
+                }
+            }
+        }
+        let mut toks: Vec<String> = lines.join("\n").split(' ').map(String::from).collect();
+        for &(at, k) in &m.tokens {
+            let i = at % toks.len();
+            toks[i] = NASTY[k].to_string();
+        }
+        let mut b = toks.join(" ").into_bytes();
+        for &(at, v) in &m.bytes {
+            if !b.is_empty() {
+                let i = at % b.len();
+                b[i] = v;
+            }
+        }
+        if let Some(c) = m.cut {
+            b.truncate(c % (b.len() + 1));
+        }
+        String::from_utf8_lossy(&b).into_owned()
+    }
+
+    fn atomic_text() -> String {
+        data_file_text(&jamflow::protocol::prepare::random_state(12, 0.9, 3).unwrap())
+    }
+
+    fn sphere_text() -> String {
+        let spec = MdSpec::parse(Path::new("md.toml"), super::MD_SPEC).unwrap();
+        let md = jamflow::run::md::start(&spec).unwrap();
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("m.data");
+        jamflow::run::md::write_md_data(&p, &md).unwrap();
+        std::fs::read_to_string(p).unwrap()
+    }
+
+    fn config() -> ProptestConfig {
+        ProptestConfig {
+            cases: CASES,
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        }
+    }
+
+    proptest! {
+        #![proptest_config(config())]
+
+        #[test]
+        fn atomic_data_parser(m in mutation()) {
+            thread_local!(static TEXT: String = atomic_text());
+            let t = TEXT.with(|t| apply(t, &m));
+            let _ = parse_data(Path::new("f.data"), &t);
+        }
+
+        #[test]
+        fn sphere_data_parser(m in mutation()) {
+            thread_local!(static TEXT: String = sphere_text());
+            let t = TEXT.with(|t| apply(t, &m));
+            let _ = parse_md_data(Path::new("f.data"), &t);
+        }
+
+        #[test]
+        fn aqs_spec_loader(m in mutation()) {
+            thread_local!(static TEXT: String = AqsSpec::default().to_toml());
+            let t = TEXT.with(|t| apply(t, &m));
+            if let Ok(s) = AqsSpec::parse(Path::new("run.toml"), &t) {
+                let _ = s.validate();
+            }
+        }
+
+        #[test]
+        fn md_spec_loader(m in mutation()) {
+            thread_local!(static TEXT: String = MdSpec::default().to_toml());
+            let t = TEXT.with(|t| apply(t, &m));
+            if let Ok(s) = MdSpec::parse(Path::new("run.toml"), &t) {
+                let _ = s.validate();
+            }
+        }
+
+        #[test]
+        fn checkpoint_reader(
+            flips in prop::collection::vec((any::<usize>(), any::<u8>()), 0..4),
+            cut in prop::option::weighted(0.2, any::<usize>()),
+            body in prop::collection::vec(any::<u8>(), 0..256),
+        ) {
+            thread_local!(static GOOD: Vec<u8> = {
+                let d = tempfile::tempdir().unwrap();
+                let p = d.path().join("c.bin");
+                let s = jamflow::protocol::prepare::random_state(12, 0.9, 3).unwrap();
+                jamflow::io::checkpoint::save(&p, &s).unwrap();
+                std::fs::read(p).unwrap()
+            });
+            let p = Path::new("checkpoint.bin");
+            let mut b = GOOD.with(|g| g.clone());
+            for &(at, v) in &flips {
+                let i = at % b.len();
+                b[i] = v;
+            }
+            if let Some(c) = cut {
+                b.truncate(c % (b.len() + 1));
+            }
+            if let Ok(body) = jamflow::io::checkpoint::verify(p, &b) {
+                prop_assert!(flips.iter().all(|&(at, v)| GOOD.with(|g| g[at % g.len()] == v)) || cut.is_some());
+                let _ = jamflow::io::checkpoint::decode::<jamflow::state::State>(p, body);
+            }
+            // a body that passed a checksum but is garbage decodes to a clean error
+            let _ = jamflow::io::checkpoint::decode::<jamflow::state::State>(p, &body);
+        }
+    }
+}
