@@ -14,6 +14,7 @@ pub struct RunArgs {
 
 /// Runs the command.
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
+    jamflow::sweep::local::die_with_parent();
     match jamflow::sweep::job::run_job(&a.dir, &mut *super::progress::observer(a.quiet))? {
         jamflow::sweep::job::JobOutcome::AlreadyDone => {
             eprintln!("{}: done already (done.json)", a.dir.display())

@@ -190,6 +190,31 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
     Ok(report)
 }
 
+/// The environment variable through which `sweep run` gives its jobs its pid, so that they
+/// die with it ([`die_with_parent`]).
+pub const PARENT_ENV: &str = "JAMFLOW_SWEEP_PID";
+
+/// In a job that `sweep run` spawned (its pid in [`PARENT_ENV`]): a watchdog thread that
+/// ends this process once the sweep is gone (the job reparented), so a SIGKILL of the sweep
+/// alone leaves no orphan running past the sweep's `--jobs`. Like a SIGKILL of the job, this
+/// leaves its run resumable from its last checkpoint, and the kernel drops its lock. (Pure
+/// std, where PR_SET_PDEATHSIG would need libc.)
+pub fn die_with_parent() {
+    let Some(parent) = std::env::var(PARENT_ENV)
+        .ok()
+        .and_then(|v| v.parse::<u32>().ok())
+    else {
+        return;
+    };
+    std::thread::spawn(move || loop {
+        if std::os::unix::process::parent_id() != parent {
+            eprintln!("sweep run (pid {parent}) is gone: stopping this job");
+            std::process::exit(1);
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    });
+}
+
 fn spawn(jamflow: &Path, job: &Job) -> Result<Child> {
     let log_path = job.dir.join(files::LOG);
     let log = std::fs::OpenOptions::new()
@@ -201,6 +226,7 @@ fn spawn(jamflow: &Path, job: &Job) -> Result<Child> {
     Command::new(jamflow)
         .arg("run")
         .arg(&job.dir)
+        .env(PARENT_ENV, std::process::id().to_string())
         .stdin(Stdio::null())
         .stdout(log)
         .stderr(log2)

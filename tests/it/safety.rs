@@ -573,3 +573,42 @@ mod fuzz {
         }
     }
 }
+
+/// A SIGKILL of `sweep run` alone (not its group): its jobs die with it within a second, so
+/// none is left running as an orphan (the jobs would run for ~20 s more).
+#[test]
+fn jobs_die_with_a_killed_sweep() {
+    use crate::util::{count_lines, exe, kill_when, Kill};
+    let d = tmp();
+    let p = d.path();
+    let spec = "[grid]\nprotocol = \"aqs\"\nn = 64\nphi = [0.86, 0.9]\nseed = [1, 2]\n[base.aqs]\nsteps = 2000\n[base.output]\ncheckpoint_every = 10\ndump_every = 0\nsnapshot_every = 0\n";
+    fs::write(p.join("spec.toml"), spec).unwrap();
+    ok(p, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
+    let jobs: Vec<_> = fs::read_dir(p.join("ws/workspace"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let mut sweep = std::process::Command::new(exe());
+    sweep
+        .args(["sweep", "run", "ws", "--jobs", "2", "--quiet"])
+        .current_dir(p);
+    let started = |j: &std::path::PathBuf| count_lines(&j.join("observables.csv")) > 20;
+    assert!(
+        kill_when(sweep, Kill::Process, || jobs.iter().any(started)),
+        "the sweep finished before it could be killed"
+    );
+    let t0 = std::time::Instant::now();
+    let running = || {
+        jobs.iter()
+            .filter(|j| jamflow::sweep::job::is_running(j))
+            .count()
+    };
+    while running() > 0 && t0.elapsed() < std::time::Duration::from_secs(2) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert_eq!(
+        running(),
+        0,
+        "orphaned jobs still run after the sweep was killed"
+    );
+}
