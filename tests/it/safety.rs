@@ -565,7 +565,7 @@ mod fuzz {
                 b.truncate(c % (b.len() + 1));
             }
             if let Ok(body) = jamflow::io::checkpoint::verify(p, &b) {
-                prop_assert!(flips.iter().all(|&(at, v)| GOOD.with(|g| g[at % g.len()] == v)) || cut.is_some());
+                prop_assert!(cut.is_some() || GOOD.with(|g| *g == b), "a changed checkpoint passed its checksum");
                 let _ = jamflow::io::checkpoint::decode::<jamflow::state::State>(p, body);
             }
             // a body that passed a checksum but is garbage decodes to a clean error
