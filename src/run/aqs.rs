@@ -45,26 +45,42 @@ pub fn run(
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
     let state = start_state(spec)?;
-    super::create_run_dir(dir, force)?;
-    start_in(spec, state, dir, observer)
+    let replaced = super::replace_run_dir(dir, force)?;
+    let lock = super::RunLock::take(dir)?;
+    start_in(spec, state, dir, &lock, replaced, observer)
 }
 
 /// Starts the AQS run of `spec` in the existing directory `dir` without removing anything
 /// else in it (a sweep's job directory, which also holds its state point): the run's own
-/// files are (re)created. Use [`run`] for a fresh directory.
-pub fn run_in_place(spec: &AqsSpec, dir: &Path, observer: &mut dyn Observer) -> Result<Summary> {
+/// files are (re)created. The caller holds the directory's `lock`. Use [`run`] for a fresh
+/// directory.
+pub fn run_in_place(
+    spec: &AqsSpec,
+    dir: &Path,
+    lock: &super::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
     let state = start_state(spec)?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    start_in(spec, state, dir, observer)
+    start_in(spec, state, dir, lock, super::Replaced::none(), observer)
 }
 
-/// Continues the run in `dir` from its checkpoint, bit-identically.
+/// Continues the run in `dir` from its checkpoint, bit-identically, under its lock.
 pub fn resume(dir: &Path, observer: &mut dyn Observer) -> Result<Summary> {
+    let lock = super::RunLock::take(dir)?;
+    resume_locked(dir, &lock, observer)
+}
+
+/// [`resume`] by a caller that holds the directory's `lock` (a sweep job).
+pub fn resume_locked(
+    dir: &Path,
+    lock: &super::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
     let spec = AqsSpec::read(&dir.join(layout::SPEC))?;
-    spec.validate()?;
     crate::with_potential!(spec.potential, |p| driver::resume(
         dir,
-        spec,
+        lock,
         observer,
         |spec: AqsSpec, saved| Ok(AqsRun::restore(spec, saved, p))
     ))
@@ -95,11 +111,13 @@ fn start_in(
     spec: &AqsSpec,
     state: State,
     dir: &Path,
+    lock: &super::RunLock,
+    replaced: super::Replaced,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
     crate::with_potential!(spec.potential, |p| {
         let sys = System::new(state, p, spec.neighbor);
-        start_system(spec, sys, dir, observer)
+        start_system(spec, sys, dir, lock, replaced, observer)
     })
 }
 
@@ -107,6 +125,8 @@ fn start_system<P: PairPotential>(
     spec: &AqsSpec,
     sys: System<P>,
     dir: &Path,
+    lock: &super::RunLock,
+    replaced: super::Replaced,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
     let aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
@@ -122,7 +142,7 @@ fn start_system<P: PairPotential>(
         aqs,
         chi4,
     };
-    driver::start(run, spec, dir, observer)
+    driver::start(run, spec, dir, lock, replaced, observer)
 }
 
 /// The tables, in [`Protocol::tables`] order.
@@ -158,6 +178,19 @@ impl<P: PairPotential> Protocol for AqsRun<P> {
     type Spec = AqsSpec;
     type Saved = AqsSaved;
     type Summary = Summary;
+
+    fn read_spec(dir: &Path) -> Result<AqsSpec> {
+        let spec = AqsSpec::read(&dir.join(layout::SPEC))?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    fn frozen(spec: &AqsSpec) -> String {
+        let mut s = spec.clone();
+        s.aqs.steps = 0;
+        s.jamflow_version.clear();
+        s.to_toml()
+    }
 
     fn tables(spec: &AqsSpec) -> Vec<TableFile> {
         let mut t = vec![
@@ -208,6 +241,15 @@ impl<P: PairPotential> Protocol for AqsRun<P> {
         observer: &mut dyn Observer,
     ) -> Result<bool> {
         let (s, event) = self.aqs.advance();
+        for (what, x) in [
+            ("energy", s.energy),
+            ("shear stress", s.shear_stress),
+            ("pressure", s.pressure),
+        ] {
+            if !x.is_finite() {
+                return Err(driver::diverged(dir, s.step, what, x));
+            }
+        }
         if !s.converged {
             self.unconverged += 1;
             observer.warn(&format!(

@@ -109,6 +109,20 @@ pub fn start_from_data<P: PairPotential>(
         )));
     }
     let vel = d.vel;
+    // the neighbor list stays valid while no disc moves more than half the skin per step
+    let (dt, skin) = (
+        spec.md.timestep(potential.contact_stiffness()),
+        spec.neighbor.skin,
+    );
+    let speed = |i: usize| vel[i].x.hypot(vel[i].y);
+    if let Some(i) = (0..nm).find(|&i| !(speed(i) * dt <= 0.5 * skin)) {
+        return Err(bad(format!(
+            "atom id {} (Velocities): |v| = {:e} d/t moves it {:e} d per timestep dt = {dt:e}, more than half the neighbor skin ({skin} d / 2)",
+            i + 1,
+            speed(i),
+            speed(i) * dt
+        )));
+    }
     let ws = WalledState {
         state: d.state,
         n_mobile: nm,
@@ -160,32 +174,50 @@ pub fn run(
     // the start (a quench, or reading `config`) may fail on bad input: before writing
     crate::with_potential!(spec.potential, |p| {
         let md = start(spec, p)?;
-        super::create_run_dir(dir, force)?;
-        run_from(spec, dir, md, observer)
+        let replaced = super::replace_run_dir(dir, force)?;
+        let lock = super::RunLock::take(dir)?;
+        run_from(spec, dir, md, &lock, replaced, observer)
     })
 }
 
 /// Starts the MD run of `spec` in the existing directory `dir`, keeping the files it holds
 /// besides the run's own (a sweep job's state point, lock and log): the run's tables are
 /// created anew, so a leftover of a run killed before its first checkpoint is overwritten.
-pub fn run_in_place(spec: &MdSpec, dir: &Path, observer: &mut dyn Observer) -> Result<MdSummary> {
+/// The caller holds the directory's `lock`.
+pub fn run_in_place(
+    spec: &MdSpec,
+    dir: &Path,
+    lock: &super::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<MdSummary> {
     spec.validate()?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::with_potential!(spec.potential, |p| run_from(
         spec,
         dir,
         start(spec, p)?,
+        lock,
+        super::Replaced::none(),
         observer
     ))
 }
 
-/// Continues the MD run in `dir` from its checkpoint, bit-identically.
+/// Continues the MD run in `dir` from its checkpoint, bit-identically, under its lock.
 pub fn resume(dir: &Path, observer: &mut dyn Observer) -> Result<MdSummary> {
+    let lock = super::RunLock::take(dir)?;
+    resume_locked(dir, &lock, observer)
+}
+
+/// [`resume`] by a caller that holds the directory's `lock` (a sweep job).
+pub fn resume_locked(
+    dir: &Path,
+    lock: &super::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<MdSummary> {
     let spec = MdSpec::read(&dir.join(layout::SPEC))?;
-    spec.validate()?;
     crate::with_potential!(spec.potential, |p| driver::resume(
         dir,
-        spec,
+        lock,
         observer,
         |spec: MdSpec, saved| Ok(MdRun::restore(spec, saved, p))
     ))
@@ -195,6 +227,8 @@ fn run_from<P: PairPotential>(
     spec: &MdSpec,
     dir: &Path,
     md: Md<P>,
+    lock: &super::RunLock,
+    replaced: super::Replaced,
     observer: &mut dyn Observer,
 ) -> Result<MdSummary> {
     let mut spec = spec.clone();
@@ -205,7 +239,7 @@ fn run_from<P: PairPotential>(
         acc: Accumulator::default(),
         last: None,
     };
-    driver::start(run, &spec, dir, observer)
+    driver::start(run, &spec, dir, lock, replaced, observer)
 }
 
 const TABLE_OBSERVABLES: usize = 0;
@@ -226,6 +260,19 @@ impl<P: PairPotential> Protocol for MdRun<P> {
     type Spec = MdSpec;
     type Saved = MdSaved;
     type Summary = MdSummary;
+
+    fn read_spec(dir: &Path) -> Result<MdSpec> {
+        let spec = MdSpec::read(&dir.join(layout::SPEC))?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    fn frozen(spec: &MdSpec) -> String {
+        let mut s = spec.clone();
+        s.md.steps = 0;
+        s.jamflow_version.clear();
+        s.to_toml()
+    }
 
     fn tables(_spec: &MdSpec) -> Vec<TableFile> {
         vec![
@@ -338,6 +385,22 @@ impl<P: PairPotential> MdRun<P> {
     /// Writes the sample of the interval summed so far, and starts the next interval.
     fn write_sample(&mut self, dir: &Path, tables: &mut Tables) -> Result<()> {
         let s = self.md.sample(&self.acc);
+        // the wall stress is NaN by definition without walls
+        let walls = self.spec.md.boundary == Boundary::Walls;
+        for (what, x) in [
+            ("kinetic energy", s.kinetic_energy),
+            ("potential energy", s.potential_energy),
+            ("virial shear stress", s.shear_stress_virial),
+            (
+                "wall shear stress",
+                if walls { s.shear_stress_wall } else { 0.0 },
+            ),
+            ("pressure", s.pressure),
+        ] {
+            if !x.is_finite() {
+                return Err(driver::diverged(dir, s.step, what, x));
+            }
+        }
         let obs = tables.get(TABLE_OBSERVABLES);
         obs.write_line(&MD_OBSERVABLES.row(&s))?;
         obs.flush()?;

@@ -12,5 +12,6 @@ mod md_chi4;
 mod md_config;
 mod physics;
 mod potential;
+mod safety;
 mod sweep;
 mod util;

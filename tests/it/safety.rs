@@ -1,0 +1,614 @@
+//! Issue 13: jamflow never loses or corrupts a user's data. `--force` replaces only a jamflow
+//! run directory; a failed write leaves no temporary file; a resume verifies the checkpoint's
+//! checksum and schema, the frozen spec and the tables' checkpointed prefixes; one process per
+//! run directory.
+
+use crate::util::{input_error, ok, read, tmp};
+use std::fs;
+use std::path::Path;
+
+const AQS: [&str; 9] = [
+    "aqs", "--n", "64", "--phi", "0.9", "--steps", "4", "--quiet", "--out",
+];
+
+/// A small walled MD run: 40 mobile discs, 400 steps, a checkpoint every 200.
+const MD_SPEC: &str = "[system]\nn = 40\nphi = 0.9\nseed = 4\n\n[md]\nstrain_rate = 1e-2\nsteps = 400\n\n[walls]\ngap = 8.0\nthickness = 3.0\n\n[minimize]\nftol = 1e-10\n\n[output]\nsample_every = 100\nsnapshot_every = 0\ncheckpoint_every = 200\nprofile_bins = 4\n";
+
+fn aqs(dir: &Path, out: &str) {
+    ok(dir, &[&AQS[..], &[out]].concat());
+}
+
+fn md(dir: &Path, out: &str) {
+    fs::write(dir.join("md.toml"), MD_SPEC).unwrap();
+    ok(dir, &["md", "--spec", "md.toml", "--quiet", "--out", out]);
+}
+
+/// Every file under `dir` with its bytes.
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for e in fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            v.extend(files(&p));
+        } else {
+            v.push((p.display().to_string(), fs::read(&p).unwrap()));
+        }
+    }
+    v.sort();
+    v
+}
+
+fn temps(dir: &Path) -> Vec<String> {
+    fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect()
+}
+
+#[test]
+fn force_never_removes_a_directory_that_is_not_a_jamflow_run() {
+    let d = tmp();
+    let p = d.path();
+    fs::create_dir_all(p.join("some/dir")).unwrap();
+    fs::write(p.join("some/dir/thesis.tex"), "mine").unwrap();
+    input_error(
+        p,
+        &[&AQS[..], &["some/dir", "--force"]].concat(),
+        &["some/dir", "run.toml", "nothing was removed"],
+    );
+    assert_eq!(read(p.join("some/dir/thesis.tex")), "mine");
+
+    // the current directory (and its parent) are never replaced
+    fs::write(p.join("notes.txt"), "mine").unwrap();
+    for out in [".", ".."] {
+        input_error(
+            p,
+            &[&AQS[..], &[out, "--force"]].concat(),
+            &["nothing was removed"],
+        );
+    }
+    assert_eq!(read(p.join("notes.txt")), "mine");
+
+    // a run directory holding a file of the user's is not replaced either
+    aqs(p, "run");
+    fs::write(p.join("run/my_notes.txt"), "mine").unwrap();
+    let before = files(&p.join("run"));
+    input_error(
+        p,
+        &[&AQS[..], &["run", "--force"]].concat(),
+        &["my_notes.txt", "nothing was removed"],
+    );
+    assert_eq!(files(&p.join("run")), before);
+
+    // a plain run directory (analyze's files included) is replaced, and nothing is left aside
+    fs::remove_file(p.join("run/my_notes.txt")).unwrap();
+    fs::write(p.join("run/analysis.json"), "{}").unwrap();
+    ok(p, &[&AQS[..], &["run", "--force"]].concat());
+    assert!(!p.join("run/analysis.json").exists());
+    let left: Vec<_> = fs::read_dir(p)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("replaced"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+#[test]
+fn force_keeps_the_old_run_when_the_new_one_fails_to_start() {
+    let d = tmp();
+    let p = d.path();
+    md(p, "r");
+    let before = files(&p.join("r"));
+    // a spec that cannot start fails before the old run is touched (the restore of a run
+    // moved aside is the unit test run::tests::an_uncommitted_replacement_restores_the_old_run)
+    fs::write(
+        p.join("bad.toml"),
+        MD_SPEC.replace("strain_rate = 1e-2", "strain_rate = 0.5"),
+    )
+    .unwrap();
+    input_error(
+        p,
+        &[
+            "md", "--spec", "bad.toml", "--quiet", "--out", "r", "--force",
+        ],
+        &["md.strain_rate"],
+    );
+    assert_eq!(files(&p.join("r")), before);
+}
+
+#[test]
+fn a_failed_write_leaves_no_temporary_file_and_names_the_users_path() {
+    let d = tmp();
+    let p = d.path();
+    fs::create_dir(p.join("DIR")).unwrap();
+    let err = input_error(
+        p,
+        &["prepare", "--n", "16", "--phi", "0.9", "--out", "DIR"],
+        &["DIR", "is a directory"],
+    );
+    assert!(!err.contains(".tmp"), "{err}");
+    assert!(temps(p).is_empty(), "{:?}", temps(p));
+    ok(
+        p,
+        &["prepare", "--n", "16", "--phi", "0.9", "--out", "a.data"],
+    );
+    let err = input_error(
+        p,
+        &["eval", "a.data", "--forces", "DIR"],
+        &["DIR", "is a directory"],
+    );
+    assert!(!err.contains(".tmp"), "{err}");
+    assert!(temps(p).is_empty(), "{:?}", temps(p));
+}
+
+/// Each damaged checkpoint is refused with exit 2 and the run left as it was.
+fn refuses_damaged_checkpoints(p: &Path, cmd: &str, run: &str) {
+    let ck = p.join(run).join("checkpoint.bin");
+    let good = fs::read(&ck).unwrap();
+    let mut flipped_mid = good.clone();
+    flipped_mid[good.len() / 2] ^= 0x01;
+    let mut flipped_end = good.clone();
+    *flipped_end.last_mut().unwrap() ^= 0x80;
+    let mut appended = good.clone();
+    appended.extend_from_slice(b"garbage");
+    let truncated = good[..good.len() - 3].to_vec();
+    for (what, bytes, needle) in [
+        ("a byte in the middle", flipped_mid, "checksum"),
+        ("the last byte", flipped_end, "checksum"),
+        ("garbage appended", appended, "garbage"),
+        ("truncated", truncated, "truncated"),
+    ] {
+        fs::write(&ck, &bytes).unwrap();
+        let before = files(&p.join(run));
+        let err = input_error(
+            p,
+            &[cmd, "--resume", run, "--quiet"],
+            &["checkpoint", needle],
+        );
+        assert!(!err.contains("panicked"), "{what}: {err}");
+        assert_eq!(files(&p.join(run)), before, "{what}: the run changed");
+    }
+    fs::write(&ck, &good).unwrap();
+    ok(p, &[cmd, "--resume", run, "--quiet"]);
+}
+
+#[test]
+fn resume_refuses_a_damaged_checkpoint_aqs_and_md() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    refuses_damaged_checkpoints(p, "aqs", "a");
+    md(p, "m");
+    refuses_damaged_checkpoints(p, "md", "m");
+}
+
+#[test]
+fn resume_refuses_a_checkpoint_of_the_old_format_naming_it() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    let ck = p.join("a/checkpoint.bin");
+    let mut old = b"JAMFLOW1".to_vec();
+    old.extend_from_slice(&fs::read(&ck).unwrap()[20..]);
+    fs::write(&ck, old).unwrap();
+    input_error(
+        p,
+        &["aqs", "--resume", "a", "--quiet"],
+        &["format 1", "--force"],
+    );
+}
+
+#[test]
+fn resume_refuses_edited_tables_naming_the_file() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    let obs = p.join("a/observables.csv");
+    let good = read(&obs);
+    // one digit of a value in the checkpointed prefix
+    let at = good.find("\n1,").unwrap() + 6;
+    let mut edited = good.clone().into_bytes();
+    edited[at] = if edited[at] == b'7' { b'3' } else { b'7' };
+    fs::write(&obs, &edited).unwrap();
+    input_error(
+        p,
+        &["aqs", "--resume", "a", "--quiet"],
+        &["observables.csv", "edited"],
+    );
+    assert_eq!(
+        fs::read(&obs).unwrap(),
+        edited,
+        "a refused resume cut the table"
+    );
+    // the header
+    fs::write(&obs, good.replacen("step,strain", "Step,strain", 1)).unwrap();
+    input_error(
+        p,
+        &["aqs", "--resume", "a", "--quiet"],
+        &["observables.csv", "edited"],
+    );
+    fs::write(&obs, &good).unwrap();
+    ok(p, &["aqs", "--resume", "a", "--quiet"]);
+}
+
+#[test]
+fn resume_refuses_a_changed_spec_but_extends_steps() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    let spec = p.join("a/run.toml");
+    let good = read(&spec);
+    for (from, to) in [
+        ("dgamma = 0.00005", "dgamma = 0.0001"),
+        ("checkpoint_every = ", "checkpoint_every = 9"),
+    ] {
+        assert!(good.contains(from), "{from}");
+        fs::write(&spec, good.replacen(from, to, 1)).unwrap();
+        input_error(
+            p,
+            &["aqs", "--resume", "a", "--quiet"],
+            &["run.toml", "steps"],
+        );
+    }
+    fs::write(&spec, good.replacen("steps = 4", "steps = 6", 1)).unwrap();
+    ok(p, &["aqs", "--resume", "a", "--quiet"]);
+    assert_eq!(read(p.join("a/observables.csv")).lines().count(), 1 + 7);
+    fs::write(&spec, good.replacen("steps = 4", "steps = 2", 1)).unwrap();
+    input_error(
+        p,
+        &["aqs", "--resume", "a", "--quiet"],
+        &["steps", "extended"],
+    );
+}
+
+#[test]
+fn one_process_per_run_directory() {
+    let d = tmp();
+    let p = d.path();
+    aqs(p, "a");
+    md(p, "m");
+    for (cmd, run) in [("aqs", "a"), ("md", "m")] {
+        let lock = fs::File::create(p.join(run).join("job.lock")).unwrap();
+        lock.lock().unwrap();
+        let before = files(&p.join(run));
+        input_error(
+            p,
+            &[cmd, "--resume", run, "--quiet"],
+            &["holds job.lock", &format!("process {}", std::process::id())],
+        );
+        assert_eq!(files(&p.join(run)), before);
+        drop(lock);
+        ok(p, &[cmd, "--resume", run, "--quiet"]);
+    }
+    // --force does not replace a run another process is writing
+    let lock = fs::File::create(p.join("a/job.lock")).unwrap();
+    lock.lock().unwrap();
+    input_error(
+        p,
+        &[&AQS[..], &["a", "--force"]].concat(),
+        &["holds job.lock"],
+    );
+    assert!(p.join("a/checkpoint.bin").exists());
+}
+
+/// `a.data` (16 discs at phi = 0.9) with `edit` applied to its lines; returns the 1-based
+/// line of atom id 1.
+fn edited_data(p: &Path, name: &str, edit: impl Fn(&mut Vec<String>, usize)) -> usize {
+    if !p.join("a.data").exists() {
+        ok(
+            p,
+            &["prepare", "--n", "16", "--phi", "0.9", "--out", "a.data"],
+        );
+    }
+    let mut lines: Vec<String> = read(p.join("a.data")).lines().map(String::from).collect();
+    let at = lines.iter().position(|l| l.starts_with("1 1 ")).unwrap();
+    edit(&mut lines, at);
+    fs::write(p.join(name), lines.join("\n") + "\n").unwrap();
+    at + 1
+}
+
+#[test]
+fn impossible_configurations_are_refused_at_input_naming_disc_and_line() {
+    let d = tmp();
+    let p = d.path();
+    // coincident discs: atom 2 moved onto atom 1
+    let l1 = edited_data(p, "same.data", |l, at| {
+        let t: Vec<String> = l[at].split_whitespace().map(String::from).collect();
+        let u: Vec<String> = l[at + 1].split_whitespace().map(String::from).collect();
+        l[at + 1] = format!("{} {} {} {} {}", u[0], u[1], t[2], t[3], t[4]);
+    });
+    for cmd in [
+        &["eval", "same.data"][..],
+        &["aqs", "--config", "same.data", "--out", "r"],
+    ] {
+        input_error(
+            p,
+            cmd,
+            &[
+                &format!("same.data:{}", l1 + 1),
+                "atom id 2",
+                "atom id 1",
+                "coincident",
+            ],
+        );
+    }
+    // a coordinate so far out that wrapping would lose its digits
+    for far in ["1e20", "1e300"] {
+        let l1 = edited_data(p, "far.data", |l, at| {
+            l[at + 2] = l[at + 2].replacen(" 1 ", &format!(" 1 {far} "), 1);
+            let t: Vec<&str> = l[at + 2].split_whitespace().collect();
+            l[at + 2] = format!("{} {} {} {} {}", t[0], t[1], t[2], t[4], t[5]);
+        });
+        input_error(
+            p,
+            &["eval", "far.data"],
+            &[
+                &format!("far.data:{}", l1 + 2),
+                "atom id 3",
+                "1000 box lengths",
+            ],
+        );
+    }
+    // 16 discs in a 3 x 3 box: phi far above what prepare accepts, named at the box line
+    edited_data(p, "dense.data", |l, _| {
+        for k in 0..l.len() {
+            if l[k].ends_with("xlo xhi") || l[k].ends_with("ylo yhi") {
+                let tail = &l[k][l[k].len() - 7..];
+                l[k] = format!("0 3 {tail}");
+            }
+        }
+    });
+    input_error(
+        p,
+        &["eval", "dense.data"],
+        &["dense.data:9", "phi = 2.066", "1.2"],
+    );
+    assert!(!p.join("r").exists());
+}
+
+#[test]
+fn md_velocities_that_break_the_neighbor_list_are_refused_at_input() {
+    let d = tmp();
+    let p = d.path();
+    md(p, "m");
+    let text = read(p.join("m/final.data"));
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let at = lines.iter().position(|l| l == "Velocities").unwrap() + 2;
+    assert!(lines[at].starts_with("1 "));
+    for v in ["1e200", "20"] {
+        lines[at] = format!("1 {v} 0 0 0 0 0");
+        fs::write(p.join("v.data"), lines.join("\n") + "\n").unwrap();
+        input_error(
+            p,
+            &[
+                "md", "--spec", "md.toml", "--config", "v.data", "--quiet", "--out", "m2",
+            ],
+            &["v.data", "atom id 1", "Velocities", "skin"],
+        );
+        assert!(!p.join("m2").exists());
+    }
+}
+
+/// Fuzzing: every mutated data file, spec and checkpoint gives Ok or a clean error, never a
+/// panic. 10^4 cases per parser (about a second each in release).
+mod fuzz {
+    use jamflow::io::lammps::{data_file_text, parse_data, parse_md_data};
+    use jamflow::run::spec::{AqsSpec, MdSpec};
+    use proptest::prelude::*;
+    use std::path::Path;
+
+    const CASES: u32 = 10_000;
+
+    /// Tokens that parsers stumble on, spliced in for a whitespace-separated token.
+    const NASTY: &[&str] = &[
+        "nan",
+        "inf",
+        "-inf",
+        "1e308",
+        "-1e308",
+        "1e-320",
+        "-0",
+        "0",
+        "-1",
+        "18446744073709551616",
+        "99999999999999999999",
+        "",
+        "Atoms",
+        "Velocities",
+        "# sphere",
+        "atoms",
+        "xy",
+        "\u{0}",
+        "\u{fffd}",
+        "[",
+        "]",
+        "=",
+        "\"",
+        "1e20",
+        "3",
+        "7",
+    ];
+
+    /// A mutation of `text`: byte replacements, token replacements from [`NASTY`], line
+    /// deletions or duplications, and a truncation.
+    #[derive(Clone, Debug)]
+    struct Mutation {
+        bytes: Vec<(usize, u8)>,
+        tokens: Vec<(usize, usize)>,
+        lines: Vec<(usize, bool)>,
+        cut: Option<usize>,
+    }
+
+    fn mutation() -> impl Strategy<Value = Mutation> {
+        (
+            prop::collection::vec((any::<usize>(), any::<u8>()), 0..4),
+            prop::collection::vec((any::<usize>(), 0..NASTY.len()), 0..4),
+            prop::collection::vec((any::<usize>(), any::<bool>()), 0..3),
+            prop::option::weighted(0.1, any::<usize>()),
+        )
+            .prop_map(|(bytes, tokens, lines, cut)| Mutation {
+                bytes,
+                tokens,
+                lines,
+                cut,
+            })
+    }
+
+    fn apply(text: &str, m: &Mutation) -> String {
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        for &(at, dup) in &m.lines {
+            let i = at % lines.len().max(1);
+            if i < lines.len() {
+                if dup {
+                    let l = lines[i].clone();
+                    lines.insert(i, l);
+                } else {
+                    lines.remove(i);
+                }
+            }
+        }
+        let mut toks: Vec<String> = lines.join("\n").split(' ').map(String::from).collect();
+        for &(at, k) in &m.tokens {
+            let i = at % toks.len();
+            toks[i] = NASTY[k].to_string();
+        }
+        let mut b = toks.join(" ").into_bytes();
+        for &(at, v) in &m.bytes {
+            if !b.is_empty() {
+                let i = at % b.len();
+                b[i] = v;
+            }
+        }
+        if let Some(c) = m.cut {
+            b.truncate(c % (b.len() + 1));
+        }
+        String::from_utf8_lossy(&b).into_owned()
+    }
+
+    fn atomic_text() -> String {
+        data_file_text(&jamflow::protocol::prepare::random_state(12, 0.9, 3).unwrap())
+    }
+
+    fn sphere_text() -> String {
+        let spec = MdSpec::parse(Path::new("md.toml"), super::MD_SPEC).unwrap();
+        let md = jamflow::run::md::start(&spec, jamflow::potential::Harmonic::default()).unwrap();
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("m.data");
+        jamflow::run::md::write_md_data(&p, &md).unwrap();
+        std::fs::read_to_string(p).unwrap()
+    }
+
+    fn config() -> ProptestConfig {
+        ProptestConfig {
+            cases: CASES,
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        }
+    }
+
+    proptest! {
+        #![proptest_config(config())]
+
+        #[test]
+        fn atomic_data_parser(m in mutation()) {
+            thread_local!(static TEXT: String = atomic_text());
+            let t = TEXT.with(|t| apply(t, &m));
+            let _ = parse_data(Path::new("f.data"), &t);
+        }
+
+        #[test]
+        fn sphere_data_parser(m in mutation()) {
+            thread_local!(static TEXT: String = sphere_text());
+            let t = TEXT.with(|t| apply(t, &m));
+            let _ = parse_md_data(Path::new("f.data"), &t);
+        }
+
+        #[test]
+        fn aqs_spec_loader(m in mutation()) {
+            thread_local!(static TEXT: String = AqsSpec::default().to_toml());
+            let t = TEXT.with(|t| apply(t, &m));
+            if let Ok(s) = AqsSpec::parse(Path::new("run.toml"), &t) {
+                let _ = s.validate();
+            }
+        }
+
+        #[test]
+        fn md_spec_loader(m in mutation()) {
+            thread_local!(static TEXT: String = MdSpec::default().to_toml());
+            let t = TEXT.with(|t| apply(t, &m));
+            if let Ok(s) = MdSpec::parse(Path::new("run.toml"), &t) {
+                let _ = s.validate();
+            }
+        }
+
+        #[test]
+        fn checkpoint_reader(
+            flips in prop::collection::vec((any::<usize>(), any::<u8>()), 0..4),
+            cut in prop::option::weighted(0.2, any::<usize>()),
+            body in prop::collection::vec(any::<u8>(), 0..256),
+        ) {
+            thread_local!(static GOOD: Vec<u8> = {
+                let d = tempfile::tempdir().unwrap();
+                let p = d.path().join("c.bin");
+                let s = jamflow::protocol::prepare::random_state(12, 0.9, 3).unwrap();
+                jamflow::io::checkpoint::save(&p, &s).unwrap();
+                std::fs::read(p).unwrap()
+            });
+            let p = Path::new("checkpoint.bin");
+            let mut b = GOOD.with(|g| g.clone());
+            for &(at, v) in &flips {
+                let i = at % b.len();
+                b[i] = v;
+            }
+            if let Some(c) = cut {
+                b.truncate(c % (b.len() + 1));
+            }
+            if let Ok(body) = jamflow::io::checkpoint::verify(p, &b) {
+                prop_assert!(cut.is_some() || GOOD.with(|g| *g == b), "a changed checkpoint passed its checksum");
+                let _ = jamflow::io::checkpoint::decode::<jamflow::state::State>(p, body);
+            }
+            // a body that passed a checksum but is garbage decodes to a clean error
+            let _ = jamflow::io::checkpoint::decode::<jamflow::state::State>(p, &body);
+        }
+    }
+}
+
+/// A SIGKILL of `sweep run` alone (not its group): its jobs die with it within a second, so
+/// none is left running as an orphan (the jobs would run for ~20 s more).
+#[test]
+fn jobs_die_with_a_killed_sweep() {
+    use crate::util::{count_lines, exe, kill_when, Kill};
+    let d = tmp();
+    let p = d.path();
+    let spec = "[grid]\nprotocol = \"aqs\"\nn = 64\nphi = [0.86, 0.9]\nseed = [1, 2]\n[base.aqs]\nsteps = 2000\n[base.output]\ncheckpoint_every = 10\ndump_every = 0\nsnapshot_every = 0\n";
+    fs::write(p.join("spec.toml"), spec).unwrap();
+    ok(p, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
+    let jobs: Vec<_> = fs::read_dir(p.join("ws/workspace"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let mut sweep = std::process::Command::new(exe());
+    sweep
+        .args(["sweep", "run", "ws", "--jobs", "2", "--quiet"])
+        .current_dir(p);
+    let started = |j: &std::path::PathBuf| count_lines(&j.join("observables.csv")) > 20;
+    assert!(
+        kill_when(sweep, Kill::Process, || jobs.iter().any(started)),
+        "the sweep finished before it could be killed"
+    );
+    let t0 = std::time::Instant::now();
+    let running = || {
+        jobs.iter()
+            .filter(|j| jamflow::sweep::job::is_running(j))
+            .count()
+    };
+    while running() > 0 && t0.elapsed() < std::time::Duration::from_secs(2) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert_eq!(
+        running(),
+        0,
+        "orphaned jobs still run after the sweep was killed"
+    );
+}
