@@ -239,6 +239,38 @@ pub fn count_jamming_events(pressure: &[f64], threshold: f64) -> usize {
     events
 }
 
+/// The warning for a run still in its start-up transient: how long a run would be needed and
+/// the command that makes it. The automatic rule wants the stress to reach its late mean in the
+/// first half; a longer run raises that mean, so the estimate is four times the strain where the
+/// stress first reached it (or the whole run's when it never did), in steps of the run's dgamma,
+/// rounded up to a thousand.
+fn no_steady_state(data: &RunData, w: &crate::analysis::steady::SteadyWindow) -> String {
+    let total =
+        data.strain.last().copied().unwrap_or(0.0) - data.strain.first().copied().unwrap_or(0.0);
+    let reach = if w.transient_strain.is_finite() && w.transient_strain > 0.0 {
+        w.transient_strain
+    } else {
+        total
+    };
+    let steps = if data.dgamma > 0.0 {
+        ((4.0 * reach.max(total / 2.0) / data.dgamma / 1000.0).ceil() as u64).max(1) * 1000
+    } else {
+        0
+    };
+    let dir = data.dir.display().to_string();
+    let long = format!("{}_long", dir.trim_end_matches('/'));
+    format!(
+        "no steady state: the stress did not reach its second-half mean in the first half of \
+         the run (or the transient cuts everything); statistics are of a transient. This run \
+         covers strain {}; about {steps} steps of {} (strain {}) would be needed: \
+         `jamflow aqs --spec {dir}/run.toml --steps {steps} --out {long}`, then \
+         `jamflow analyze {long}`",
+        crate::io::fmt_human(total),
+        crate::io::fmt_human(data.dgamma),
+        crate::io::fmt_human(steps as f64 * data.dgamma),
+    )
+}
+
 /// Analyzes one run: the result and its histogram tables.
 pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tables)> {
     let mut warnings = Vec::new();
@@ -256,11 +288,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         ));
     }
     if !w.reached {
-        warnings.push(
-            "no steady state: the stress did not reach its second-half mean in the first half \
-             of the run (or the transient cuts everything); statistics are of a transient"
-                .into(),
-        );
+        warnings.push(no_steady_state(data, &w));
     }
     let from = w.first;
     let seg = Segmentation::new(&data.stress, &data.energy, data.stress_drop_tol);

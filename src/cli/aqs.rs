@@ -1,5 +1,6 @@
 //! `jamflow aqs`: an AQS run from flags, a spec or a data file, or the resume of one.
 
+use super::help::{self, Shown};
 use super::progress::observer;
 use super::SystemFlags;
 use clap::Args;
@@ -7,40 +8,70 @@ use jamflow::minimize::MinimizerKind;
 use jamflow::run::spec::AqsSpec;
 use std::path::PathBuf;
 
+/// The defaults `jamflow aqs` runs with (the spec's).
+fn d() -> AqsSpec {
+    AqsSpec::default()
+}
+
+/// What `--help` says after the options: the examples, and that a bare run is a full one.
+fn after_help() -> String {
+    let s = d();
+    format!(
+        "{}\n\nA bare `jamflow aqs` starts a full run on the defaults: N = {}, phi = {}, seed {}, \
+         {} steps of {} (strain {}), about a minute on two cores, into \
+         runs/aqs_N{}_phi{}_seed{}/. Pass --steps 200 for a first look.",
+        help::examples(&[
+            (
+                "jamflow aqs --n 256 --steps 200 --out runs/try",
+                "a small run, a few seconds"
+            ),
+            (
+                "jamflow aqs --config init.data --dgamma 1e-4 --out runs/x",
+                "from a data file"
+            ),
+            (
+                "jamflow aqs --spec run.toml --steps 5000",
+                "a spec, one key overridden"
+            ),
+            ("jamflow aqs --resume runs/x", "continue a killed run"),
+        ]),
+        s.system.n,
+        s.system.phi,
+        s.system.seed,
+        s.aqs.steps,
+        s.aqs.dgamma.shown(),
+        (s.aqs.steps as f64 * s.aqs.dgamma).shown(),
+        s.system.n,
+        s.system.phi,
+        s.system.seed,
+    )
+}
+
 #[derive(Args)]
-#[command(allow_negative_numbers = true)]
+#[command(allow_negative_numbers = true, after_help = after_help())]
 pub struct AqsArgs {
-    /// Run spec (TOML); flags below override it.
-    #[arg(long)]
+    #[arg(long, help = help::unset("Run spec (TOML); the flags below override its keys", "the defaults shown"))]
     pub spec: Option<PathBuf>,
     /// Continue the killed or finished run in this directory (takes no other flags).
     #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "steps", "dgamma", "ftol", "minimizer", "checkpoint_every", "dump_every", "snapshot_every", "force"])]
     pub resume: Option<PathBuf>,
     #[command(flatten)]
     pub system: SystemFlags,
-    /// Strain steps.
-    #[arg(long)]
+    #[arg(long, help = help::opt("Strain steps (aqs.steps)", "steps", ">= 0", d().aqs.steps))]
     pub steps: Option<u64>,
-    /// Strain step.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::opt("Strain step Delta gamma (aqs.dgamma)", "strain", "(0, 1e-2]", d().aqs.dgamma))]
     pub dgamma: Option<f64>,
-    /// Force tolerance |F|_2.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::opt("Force tolerance on |F|_2, the two-norm of the global force vector (minimize.ftol)", "k d", "> 0", d().minimize.ftol))]
     pub ftol: Option<f64>,
-    /// Minimizer.
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, help = help::unset("Minimizer (minimize.minimizer)", &help::name(&d().minimize.minimizer)))]
     pub minimizer: Option<MinimizerKind>,
-    /// Steps between checkpoints.
-    #[arg(long)]
+    #[arg(long, help = help::opt("Steps between checkpoints (output.checkpoint_every; 0: never)", "steps", ">= 0", d().output.checkpoint_every))]
     pub checkpoint_every: Option<u64>,
-    /// Steps between LAMMPS dump frames.
-    #[arg(long)]
+    #[arg(long, help = help::opt("Steps between trajectory.lammpstrj frames (output.dump_every; 0: never)", "steps", ">= 0", d().output.dump_every))]
     pub dump_every: Option<u64>,
-    /// Steps between position snapshots.
-    #[arg(long)]
+    #[arg(long, help = help::opt("Steps between snapshots/pos_<step>.npy (output.snapshot_every; 0: never)", "steps", ">= 0", d().output.snapshot_every))]
     pub snapshot_every: Option<u64>,
-    /// Run directory (default runs/aqs_N<n>_phi<phi>_seed<seed>).
-    #[arg(long)]
+    #[arg(long, help = help::unset("Run directory", "runs/aqs_N<n>_phi<phi>_seed<seed>, or runs/aqs_<data file stem>"))]
     pub out: Option<PathBuf>,
     /// Overwrite an existing run directory.
     #[arg(long)]
@@ -97,5 +128,15 @@ fn report(dir: &std::path::Path, s: &jamflow::run::aqs::Summary) -> anyhow::Resu
         s.force_evals,
         s.unconverged
     );
+    eprintln!("{}", next_steps(dir));
     Ok(())
+}
+
+/// The commands that follow a run: its analysis, the figures, and one configuration.
+fn next_steps(dir: &std::path::Path) -> String {
+    let d = dir.display();
+    format!(
+        "next:\n  jamflow analyze {d}\n  jamflow figures --analysis {d} --out {d}/figures\n  \
+         jamflow eval {d}/final.data"
+    )
 }

@@ -1,11 +1,20 @@
 //! `jamflow chi4`: chi4(a, gamma) of run directories (paper Eqs. 6-7).
 
+use super::help;
 use anyhow::Context;
 use clap::Args;
 use std::path::PathBuf;
 
+fn d() -> jamflow::observables::chi4::Chi4Params {
+    jamflow::observables::chi4::Chi4Params::default()
+}
+
 #[derive(Args)]
-#[command(allow_negative_numbers = true)]
+#[command(allow_negative_numbers = true, after_help = help::examples(&[
+    ("jamflow chi4 runs/aqs_N900_phi0.86_seed1", "from the run's snapshots"),
+    ("jamflow chi4 runs/a runs/b --out chi4_ab --plot", "two runs averaged, figures 7-8"),
+    ("jamflow chi4 runs/md_x --transient 0.2 --gamma-max 0.1", "an MD run after its start-up"),
+]))]
 pub struct Chi4Args {
     /// Run directories (snapshots/ with unwrapped positions, or an in-run chi4.json).
     #[arg(required = true)]
@@ -17,32 +26,23 @@ pub struct Chi4Args {
     /// Where the sums come from.
     #[arg(long, value_enum, default_value_t = jamflow::analysis::chi4::Chi4Input::Auto)]
     pub source: jamflow::analysis::chi4::Chi4Input,
-    /// Skip window origins below this cumulative strain (default 0).
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::opt("Skip window origins below this cumulative strain", "strain", ">= 0", d().transient))]
     pub transient: Option<f64>,
-    /// Smallest probing length a, in d [default 1e-3].
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::opt("Smallest probing length a", "d", "> 0", d().a_min))]
     pub a_min: Option<f64>,
-    /// Largest probing length a, in d [default 1].
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::opt("Largest probing length a", "d", ">= a_min", d().a_max))]
     pub a_max: Option<f64>,
-    /// Number of log-spaced a [default 31].
-    #[arg(long)]
+    #[arg(long, help = help::opt("Number of log-spaced a", "lengths", "1..=1000", d().na))]
     pub na: Option<usize>,
-    /// Shortest strain window [default 5e-5].
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::opt("Shortest strain window", "strain", "> 0", d().gamma_min))]
     pub gamma_min: Option<f64>,
-    /// Longest strain window [default 2e-2].
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::opt("Longest strain window", "strain", ">= gamma_min", d().gamma_max))]
     pub gamma_max: Option<f64>,
-    /// Number of log-spaced windows [default 25].
-    #[arg(long)]
+    #[arg(long, help = help::opt("Number of log-spaced windows", "windows", "1..=1000", d().ngamma))]
     pub ngamma: Option<usize>,
-    /// Mean elastic branch length, instead of the one from observables.csv and events.csv.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::unset("Mean elastic branch length dgamma_avg [unit: strain] [range: > 0]", "from observables.csv and events.csv"))]
     pub dgamma_avg: Option<f64>,
-    /// Box side L in d, instead of the one from initial.data.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::unset("Box side L [unit: d] [range: > 0]", "from initial.data"))]
     pub box_length: Option<f64>,
     /// Also draw figures 7 (chi4 against a) and 8 (h/N against gamma/dgamma_avg, one curve
     /// per phi and N, its runs averaged) as PNG and SVG next to chi4.json (of the first run

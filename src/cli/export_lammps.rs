@@ -1,36 +1,42 @@
 //! `jamflow export-lammps`: a LAMMPS job directory of the same AQS protocol.
 
+use super::help;
 use clap::Args;
 use jamflow::minimize::MinimizerKind;
 use jamflow::run::spec::AqsSpec;
 use std::path::PathBuf;
 
+fn d() -> AqsSpec {
+    AqsSpec::default()
+}
+
 #[derive(Args)]
-#[command(allow_negative_numbers = true)]
+#[command(allow_negative_numbers = true, after_help = help::examples(&[
+    ("jamflow export-lammps --out job", "the default AQS run, as a LAMMPS job"),
+    ("jamflow export-lammps --n 2500 --steps 20000 --out big", "a bigger one, for a cluster"),
+    ("cd job && mpiexec -np 2 lmp -in job.in", "run it"),
+]))]
 pub struct ExportLammpsArgs {
     /// Start from this LAMMPS data file instead of a random configuration.
     #[arg(long, conflicts_with_all = ["n", "phi", "seed"])]
     pub config: Option<PathBuf>,
-    /// Number of discs.
-    #[arg(long, default_value_t = 900)]
+    #[arg(long, default_value_t = d().system.n, help = help::ranged("Number of discs N", "discs", "even, >= 2"))]
     pub n: usize,
-    /// Packing fraction.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.86)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = d().system.phi, help = help::ranged(
+        "Packing fraction phi", "1", &format!("(0, {}]", jamflow::protocol::prepare::MAX_PHI)))]
     pub phi: f64,
-    /// Seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = d().system.seed, help = help::ranged("Seed of the random configuration", "1", "any u64"))]
     pub seed: u64,
-    /// Strain steps.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = d().aqs.steps, help = help::ranged("Strain steps", "steps", ">= 0"))]
     pub steps: u64,
-    /// Strain step.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 5e-5)]
+    #[arg(long, allow_hyphen_values = true, hide_default_value = true, default_value_t = d().aqs.dgamma,
+        help = help::opt("Strain step Delta gamma", "strain", "(0, 1e-2]", d().aqs.dgamma))]
     pub dgamma: f64,
-    /// Force tolerance |F|_2.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-12)]
+    #[arg(long, allow_hyphen_values = true, hide_default_value = true, default_value_t = d().minimize.ftol,
+        help = help::opt("Force tolerance on |F|_2", "k d", "> 0", d().minimize.ftol))]
     pub ftol: f64,
     /// Minimizer.
-    #[arg(long, value_enum, default_value_t = MinimizerKind::Cg)]
+    #[arg(long, value_enum, default_value_t = d().minimize.minimizer)]
     pub minimizer: MinimizerKind,
     /// Job directory to write.
     #[arg(long)]

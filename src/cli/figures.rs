@@ -1,9 +1,15 @@
 //! `jamflow figures`: the paper's figures from analyzed runs.
 
+use super::help;
 use clap::Args;
 use std::path::PathBuf;
 
 #[derive(Args)]
+#[command(after_help = help::examples(&[
+    ("jamflow figures --analysis runs/aqs_N900_phi0.86_seed1 --out figures", "one analyzed run"),
+    ("jamflow figures --analysis runs --out figures", "every analyzed run in runs/"),
+    ("jamflow figures --analysis runs --md md_runs --out figures", "also figures 9-10"),
+]))]
 pub struct FiguresArgs {
     /// Analyzed run directories, or directories holding them one level below.
     #[arg(long, num_args = 1.., default_value = ".")]

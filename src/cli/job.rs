@@ -1,9 +1,14 @@
 //! `jamflow run DIR`: start or resume the job in a directory from its run.toml.
 
+use super::help;
 use clap::Args;
 use std::path::PathBuf;
 
 #[derive(Args)]
+#[command(after_help = help::examples(&[
+    ("jamflow run ws/workspace/<id>", "one sweep job: start, or resume from checkpoint.bin"),
+    ("jamflow run runs/x", "any run directory with a run.toml"),
+]))]
 pub struct RunArgs {
     /// Job directory holding run.toml (a sweep job, or any jamflow run directory).
     pub dir: PathBuf,

@@ -7,6 +7,7 @@ mod chi4;
 mod eval;
 mod export_lammps;
 mod figures;
+mod help;
 mod job;
 mod md;
 mod prepare;
@@ -88,18 +89,17 @@ pub fn main() -> ExitCode {
 /// seed of a fresh configuration.
 #[derive(Args)]
 pub struct SystemFlags {
-    /// Start from this LAMMPS data file instead of a random quench (`md`: a walled MD data
-    /// file, e.g. a run's final.data).
-    #[arg(long, conflicts_with_all = ["n", "phi", "seed"])]
+    #[arg(long, conflicts_with_all = ["n", "phi", "seed"], help = help::unset(
+        "Start from this LAMMPS data file instead of a random quench (`md`: a walled MD data file, e.g. a run's final.data)",
+        "a fresh quench of --n, --phi, --seed"))]
     pub config: Option<PathBuf>,
-    /// Number of discs N (`md`: mobile discs).
-    #[arg(long)]
+    #[arg(long, help = help::opt("Number of discs N, half small (d = 1), half large (d = 1.4) (`md`: mobile discs)", "discs", "even, >= 2", SystemParams::default().n))]
     pub n: Option<usize>,
-    /// Packing fraction phi (`md`: over the whole box, walls included).
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, help = help::opt(
+        "Packing fraction phi = sum pi r^2 / L^2 (`md`: over the whole box, walls included)",
+        "1", &format!("(0, {}]", jamflow::protocol::prepare::MAX_PHI), SystemParams::default().phi))]
     pub phi: Option<f64>,
-    /// Seed of the random configuration.
-    #[arg(long)]
+    #[arg(long, help = help::opt("Seed of the random configuration (ChaCha8)", "1", "any u64", SystemParams::default().seed))]
     pub seed: Option<u64>,
 }
 

@@ -1,9 +1,14 @@
 //! `jamflow scaling`: scaling laws, collapses and phi_c across analyzed runs.
 
+use super::help;
 use clap::Args;
 use std::path::PathBuf;
 
 #[derive(Args)]
+#[command(after_help = help::examples(&[
+    ("jamflow scaling runs --out scaling", "every analyzed run in runs/"),
+    ("jamflow scaling analysis/* --out scaling", "analyses written with analyze --out"),
+]))]
 pub struct ScalingArgs {
     /// Analyzed run directories (each with an analysis.json; see `jamflow analyze`).
     #[arg(required = true)]

@@ -1,5 +1,6 @@
 //! `jamflow sweep`: workspaces of runs, run locally, with row or with Slurm.
 
+use super::help;
 use anyhow::Context;
 use clap::Subcommand;
 use std::path::PathBuf;
@@ -7,6 +8,10 @@ use std::path::PathBuf;
 #[derive(Subcommand)]
 pub enum SweepCommand {
     /// Expand a grid spec into job directories (adds new points, keeps existing ones).
+    #[command(after_help = help::examples(&[
+        ("jamflow sweep init sweep.toml --workspace ws", "one job directory per grid point"),
+        ("jamflow sweep init bigger.toml --workspace ws", "again with more points: adds only those"),
+    ]))]
     Init {
         /// Sweep spec (TOML: [grid] lists and a [base] run spec).
         spec: PathBuf,
@@ -15,11 +20,15 @@ pub enum SweepCommand {
         workspace: PathBuf,
     },
     /// Run the pending jobs of a workspace on this machine, K at a time.
+    #[command(after_help = help::examples(&[
+        ("jamflow sweep run ws --jobs 2", "two at a time; a killed sweep resumes"),
+        ("jamflow sweep run ws --retry-failed", "also the jobs that failed before"),
+    ]))]
     Run {
         /// Workspace root.
         workspace: PathBuf,
-        /// Jobs at a time.
-        #[arg(long, short = 'j', default_value_t = 1)]
+        /// Jobs at a time [unit: jobs] [range: >= 1].
+        #[arg(long, short = 'j', default_value_t = jamflow::sweep::local::LocalParams::default().jobs)]
         jobs: usize,
         /// Also run the jobs that failed before.
         #[arg(long)]
@@ -29,19 +38,24 @@ pub enum SweepCommand {
         quiet: bool,
     },
     /// Print a table of the jobs and their states.
+    #[command(after_help = help::examples(&[("jamflow sweep status ws", "id, n, phi, seed, state, steps, error per job")]))]
     Status {
         /// Workspace root.
         workspace: PathBuf,
     },
     /// Write a Slurm job-array script, one array task per pending job.
+    #[command(after_help = help::examples(&[
+        ("jamflow sweep slurm ws --time 04:00:00", "ws/sweep.sbatch, then `sbatch ws/sweep.sbatch`"),
+        ("jamflow sweep slurm ws --partition short --max-running 50", "at most 50 tasks at once"),
+    ]))]
     Slurm {
         /// Workspace root.
         workspace: PathBuf,
         /// Script file (default WORKSPACE/sweep.sbatch).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Wall time of each task.
-        #[arg(long, default_value = "04:00:00")]
+        /// Wall time of each task [unit: HH:MM:SS].
+        #[arg(long, default_value_t = jamflow::sweep::slurm::SlurmParams::default().time)]
         time: String,
         /// Slurm partition.
         #[arg(long)]

@@ -47,6 +47,23 @@ pub fn fmt_f64(x: f64) -> String {
     }
 }
 
+/// Formats a float for people: 6 significant digits, shortest form (0.8600000000000048 is
+/// `0.86`, 1.2421234e-3 is `0.00124212`, 3e-15 is `3e-15`). Machine files use [`fmt_f64`].
+pub fn fmt_human(x: f64) -> String {
+    fmt_digits(x, 6)
+}
+
+/// Formats a float to `digits` significant digits, shortest form (see [`fmt_human`]).
+pub fn fmt_digits(x: f64, digits: usize) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    let rounded: f64 = format!("{x:.*e}", digits.max(1) - 1)
+        .parse()
+        .expect("a formatted float parses");
+    fmt_f64(rounded)
+}
+
 fn temp_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().unwrap_or_default().to_os_string();
     name.push(format!(".{}.tmp", std::process::id()));
@@ -64,4 +81,20 @@ pub fn remove_stale_temps(dir: &Path) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod human_tests {
+    use super::*;
+
+    #[test]
+    fn human_numbers_have_six_significant_digits() {
+        assert_eq!(fmt_human(0.8600000000000048), "0.86");
+        assert_eq!(fmt_human(1.2421234e-3), "0.00124212");
+        assert_eq!(fmt_human(3e-15), "3e-15");
+        assert_eq!(fmt_human(-0.00056), "-0.00056");
+        assert_eq!(fmt_human(900.0), "900");
+        assert_eq!(fmt_digits(0.123456789, 3), "0.123");
+        assert_eq!(fmt_human(f64::NAN), "NaN");
+    }
 }

@@ -10,6 +10,7 @@ mod layers;
 mod md;
 mod md_chi4;
 mod md_config;
+mod newcomer;
 mod physics;
 mod sweep;
 mod util;

@@ -1,0 +1,252 @@
+//! A newcomer's first hour (issue 15): `--help` with defaults, units, ranges and examples; the
+//! commands printed after a run; numbers for people; `analyze` on a directory of runs.
+
+use crate::util::{ok, stderr, stdout, tmp};
+use jamflow::run::spec::{AqsSpec, MdSpec};
+
+/// The help text of one option: its line and the lines below it up to the next option.
+fn option_help<'a>(help: &'a str, flag: &str) -> &'a str {
+    let start = help
+        .find(&format!("{flag} "))
+        .or_else(|| help.find(&format!("{flag}\n")))
+        .unwrap_or_else(|| panic!("{flag} missing from\n{help}"));
+    let rest = &help[start + flag.len()..];
+    let end = rest
+        .find("\n      --")
+        .or_else(|| rest.find("\n  -h"))
+        .unwrap_or(rest.len());
+    &help[start..start + flag.len() + end]
+}
+
+#[test]
+fn every_numeric_option_shows_its_unit_range_and_default() {
+    let d = tmp();
+    let cases: &[(&[&str], &[&str])] = &[
+        (
+            &["aqs"],
+            &[
+                "--n",
+                "--phi",
+                "--seed",
+                "--steps",
+                "--dgamma",
+                "--ftol",
+                "--checkpoint-every",
+                "--dump-every",
+                "--snapshot-every",
+            ],
+        ),
+        (
+            &["md"],
+            &[
+                "--n",
+                "--phi",
+                "--seed",
+                "--strain-rate",
+                "--steps",
+                "--dt",
+                "--damping",
+                "--mass",
+                "--sample-every",
+                "--snapshot-every",
+                "--checkpoint-every",
+            ],
+        ),
+        (&["prepare"], &["--n", "--phi", "--seed", "--ftol"]),
+        (
+            &["export-lammps"],
+            &["--n", "--phi", "--seed", "--steps", "--dgamma", "--ftol"],
+        ),
+        (&["analyze"], &["--bins", "--zero-pressure"]),
+        (
+            &["chi4"],
+            &[
+                "--a-min",
+                "--a-max",
+                "--na",
+                "--gamma-min",
+                "--gamma-max",
+                "--ngamma",
+            ],
+        ),
+    ];
+    for (cmd, flags) in cases {
+        let args: Vec<&str> = cmd.iter().copied().chain(["--help"]).collect();
+        let help = stdout(&ok(d.path(), &args));
+        for f in *flags {
+            let h = option_help(&help, f);
+            for tag in ["[unit: ", "[range: ", "[default: "] {
+                assert!(
+                    h.contains(tag),
+                    "`jamflow {}` {f} lacks {tag}:\n{h}",
+                    cmd.join(" ")
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn help_defaults_are_the_spec_defaults() {
+    let d = tmp();
+    let aqs = stdout(&ok(d.path(), &["aqs", "--help"]));
+    let s = AqsSpec::default();
+    let want = [
+        ("--steps", s.aqs.steps.to_string()),
+        ("--dgamma", jamflow::io::fmt_human(s.aqs.dgamma)),
+        ("--ftol", jamflow::io::fmt_human(s.minimize.ftol)),
+        ("--n", s.system.n.to_string()),
+        ("--snapshot-every", s.output.snapshot_every.to_string()),
+    ];
+    for (f, v) in want {
+        let h = option_help(&aqs, f);
+        assert!(
+            h.contains(&format!("[default: {v}]")),
+            "{f}: want {v}:\n{h}"
+        );
+    }
+    let md = stdout(&ok(d.path(), &["md", "--help"]));
+    let m = MdSpec::default();
+    let h = option_help(&md, "--steps");
+    assert!(h.contains(&format!("[default: {}]", m.md.steps)), "{h}");
+}
+
+#[test]
+fn every_subcommand_has_examples_and_aqs_warns_of_a_full_run() {
+    let d = tmp();
+    for cmd in [
+        &["prepare"][..],
+        &["aqs"],
+        &["eval"],
+        &["run"],
+        &["sweep", "init"],
+        &["sweep", "run"],
+        &["sweep", "slurm"],
+        &["export-lammps"],
+        &["chi4"],
+        &["md"],
+        &["analyze"],
+        &["scaling"],
+        &["figures"],
+    ] {
+        let args: Vec<&str> = cmd.iter().copied().chain(["--help"]).collect();
+        let help = stdout(&ok(d.path(), &args));
+        let ex = help
+            .split("Examples:\n")
+            .nth(1)
+            .unwrap_or_else(|| panic!("`jamflow {}` has no examples:\n{help}", cmd.join(" ")));
+        let n = ex.lines().take_while(|l| l.starts_with("  ")).count();
+        assert!(
+            (2..=4).contains(&n)
+                && ex
+                    .lines()
+                    .take(n)
+                    .all(|l| l.contains("jamflow") || l.contains("lmp")),
+            "`jamflow {}`: {n} examples:\n{ex}",
+            cmd.join(" ")
+        );
+    }
+    let aqs = stdout(&ok(d.path(), &["aqs", "--help"]));
+    let s = AqsSpec::default();
+    assert!(
+        aqs.contains("A bare `jamflow aqs` starts a full run")
+            && aqs.contains(&format!("{} steps", s.aqs.steps)),
+        "{aqs}"
+    );
+}
+
+#[test]
+fn a_run_prints_its_next_commands_and_analyze_takes_a_directory_of_runs() {
+    let d = tmp();
+    let p = d.path();
+    let out = ok(
+        p,
+        &[
+            "aqs", "--n", "64", "--phi", "0.9", "--steps", "60", "--out", "runs/a", "--quiet",
+        ],
+    );
+    let err = stderr(&out);
+    for c in [
+        "jamflow analyze runs/a",
+        "jamflow figures --analysis runs/a --out runs/a/figures",
+        "jamflow eval runs/a/final.data",
+    ] {
+        assert!(err.contains(c), "no `{c}` in\n{err}");
+    }
+    ok(
+        p,
+        &[
+            "aqs", "--n", "64", "--phi", "0.9", "--seed", "2", "--steps", "60", "--out", "runs/b",
+            "--quiet",
+        ],
+    );
+    // the parent directory of two runs: both analyzed, as `figures --analysis runs` takes it
+    let err = stderr(&ok(p, &["analyze", "runs"]));
+    assert!(p.join("runs/a/analysis.json").exists() && p.join("runs/b/analysis.json").exists());
+    assert!(
+        err.contains("next: jamflow figures --analysis runs"),
+        "{err}"
+    );
+    // phi for people: 6 significant digits at most, not 0.9000000000000012
+    for l in err.lines().filter(|l| l.contains("phi=")) {
+        let phi = l
+            .split("phi=")
+            .nth(1)
+            .unwrap()
+            .split_whitespace()
+            .next()
+            .unwrap();
+        let digits = phi.trim_start_matches("0.").trim_start_matches('0').len();
+        assert!(digits <= 6, "phi printed as {phi}: {l}");
+    }
+    // a short run's warning says how long a run would be needed, and the command
+    for w in err.lines().filter(|l| l.contains("no steady state")) {
+        assert!(
+            w.contains("steps of") && w.contains("jamflow aqs --spec runs/"),
+            "{w}"
+        );
+    }
+    ok(p, &["figures", "--analysis", "runs", "--out", "figs"]);
+}
+
+#[test]
+fn eval_text_is_in_the_json_order_aligned_and_rounded() {
+    let d = tmp();
+    let p = d.path();
+    ok(
+        p,
+        &["prepare", "--n", "64", "--phi", "0.9", "--out", "init.data"],
+    );
+    let json = stdout(&ok(p, &["eval", "init.data", "--json"]));
+    // the keys in the order the JSON text has them (the documented order)
+    let keys: Vec<String> = json
+        .trim()
+        .trim_matches(|c| c == '{' || c == '}')
+        .split(',')
+        .map(|kv| kv.split(':').next().unwrap().trim_matches('"').to_string())
+        .collect();
+    assert_eq!(&keys[..3], ["n", "phi", "tilt"], "{json}");
+    let text = stdout(&ok(p, &["eval", "init.data"]));
+    let lines: Vec<&str> = text.lines().collect();
+    let text_keys: Vec<&str> = lines
+        .iter()
+        .map(|l| l.split_whitespace().next().unwrap())
+        .collect();
+    assert_eq!(text_keys, keys, "{text}");
+    // values start in one column, past the longest key
+    let col = keys.iter().map(|k| k.len()).max().unwrap() + 2;
+    for l in &lines {
+        assert!(
+            l.len() > col && l.as_bytes()[col - 1] == b' ' && l.as_bytes()[col] != b' ',
+            "{text}"
+        );
+        let v = l[col..].trim();
+        if v.parse::<f64>().is_ok() {
+            let mantissa = v.split('e').next().unwrap().replace(['-', '.'], "");
+            assert!(
+                mantissa.trim_start_matches('0').len() <= 6,
+                "{v} has more than 6 digits"
+            );
+        }
+    }
+}
