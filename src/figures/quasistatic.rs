@@ -145,35 +145,51 @@ fn halves<DB: DrawingBackend>(
     }
 }
 
+/// The runs of fig. 1: the run nearest phi = 0.847 and the lowest-phi run (nearest phi_c),
+/// each with what it stands for; one entry when they are the same run (or there is one run).
+fn fig1_runs(runs: &[&(PathBuf, Analysis)]) -> Vec<(usize, &'static str)> {
+    let near = |target: f64| {
+        (0..runs.len()).min_by(|&i, &j| {
+            let (a, b) = (&runs[i].1.run, &runs[j].1.run);
+            ((a.phi - target).abs(), a.n)
+                .partial_cmp(&((b.phi - target).abs(), b.n))
+                .unwrap()
+        })
+    };
+    let low = (0..runs.len()).min_by(|&i, &j| runs[i].1.run.phi.total_cmp(&runs[j].1.run.phi));
+    let mut out: Vec<(usize, &'static str)> = Vec::new();
+    for (k, what) in [(near(0.847), "φ ≈ 0.847"), (low, "lowest φ (nearest φc)")] {
+        if let Some(k) = k.filter(|k| out.iter().all(|(j, _)| runs[*j].0 != runs[*k].0)) {
+            out.push((k, what));
+        }
+    }
+    out
+}
+
 /// Fig. 1: stress-strain curves of the run nearest phi = 0.847 and of the lowest-phi run
-/// (nearest phi_c).
+/// (nearest phi_c), one panel per distinct run.
 pub fn fig1<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let (top, bottom) = halves(root, true);
     let runs = sorted_runs(d);
-    let pick = |target: f64| {
-        runs.iter()
-            .min_by(|a, b| {
-                ((a.1.run.phi - target).abs(), a.1.run.n)
-                    .partial_cmp(&((b.1.run.phi - target).abs(), b.1.run.n))
-                    .unwrap()
-            })
-            .copied()
+    let picks = fig1_runs(&runs);
+    let areas = if picks.len() > 1 {
+        let (top, bottom) = halves(root, true);
+        vec![top, bottom]
+    } else {
+        vec![root.clone()]
     };
-    let low = runs
-        .iter()
-        .min_by(|a, b| a.1.run.phi.total_cmp(&b.1.run.phi))
-        .copied();
-    for (area, run, what) in [
-        (&top, pick(0.847), "φ ≈ 0.847"),
-        (&bottom, low, "lowest φ (nearest φc)"),
-    ] {
+    let panels: Vec<(Option<usize>, &str)> = if picks.is_empty() {
+        vec![(None, "no run")]
+    } else {
+        picks.iter().map(|&(k, w)| (Some(k), w)).collect()
+    };
+    for (area, (k, what)) in areas.iter().zip(panels) {
         let mut series = Vec::new();
         let mut title = format!("Stress-strain, {what}");
-        if let Some((_, a)) = run {
+        if let Some((_, a)) = k.map(|k| runs[k]) {
             title = format!("Stress-strain, {}", label(a));
             if let Ok(rd) = RunData::read(&a.run.dir) {
                 series.push(Series {

@@ -206,7 +206,10 @@ fn a_run_prints_its_next_commands_and_analyze_takes_a_directory_of_runs() {
             "{w}"
         );
     }
+    // figure 1 with runs at one phi: one panel (the run near 0.847 is the lowest-phi run)
     ok(p, &["figures", "--analysis", "runs", "--out", "figs"]);
+    let svg = std::fs::read_to_string(p.join("figs/fig1_stress_strain.svg")).unwrap();
+    assert_eq!(svg.matches("Stress-strain").count(), 1, "figure 1 panels");
 }
 
 #[test]
