@@ -3,6 +3,7 @@
 use super::help;
 use clap::Args;
 use jamflow::minimize::MinimizerKind;
+use jamflow::run::lammps::ExportStart;
 use jamflow::run::spec::AqsSpec;
 use std::path::PathBuf;
 
@@ -38,6 +39,9 @@ pub struct ExportLammpsArgs {
     /// Minimizer.
     #[arg(long, value_enum, default_value_t = d().minimize.minimizer)]
     pub minimizer: MinimizerKind,
+    /// The configuration start.data holds.
+    #[arg(long, value_enum, default_value_t = ExportStart::Minimized)]
+    pub start: ExportStart,
     /// Job directory to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -57,9 +61,9 @@ pub fn run(a: ExportLammpsArgs) -> anyhow::Result<()> {
     spec.aqs.dgamma = a.dgamma;
     spec.minimize.ftol = a.ftol;
     spec.minimize.minimizer = a.minimizer;
-    jamflow::run::lammps::export_aqs_job(&spec, &a.out, a.force)?;
+    jamflow::run::lammps::export_aqs_job(&spec, &a.out, a.force, a.start)?;
     eprintln!(
-        "wrote {}: run it with `cd {} && mpirun -np 4 lmp -in job.in` (or `lmp -in job.in`)",
+        "wrote {}: run it with `cd {} && mpiexec -np 2 lmp -in job.in` (or `lmp -in job.in`)",
         a.out.display(),
         a.out.display()
     );

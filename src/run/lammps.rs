@@ -22,18 +22,53 @@ const EXPORT_DECKS: [&str; 4] = [
     include_str!("../../lammps-inputs/minstats.in"),
 ];
 
+/// Which configuration an exported job starts from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+pub enum ExportStart {
+    /// jamflow's step-0 minimum (the quench `jamflow aqs` makes, with the spec's minimizer):
+    /// LAMMPS's step-0 minimization then stops at once and the job follows the jamflow run.
+    Minimized,
+    /// The configuration before the quench (`spec.config` or the random one): LAMMPS quenches
+    /// it itself, into a different minimum than jamflow's in general.
+    Unminimized,
+}
+
+impl ExportStart {
+    /// What `job.in` says about its start.
+    fn describe(self) -> &'static str {
+        match self {
+            ExportStart::Minimized => {
+                "jamflow's step-0 minimum (the same quench as `jamflow aqs`), so LAMMPS's step-0 \
+                 minimization stops at once"
+            }
+            ExportStart::Unminimized => {
+                "the unminimized configuration: LAMMPS quenches it itself, in general into \
+                 another minimum than jamflow's"
+            }
+        }
+    }
+}
+
 /// Writes a LAMMPS job directory `out` for the AQS run of `spec`: the starting
-/// configuration (`spec.config`, or the random one of `spec.system`, both not minimized),
-/// the decks of `lammps-inputs/`, `job.in` with the run's parameters as `index` variables
-/// (a `-var` on the command line still wins), and `run.toml` (the spec, `config` pointing
-/// at start.data), which [`import_lammps_run`] reads back. Run it with
-/// `mpirun -np K lmp -in job.in` from `out`.
-pub fn export_aqs_job(spec: &AqsSpec, out: &Path, force: bool) -> Result<()> {
+/// configuration (`start`: jamflow's step-0 minimum of `spec.config` or of the random one of
+/// `spec.system`, or that configuration unminimized), the decks of `lammps-inputs/`, `job.in`
+/// with the run's parameters as `index` variables (a `-var` on the command line still wins),
+/// and `run.toml` (the spec, `config` pointing at start.data), which [`import_lammps_run`]
+/// reads back. Run it with `mpirun -np K lmp -in job.in` from `out`.
+pub fn export_aqs_job(spec: &AqsSpec, out: &Path, force: bool, start: ExportStart) -> Result<()> {
     spec.validate()?;
-    let state = match &spec.config {
+    let mut state = match &spec.config {
         Some(p) => read_data(p)?,
         None => random_state(spec.system.n, spec.system.phi, spec.system.seed)?,
     };
+    if start == ExportStart::Minimized {
+        // the quench of `jamflow aqs` at step 0: the same system, neighbor list and minimizer
+        let mut sys =
+            crate::system::System::new(state, crate::potential::Harmonic::default(), spec.neighbor);
+        crate::minimize::Minimizer::new(spec.minimize).minimize(&mut sys);
+        state = sys.state;
+    }
     super::create_run_dir(out, force)?;
     write_data(&out.join(lammps_job::START), &state)?;
     for (name, text) in lammps_job::DECKS.iter().zip(EXPORT_DECKS) {
@@ -52,6 +87,7 @@ pub fn export_aqs_job(spec: &AqsSpec, out: &Path, force: bool) -> Result<()> {
     };
     let deck = format!(
         "# job.in -- written by jamflow {} export-lammps: AQS {origin}.\n\
+         # Start ({start}): {how}.\n\
          # Run from this directory: lmp -in job.in   or   mpirun -np 4 lmp -in job.in\n\
          # Output: {csv} (one row per step, aqs.in's columns), {fin}; jamflow reads them back\n\
          # with jamflow::run::lammps::import_lammps_run (observables.csv, events.csv).\n\
@@ -70,6 +106,7 @@ pub fn export_aqs_job(spec: &AqsSpec, out: &Path, force: bool) -> Result<()> {
          include         ${{deckdir}}/aqs.in\n",
         env!("CARGO_PKG_VERSION"),
         start = lammps_job::START,
+        how = start.describe(),
         csv = lammps_job::CSV,
         fin = lammps_job::FINAL,
         steps = spec.aqs.steps,

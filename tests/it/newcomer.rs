@@ -253,3 +253,108 @@ fn eval_text_is_in_the_json_order_aligned_and_rounded() {
         }
     }
 }
+
+/// The exported job starts from jamflow's step-0 minimum: start.data is converged, has the
+/// energy of the `jamflow aqs` run's initial.data, and job.in says which start it is.
+#[test]
+fn export_lammps_writes_the_step0_minimum() {
+    let d = tmp();
+    let p = d.path();
+    let sys = ["--n", "64", "--phi", "0.9", "--seed", "3", "--steps", "5"];
+    ok(
+        p,
+        &[&["export-lammps"][..], &sys, &["--out", "lx"]].concat(),
+    );
+    ok(
+        p,
+        &[&["aqs"][..], &sys, &["--out", "run", "--quiet"]].concat(),
+    );
+    let job = std::fs::read_to_string(p.join("lx/job.in")).unwrap();
+    assert!(
+        job.contains("# Start (start.data): jamflow's step-0 minimum"),
+        "{job}"
+    );
+    let eval = |f: &str| -> serde_json::Value {
+        serde_json::from_slice(&ok(p, &["eval", f, "--json"]).stdout).unwrap()
+    };
+    let (s, i) = (eval("lx/start.data"), eval("run/initial.data"));
+    let ftol = AqsSpec::default().minimize.ftol;
+    assert!(s["force_norm"].as_f64().unwrap() <= ftol, "{s}");
+    assert_eq!(s["energy"], i["energy"], "the same minimum as jamflow aqs");
+    assert_eq!(s["shear_stress"], i["shear_stress"]);
+    // the unminimized start stays on offer
+    ok(
+        p,
+        &[
+            &["export-lammps"][..],
+            &sys,
+            &["--start", "unminimized", "--out", "lu"],
+        ]
+        .concat(),
+    );
+    assert!(eval("lu/start.data")["force_norm"].as_f64().unwrap() > 1.0);
+}
+
+/// The exported job under MPI on 2 ranks, from the minimized start, follows `jamflow aqs` up
+/// to the first plastic event within the T3 tolerance (|d sigma| <= 1e-9 k), and `analyze`
+/// reads the job directory back.
+#[test]
+#[ignore = "needs the LAMMPS venv .venv/bin/{lmp,mpiexec} (`cargo xtask venv`)"]
+fn lammps_export_under_mpi_follows_jamflow_to_the_first_event() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (lmp, mpiexec) = (root.join(".venv/bin/lmp"), root.join(".venv/bin/mpiexec"));
+    assert!(lmp.exists() && mpiexec.exists(), "run `cargo xtask venv`");
+    let d = tmp();
+    let p = d.path();
+    let sys = [
+        "--n", "900", "--phi", "0.86", "--seed", "1", "--steps", "100",
+    ];
+    ok(
+        p,
+        &[&["export-lammps"][..], &sys, &["--out", "lx"]].concat(),
+    );
+    ok(
+        p,
+        &[&["aqs"][..], &sys, &["--out", "run", "--quiet"]].concat(),
+    );
+    let o = std::process::Command::new(&mpiexec)
+        .args(["-np", "2"])
+        .arg(&lmp)
+        .args(["-in", "job.in", "-screen", "none"])
+        .current_dir(p.join("lx"))
+        .env("LD_LIBRARY_PATH", root.join(".venv/lib"))
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "mpiexec lmp: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    jamflow::run::lammps::import_lammps_run(&p.join("lx")).unwrap();
+    let sigma = |f: &str| -> Vec<f64> {
+        std::fs::read_to_string(p.join(f))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(4).unwrap().parse().unwrap())
+            .collect()
+    };
+    let (j, l) = (sigma("run/observables.csv"), sigma("lx/observables.csv"));
+    assert_eq!(j.len(), l.len());
+    let first_event: usize = std::fs::read_to_string(p.join("run/events.csv"))
+        .unwrap()
+        .lines()
+        .nth(1)
+        .map_or(j.len(), |r| r.split(',').next().unwrap().parse().unwrap());
+    assert!(first_event > 1, "an event at step {first_event}");
+    for k in 0..first_event {
+        assert!(
+            (j[k] - l[k]).abs() <= 1e-9,
+            "step {k}: jamflow {} LAMMPS {}",
+            j[k],
+            l[k]
+        );
+    }
+    ok(p, &["analyze", "lx", "--transient", "0"]);
+    assert!(p.join("lx/analysis.json").exists());
+}
