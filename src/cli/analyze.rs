@@ -89,13 +89,14 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
         });
         let r = analyze_run(run, out.as_deref(), &params)?;
         eprintln!(
-            "{}: N={} phi={} {} events, <sigma> {}, <p> {}, g_avg {}, dsigma_avg {}, dgamma_avg {} -> {}",
+            "{}: N={} phi={} {} events, <sigma> {}, <p> {}, <sigma>/<p> {}, g_avg {}, dsigma_avg {}, dgamma_avg {} -> {}",
             run.display(),
             r.run.n,
             h(r.run.phi),
             r.run.events,
             h(r.stress.mean.value),
             h(r.pressure.mean.value),
+            jamflow::io::fmt_digits(r.stress.mean.value / r.pressure.mean.value, 3),
             h(r.g.mean.value),
             h(r.plasticity.stress_drop.mean.value),
             h(r.plasticity.branch_length.mean.value),

@@ -18,7 +18,7 @@ fn after_help() -> String {
     let s = d();
     format!(
         "{}\n\nA bare `jamflow aqs` starts a full run on the defaults: N = {}, phi = {}, seed {}, \
-         {} steps of {} (strain {}), about a minute on two cores, into \
+         {} steps of {} (strain {}), about a minute on an idle two-core machine (several when it is shared), into \
          runs/aqs_N{}_phi{}_seed{}/. Pass --steps 200 for a first look.",
         help::examples(&[
             (
