@@ -1,0 +1,360 @@
+//! A newcomer's first hour (issue 15): `--help` with defaults, units, ranges and examples; the
+//! commands printed after a run; numbers for people; `analyze` on a directory of runs.
+
+use crate::util::{ok, stderr, stdout, tmp};
+use jamflow::run::spec::{AqsSpec, MdSpec};
+
+/// The help text of one option: its line and the lines below it up to the next option.
+fn option_help<'a>(help: &'a str, flag: &str) -> &'a str {
+    let start = help
+        .find(&format!("{flag} "))
+        .or_else(|| help.find(&format!("{flag}\n")))
+        .unwrap_or_else(|| panic!("{flag} missing from\n{help}"));
+    let rest = &help[start + flag.len()..];
+    let end = rest
+        .find("\n      --")
+        .or_else(|| rest.find("\n  -h"))
+        .unwrap_or(rest.len());
+    &help[start..start + flag.len() + end]
+}
+
+#[test]
+fn every_numeric_option_shows_its_unit_range_and_default() {
+    let d = tmp();
+    let cases: &[(&[&str], &[&str])] = &[
+        (
+            &["aqs"],
+            &[
+                "--n",
+                "--phi",
+                "--seed",
+                "--steps",
+                "--dgamma",
+                "--ftol",
+                "--checkpoint-every",
+                "--dump-every",
+                "--snapshot-every",
+            ],
+        ),
+        (
+            &["md"],
+            &[
+                "--n",
+                "--phi",
+                "--seed",
+                "--strain-rate",
+                "--steps",
+                "--dt",
+                "--damping",
+                "--mass",
+                "--sample-every",
+                "--snapshot-every",
+                "--checkpoint-every",
+            ],
+        ),
+        (&["prepare"], &["--n", "--phi", "--seed", "--ftol"]),
+        (
+            &["export-lammps"],
+            &["--n", "--phi", "--seed", "--steps", "--dgamma", "--ftol"],
+        ),
+        (&["analyze"], &["--bins", "--zero-pressure"]),
+        (
+            &["chi4"],
+            &[
+                "--a-min",
+                "--a-max",
+                "--na",
+                "--gamma-min",
+                "--gamma-max",
+                "--ngamma",
+            ],
+        ),
+    ];
+    for (cmd, flags) in cases {
+        let args: Vec<&str> = cmd.iter().copied().chain(["--help"]).collect();
+        let help = stdout(&ok(d.path(), &args));
+        for f in *flags {
+            let h = option_help(&help, f);
+            for tag in ["[unit: ", "[range: ", "[default: "] {
+                assert!(
+                    h.contains(tag),
+                    "`jamflow {}` {f} lacks {tag}:\n{h}",
+                    cmd.join(" ")
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn help_defaults_are_the_spec_defaults() {
+    let d = tmp();
+    let aqs = stdout(&ok(d.path(), &["aqs", "--help"]));
+    let s = AqsSpec::default();
+    let want = [
+        ("--steps", s.aqs.steps.to_string()),
+        ("--dgamma", jamflow::io::fmt_human(s.aqs.dgamma)),
+        ("--ftol", jamflow::io::fmt_human(s.minimize.ftol)),
+        ("--n", s.system.n.to_string()),
+        ("--snapshot-every", s.output.snapshot_every.to_string()),
+    ];
+    for (f, v) in want {
+        let h = option_help(&aqs, f);
+        assert!(
+            h.contains(&format!("[default: {v}]")),
+            "{f}: want {v}:\n{h}"
+        );
+    }
+    let md = stdout(&ok(d.path(), &["md", "--help"]));
+    let m = MdSpec::default();
+    let h = option_help(&md, "--steps");
+    assert!(h.contains(&format!("[default: {}]", m.md.steps)), "{h}");
+}
+
+#[test]
+fn every_subcommand_has_examples_and_aqs_warns_of_a_full_run() {
+    let d = tmp();
+    for cmd in [
+        &["prepare"][..],
+        &["aqs"],
+        &["eval"],
+        &["run"],
+        &["sweep", "init"],
+        &["sweep", "run"],
+        &["sweep", "slurm"],
+        &["export-lammps"],
+        &["chi4"],
+        &["md"],
+        &["analyze"],
+        &["scaling"],
+        &["figures"],
+    ] {
+        let args: Vec<&str> = cmd.iter().copied().chain(["--help"]).collect();
+        let help = stdout(&ok(d.path(), &args));
+        let ex = help
+            .split("Examples:\n")
+            .nth(1)
+            .unwrap_or_else(|| panic!("`jamflow {}` has no examples:\n{help}", cmd.join(" ")));
+        let n = ex.lines().take_while(|l| l.starts_with("  ")).count();
+        assert!(
+            (2..=4).contains(&n)
+                && ex
+                    .lines()
+                    .take(n)
+                    .all(|l| l.contains("jamflow") || l.contains("lmp")),
+            "`jamflow {}`: {n} examples:\n{ex}",
+            cmd.join(" ")
+        );
+    }
+    let aqs = stdout(&ok(d.path(), &["aqs", "--help"]));
+    let s = AqsSpec::default();
+    assert!(
+        aqs.contains("A bare `jamflow aqs` starts a full run")
+            && aqs.contains(&format!("{} steps", s.aqs.steps)),
+        "{aqs}"
+    );
+}
+
+#[test]
+fn a_run_prints_its_next_commands_and_analyze_takes_a_directory_of_runs() {
+    let d = tmp();
+    let p = d.path();
+    let out = ok(
+        p,
+        &[
+            "aqs", "--n", "64", "--phi", "0.9", "--steps", "60", "--out", "runs/a", "--quiet",
+        ],
+    );
+    let err = stderr(&out);
+    for c in [
+        "jamflow analyze runs/a",
+        "jamflow figures --analysis runs/a --out runs/a/figures",
+        "jamflow eval runs/a/final.data",
+    ] {
+        assert!(err.contains(c), "no `{c}` in\n{err}");
+    }
+    ok(
+        p,
+        &[
+            "aqs", "--n", "64", "--phi", "0.9", "--seed", "2", "--steps", "60", "--out", "runs/b",
+            "--quiet",
+        ],
+    );
+    // the parent directory of two runs: both analyzed, as `figures --analysis runs` takes it
+    let err = stderr(&ok(p, &["analyze", "runs"]));
+    assert!(p.join("runs/a/analysis.json").exists() && p.join("runs/b/analysis.json").exists());
+    assert!(
+        err.contains("next: jamflow figures --analysis runs"),
+        "{err}"
+    );
+    // phi for people: 6 significant digits at most, not 0.9000000000000012
+    for l in err.lines().filter(|l| l.contains("phi=")) {
+        let phi = l
+            .split("phi=")
+            .nth(1)
+            .unwrap()
+            .split_whitespace()
+            .next()
+            .unwrap();
+        let digits = phi.trim_start_matches("0.").trim_start_matches('0').len();
+        assert!(digits <= 6, "phi printed as {phi}: {l}");
+    }
+    // a short run's warning says how long a run would be needed, and the command
+    for w in err.lines().filter(|l| l.contains("no steady state")) {
+        assert!(
+            w.contains("steps of") && w.contains("jamflow aqs --spec runs/"),
+            "{w}"
+        );
+    }
+    // figure 1 with runs at one phi: one panel (the run near 0.847 is the lowest-phi run)
+    ok(p, &["figures", "--analysis", "runs", "--out", "figs"]);
+    let svg = std::fs::read_to_string(p.join("figs/fig1_stress_strain.svg")).unwrap();
+    assert_eq!(svg.matches("Stress-strain").count(), 1, "figure 1 panels");
+}
+
+#[test]
+fn eval_text_is_in_the_json_order_aligned_and_rounded() {
+    let d = tmp();
+    let p = d.path();
+    ok(
+        p,
+        &["prepare", "--n", "64", "--phi", "0.9", "--out", "init.data"],
+    );
+    let json = stdout(&ok(p, &["eval", "init.data", "--json"]));
+    // the keys in the order the JSON text has them (the documented order)
+    let keys: Vec<String> = json
+        .trim()
+        .trim_matches(|c| c == '{' || c == '}')
+        .split(',')
+        .map(|kv| kv.split(':').next().unwrap().trim_matches('"').to_string())
+        .collect();
+    assert_eq!(&keys[..3], ["n", "phi", "tilt"], "{json}");
+    let text = stdout(&ok(p, &["eval", "init.data"]));
+    let lines: Vec<&str> = text.lines().collect();
+    let text_keys: Vec<&str> = lines
+        .iter()
+        .map(|l| l.split_whitespace().next().unwrap())
+        .collect();
+    assert_eq!(text_keys, keys, "{text}");
+    // values start in one column, past the longest key
+    let col = keys.iter().map(|k| k.len()).max().unwrap() + 2;
+    for l in &lines {
+        assert!(
+            l.len() > col && l.as_bytes()[col - 1] == b' ' && l.as_bytes()[col] != b' ',
+            "{text}"
+        );
+        let v = l[col..].trim();
+        if v.parse::<f64>().is_ok() {
+            let mantissa = v.split('e').next().unwrap().replace(['-', '.'], "");
+            assert!(
+                mantissa.trim_start_matches('0').len() <= 6,
+                "{v} has more than 6 digits"
+            );
+        }
+    }
+}
+
+/// The exported job starts from jamflow's step-0 minimum: start.data is converged, has the
+/// energy of the `jamflow aqs` run's initial.data, and job.in says which start it is.
+#[test]
+fn export_lammps_writes_the_step0_minimum() {
+    let d = tmp();
+    let p = d.path();
+    let sys = ["--n", "64", "--phi", "0.9", "--seed", "3", "--steps", "5"];
+    ok(
+        p,
+        &[&["export-lammps"][..], &sys, &["--out", "lx"]].concat(),
+    );
+    ok(
+        p,
+        &[&["aqs"][..], &sys, &["--out", "run", "--quiet"]].concat(),
+    );
+    let job = std::fs::read_to_string(p.join("lx/job.in")).unwrap();
+    assert!(
+        job.contains("# Start (start.data): jamflow's step-0 minimum"),
+        "{job}"
+    );
+    let eval = |f: &str| -> serde_json::Value {
+        serde_json::from_slice(&ok(p, &["eval", f, "--json"]).stdout).unwrap()
+    };
+    let (s, i) = (eval("lx/start.data"), eval("run/initial.data"));
+    let ftol = AqsSpec::default().minimize.ftol;
+    assert!(s["force_norm"].as_f64().unwrap() <= ftol, "{s}");
+    assert_eq!(s["energy"], i["energy"], "the same minimum as jamflow aqs");
+    assert_eq!(s["shear_stress"], i["shear_stress"]);
+    // the unminimized start stays on offer
+    ok(
+        p,
+        &[
+            &["export-lammps"][..],
+            &sys,
+            &["--start", "unminimized", "--out", "lu"],
+        ]
+        .concat(),
+    );
+    assert!(eval("lu/start.data")["force_norm"].as_f64().unwrap() > 1.0);
+}
+
+/// The exported job under MPI on 2 ranks, from the minimized start, follows `jamflow aqs` up
+/// to the first plastic event within the T3 tolerance (|d sigma| <= 1e-9 k), and `analyze`
+/// reads the job directory back.
+#[test]
+#[ignore = "needs the LAMMPS venv .venv/bin/{lmp,mpiexec} (`cargo xtask venv`)"]
+fn lammps_export_under_mpi_follows_jamflow_to_the_first_event() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (lmp, mpiexec) = (root.join(".venv/bin/lmp"), root.join(".venv/bin/mpiexec"));
+    assert!(lmp.exists() && mpiexec.exists(), "run `cargo xtask venv`");
+    let d = tmp();
+    let p = d.path();
+    let sys = [
+        "--n", "900", "--phi", "0.86", "--seed", "1", "--steps", "100",
+    ];
+    ok(
+        p,
+        &[&["export-lammps"][..], &sys, &["--out", "lx"]].concat(),
+    );
+    ok(
+        p,
+        &[&["aqs"][..], &sys, &["--out", "run", "--quiet"]].concat(),
+    );
+    let o = std::process::Command::new(&mpiexec)
+        .args(["-np", "2"])
+        .arg(&lmp)
+        .args(["-in", "job.in", "-screen", "none"])
+        .current_dir(p.join("lx"))
+        .env("LD_LIBRARY_PATH", root.join(".venv/lib"))
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "mpiexec lmp: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    jamflow::run::lammps::import_lammps_run(&p.join("lx")).unwrap();
+    let sigma = |f: &str| -> Vec<f64> {
+        std::fs::read_to_string(p.join(f))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(4).unwrap().parse().unwrap())
+            .collect()
+    };
+    let (j, l) = (sigma("run/observables.csv"), sigma("lx/observables.csv"));
+    assert_eq!(j.len(), l.len());
+    let first_event: usize = std::fs::read_to_string(p.join("run/events.csv"))
+        .unwrap()
+        .lines()
+        .nth(1)
+        .map_or(j.len(), |r| r.split(',').next().unwrap().parse().unwrap());
+    assert!(first_event > 1, "an event at step {first_event}");
+    for k in 0..first_event {
+        assert!(
+            (j[k] - l[k]).abs() <= 1e-9,
+            "step {k}: jamflow {} LAMMPS {}",
+            j[k],
+            l[k]
+        );
+    }
+    ok(p, &["analyze", "lx", "--transient", "0"]);
+    assert!(p.join("lx/analysis.json").exists());
+}
