@@ -76,7 +76,7 @@ impl Tables {
     }
 }
 
-/// The schema of what `checkpoint.bin` holds ([`Checkpoint`] and the protocols' saved
+/// The schema of what `checkpoint.bin` holds (`Checkpoint` and the protocols' saved
 /// states). Bump it when either changes; a checkpoint of another schema is refused with the
 /// jamflow version that wrote it.
 pub const SCHEMA: u32 = 2;

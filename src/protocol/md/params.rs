@@ -75,7 +75,7 @@ pub fn default_timestep(mass: f64, stiffness: f64) -> f64 {
 
 impl MdParams {
     /// The timestep in use, for contacts of stiffness `stiffness`
-    /// ([`PairPotential::contact_stiffness`]).
+    /// ([`crate::potential::PairPotential::contact_stiffness`]).
     pub fn timestep(&self, stiffness: f64) -> f64 {
         self.dt
             .unwrap_or_else(|| default_timestep(self.mass, stiffness))
