@@ -24,6 +24,29 @@ pub struct OutputParams {
     pub snapshot_every: u64,
 }
 
+/// The file methods of a spec type: `read` and `parse` (unknown or mistyped keys are errors
+/// naming the key, line and column) and `to_toml`.
+macro_rules! spec_file {
+    ($t:ty) => {
+        impl $t {
+            /// Reads a spec; unknown or mistyped keys are errors naming the key, line and column.
+            pub fn read(path: &Path) -> Result<$t> {
+                read_toml(path)
+            }
+
+            /// Parses spec text; `path` is used in messages only.
+            pub fn parse(path: &Path, text: &str) -> Result<$t> {
+                parse_toml(path, text)
+            }
+
+            /// The spec as TOML text.
+            pub fn to_toml(&self) -> String {
+                toml::to_string_pretty(self).expect("a spec always serializes")
+            }
+        }
+    };
+}
+
 /// Reads a TOML file into `T`; unknown or mistyped keys are errors naming the key, line and
 /// column (serde's `deny_unknown_fields` on every spec table).
 pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
@@ -107,22 +130,9 @@ impl Default for AqsSpec {
     }
 }
 
+spec_file!(AqsSpec);
+
 impl AqsSpec {
-    /// Reads a spec; unknown or mistyped keys are errors naming the key, line and column.
-    pub fn read(path: &Path) -> Result<AqsSpec> {
-        read_toml(path)
-    }
-
-    /// Parses spec text; `path` is used in messages only.
-    pub fn parse(path: &Path, text: &str) -> Result<AqsSpec> {
-        parse_toml(path, text)
-    }
-
-    /// The spec as TOML text.
-    pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).expect("a spec always serializes")
-    }
-
     /// Checks every parameter's range; errors name the TOML key.
     pub fn validate(&self) -> Result<()> {
         if self.config.is_none() {
@@ -221,22 +231,9 @@ impl Default for MdSpec {
     }
 }
 
+spec_file!(MdSpec);
+
 impl MdSpec {
-    /// Reads a spec; unknown or mistyped keys are errors naming the key, line and column.
-    pub fn read(path: &Path) -> Result<MdSpec> {
-        read_toml(path)
-    }
-
-    /// Parses spec text; `path` is used in messages only.
-    pub fn parse(path: &Path, text: &str) -> Result<MdSpec> {
-        parse_toml(path, text)
-    }
-
-    /// The spec as TOML text.
-    pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).expect("a spec always serializes")
-    }
-
     /// Checks every parameter's range; errors name the TOML key.
     pub fn validate(&self) -> Result<()> {
         if self.config.is_none() {
