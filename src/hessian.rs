@@ -2,6 +2,10 @@
 //! Newton steps, the affine force field, the analytic shear modulus (Maloney & Lemaitre,
 //! PRE 74, 016118, 2006) and the lowest eigenvalue.
 //!
+//! Assembly and moduli here; the factor cache in [`cholesky`], the eigenvalue in [`eigen`],
+//! the shifted all-disc matrix of the Newton minimizer in [`shifted`], a nested-dissection
+//! ordering in [`ordering`].
+//!
 //! # Conventions
 //!
 //! * Degrees of freedom: the lab-frame positions of the *active* discs (the non-rattlers),
@@ -33,15 +37,17 @@ use crate::cell::Cell;
 use crate::neighbor::Neighbors;
 use crate::potential::PairPotential;
 use crate::vec2::Vec2;
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::{LltError, LltRegularization};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymbolicCholeskyRaw, SymmetricOrdering,
-};
-use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par, Side};
+
+pub mod cholesky;
+pub mod eigen;
+pub mod ordering;
+pub mod response;
+pub mod shifted;
+
+pub use cholesky::{FactorCache, Factorization, NotPositiveDefinite, Ordering};
+pub use eigen::{lowest_eigenvalue, lowest_nontrivial_eigenvalue};
+pub use response::Response;
+pub use shifted::assemble_shifted;
 
 /// Marks a disc without DOFs (inactive or pinned) in [`Hessian::block_of`].
 pub const NO_DOF: u32 = u32::MAX;
@@ -64,6 +70,9 @@ pub struct Hessian {
     pub disc_of: Vec<u32>,
     /// Contacts between active discs that entered H (pinned disc included).
     pub contacts: usize,
+    /// The contact-network discs when the matrix also holds decoupled rattler blocks
+    /// ([`assemble_shifted`]); None: every DOF disc (and the pinned one) is in the network.
+    pub network: Option<Vec<bool>>,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,
@@ -138,7 +147,7 @@ impl Hessian {
 
 /// The 2x2 pair block K = V'' n n^T + (V'/r)(I - n n^T) as (K_xx, K_xy, K_yy), in k.
 #[inline(always)]
-fn pair_block<P: PairPotential>(potential: &P, d: Vec2, r: f64, rc: f64) -> [f64; 3] {
+pub(crate) fn pair_block<P: PairPotential>(potential: &P, d: Vec2, r: f64, rc: f64) -> [f64; 3] {
     let s = potential.stiffness(r, rc);
     let t = -potential.force(r, rc) / r; // V'/r
     let (nx, ny) = (d.x / r, d.y / r);
@@ -212,7 +221,7 @@ pub fn assemble<P: PairPotential>(
 
 /// The same matrix as [`assemble`], with explicit zero blocks for every neighbor-list pair
 /// of active discs that is not in contact: its sparsity pattern, and so faer's symbolic
-/// analysis in [`NewtonSolver`], survives contacts opening and closing until the neighbor
+/// analysis in [`FactorCache`], survives contacts opening and closing until the neighbor
 /// list is rebuilt. Costs ~30% more fill.
 pub fn assemble_on_neighbors<P: PairPotential>(
     pos: &[Vec2],
@@ -342,6 +351,7 @@ fn assemble_with<P: PairPotential>(
         block_of,
         disc_of,
         contacts,
+        network: None,
         col_ptr,
         row_idx,
         values,
@@ -446,7 +456,7 @@ pub fn shear_modulus<P: PairPotential>(
     neighbors: &Neighbors,
     potential: &P,
     active: &[bool],
-    solver: &mut NewtonSolver,
+    solver: &mut FactorCache,
 ) -> Result<ShearModulus, NotPositiveDefinite> {
     shear_response(pos, radius, cell, neighbors, potential, active, solver).map(|(m, _)| m)
 }
@@ -462,7 +472,7 @@ pub fn shear_response<P: PairPotential>(
     neighbors: &Neighbors,
     potential: &P,
     active: &[bool],
-    solver: &mut NewtonSolver,
+    solver: &mut FactorCache,
 ) -> Result<(ShearModulus, Vec<Vec2>), NotPositiveDefinite> {
     let h = assemble(pos, radius, cell, neighbors, potential, active);
     solver.factorize(&h)?;
@@ -481,422 +491,20 @@ pub fn shear_response<P: PairPotential>(
     ))
 }
 
-/// The per-step elastic response reported in `observables.csv` and by `jamflow eval`.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Response {
-    /// G_Born = (1/A) d^2E/dgamma^2 at fixed affine map, in k (NaN if not computed).
-    pub born_modulus: f64,
-    /// G = G_Born - Xi^T H^+ Xi / A, in k: the slope g of the elastic branch (NaN if the
-    /// Hessian is not positive definite, or not computed).
-    pub shear_modulus: f64,
-    /// Lowest non-trivial eigenvalue of the rattler-free Hessian, in k (NaN if not computed).
-    pub lowest_eigenvalue: f64,
-}
-
-impl Response {
-    /// Nothing computed.
-    pub const UNDEFINED: Response = Response {
-        born_modulus: f64::NAN,
-        shear_modulus: f64::NAN,
-        lowest_eigenvalue: f64::NAN,
-    };
-}
-
-/// The pinned Hessian is not (numerically) positive definite: a Cholesky pivot was <= 0.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
-#[error(
-    "the Hessian is not positive definite: Cholesky pivot {pivot} of {dim} is not positive \
-     (DOF {dof}, disc {disc}); the configuration is not a strict minimum"
-)]
-pub struct NotPositiveDefinite {
-    /// 0-based position of the failing pivot in the fill-reducing elimination order.
-    pub pivot: usize,
-    /// Number of DOFs of the matrix.
-    pub dim: usize,
-    /// The DOF (in [`Hessian`] numbering) eliminated at that pivot.
-    pub dof: usize,
-    /// The disc owning that DOF (its x DOF if `dof` is even, y if odd).
-    pub disc: usize,
-}
-
-/// Which of faer's two sparse Cholesky variants to use.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Factorization {
-    /// faer's choice from the flop count per nonzero of L (its default). On these networks it
-    /// picks simplicial at N = 900 and supernodal at N = 10000.
-    #[default]
-    Auto,
-    /// Column by column, scalar code: the same bits on any x86-64 CPU for a given binary.
-    /// About 6x slower than supernodal to factorize at N = 10000 (2x at N = 900).
-    Simplicial,
-    /// Blocked, with faer's dense kernels, which pick SIMD code paths (AVX2/FMA, AVX-512) at
-    /// run time: fastest, the same bits on the same CPU, possibly not across CPUs.
-    Supernodal,
-}
-
-/// Sparse Cholesky H = L L^T of the pinned Hessian, for Newton steps H dx = F and for the
-/// linear response. Caches faer's symbolic analysis (AMD ordering, elimination tree, the
-/// pattern of L) and reuses it while the sparsity pattern of H (the contact network between
-/// active discs, and the active set) is unchanged; re-analyses when it changes.
-///
-/// Sequential (`Par::Seq`) and deterministic.
-#[derive(Debug, Default)]
-pub struct NewtonSolver {
-    kind: Factorization,
-    symbolic: Option<SymbolicCholesky<usize>>,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    l_values: Vec<f64>,
-    factorized: bool,
-    n: usize,
-    disc_of: Vec<u32>,
-    analyses: u64,
-    factorizations: u64,
-}
-
-impl NewtonSolver {
-    /// An empty solver ([`Factorization::Auto`]); the first [`NewtonSolver::factorize`]
-    /// analyses.
-    pub fn new() -> NewtonSolver {
-        NewtonSolver::default()
-    }
-
-    /// An empty solver using the given factorization variant.
-    pub fn with_factorization(kind: Factorization) -> NewtonSolver {
-        NewtonSolver {
-            kind,
-            ..Default::default()
-        }
-    }
-
-    /// Symbolic analyses done so far (one per change of sparsity pattern).
-    pub fn analyses(&self) -> u64 {
-        self.analyses
-    }
-
-    /// Numeric factorizations attempted so far.
-    pub fn factorizations(&self) -> u64 {
-        self.factorizations
-    }
-
-    /// True if the last [`NewtonSolver::factorize`] succeeded (solves are available).
-    pub fn is_factorized(&self) -> bool {
-        self.factorized
-    }
-
-    /// Number of DOFs of the factorized matrix.
-    pub fn dim(&self) -> usize {
-        2 * self.disc_of.len()
-    }
-
-    /// Stored entries of the factor L (0 before the first analysis).
-    pub fn factor_nnz(&self) -> usize {
-        self.symbolic.as_ref().map_or(0, |s| s.len_val())
-    }
-
-    /// True if faer chose its supernodal (blocked, dense-kernel) factorization for the current
-    /// pattern rather than the simplicial (column-by-column) one.
-    pub fn is_supernodal(&self) -> bool {
-        matches!(
-            self.symbolic.as_ref().map(|s| s.raw()),
-            Some(SymbolicCholeskyRaw::Supernodal(_))
-        )
-    }
-
-    /// Factorizes H = L L^T, re-running the symbolic analysis only if the sparsity pattern of
-    /// `h` differs from the one analysed last. Fails, leaving the solver unfactorized, if a
-    /// pivot is not positive (H is indefinite or singular to rounding: not a strict minimum).
-    /// Cost: an O(nnz) pattern comparison, plus the analysis when the pattern changed, plus
-    /// the numeric factorization (O(nnz(L)) memory, roughly O(N^1.5) flops for a 2D network
-    /// under nested-dissection-like orderings).
-    pub fn factorize(&mut self, h: &Hessian) -> Result<(), NotPositiveDefinite> {
-        self.factorized = false;
-        self.factorizations += 1;
-        self.n = h.n;
-        self.disc_of.clone_from(&h.disc_of);
-        let dim = h.dim();
-        if dim == 0 {
-            self.factorized = true;
-            return Ok(());
-        }
-        let pattern = SymbolicSparseColMatRef::new_checked(dim, dim, &h.col_ptr, None, &h.row_idx);
-        if self.symbolic.is_none() || self.col_ptr != h.col_ptr || self.row_idx != h.row_idx {
-            let symbolic = factorize_symbolic_cholesky(
-                pattern,
-                Side::Upper,
-                SymmetricOrdering::Amd,
-                CholeskySymbolicParams {
-                    supernodal_flop_ratio_threshold: match self.kind {
-                        Factorization::Auto => SupernodalThreshold::AUTO,
-                        Factorization::Simplicial => SupernodalThreshold::FORCE_SIMPLICIAL,
-                        Factorization::Supernodal => SupernodalThreshold::FORCE_SUPERNODAL,
-                    },
-                    ..Default::default()
-                },
-            )
-            .expect("symbolic Cholesky analysis failed (out of memory or index overflow)");
-            self.l_values.clear();
-            self.l_values.resize(symbolic.len_val(), 0.0);
-            self.symbolic = Some(symbolic);
-            self.col_ptr.clone_from(&h.col_ptr);
-            self.row_idx.clone_from(&h.row_idx);
-            self.analyses += 1;
-        }
-        let symbolic = self.symbolic.as_ref().expect("analysed above");
-        let mat = SparseColMatRef::new(pattern, &h.values);
-        let mut mem = MemBuffer::new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-        );
-        let result = symbolic.factorize_numeric_llt::<f64>(
-            &mut self.l_values,
-            mat,
-            Side::Upper,
-            LltRegularization::default(), // no regularization: a pivot <= 0 is an error
-            Par::Seq,
-            MemStack::new(&mut mem),
-            Default::default(),
-        );
-        match result {
-            Ok(_) => {
-                self.factorized = true;
-                Ok(())
-            }
-            Err(LltError::NonPositivePivot { index }) => {
-                // faer reports the simplicial pivot 1-based and the supernodal one 0-based
-                let pivot = match symbolic.raw() {
-                    SymbolicCholeskyRaw::Simplicial(_) => index.saturating_sub(1),
-                    SymbolicCholeskyRaw::Supernodal(_) => index,
-                }
-                .min(dim - 1);
-                let dof = match symbolic.perm() {
-                    Some(p) => p.arrays().0[pivot],
-                    None => pivot,
-                };
-                Err(NotPositiveDefinite {
-                    pivot,
-                    dim,
-                    dof,
-                    disc: h.disc_of[dof / 2] as usize,
-                })
-            }
-        }
-    }
-
-    /// Solves H dx = rhs for a per-disc field `rhs` (length N; entries of inactive and pinned
-    /// discs are ignored) and returns dx per disc (0 on inactive and pinned discs). With
-    /// rhs = F (forces, k d) this is the Newton step dx (in d) to the minimum of the local
-    /// quadratic model; with rhs = Xi dgamma it is the non-affine linear response.
-    /// Cost: two sparse triangular solves, O(nnz(L)). Panics if not factorized.
-    pub fn solve(&self, rhs: &[Vec2]) -> Vec<Vec2> {
-        assert_eq!(rhs.len(), self.n, "one vector per disc");
-        let mut x = Vec::with_capacity(self.dim());
-        for &d in &self.disc_of {
-            let p = rhs[d as usize];
-            x.push(p.x);
-            x.push(p.y);
-        }
-        self.solve_dofs(&mut x);
-        let mut v = vec![Vec2::ZERO; self.n];
-        for (b, &d) in self.disc_of.iter().enumerate() {
-            v[d as usize] = Vec2::new(x[2 * b], x[2 * b + 1]);
-        }
-        v
-    }
-
-    /// Overwrites the DOF vector `x` with H^-1 x.
-    fn solve_dofs(&self, x: &mut [f64]) {
-        assert!(
-            self.factorized,
-            "NewtonSolver::solve before a successful factorize"
-        );
-        let dim = self.dim();
-        assert_eq!(x.len(), dim);
-        if dim == 0 {
-            return;
-        }
-        let symbolic = self.symbolic.as_ref().expect("factorized");
-        let llt = LltRef::<'_, usize, f64>::new(symbolic, &self.l_values);
-        let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(x, dim, 1),
-            Par::Seq,
-            MemStack::new(&mut mem),
-        );
-    }
-}
-
-/// Relative tolerance of the inverse iteration of [`lowest_eigenvalue`] and
-/// [`lowest_nontrivial_eigenvalue`].
-const EIG_TOL: f64 = 1e-7;
-/// Iteration cap of the inverse iteration.
-const EIG_MAX_ITER: usize = 20_000;
-/// Consecutive iterations that must meet the stopping rule.
-const EIG_CONFIRM: usize = 3;
-/// Fewest iterations of the inverse iteration.
-const EIG_MIN_ITER: usize = 6;
-
-/// Deterministic start vector: a fixed pseudo-random sequence (splitmix64), mean-free.
-fn start_vector(dim: usize) -> Vec<f64> {
-    let mut z: u64 = 0x9E37_79B9_7F4A_7C15;
-    let mut v: Vec<f64> = (0..dim)
-        .map(|_| {
-            z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut x = z;
-            x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            x ^= x >> 31;
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        })
-        .collect();
-    let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
-    v.iter_mut().for_each(|a| *a /= norm);
-    v
-}
-
-/// Inverse iteration x <- A^+ x / |.| for a PSD operator `apply_inv` on (a subspace of) R^dim,
-/// with the Rayleigh quotient of A at y = A^+ x, theta = (x . y) / (y . y) (no product with A
-/// needed, since A y = x on the subspace). theta decreases monotonically to the lowest
-/// eigenvalue, its change delta_k shrinking by rho = (lambda_1 / lambda_2)^2 per iteration
-/// once the higher modes have died out. Stops when the geometrically extrapolated remaining
-/// change delta_k rho / (1 - rho) (rho estimated as delta_k / delta_(k-1)) is below
-/// `EIG_TOL` theta, or delta_k is at rounding level, on `EIG_CONFIRM` consecutive iterations
-/// and not before `EIG_MIN_ITER`: early ratios mix the fast decay of the high modes with the
-/// slow one of lambda_2 and can look converged when they are not.
-fn inverse_iteration(
-    mut x: Vec<f64>,
-    mut apply_inv: impl FnMut(&[f64]) -> Vec<f64>,
-) -> (f64, usize) {
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
-    let mut theta = f64::INFINITY;
-    let mut delta_old = f64::NAN;
-    let mut hits = 0;
-    for it in 1..=EIG_MAX_ITER {
-        let y = apply_inv(&x);
-        let yy = dot(&y, &y);
-        let t = dot(&x, &y) / yy;
-        let norm = yy.sqrt();
-        x = y.into_iter().map(|a| a / norm).collect();
-        let delta = theta - t;
-        theta = t;
-        let rho = delta / delta_old;
-        delta_old = delta;
-        let done = delta <= 4.0 * f64::EPSILON * theta
-            || (rho > 0.0 && rho < 1.0 && delta * rho / (1.0 - rho) <= EIG_TOL * theta);
-        hits = if done { hits + 1 } else { 0 };
-        if hits >= EIG_CONFIRM && it >= EIG_MIN_ITER {
-            return (theta, it);
-        }
-    }
-    (theta, EIG_MAX_ITER)
-}
-
-/// The lowest eigenvalue, in k, of the pinned, rattler-free Hessian held factorized by
-/// `solver` (after [`NewtonSolver::factorize`] or [`shear_modulus`]), by inverse iteration
-/// with shift 0 from a fixed pseudo-random start vector. NaN if H has no DOF.
-///
-/// Returns a Rayleigh quotient, so an upper bound of the true value, converged to ~1e-7
-/// relative (see the stopping rule of the private `inverse_iteration`; checked against a
-/// dense eigensolver to ~1e-7).
-///
-/// Beware: pinning a disc makes the two translations of the other discs *almost* free, held
-/// only through the pinned disc's contacts, like a point force in a 2D elastic sheet. That
-/// leaves a spurious soft mode that falls with N, its prefactor set by the pinned disc's
-/// neighbourhood: at minima of phi = 0.9 this pinned value is 3.8e-4, 4.3e-4 and 9.7e-6 at
-/// N = 256, 900 and 10^4, against 1.4e-2, 2.4e-3 and 7.2e-4 for the lowest physical mode. It is positive exactly when the network is a strict minimum, but it is no
-/// measure of how close to an instability the network is; use
-/// [`lowest_nontrivial_eigenvalue`] for that. (By Cauchy interlacing it lies between 0 and
-/// the lowest non-trivial eigenvalue of the unpinned Hessian.)
-///
-/// Cost: one solve (two triangular solves, O(nnz(L))) per iteration, at least 6; the count
-/// grows like 1 / ln(lambda_2 / lambda_1) (6 to 15 on the minima tested), capped at 20000.
-/// At N = 10^4, ~20 ms. Panics if `solver` is not factorized.
-pub fn lowest_eigenvalue(solver: &NewtonSolver) -> f64 {
-    lowest_eigenvalue_iter(solver).0
-}
-
-/// [`lowest_eigenvalue`] and its iteration count.
-fn lowest_eigenvalue_iter(solver: &NewtonSolver) -> (f64, usize) {
-    assert!(
-        solver.factorized,
-        "lowest_eigenvalue needs a factorized solver"
-    );
-    let dim = solver.dim();
-    if dim == 0 {
-        return (f64::NAN, 0);
-    }
-    inverse_iteration(start_vector(dim), |x| {
-        let mut y = x.to_vec();
-        solver.solve_dofs(&mut y);
-        y
-    })
-}
-
-/// The lowest eigenvalue, in k, of the *unpinned* rattler-free Hessian on the subspace
-/// orthogonal to the two rigid translations: its lowest non-trivial eigenvalue, the stiffness
-/// of the softest vibrational mode, independent of the pinned disc. From the pinned
-/// factorization held by `solver`. NaN if H has no DOF.
-///
-/// For x orthogonal to the translations, H^+ x is the pinned solve (with the pinned disc's
-/// displacement 0) projected orthogonally to the translations, so inverse iteration runs on
-/// that operator over all 2 x active DOFs. Same accuracy and stopping rule as
-/// [`lowest_eigenvalue`]; the gap to the next mode is usually smaller, so it takes more
-/// iterations (10 to 94 on the minima tested; ~0.2 s at N = 10^4). Panics if `solver` is not
-/// factorized.
-pub fn lowest_nontrivial_eigenvalue(solver: &NewtonSolver) -> f64 {
-    lowest_nontrivial_eigenvalue_iter(solver).0
-}
-
-/// [`lowest_nontrivial_eigenvalue`] and its iteration count.
-fn lowest_nontrivial_eigenvalue_iter(solver: &NewtonSolver) -> (f64, usize) {
-    assert!(
-        solver.factorized,
-        "lowest_nontrivial_eigenvalue needs a factorized solver"
-    );
-    let nb = solver.disc_of.len();
-    if nb == 0 {
-        return (f64::NAN, 0);
-    }
-    // full vector: block 0 = pinned disc, then the DOF blocks
-    let project = |v: &mut [f64]| {
-        let m = (nb + 1) as f64;
-        let (mut sx, mut sy) = (0.0, 0.0);
-        for b in 0..=nb {
-            sx += v[2 * b];
-            sy += v[2 * b + 1];
-        }
-        for b in 0..=nb {
-            v[2 * b] -= sx / m;
-            v[2 * b + 1] -= sy / m;
-        }
-    };
-    let mut x = start_vector(2 * (nb + 1));
-    project(&mut x);
-    let norm = x.iter().map(|a| a * a).sum::<f64>().sqrt();
-    x.iter_mut().for_each(|a| *a /= norm);
-    inverse_iteration(x, |x| {
-        let mut y = vec![0.0; x.len()];
-        let mut r = x[2..].to_vec();
-        solver.solve_dofs(&mut r);
-        y[2..].copy_from_slice(&r);
-        project(&mut y);
-        y
-    })
-}
-
 #[cfg(test)]
 mod tests {
+    use super::eigen::{lowest_eigenvalue_iter, lowest_nontrivial_eigenvalue_iter};
     use super::*;
     use crate::contacts::rattlers;
     use crate::force::{evaluate, Evaluation};
-    use crate::minimize::{MinimizeParams, Minimizer};
+    use crate::minimize::{MinimizeParams, Minimizer, MinimizerKind};
     use crate::neighbor::NeighborParams;
     use crate::potential::Harmonic;
     use crate::protocol::prepare::random_state;
     use crate::state::{Species, State};
     use crate::system::System;
     use crate::vec2::field_norm;
+    use faer::Side;
 
     fn system(n: usize, phi: f64, seed: u64, tilt: f64) -> System<Harmonic> {
         let mut st = random_state(n, phi, seed).unwrap();
@@ -969,6 +577,7 @@ mod tests {
         let mut sys = system(n, phi, seed, 0.0);
         for ftol in [1e-13, 1e-12] {
             let params = MinimizeParams {
+                minimizer: MinimizerKind::Cg,
                 ftol,
                 ..Default::default()
             };
@@ -1157,7 +766,7 @@ mod tests {
         let (sys, ftol) = minimized(256, 0.9, 11);
         let active = active_of(&sys);
         let s = &sys.state;
-        let mut solver = NewtonSolver::new();
+        let mut solver = FactorCache::new();
         let g = shear_modulus(
             &s.pos,
             &s.radius,
@@ -1178,6 +787,7 @@ mod tests {
             let mut c = sys.clone();
             c.state.shear_affine(g);
             let params = MinimizeParams {
+                minimizer: MinimizerKind::Cg,
                 ftol,
                 ..Default::default()
             };
@@ -1226,7 +836,7 @@ mod tests {
         a.state.shear_affine(1e-5);
         a.compute();
         let f0 = a.eval.force_norm();
-        let mut solver = NewtonSolver::new();
+        let mut solver = FactorCache::new();
         let mut history = vec![f0];
         for _ in 0..2 {
             let s = &a.state;
@@ -1270,6 +880,7 @@ mod tests {
         let mut b = sys.clone();
         b.state.shear_affine(1e-5);
         let params = MinimizeParams {
+            minimizer: MinimizerKind::Cg,
             ftol,
             ..Default::default()
         };
@@ -1298,7 +909,7 @@ mod tests {
             let (sys, _) = minimized(n, 0.9, seed);
             let active = active_of(&sys);
             let h = hessian_of(&sys, &active);
-            let mut solver = NewtonSolver::new();
+            let mut solver = FactorCache::new();
             solver.factorize(&h).unwrap();
             let (lam, it) = lowest_eigenvalue_iter(&solver);
             let (lam_nt, it_nt) = lowest_nontrivial_eigenvalue_iter(&solver);
@@ -1365,7 +976,7 @@ mod tests {
             Factorization::Simplicial,
             Factorization::Supernodal,
         ] {
-            let mut solver = NewtonSolver::with_factorization(kind);
+            let mut solver = FactorCache::with_factorization(kind);
             let err = solver.factorize(&h).unwrap_err();
             eprintln!("{kind:?}: {err}");
             assert_eq!(err.dim, 4);
@@ -1381,7 +992,7 @@ mod tests {
         let sys = System::new(st, Harmonic::default(), NeighborParams::default());
         let h = hessian_of(&sys, &[true; 2]);
         assert_eq!(h.dim(), 2);
-        assert!(NewtonSolver::new().factorize(&h).is_err());
+        assert!(FactorCache::new().factorize(&h).is_err());
     }
 
     /// A harmonic force with the stiffness sign flipped: every contact is a saddle.
@@ -1398,6 +1009,9 @@ mod tests {
         fn stiffness(&self, _r: f64, _rc: f64) -> f64 {
             -2.0
         }
+        fn contact_stiffness(&self) -> f64 {
+            2.0
+        }
     }
 
     #[test]
@@ -1413,7 +1027,7 @@ mod tests {
             &Softening,
             &active,
         );
-        let mut solver = NewtonSolver::new();
+        let mut solver = FactorCache::new();
         let err = solver.factorize(&h).unwrap_err();
         assert!(active[err.disc] && Some(err.disc) != h.pinned, "{err:?}");
         // the true potential at the same minimum factorizes, reusing the same analysis
@@ -1428,7 +1042,7 @@ mod tests {
         let (sys, _) = minimized(128, 0.9, 8);
         let active = active_of(&sys);
         let h = hessian_of(&sys, &active);
-        let mut s1 = NewtonSolver::new();
+        let mut s1 = FactorCache::new();
         s1.factorize(&h).unwrap();
         let mut rhs = sys.eval.forces.clone();
         for (k, r) in rhs.iter_mut().enumerate() {
@@ -1454,7 +1068,7 @@ mod tests {
         assert_ne!(h2.values, h.values);
         s1.factorize(&h2).unwrap();
         assert_eq!((s1.analyses(), s1.factorizations()), (1, 2));
-        let mut s2 = NewtonSolver::new();
+        let mut s2 = FactorCache::new();
         s2.factorize(&h2).unwrap();
         let (a, b) = (s1.solve(&rhs), s2.solve(&rhs));
         assert!(a
@@ -1481,6 +1095,7 @@ mod tests {
             let mut sys = system(n, 0.9, 1, 0.0);
             let t = Instant::now();
             let out = Minimizer::new(MinimizeParams {
+                minimizer: MinimizerKind::Cg,
                 ftol: 1e-10,
                 ..Default::default()
             })
@@ -1508,7 +1123,7 @@ mod tests {
                 Factorization::Simplicial,
                 Factorization::Supernodal,
             ] {
-                let mut solver = NewtonSolver::with_factorization(kind);
+                let mut solver = FactorCache::with_factorization(kind);
                 let t = Instant::now();
                 solver.factorize(&h).unwrap();
                 let t_first = t.elapsed();

@@ -10,6 +10,9 @@ pub trait PairPotential: Copy + Send + Sync {
     fn force(&self, r: f64, rc: f64) -> f64;
     /// Stiffness d^2V/dr^2, in k, at distance `r < rc` (for the Hessian).
     fn stiffness(&self, r: f64, rc: f64) -> f64;
+    /// A typical contact stiffness, in k: the scale of the preconditioners (rattlers,
+    /// discs without contacts). Harmonic: V'' = 2k.
+    fn contact_stiffness(&self) -> f64;
 }
 
 /// The paper's eq. (1): V(r) = k (r - r_c)^2 for r < r_c (LAMMPS `pair_style harmonic/cut`).
@@ -47,6 +50,10 @@ impl PairPotential for Harmonic {
 
     #[inline(always)]
     fn stiffness(&self, _r: f64, _rc: f64) -> f64 {
+        2.0 * self.k
+    }
+
+    fn contact_stiffness(&self) -> f64 {
         2.0 * self.k
     }
 }

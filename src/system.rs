@@ -81,41 +81,59 @@ impl<P: PairPotential> System<P> {
     /// (Maloney & Lemaitre 2006) and, with `eigenvalue`, the lowest non-trivial Hessian
     /// eigenvalue, over the non-rattlers. NaN where the pinned Hessian is not positive definite
     /// (a saddle, or a floppy cluster the rattler rule misses), so that a column never lies.
-    /// `solver` keeps its symbolic analysis between calls. Also returns the non-affine
-    /// velocity v = H^+ Xi (empty where H is not positive definite), the linear-response
-    /// predictor of the next strain step.
+    ///
+    /// One factorization, of the shifted Hessian of [`crate::hessian::shifted`], left in
+    /// `cache` (invalid where it failed): the Newton minimizer starts the next strain step
+    /// with it, so it serves three times. Also returns the non-affine velocity v = H^+ Xi
+    /// (empty where H is not positive definite), the linear-response predictor of the next
+    /// strain step. A pure function of the state: a resume recomputes the same bits.
     pub fn elastic_response(
         &self,
-        solver: &mut crate::hessian::NewtonSolver,
+        cache: &mut crate::hessian::FactorCache,
         eigenvalue: bool,
     ) -> (crate::hessian::Response, Vec<Vec2>) {
-        use crate::hessian::{lowest_nontrivial_eigenvalue, shear_response, Response};
+        use crate::hessian::{affine_force, assemble_shifted, born_modulus, Response};
         let rattler = crate::contacts::rattlers(self.state.len(), &self.contacts());
         let active: Vec<bool> = rattler.iter().map(|&r| !r).collect();
         let s = &self.state;
-        match shear_response(
+        let t = std::time::Instant::now();
+        let h = assemble_shifted(
             &s.pos,
             &s.radius,
             &s.cell,
             &self.neighbors,
             &self.potential,
-            &active,
-            solver,
-        ) {
-            Ok((m, v)) => (
-                Response {
-                    born_modulus: m.born,
-                    shear_modulus: m.g,
-                    lowest_eigenvalue: if eigenvalue {
-                        lowest_nontrivial_eigenvalue(solver)
-                    } else {
-                        f64::NAN
-                    },
-                },
-                v,
-            ),
-            Err(_) => (Response::UNDEFINED, Vec::new()),
+            &rattler,
+            false,
+        );
+        cache.profile.assembly += t.elapsed().as_secs_f64();
+        if cache.factorize(&h).is_err() {
+            return (Response::UNDEFINED, Vec::new());
         }
+        let (pos, rad, cell, nb, pot) =
+            (&s.pos, &s.radius, &s.cell, &self.neighbors, &self.potential);
+        let xi = affine_force(pos, rad, cell, nb, pot, &active);
+        let u = cache.solve(&xi);
+        let born = born_modulus(pos, rad, cell, nb, pot, &active);
+        let relaxation = crate::vec2::field_dot(&xi, &u) / cell.area();
+        let lowest_eigenvalue = if eigenvalue {
+            let t = std::time::Instant::now();
+            let (lam, it) =
+                crate::hessian::eigen::lowest_nontrivial_eigenvalue_from(cache, Some(&u));
+            cache.profile.solves += t.elapsed().as_secs_f64();
+            cache.profile.solve_count += it as u64;
+            lam
+        } else {
+            f64::NAN
+        };
+        (
+            Response {
+                born_modulus: born,
+                shear_modulus: born - relaxation,
+                lowest_eigenvalue,
+            },
+            u,
+        )
     }
 
     /// The contacts of the current configuration, (i, j) with r_ij < r_c.

@@ -700,6 +700,8 @@ pub fn export_aqs_job(spec: &crate::io::spec::AqsSpec, out: &Path, force: bool) 
     let style = match spec.minimize.minimizer {
         crate::minimize::MinimizerKind::Cg => "cg",
         crate::minimize::MinimizerKind::Fire => "fire",
+        // LAMMPS has no Hessian-preconditioned minimizer: its CG finds the same minima
+        crate::minimize::MinimizerKind::Newton => "cg",
     };
     let origin = match &spec.config {
         Some(p) => format!("from {}", p.display()),

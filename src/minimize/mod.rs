@@ -1,5 +1,6 @@
-//! Energy minimization: FIRE 2.0 and Polak-Ribiere conjugate gradient, both stopping on the
-//! LAMMPS rule |F|_2 <= ftol (the two-norm of the global 2N force vector).
+//! Energy minimization: the Newton minimizer (Hessian-preconditioned CG, the AQS default),
+//! FIRE 2.0 and Polak-Ribiere conjugate gradient, all stopping on the LAMMPS rule
+//! |F|_2 <= ftol (the two-norm of the global 2N force vector).
 
 mod cg;
 mod fire;
@@ -7,8 +8,9 @@ mod newton;
 
 pub use cg::CgScratch;
 pub use fire::FireParams;
-pub use newton::NewtonParams;
+pub use newton::{NewtonParams, NewtonStats};
 
+use crate::hessian::FactorCache;
 use crate::potential::PairPotential;
 use crate::system::System;
 use serde::{Deserialize, Serialize};
@@ -21,11 +23,14 @@ pub enum MinimizerKind {
     Cg,
     /// FIRE 2.0 as LAMMPS `min_style fire` (semi-implicit Euler, half step back).
     Fire,
+    /// CG preconditioned with a sparse Cholesky factor of the Hessian, falling back to
+    /// `newton.fallback` at instabilities (the default).
+    Newton,
 }
 
 /// Minimizer settings; the defaults are LAMMPS's where LAMMPS has one.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(from = "RawMinimizeParams")]
 pub struct MinimizeParams {
     /// Which algorithm.
     pub minimizer: MinimizerKind,
@@ -40,14 +45,74 @@ pub struct MinimizeParams {
     pub dmax: f64,
     /// FIRE settings.
     pub fire: FireParams,
-    /// The Newton fast path, tried before the minimizer above.
+    /// Newton-minimizer settings.
     pub newton: NewtonParams,
+}
+
+/// [`MinimizeParams`] as read, before the old `newton.enabled` is translated.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawMinimizeParams {
+    minimizer: MinimizerKind,
+    ftol: f64,
+    max_iterations: u64,
+    max_evaluations: u64,
+    dmax: f64,
+    fire: FireParams,
+    newton: NewtonParams,
+}
+
+impl Default for RawMinimizeParams {
+    fn default() -> Self {
+        let d = MinimizeParams::default();
+        RawMinimizeParams {
+            minimizer: d.minimizer,
+            ftol: d.ftol,
+            max_iterations: d.max_iterations,
+            max_evaluations: d.max_evaluations,
+            dmax: d.dmax,
+            fire: d.fire,
+            newton: d.newton,
+        }
+    }
+}
+
+impl From<RawMinimizeParams> for MinimizeParams {
+    /// Old specs: `newton.enabled = true` was "the fast path, then `minimizer`", which is
+    /// `minimizer = "newton"` with that fallback; `newton.refresh_every` is
+    /// `refactor_every`; `enabled = false` keeps the old `minimizer` (so an old run
+    /// directory with `minimizer = "cg"` resumes with plain CG).
+    fn from(r: RawMinimizeParams) -> Self {
+        let mut newton = r.newton;
+        let mut minimizer = r.minimizer;
+        if newton.enabled {
+            if minimizer != MinimizerKind::Newton {
+                newton.fallback = minimizer;
+            }
+            minimizer = MinimizerKind::Newton;
+        }
+        if let Some(k) = newton.refresh_every {
+            newton.refactor_every = k;
+        }
+        newton.enabled = false;
+        newton.max_iterations = None;
+        newton.refresh_every = None;
+        MinimizeParams {
+            minimizer,
+            ftol: r.ftol,
+            max_iterations: r.max_iterations,
+            max_evaluations: r.max_evaluations,
+            dmax: r.dmax,
+            fire: r.fire,
+            newton,
+        }
+    }
 }
 
 impl Default for MinimizeParams {
     fn default() -> Self {
         MinimizeParams {
-            minimizer: MinimizerKind::Cg,
+            minimizer: MinimizerKind::Newton,
             ftol: 1e-12,
             max_iterations: 1_000_000,
             max_evaluations: 10_000_000,
@@ -83,7 +148,18 @@ impl MinimizeParams {
         if !(self.dmax.is_finite() && self.dmax > 0.0) {
             return Err(Error::invalid(&f("dmax"), self.dmax, "must be positive"));
         }
-        self.fire.validate(&f("fire."))
+        self.fire.validate(&f("fire."))?;
+        self.newton.validate(&f("newton."))
+    }
+
+    /// The minimizer of a quench from a random state: far from any minimum a Hessian
+    /// preconditioner has nothing to offer, so Newton's fallback quenches (the same bits as
+    /// before Newton became the default).
+    pub fn for_quench(mut self) -> MinimizeParams {
+        if self.minimizer == MinimizerKind::Newton {
+            self.minimizer = self.newton.fallback;
+        }
+        self
     }
 }
 
@@ -130,6 +206,8 @@ pub struct Minimizer {
     cg: CgScratch,
     fire: fire::FireScratch,
     newton: newton::NewtonScratch,
+    /// The factor cache of standalone [`Minimizer::minimize`] calls (AQS passes its own).
+    cache: FactorCache,
 }
 
 impl Minimizer {
@@ -146,16 +224,9 @@ impl Minimizer {
         self.cg.alpha
     }
 
-    /// Forgets what the fast path kept from earlier minimizations (its factorization), so
-    /// that the next minimization depends on its own state only. AQS calls it at each
-    /// checkpoint: a resumed run then repeats the uninterrupted run's arithmetic.
-    pub fn forget(&mut self) {
-        self.newton.forget();
-    }
-
-    /// Hessian factorizations done by the fast path so far.
-    pub fn factorizations(&self) -> u64 {
-        self.newton.factorizations
+    /// What the Newton minimizer did so far.
+    pub fn newton_stats(&self) -> NewtonStats {
+        self.newton.stats
     }
 
     /// Restores the remembered line-search step from a checkpoint.
@@ -165,19 +236,39 @@ impl Minimizer {
 
     /// Minimizes the energy of `sys` from its current positions. Evaluates the forces first
     /// (the positions may have changed), so even an already converged state costs one
-    /// evaluation. On return `sys.eval` describes the final positions.
+    /// evaluation. On return `sys.eval` describes the final positions. The Newton minimizer
+    /// starts from a fresh factorization (nothing is carried over between calls).
     pub fn minimize<P: PairPotential>(&mut self, sys: &mut System<P>) -> Outcome {
+        let mut cache = std::mem::take(&mut self.cache);
+        cache.invalidate();
+        let out = self.minimize_with(sys, &mut cache);
+        self.cache = cache;
+        out
+    }
+
+    /// As [`Minimizer::minimize`], the Newton minimizer starting from the factor in `cache`
+    /// (if it holds one for this N) and leaving its last factor there. The other minimizers
+    /// do not touch it.
+    pub fn minimize_with<P: PairPotential>(
+        &mut self,
+        sys: &mut System<P>,
+        cache: &mut FactorCache,
+    ) -> Outcome {
         let start = sys.force_evals;
         sys.compute();
-        if self.params.newton.enabled {
-            if let Some(mut out) = newton::minimize(sys, &self.params, &mut self.newton, start) {
-                out.force_evals = sys.force_evals - start;
-                return out;
-            }
-        }
-        let mut out = match self.params.minimizer {
-            MinimizerKind::Cg => cg::minimize(sys, &self.params, &mut self.cg, start),
-            MinimizerKind::Fire => fire::minimize(sys, &self.params, &mut self.fire, start),
+        let p = &self.params;
+        let mut out = match p.minimizer {
+            MinimizerKind::Cg => cg::minimize(sys, p, &mut self.cg, start),
+            MinimizerKind::Fire => fire::minimize(sys, p, &mut self.fire, start),
+            MinimizerKind::Newton => newton::minimize(
+                sys,
+                p,
+                &mut self.newton,
+                &mut self.cg,
+                &mut self.fire,
+                cache,
+                start,
+            ),
         };
         out.force_evals = sys.force_evals - start;
         out
@@ -225,7 +316,10 @@ mod tests {
             p.y -= 1e-4 * ((k * 104729) % 17) as f64 / 17.0;
         }
         let mut b = a.clone();
-        let mut pc = MinimizeParams::default();
+        let mut pc = MinimizeParams {
+            minimizer: MinimizerKind::Cg,
+            ..Default::default()
+        };
         Minimizer::new(pc).minimize(&mut a);
         pc.minimizer = MinimizerKind::Fire;
         pc.fire.dt = 0.05;
@@ -244,16 +338,22 @@ mod fast_path_tests {
     use crate::protocol::aqs::{Aqs, AqsParams};
     use crate::protocol::prepare::prepare;
 
-    /// The fast path and the plain minimizer land in the same minimum on elastic branches:
+    /// The Newton minimizer and plain CG land in the same minimum on elastic branches:
     /// both stop at |F| <= 1e-12 in the same basin, so sigma differs by ~|F| |dsigma/dx|,
     /// far below 1e-10; the first plastic event falls at the same step.
     #[test]
-    fn fast_and_plain_paths_agree_step_by_step_on_elastic_branches() {
+    fn newton_and_plain_paths_agree_step_by_step_on_elastic_branches() {
         let (st, _) = prepare(256, 0.9, 4, MinimizeParams::default()).unwrap();
         let run = |fast: bool| {
             let sys = System::new(st.clone(), Harmonic::default(), NeighborParams::default());
-            let mut p = MinimizeParams::default();
-            p.newton.enabled = fast;
+            let p = MinimizeParams {
+                minimizer: if fast {
+                    MinimizerKind::Newton
+                } else {
+                    MinimizerKind::Cg
+                },
+                ..Default::default()
+            };
             let mut aqs = Aqs::start(sys, Minimizer::new(p), AqsParams::default());
             (0..300).map(|_| aqs.advance()).collect::<Vec<_>>()
         };

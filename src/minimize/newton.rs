@@ -1,213 +1,310 @@
-//! The fast path: conjugate gradients preconditioned with a sparse Cholesky factorization of
-//! the contact-network Hessian, kept between strain steps and refreshed when it goes stale.
+//! The Newton minimizer, the default of AQS: nonlinear conjugate gradients preconditioned
+//! with a sparse Cholesky factor of the shifted Hessian ([`crate::hessian::shifted`]), with
+//! CG's derivative-only secant line search (trial step 1, the Newton step).
 //!
-//! With M = H exactly and a quadratic energy, the first line search along M^-1 F is the
-//! Newton step (trial step 1, accepted at once): one force evaluation. Near jamming an AQS
-//! step of 5e-5 also opens and closes contacts, a low-rank change of H, which preconditioned
-//! CG absorbs in a few more iterations where plain CG needs thousands. The factorization of
-//! an earlier minimum serves as M for later steps until convergence slows.
-//!
-//! When M cannot be refreshed (the Hessian at the current point is not positive definite,
-//! as at a plastic instability) or the iteration cap is hit, the state is restored to where
-//! the minimization began and the plain minimizer (CG or FIRE) runs from there, exactly as
-//! without the fast path.
+//! * **The factor.** A minimization starts with the factor held by the cache, in AQS the one
+//!   of the previous minimum ([`crate::system::System::elastic_response`]). Applied to the
+//!   force after the affine shift, its first step is the linear-response predictor
+//!   dgamma H^-1 Xi to first order, at no factorization. The factor is refreshed at the
+//!   current point only when |F| falls by less than `refactor_ratio` in one iteration or
+//!   after `refactor_every` iterations: a factorization costs some 50 to 100 force
+//!   evaluations at N = 900 and a solve about 5, so evaluations are traded for
+//!   factorizations only when convergence slows.
+//! * **Fallback only at real instabilities.** A failed Cholesky is not taken as an
+//!   instability: the factorization is retried on H + sigma I, sigma =
+//!   [`INSTABILITY_SHIFT`] times the contact stiffness. That succeeds where the lowest
+//!   eigenvalue is above -sigma (a floppy cluster, rounding), and the shifted factor serves.
+//!   Only if it fails too (an eigenvalue below -sigma: a plastic instability, or a point on
+//!   the way through one) does the fallback minimizer (CG or FIRE) run, until |F| has
+//!   fallen by [`FALLBACK_REDUCTION`], and then Newton tries again: the fallback gets close,
+//!   Newton finishes.
+//! * **Determinism.** Nothing is kept between minimizations except the factor in the cache,
+//!   which in AQS is a function of the previous minimum: a resumed run repeats the same
+//!   arithmetic whatever the checkpoint interval.
 
 use super::cg::line_search;
-use super::{MinimizeParams, Outcome, StopReason};
+use super::{MinimizeParams, MinimizerKind, Outcome, StopReason};
 use crate::contacts::rattlers;
-use crate::hessian::{assemble_on_neighbors, NewtonSolver};
+use crate::hessian::{assemble_shifted, FactorCache, Factorization, Ordering};
 use crate::potential::PairPotential;
-use crate::state::State;
 use crate::system::System;
 use crate::vec2::{field_dot, Vec2};
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
-/// Fast-path settings.
+/// The shift sigma of the instability test, in units of the contact stiffness: a Cholesky
+/// that fails on H but succeeds on H + sigma I sees no eigenvalue below -sigma.
+pub const INSTABILITY_SHIFT: f64 = 1e-6;
+/// A fallback phase runs until |F| has fallen by this factor (or to ftol).
+pub const FALLBACK_REDUCTION: f64 = 1e-2;
+
+/// Newton-minimizer settings (`[minimize.newton]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NewtonParams {
-    /// Use the Hessian-preconditioned fast path before the plain minimizer.
-    pub enabled: bool,
-    /// Preconditioned iterations before giving up on the fast path.
-    pub max_iterations: u64,
-    /// Refresh the factorization every this many iterations within one minimization.
-    pub refresh_every: u64,
+    /// Refactorize when |F| falls by less than this factor in one iteration (0.1: 10x).
+    pub refactor_ratio: f64,
+    /// Refactorize after this many iterations on one factor.
+    pub refactor_every: u64,
     /// Line-search acceptance |phi'(a)| <= eta |phi'(0)|: looser than plain CG's 0.1, since
     /// with a Hessian preconditioner the trial step 1 is nearly exact.
     pub line_eta: f64,
+    /// The minimizer of the fallback phases at instabilities: `cg` or `fire`.
+    pub fallback: MinimizerKind,
+    /// Fill-reducing ordering of the factorization.
+    pub ordering: Ordering,
+    /// faer's factorization variant.
+    pub factorization: Factorization,
+    /// Old spelling (before `minimizer = "newton"`): true means `minimizer = "newton"`
+    /// with the old `minimizer` as the fallback. Read, never written.
+    #[serde(skip_serializing)]
+    pub enabled: bool,
+    /// Old key, read and ignored: the old path's iteration cap before it gave up (the
+    /// minimizer now falls back at instabilities only).
+    #[serde(skip_serializing)]
+    pub max_iterations: Option<u64>,
+    /// Old key: read as `refactor_every`.
+    #[serde(skip_serializing)]
+    pub refresh_every: Option<u64>,
 }
 
 impl Default for NewtonParams {
     fn default() -> Self {
         NewtonParams {
-            // off until it wins at every N: at N = 900 it halves the median step time, at
-            // N = 2500 it mostly falls back (README, Performance)
-            enabled: false,
-            max_iterations: 40,
-            refresh_every: 8,
+            refactor_ratio: 0.1,
+            refactor_every: 20,
             line_eta: 0.5,
+            fallback: MinimizerKind::Cg,
+            ordering: Ordering::Amd,
+            // supernodal: about 2x faster than simplicial at N = 900 (same bits on one CPU)
+            factorization: Factorization::Supernodal,
+            enabled: false,
+            max_iterations: None,
+            refresh_every: None,
         }
     }
 }
 
-/// What the fast path keeps between minimizations.
-#[derive(Debug)]
+impl NewtonParams {
+    /// Checks ranges; `prefix` names the TOML table in errors.
+    pub fn validate(&self, prefix: &str) -> crate::Result<()> {
+        use crate::error::Error;
+        let f = |k: &str| format!("{prefix}{k}");
+        if !(self.refactor_ratio > 0.0 && self.refactor_ratio < 1.0) {
+            return Err(Error::invalid(
+                &f("refactor_ratio"),
+                self.refactor_ratio,
+                "must be in (0, 1)",
+            ));
+        }
+        if self.refactor_every == 0 {
+            return Err(Error::invalid(
+                &f("refactor_every"),
+                0,
+                "must be at least 1",
+            ));
+        }
+        if !(self.line_eta > 0.0 && self.line_eta < 1.0) {
+            return Err(Error::invalid(
+                &f("line_eta"),
+                self.line_eta,
+                "must be in (0, 1)",
+            ));
+        }
+        if self.fallback == MinimizerKind::Newton {
+            return Err(Error::invalid(
+                &f("fallback"),
+                "newton",
+                "the fallback is `cg` or `fire`",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What the Newton minimizer did, summed over its minimizations (for the benchmark).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct NewtonStats {
+    /// Factorizations attempted within minimizations (the one at each minimum is the
+    /// caller's, e.g. AQS's modulus).
+    pub factorizations: u64,
+    /// Factorizations that needed the instability shift (and passed).
+    pub shifted: u64,
+    /// Minimizations that ran a fallback phase.
+    pub fallbacks: u64,
+    /// Force evaluations in fallback phases.
+    pub fallback_evals: u64,
+    /// Wall time of the fallback phases, in s.
+    pub fallback_seconds: f64,
+}
+
+/// Working memory of the Newton minimizer (nothing in it outlives a minimization but the
+/// statistics).
+#[derive(Debug, Default)]
 pub(super) struct NewtonScratch {
-    solver: NewtonSolver,
-    /// Non-rattlers of the factorized Hessian.
-    active: Vec<bool>,
-    /// The factorization exists and may be reused.
-    valid: bool,
-    /// The state when the minimization began, to fall back from.
-    start: Option<State>,
     h: Vec<Vec2>,
     z: Vec<Vec2>,
     g_old: Vec<Vec2>,
-    /// Factorizations done so far.
-    pub factorizations: u64,
+    dofs: Vec<f64>,
+    pub(super) stats: NewtonStats,
 }
 
-impl Default for NewtonScratch {
-    fn default() -> Self {
-        NewtonScratch {
-            // supernodal: about 2x faster than simplicial at N = 900 (same bits on one CPU)
-            solver: NewtonSolver::with_factorization(crate::hessian::Factorization::Supernodal),
-            active: Vec::new(),
-            valid: false,
-            start: None,
-            h: Vec::new(),
-            z: Vec::new(),
-            g_old: Vec::new(),
-            factorizations: 0,
-        }
+/// Factorizes the shifted Hessian at the current point into `cache`; with the instability
+/// test of the module docs. Returns false at a real instability (cache left unfactorized).
+fn refactor<P: PairPotential>(
+    sys: &System<P>,
+    cache: &mut FactorCache,
+    stats: &mut NewtonStats,
+) -> bool {
+    let t = Instant::now();
+    let st = &sys.state;
+    let rattler = rattlers(st.len(), &sys.contacts());
+    let mut h = assemble_shifted(
+        &st.pos,
+        &st.radius,
+        &st.cell,
+        &sys.neighbors,
+        &sys.potential,
+        &rattler,
+        true,
+    );
+    cache.profile.assembly += t.elapsed().as_secs_f64();
+    stats.factorizations += 1;
+    if cache.factorize(&h).is_ok() {
+        return true;
     }
+    h.shift_diagonal(INSTABILITY_SHIFT * sys.potential.contact_stiffness());
+    stats.factorizations += 1;
+    let ok = cache.factorize(&h).is_ok();
+    stats.shifted += u64::from(ok);
+    ok
 }
 
-impl NewtonScratch {
-    /// Drops the kept factorization (the next call refactorizes from its own state). AQS
-    /// calls this at every checkpoint so that a resumed run repeats the same arithmetic.
-    pub(super) fn forget(&mut self) {
-        self.valid = false;
-    }
-
-    /// Assembles and factorizes the Hessian of the current configuration.
-    fn refresh<P: PairPotential>(&mut self, sys: &System<P>) -> bool {
-        let st = &sys.state;
-        self.active = rattlers(st.len(), &sys.contacts())
-            .iter()
-            .map(|r| !r)
-            .collect();
-        let h = assemble_on_neighbors(
-            &st.pos,
-            &st.radius,
-            &st.cell,
-            &sys.neighbors,
-            &sys.potential,
-            &self.active,
-        );
-        self.factorizations += 1;
-        self.valid = h.dim() > 0 && self.solver.factorize(&h).is_ok();
-        self.valid
-    }
-
-    /// z = M^-1 F: the Cholesky solve on the network, F / k_contact on rattlers.
-    fn precondition(&mut self, forces: &[Vec2], k_contact: f64) {
-        self.z = self.solver.solve(forces);
-        for (i, z) in self.z.iter_mut().enumerate() {
-            if !self.active[i] {
-                *z = forces[i] * (1.0 / k_contact);
-            }
-        }
-    }
-}
-
-/// Tries to reach |F|_2 <= ftol by Hessian-preconditioned CG. Returns the outcome if it
-/// converged; otherwise restores the starting state and returns None.
+/// Minimizes by Newton-preconditioned CG (module docs), starting from the factor in `cache`
+/// if it has one for this N, refreshing it as it goes; `sys.eval` is current on entry.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn minimize<P: PairPotential>(
     sys: &mut System<P>,
     params: &MinimizeParams,
     s: &mut NewtonScratch,
+    cg: &mut super::CgScratch,
+    fire: &mut super::fire::FireScratch,
+    cache: &mut FactorCache,
     start_evals: u64,
-) -> Option<Outcome> {
+) -> Outcome {
     let p = &params.newton;
     let ftol2 = params.ftol * params.ftol;
-    let f2 = field_dot(&sys.eval.forces, &sys.eval.forces);
-    let done = |iterations, f2: f64| Outcome {
+    let n = sys.state.len();
+    let mut f2 = field_dot(&sys.eval.forces, &sys.eval.forces);
+    let done = |iterations, stop, f2: f64| Outcome {
         iterations,
         force_evals: 0,
         residual: f2.sqrt(),
-        stop: StopReason::ForceTolerance,
+        stop,
     };
     if f2 <= ftol2 {
-        return Some(done(0, f2));
+        return done(0, StopReason::ForceTolerance, f2);
     }
-    match &mut s.start {
-        Some(st) => st.clone_from(&sys.state),
-        None => s.start = Some(sys.state.clone()),
+    let mut iterations = 0u64;
+    let mut fell_back = false;
+    let ratio2 = p.refactor_ratio * p.refactor_ratio;
+    let mut usable =
+        (cache.is_factorized() && cache.discs() == n) || refactor(sys, cache, &mut s.stats);
+    loop {
+        if !usable {
+            // a real instability: the fallback gets close, then Newton again
+            let t = Instant::now();
+            let evals0 = sys.force_evals;
+            let mut fp = *params;
+            fp.ftol = (f2.sqrt() * FALLBACK_REDUCTION).max(params.ftol);
+            fp.max_iterations = params.max_iterations.saturating_sub(iterations).max(1);
+            fp.max_evaluations = params
+                .max_evaluations
+                .saturating_sub(sys.force_evals - start_evals)
+                .max(1);
+            let out = match p.fallback {
+                MinimizerKind::Fire => super::fire::minimize(sys, &fp, fire, sys.force_evals),
+                _ => super::cg::minimize(sys, &fp, cg, sys.force_evals),
+            };
+            s.stats.fallback_evals += sys.force_evals - evals0;
+            s.stats.fallback_seconds += t.elapsed().as_secs_f64();
+            if !fell_back {
+                s.stats.fallbacks += 1;
+                fell_back = true;
+            }
+            iterations += out.iterations;
+            f2 = out.residual * out.residual;
+            if f2 <= ftol2 {
+                return done(iterations, StopReason::ForceTolerance, f2);
+            }
+            if !out.converged() {
+                // a cap (or a stuck line search) of the fallback is the minimization's
+                return done(iterations, out.stop, f2);
+            }
+            usable = refactor(sys, cache, &mut s.stats);
+            continue;
+        }
+        // Newton-preconditioned CG on the current factor
+        cache.solve_into(&sys.eval.forces, &mut s.z, &mut s.dofs);
+        s.h.clone_from(&s.z);
+        let mut zf = field_dot(&s.z, &sys.eval.forces);
+        let mut fh = zf;
+        let mut since_factor = 0u64;
+        let mut failed_fresh = false;
+        loop {
+            iterations += 1;
+            let hmax = s.h.iter().map(|x| x.max_abs()).fold(0.0, f64::max);
+            let amax = params.dmax / hmax;
+            s.g_old.clone_from(&sys.eval.forces);
+            let mut alpha = 1.0;
+            let ok = line_search(sys, &s.h, fh, amax.min(1.0), amax, &mut alpha, p.line_eta);
+            let f2_new = field_dot(&sys.eval.forces, &sys.eval.forces);
+            if f2_new <= ftol2 {
+                return done(iterations, StopReason::ForceTolerance, f2_new);
+            }
+            if !f2_new.is_finite() {
+                return done(iterations, StopReason::LineSearch, f2_new);
+            }
+            if sys.force_evals - start_evals >= params.max_evaluations {
+                return done(iterations, StopReason::MaxEvaluations, f2_new);
+            }
+            if iterations >= params.max_iterations {
+                return done(iterations, StopReason::MaxIterations, f2_new);
+            }
+            since_factor += 1;
+            let slow = f2_new > ratio2 * f2;
+            f2 = f2_new;
+            let mut restart = !ok;
+            if slow || !ok || since_factor >= p.refactor_every {
+                if !ok && since_factor == 1 && failed_fresh {
+                    // a fresh factor's direction fails twice: not Newton's landscape
+                    usable = false;
+                    break;
+                }
+                if !refactor(sys, cache, &mut s.stats) {
+                    usable = false;
+                    break;
+                }
+                failed_fresh = !ok;
+                since_factor = 0;
+                restart = true;
+            }
+            cache.solve_into(&sys.eval.forces, &mut s.z, &mut s.dofs);
+            let zf_new = field_dot(&s.z, &sys.eval.forces);
+            let beta = if restart {
+                0.0
+            } else {
+                ((zf_new - field_dot(&s.z, &s.g_old)) / zf).max(0.0)
+            };
+            for (h, z) in s.h.iter_mut().zip(&s.z) {
+                *h = *z + *h * beta;
+            }
+            fh = field_dot(&sys.eval.forces, &s.h);
+            if fh <= 0.0 {
+                s.h.clone_from(&s.z);
+                fh = zf_new;
+            }
+            zf = zf_new;
+        }
     }
-    let kc = sys.potential.stiffness(1.0, 1.0);
-    let active_now: Vec<bool> = rattlers(sys.state.len(), &sys.contacts())
-        .iter()
-        .map(|r| !r)
-        .collect();
-    if (!s.valid || active_now != s.active) && !s.refresh(sys) {
-        return give_up(sys, s);
-    }
-    s.precondition(&sys.eval.forces, kc);
-    s.h.clone_from(&s.z);
-    let mut zf = field_dot(&s.z, &sys.eval.forces);
-    let mut fh = zf;
-    let mut alpha = 1.0;
-    let mut failed = false;
-    for iter in 1..=p.max_iterations {
-        let hmax = s.h.iter().map(|x| x.max_abs()).fold(0.0, f64::max);
-        let amax = params.dmax / hmax;
-        s.g_old.clone_from(&sys.eval.forces);
-        // with a good preconditioner the natural trial step is 1 (Newton)
-        let ok = line_search(sys, &s.h, fh, amax.min(1.0), amax, &mut alpha, p.line_eta);
-        let f2_new = field_dot(&sys.eval.forces, &sys.eval.forces);
-        if f2_new <= ftol2 {
-            return Some(done(iter, f2_new));
-        }
-        if !f2_new.is_finite() || sys.force_evals - start_evals >= params.max_evaluations {
-            return give_up(sys, s);
-        }
-        if !ok && failed {
-            return give_up(sys, s);
-        }
-        failed = !ok;
-        let refresh = iter % p.refresh_every == 0;
-        if refresh && !s.refresh(sys) {
-            return give_up(sys, s);
-        }
-        s.precondition(&sys.eval.forces, kc);
-        let zf_new = field_dot(&s.z, &sys.eval.forces);
-        let zg = field_dot(&s.z, &s.g_old);
-        let beta = if ok && !refresh {
-            ((zf_new - zg) / zf).max(0.0)
-        } else {
-            0.0
-        };
-        for (h, z) in s.h.iter_mut().zip(&s.z) {
-            *h = *z + *h * beta;
-        }
-        fh = field_dot(&sys.eval.forces, &s.h);
-        if fh <= 0.0 {
-            s.h.clone_from(&s.z);
-            fh = zf_new;
-        }
-        zf = zf_new;
-    }
-    give_up(sys, s)
-}
-
-fn give_up<P: PairPotential>(sys: &mut System<P>, s: &mut NewtonScratch) -> Option<Outcome> {
-    s.valid = false;
-    if let Some(st) = &s.start {
-        if sys.state != *st {
-            sys.state.clone_from(st);
-            sys.compute();
-        }
-    }
-    None
 }

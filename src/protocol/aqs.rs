@@ -6,13 +6,13 @@ use crate::analysis::d2min::{d2min, nonaffine_displacements, Lattice};
 use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
 use crate::force::Stress;
-use crate::hessian::{NewtonSolver, Response};
+use crate::hessian::{FactorCache, Response};
 use crate::io::checkpoint;
 use crate::io::lammps::{dump_frame, dump_frame_with_columns, read_data, write_data};
 use crate::io::rundir::{create_run_dir, remove_stale_temps, write_npy_xy, AppendFile};
 use crate::io::spec::AqsSpec;
 use crate::io::{fmt_f64, write_atomic, Progress};
-use crate::minimize::{MinimizeParams, Minimizer, Outcome};
+use crate::minimize::{MinimizeParams, Minimizer, MinimizerKind, Outcome};
 use crate::neighbor::Neighbors;
 use crate::potential::{Harmonic, PairPotential};
 use crate::protocol::prepare::random_state;
@@ -65,7 +65,7 @@ impl Default for AqsParams {
             stress_drop_tol: 1e-9,
             moved_threshold: 0.01,
             modulus: true,
-            eigenvalue: false,
+            eigenvalue: true,
             predictor: false,
         }
     }
@@ -270,8 +270,10 @@ pub struct Aqs<P: PairPotential> {
     /// The latest sample.
     pub last: Sample,
     before: Vec<Vec2>,
-    /// Factorizations for the modulus (a cache: results do not depend on it).
-    solver: NewtonSolver,
+    /// The factor of the shifted Hessian at `last`'s minimum: it gives the modulus, the
+    /// eigenvalue and the next step's predictor, and the Newton minimizer starts from it. A
+    /// function of the state at `last`, so recomputed exactly on a resume.
+    cache: FactorCache,
     /// Non-affine velocity H^+ Xi at `last` (empty: no prediction).
     velocity: Vec<Vec2>,
 }
@@ -280,8 +282,8 @@ impl<P: PairPotential> Aqs<P> {
     /// Minimizes the starting configuration (step 0) and returns the run.
     pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
         let out = minimizer.minimize(&mut sys);
-        let mut solver = NewtonSolver::new();
-        let (response, velocity) = respond(&sys, &mut solver, &params);
+        let mut cache = factor_cache(&minimizer.params);
+        let (response, velocity) = respond(&sys, &mut cache, &params, &minimizer.params);
         let last = sample(&sys, 0, &out, response);
         Aqs {
             sys,
@@ -289,9 +291,14 @@ impl<P: PairPotential> Aqs<P> {
             params,
             last,
             before: Vec::new(),
-            solver,
+            cache,
             velocity,
         }
+    }
+
+    /// The factor cache (its [`FactorCache::profile`] splits the Hessian work).
+    pub fn factor_cache(&self) -> &FactorCache {
+        &self.cache
     }
 
     /// Continues from a checkpointed state at the minimum `last`.
@@ -302,20 +309,16 @@ impl<P: PairPotential> Aqs<P> {
         params: AqsParams,
         last: Sample,
     ) -> Aqs<P> {
-        let mut solver = NewtonSolver::new();
-        let velocity = if params.predictor {
-            sys.compute();
-            respond(&sys, &mut solver, &params).1
-        } else {
-            Vec::new()
-        };
+        let mut cache = factor_cache(&minimizer.params);
+        sys.compute();
+        let (_, velocity) = respond(&sys, &mut cache, &params, &minimizer.params);
         Aqs {
             sys,
             minimizer,
             params,
             last,
             before: Vec::new(),
-            solver,
+            cache,
             velocity,
         }
     }
@@ -328,13 +331,14 @@ impl<P: PairPotential> Aqs<P> {
         if self.params.predictor && self.velocity.len() == self.sys.state.len() {
             self.sys.displace(&self.velocity, dg);
         }
-        let out = self.minimizer.minimize(&mut self.sys);
-        let (response, velocity) = respond(&self.sys, &mut self.solver, &self.params);
-        self.velocity = if self.params.predictor {
-            velocity
-        } else {
-            Vec::new()
-        };
+        let out = self.minimizer.minimize_with(&mut self.sys, &mut self.cache);
+        let (response, velocity) = respond(
+            &self.sys,
+            &mut self.cache,
+            &self.params,
+            &self.minimizer.params,
+        );
+        self.velocity = velocity;
         let s = sample(&self.sys, self.last.step + 1, &out, response);
         let drop = self.last.shear_stress - s.shear_stress;
         let energy_drop = self.last.energy - s.energy;
@@ -369,15 +373,32 @@ impl<P: PairPotential> Aqs<P> {
     }
 }
 
-/// The elastic response of a minimum, as `params` asks for it.
+/// The factor cache of a run with these minimizer settings.
+fn factor_cache(m: &MinimizeParams) -> FactorCache {
+    FactorCache::with_ordering(m.newton.factorization, m.newton.ordering)
+}
+
+/// The elastic response of a minimum, as `params` asks for it, and the predictor velocity
+/// (empty unless `predictor`). Factorizes at the minimum when the modulus is asked for or
+/// the Newton minimizer will start from the factor; else leaves the cache empty.
 fn respond<P: PairPotential>(
     sys: &System<P>,
-    solver: &mut NewtonSolver,
+    cache: &mut FactorCache,
     params: &AqsParams,
+    minimize: &MinimizeParams,
 ) -> (Response, Vec<Vec2>) {
-    if params.modulus {
-        sys.elastic_response(solver, params.eigenvalue)
+    if params.modulus || minimize.minimizer == MinimizerKind::Newton {
+        let (r, v) = sys.elastic_response(cache, params.modulus && params.eigenvalue);
+        (
+            if params.modulus {
+                r
+            } else {
+                Response::UNDEFINED
+            },
+            if params.predictor { v } else { Vec::new() },
+        )
     } else {
+        cache.invalidate();
         (Response::UNDEFINED, Vec::new())
     }
 }
@@ -388,6 +409,7 @@ fn respond<P: PairPotential>(
 /// validation tier T4, whose committed starting states it made.
 pub fn preshear<P: PairPotential>(sys: System<P>, strain: f64) -> System<P> {
     let coarse = MinimizeParams {
+        minimizer: MinimizerKind::Cg,
         ftol: 1e-10,
         ..Default::default()
     };
@@ -668,8 +690,8 @@ fn write_outputs<P: PairPotential>(
     Ok(())
 }
 
-/// Writes the checkpoint, then makes the minimizer forget its kept factorization, so that
-/// the next step depends on the checkpointed state alone (as it does after a resume).
+/// Writes the checkpoint. What the run keeps between steps besides it (the factor cache) is
+/// a function of the checkpointed state, so nothing is reset here.
 fn checkpoint_now<P: PairPotential>(
     spec: &AqsSpec,
     dir: &Path,
@@ -692,7 +714,6 @@ fn checkpoint_now<P: PairPotential>(
     if let Some(acc) = &out.chi4 {
         write_chi4(spec, dir, aqs, acc)?;
     }
-    aqs.minimizer.forget();
     Ok(())
 }
 

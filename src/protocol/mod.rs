@@ -85,7 +85,7 @@ pub fn evaluate_state(state: State) -> EvalReport {
             rattlers: c.rattlers,
             force_norm: sys.eval.force_norm(),
             response: sys
-                .elastic_response(&mut crate::hessian::NewtonSolver::new(), true)
+                .elastic_response(&mut crate::hessian::FactorCache::new(), true)
                 .0,
         },
         forces: sys.eval.forces.clone(),

@@ -103,6 +103,6 @@ pub fn prepare(
         crate::potential::Harmonic::default(),
         crate::neighbor::NeighborParams::default(),
     );
-    let out = crate::minimize::Minimizer::new(params).minimize(&mut sys);
+    let out = crate::minimize::Minimizer::new(params.for_quench()).minimize(&mut sys);
     Ok((sys.state, out))
 }

@@ -138,7 +138,7 @@ pub fn build_walls(
         .collect();
     let state = State::new(cell, pos, species)?;
     let mut sys = System::new(state, Harmonic::default(), NeighborParams::default());
-    Minimizer::new(minimize).minimize(&mut sys);
+    Minimizer::new(minimize.for_quench()).minimize(&mut sys);
     let quenched = sys.state.wrapped_positions();
     let mut order: Vec<usize> = (0..nt).collect();
     order.sort_by(|&a, &b| quenched[a].y.total_cmp(&quenched[b].y).then(a.cmp(&b)));

@@ -435,11 +435,11 @@ fn t2(cx: &mut Ctx, quick: bool) -> Result<()> {
             )?;
             let l = read_json(&json)?;
             let mut sys = cx.system(cx.read(&data)?);
-            let mut params = MinimizeParams {
-                minimizer: kind,
+            let params = MinimizeParams {
+                // the fast path is the default Newton minimizer
+                minimizer: if fast { MinimizerKind::Newton } else { kind },
                 ..Default::default()
             };
-            params.newton.enabled = fast;
             let out = Minimizer::new(params).minimize(&mut sys);
             let e_l = l["energy"].as_f64().context("energy")?;
             cx.check(
@@ -506,8 +506,15 @@ fn t2(cx: &mut Ctx, quick: bool) -> Result<()> {
 /// jamflow's AQS samples from a data file: step 0 is the minimization of the input.
 fn jamflow_aqs(cx: &Ctx, data: &Path, steps: u64, dgamma: f64, fast: bool) -> Result<Vec<Sample>> {
     let sys = cx.system(cx.read(data)?);
-    let mut params = MinimizeParams::default();
-    params.newton.enabled = fast;
+    let params = MinimizeParams {
+        // the fast path is the default Newton minimizer
+        minimizer: if fast {
+            MinimizerKind::Newton
+        } else {
+            MinimizerKind::Cg
+        },
+        ..Default::default()
+    };
     let mut aqs = Aqs::start(
         sys,
         Minimizer::new(params),

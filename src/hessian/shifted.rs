@@ -1,0 +1,280 @@
+//! The matrix the factor cache holds in AQS: the Hessian of the contact network, with every
+//! rattler's own diagonal block shifted to make it definite, on the sparsity pattern of the
+//! whole neighbour list.
+//!
+//! * DOFs: every disc but the pinned one, the first non-rattler (as in [`super::assemble`]).
+//! * Network block: exactly [`super::assemble`]'s H over the non-rattlers (contacts between
+//!   two non-rattlers), so the shear modulus and the eigenvalue of the network come out of
+//!   the same factor.
+//! * Rattler i: only its diagonal block, sum over its contacts of K + 2 |V'/r| I (K made
+//!   definite), plus [`RATTLER_SHIFT`] I; a disc without contacts gets a one-sided spring of
+//!   the contact stiffness toward each listed neighbour (a fixed wall along n_ij), so that a
+//!   contact forming during a minimization meets a stiffness of the right scale. Rattler
+//!   blocks are decoupled from the network, so they change neither its factor nor its
+//!   moduli.
+//! * Every DOF: + [`DISC_SHIFT`] on the diagonal (floppy modes the rattler rule misses).
+//! * Pattern: every listed pair of two DOF discs, explicit zeros where there is no network
+//!   contact, so faer's symbolic analysis survives contacts opening and closing and rattler
+//!   sets changing; it changes only when the list is rebuilt or the pinned disc changes.
+
+use super::{pair_block, Hessian, NO_DOF};
+use crate::cell::Cell;
+use crate::neighbor::Neighbors;
+use crate::potential::PairPotential;
+use crate::vec2::Vec2;
+
+/// Diagonal shift of a rattler's block, in k.
+pub const RATTLER_SHIFT: f64 = 1e-4;
+/// Diagonal shift of every DOF, in k.
+pub const DISC_SHIFT: f64 = 1e-12;
+
+/// Assembles the shifted Hessian of all discs (module docs), `rattler[i]` from
+/// [`crate::contacts::rattlers`]. `pos`, `radius` (in d), `cell` and `neighbors` are the
+/// force evaluation's. O(list pairs).
+pub fn assemble_shifted<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+    rattler: &[bool],
+    coupled: bool,
+) -> Hessian {
+    let n = pos.len();
+    assert_eq!(rattler.len(), n, "one rattler flag per disc");
+    let pinned = rattler.iter().position(|&r| !r);
+    let mut block_of = vec![NO_DOF; n];
+    let mut disc_of = Vec::with_capacity(n);
+    for (i, b) in block_of.iter_mut().enumerate() {
+        if Some(i) != pinned {
+            *b = disc_of.len() as u32;
+            disc_of.push(i as u32);
+        }
+    }
+    let nb = disc_of.len();
+    let kc = potential.contact_stiffness();
+    let pairs = || {
+        neighbors
+            .pairs
+            .iter()
+            .zip(&neighbors.images)
+            .map(move |(&[i, j], &im)| {
+                let (i, j) = (i as usize, j as usize);
+                // a disc's own image (tiny boxes only) has a constant energy: no Hessian
+                let d = cell.separation(pos[i], pos[j], im);
+                let rc = radius[i] + radius[j];
+                let r2 = d.norm2();
+                (i, j, d, rc, r2, r2 < rc * rc && r2 > 0.0)
+            })
+            .filter(|&(i, j, ..)| i != j)
+    };
+    let mut degree = vec![0u32; n];
+    for (i, j, _, _, _, contact) in pairs() {
+        if contact {
+            degree[i] += 1;
+            degree[j] += 1;
+        }
+    }
+    // upper neighbours of each block (lo < hi, in column hi), in increasing lo
+    let mut start = vec![0usize; nb + 1];
+    for &[i, j] in &neighbors.pairs {
+        let (a, b) = (block_of[i as usize], block_of[j as usize]);
+        if a != NO_DOF && b != NO_DOF && a != b {
+            start[a.max(b) as usize + 1] += 1;
+        }
+    }
+    for b in 0..nb {
+        start[b + 1] += start[b];
+    }
+    let mut upper = vec![0u32; start[nb]];
+    let mut fill = start.clone();
+    for &[i, j] in &neighbors.pairs {
+        let (a, b) = (block_of[i as usize], block_of[j as usize]);
+        if a != NO_DOF && b != NO_DOF && a != b {
+            let (lo, hi) = (a.min(b), a.max(b) as usize);
+            upper[fill[hi]] = lo;
+            fill[hi] += 1;
+        }
+    }
+    // sort and merge each column's neighbours (a pair listed through two images)
+    let mut deg = vec![0usize; nb];
+    for b in 0..nb {
+        let col = &mut upper[start[b]..fill[b]];
+        col.sort_unstable();
+        let mut k = 0;
+        for t in 0..col.len() {
+            if t == 0 || col[t] != col[t - 1] {
+                col[k] = col[t];
+                k += 1;
+            }
+        }
+        deg[b] = k;
+    }
+    let dim = 2 * nb;
+    let mut col_ptr = Vec::with_capacity(dim + 1);
+    col_ptr.push(0usize);
+    let mut row_idx = Vec::new();
+    for b in 0..nb {
+        let nbrs = &upper[start[b]..start[b] + deg[b]];
+        for c in 0..2 {
+            for &a in nbrs {
+                row_idx.push(2 * a as usize);
+                row_idx.push(2 * a as usize + 1);
+            }
+            row_idx.push(2 * b);
+            if c == 1 {
+                row_idx.push(2 * b + 1);
+            }
+            col_ptr.push(row_idx.len());
+        }
+    }
+    let mut values = vec![0.0; row_idx.len()];
+    let mut diag = vec![[0.0f64; 3]; n];
+    let add = |t: &mut [f64; 3], k: [f64; 3]| {
+        t[0] += k[0];
+        t[1] += k[1];
+        t[2] += k[2];
+    };
+    let mut contacts = 0;
+    for (i, j, d, rc, r2, contact) in pairs() {
+        if contact {
+            let r = r2.sqrt();
+            let k = pair_block(potential, d, r, rc);
+            if coupled || (!rattler[i] && !rattler[j]) {
+                contacts += 1;
+                let t = (potential.force(r, rc) / r).abs(); // |V'/r|
+                let kd = [k[0] + 2.0 * t, k[1], k[2] + 2.0 * t];
+                add(&mut diag[i], if rattler[i] { kd } else { k });
+                add(&mut diag[j], if rattler[j] { kd } else { k });
+                let (a, b) = (block_of[i], block_of[j]);
+                if a != NO_DOF && b != NO_DOF {
+                    let (lo, hi, s) = (a.min(b), a.max(b) as usize, -1.0);
+                    let nbrs = &upper[start[hi]..start[hi] + deg[hi]];
+                    let slot = 2 * nbrs.binary_search(&lo).expect("pair in the pattern");
+                    let (c0, c1) = (col_ptr[2 * hi], col_ptr[2 * hi + 1]);
+                    values[c0 + slot] += s * k[0];
+                    values[c0 + slot + 1] += s * k[1];
+                    values[c1 + slot] += s * k[1];
+                    values[c1 + slot + 1] += s * k[2];
+                }
+            } else {
+                let t = (potential.force(r, rc) / r).abs(); // |V'/r|
+                let kd = [k[0] + 2.0 * t, k[1], k[2] + 2.0 * t];
+                for e in [i, j] {
+                    if rattler[e] {
+                        add(&mut diag[e], kd);
+                    }
+                }
+            }
+        } else if r2 > 0.0 {
+            let nrm = d * (1.0 / r2.sqrt());
+            let wall = [kc * nrm.x * nrm.x, kc * nrm.x * nrm.y, kc * nrm.y * nrm.y];
+            for e in [i, j] {
+                if degree[e] == 0 {
+                    add(&mut diag[e], wall);
+                }
+            }
+        }
+    }
+    for (b, &disc) in disc_of.iter().enumerate() {
+        let e = disc as usize;
+        let s = DISC_SHIFT + if rattler[e] { RATTLER_SHIFT } else { 0.0 };
+        let k = diag[e];
+        let (c0, c1) = (col_ptr[2 * b], col_ptr[2 * b + 1]);
+        let dd = 2 * deg[b];
+        values[c0 + dd] += k[0] + s;
+        values[c1 + dd] += k[1];
+        values[c1 + dd + 1] += k[2] + s;
+    }
+    Hessian {
+        n,
+        pinned,
+        block_of,
+        disc_of,
+        contacts,
+        network: Some(rattler.iter().map(|&r| !r).collect()),
+        col_ptr,
+        row_idx,
+        values,
+    }
+}
+
+impl Hessian {
+    /// Adds `s` (in k) to every diagonal entry: H + s I.
+    pub fn shift_diagonal(&mut self, s: f64) {
+        // the diagonal is the last stored entry of each column (rows sorted)
+        for c in 0..self.dim() {
+            self.values[self.col_ptr[c + 1] - 1] += s;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contacts::rattlers;
+    use crate::hessian::{assemble, FactorCache};
+    use crate::minimize::{MinimizeParams, Minimizer, MinimizerKind};
+    use crate::neighbor::NeighborParams;
+    use crate::potential::Harmonic;
+    use crate::protocol::prepare::random_state;
+    use crate::system::System;
+
+    #[test]
+    fn the_network_block_is_the_network_hessian_and_solves_invert_it() {
+        let st = random_state(200, 0.86, 3).unwrap();
+        let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
+        let p = MinimizeParams {
+            minimizer: MinimizerKind::Cg,
+            ..Default::default()
+        };
+        assert!(Minimizer::new(p).minimize(&mut sys).converged());
+        let s = &sys.state;
+        let rattler = rattlers(s.len(), &sys.contacts());
+        let active: Vec<bool> = rattler.iter().map(|&r| !r).collect();
+        let m = assemble_shifted(
+            &s.pos,
+            &s.radius,
+            &s.cell,
+            &sys.neighbors,
+            &sys.potential,
+            &rattler,
+            false,
+        );
+        let h = assemble(
+            &s.pos,
+            &s.radius,
+            &s.cell,
+            &sys.neighbors,
+            &sys.potential,
+            &active,
+        );
+        assert_eq!(m.pinned, h.pinned);
+        let v: Vec<Vec2> = (0..s.len())
+            .map(|i| {
+                if active[i] {
+                    Vec2::new((i % 7) as f64 - 3.0, (i % 5) as f64 - 2.0)
+                } else {
+                    Vec2::ZERO
+                }
+            })
+            .collect();
+        let (mv, hv) = (m.apply(&v), h.apply(&v));
+        for i in 0..s.len() {
+            if active[i] && Some(i) != h.pinned {
+                let d = (mv[i] - hv[i] - v[i] * DISC_SHIFT).max_abs();
+                assert!(d < 1e-12, "disc {i}: {:?} vs {:?}", mv[i], hv[i]);
+            }
+        }
+        let mut cache = FactorCache::new();
+        cache.factorize(&m).unwrap();
+        let x = cache.solve(&sys.eval.forces);
+        let mx = m.apply(&x);
+        for (i, (a, f)) in mx.iter().zip(&sys.eval.forces).enumerate() {
+            if Some(i) != m.pinned {
+                let d = (*a - *f).max_abs();
+                assert!(d < 1e-9, "disc {i}: residual {d:e}");
+            }
+        }
+    }
+}

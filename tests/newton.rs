@@ -1,0 +1,255 @@
+//! The default Newton minimizer against the plain path, and the trajectory's independence of
+//! the checkpoint interval (kill and resume, bytes compared).
+
+use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
+use jamflow::neighbor::NeighborParams;
+use jamflow::potential::Harmonic;
+use jamflow::protocol::aqs::{preshear, Aqs, AqsParams, Event, Sample};
+use jamflow::protocol::prepare::random_state;
+use jamflow::system::System;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// 200 AQS steps from a steady state (pre-sheared to 0.05) with the given minimizer, and the
+/// number of steps whose minimization fell back.
+fn run(n: usize, phi: f64, minimizer: MinimizerKind) -> (Vec<(Sample, Option<Event>)>, u64) {
+    let st = random_state(n, phi, 5).unwrap();
+    let sys = preshear(
+        System::new(st, Harmonic::default(), NeighborParams::default()),
+        0.05,
+    );
+    let params = MinimizeParams {
+        minimizer,
+        ..Default::default()
+    };
+    let mut aqs = Aqs::start(
+        sys,
+        Minimizer::new(params),
+        AqsParams {
+            steps: 200,
+            ..Default::default()
+        },
+    );
+    let mut fallbacks = 0;
+    let steps = (0..200)
+        .map(|_| {
+            let f0 = aqs.minimizer.newton_stats().fallbacks;
+            let r = aqs.advance();
+            fallbacks += aqs.minimizer.newton_stats().fallbacks - f0;
+            r
+        })
+        .collect();
+    (steps, fallbacks)
+}
+
+fn median(mut v: Vec<u64>) -> u64 {
+    v.sort();
+    v[v.len() / 2]
+}
+
+/// Both stop at |F| <= 1e-12 in the same basin on elastic branches, so sigma differs by
+/// ~|F| |dsigma/dx|, far below 1e-10; the first plastic event falls on the same step; the
+/// Newton path needs a fraction of the evaluations and falls back at no elastic step before
+/// the first event.
+#[test]
+fn default_and_plain_paths_agree_before_the_first_event() {
+    let (n, phi) = (400, 0.86);
+    let (newton, fallbacks) = run(n, phi, MinimizerKind::Newton);
+    let (plain, _) = run(n, phi, MinimizerKind::Cg);
+    let first = |r: &[(Sample, Option<Event>)]| r.iter().position(|(_, e)| e.is_some());
+    let events = |r: &[(Sample, Option<Event>)]| r.iter().filter(|(_, e)| e.is_some()).count();
+    let (ef, ep) = (first(&newton), first(&plain));
+    eprintln!(
+        "N={n} phi={phi}: first event at step {ef:?} (plain {ep:?}); events {} (plain {}); \
+         Newton fallback steps {fallbacks}",
+        events(&newton),
+        events(&plain)
+    );
+    assert_eq!(ef, ep, "first event");
+    let upto = ef.unwrap_or(newton.len());
+    assert!(upto > 10, "an elastic branch to compare: {upto} steps");
+    for k in 0..upto {
+        let (a, b) = (&newton[k].0, &plain[k].0);
+        assert!(a.converged && b.converged, "step {k}");
+        let d = (a.shear_stress - b.shear_stress).abs();
+        assert!(d < 1e-10, "step {k}: sigma differs by {d:e}");
+        assert_eq!(a.contacts, b.contacts, "step {k}");
+    }
+    let evals = |r: &[(Sample, Option<Event>)]| {
+        median(r[..upto].iter().map(|(s, _)| s.force_evals).collect())
+    };
+    let (en, ep) = (evals(&newton), evals(&plain));
+    eprintln!("median evaluations per elastic step: Newton {en}, plain CG {ep}");
+    assert!(en * 10 < ep, "Newton {en} vs plain {ep}");
+    // the modulus and the eigenvalue of every elastic step come from the same factor
+    for (s, _) in &newton[..upto] {
+        assert!(s.response.shear_modulus.is_finite(), "step {}", s.step);
+        assert!(s.response.lowest_eigenvalue > 0.0, "step {}", s.step);
+    }
+    // every step converged, events included
+    assert!(newton.iter().all(|(s, _)| s.converged));
+    assert!(
+        newton[..upto]
+            .iter()
+            .all(|(s, _)| s.residual_force <= 1e-12),
+        "converged"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// the trajectory does not depend on checkpoint_every
+
+fn jamflow(dir: &Path, args: &[&str]) {
+    let out = std::process::Command::new(assert_cmd::cargo::cargo_bin("jamflow"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "`jamflow {}` failed: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn lines(p: &Path) -> usize {
+    std::fs::read_to_string(p).map_or(0, |t| t.lines().count())
+}
+
+/// Starts `args`, SIGKILLs it once `watch` has more than `at` lines; false if it finished
+/// first.
+fn start_and_kill(dir: &Path, args: &[&str], watch: &Path, at: usize) -> bool {
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("jamflow"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            assert!(status.success(), "`jamflow {}`: {status}", args.join(" "));
+            return false;
+        }
+        if lines(watch) > at {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            return true;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(120), "no progress");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn trajectory_is_the_same_for_any_checkpoint_interval_killed_and_resumed() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let args = |every: &'static str, out: &'static str| -> Vec<&'static str> {
+        vec![
+            "aqs",
+            "--n",
+            "300",
+            "--phi",
+            "0.86",
+            "--seed",
+            "2",
+            "--steps",
+            "300",
+            "--checkpoint-every",
+            every,
+            "--snapshot-every",
+            "50",
+            "--dump-every",
+            "100",
+            "--quiet",
+            "--out",
+            out,
+        ]
+    };
+    // the reference, never checkpointed before the end
+    jamflow(p, &args("0", "A"));
+    assert_eq!(lines(&p.join("A/observables.csv")), 302);
+    for (every, dir) in [("7", "B"), ("13", "C")] {
+        let obs = p.join(dir).join("observables.csv");
+        let mut killed = start_and_kill(p, &args(every, dir), &obs, 80);
+        let mut kills = u32::from(killed);
+        while killed {
+            let at = lines(&obs) + 60;
+            killed = start_and_kill(p, &["aqs", "--resume", dir, "--quiet"], &obs, at);
+            kills += u32::from(killed);
+        }
+        eprintln!("checkpoint_every {every}: killed {kills} times");
+        assert!(kills >= 1, "the run ended before the first kill");
+        for f in [
+            "observables.csv",
+            "events.csv",
+            "final.data",
+            "trajectory.lammpstrj",
+            "snapshots/index.csv",
+            "snapshots/pos_300.npy",
+        ] {
+            let (a, b) = (
+                std::fs::read(p.join("A").join(f)).unwrap(),
+                std::fs::read(p.join(dir).join(f)).unwrap(),
+            );
+            assert!(a == b, "{f} differs (checkpoint_every 0 vs {every})");
+        }
+    }
+}
+
+/// Per-step counts of the default path from a data file (`NEWTON_DATA`, default the
+/// benchmark's N = 900 start): `cargo test --release --test newton per_step -- --ignored
+/// --nocapture`.
+#[test]
+#[ignore = "a diagnostic: needs target/bench/start_900_0.86.data from `cargo xtask bench`"]
+fn per_step() {
+    let path = std::env::var("NEWTON_DATA").unwrap_or_else(|_| {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/target/bench/start_900_0.86.data"
+        )
+        .into()
+    });
+    let steps: u64 = std::env::var("NEWTON_STEPS").map_or(200, |s| s.parse().unwrap());
+    let st = jamflow::io::lammps::read_data(Path::new(&path)).unwrap();
+    let sys = System::new(st, Harmonic::default(), NeighborParams::default());
+    let mut aqs = Aqs::start(
+        sys,
+        Minimizer::new(MinimizeParams::default()),
+        AqsParams::default(),
+    );
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        let f0 = aqs.factor_cache().factorizations();
+        let q0 = aqs.factor_cache().profile;
+        let s0 = aqs.minimizer.newton_stats();
+        let t = Instant::now();
+        let (s, e) = aqs.advance();
+        let s1 = aqs.minimizer.newton_stats();
+        eprintln!(
+            "step {:4} evals {:6} iters {:5} fact {:3} shifted {} fallback {} (evals {:6}) \
+             {:7.2} ms event {} |F| {:.1e} lambda {:.3e} solves {} ({:.2} ms)",
+            s.step,
+            s.force_evals,
+            s.iterations,
+            aqs.factor_cache().factorizations() - f0,
+            s1.shifted - s0.shifted,
+            s1.fallbacks - s0.fallbacks,
+            s1.fallback_evals - s0.fallback_evals,
+            t.elapsed().as_secs_f64() * 1e3,
+            e.is_some() as u8,
+            s.residual_force,
+            s.response.lowest_eigenvalue,
+            aqs.factor_cache().profile.solve_count - q0.solve_count,
+            1e3 * (aqs.factor_cache().profile.solves - q0.solves),
+        );
+    }
+    eprintln!(
+        "total {:.2} s; profile {:?}",
+        t0.elapsed().as_secs_f64(),
+        aqs.factor_cache().profile
+    );
+}
