@@ -7,6 +7,9 @@ use crate::potential::PairPotential;
 use crate::state::State;
 use crate::vec2::Vec2;
 
+/// Whether the factor at a minimum couples the rattlers' contacts to the network.
+const COUPLED_AT_MINIMUM: bool = false;
+
 /// A state and everything needed to evaluate it. `eval` always describes `state.pos` after
 /// [`System::compute`].
 #[derive(Clone, Debug)]
@@ -92,6 +95,17 @@ impl<P: PairPotential> System<P> {
         cache: &mut crate::hessian::FactorCache,
         eigenvalue: bool,
     ) -> (crate::hessian::Response, Vec<Vec2>) {
+        self.elastic_response_on(cache, eigenvalue, COUPLED_AT_MINIMUM)
+    }
+
+    /// [`System::elastic_response`] on the shifted Hessian with the rattlers' contacts
+    /// `coupled` to the network or not ([`crate::hessian::assemble_shifted`]).
+    pub fn elastic_response_on(
+        &self,
+        cache: &mut crate::hessian::FactorCache,
+        eigenvalue: bool,
+        coupled: bool,
+    ) -> (crate::hessian::Response, Vec<Vec2>) {
         use crate::hessian::{affine_force, assemble_shifted, born_modulus, Response};
         let rattler = crate::contacts::rattlers(self.state.len(), &self.contacts());
         let active: Vec<bool> = rattler.iter().map(|&r| !r).collect();
@@ -104,7 +118,7 @@ impl<P: PairPotential> System<P> {
             &self.neighbors,
             &self.potential,
             &rattler,
-            false,
+            coupled,
         );
         cache.profile.assembly += t.elapsed().as_secs_f64();
         if cache.factorize(&h).is_err() {

@@ -836,18 +836,14 @@ fn aqs_run_directory_layout_and_spec_reproduction() {
         let strain: f64 = r[1].parse().unwrap();
         assert!(strain > last_strain, "strain increases: {r:?}");
         last_strain = strain;
-        // every column finite, lowest_eigenvalue included (on by default since the Newton
-        // minimizer's factor gives it)
-        for (c, v) in r.iter().enumerate().take(18) {
+        // every column finite, except lowest_eigenvalue: off by default, so NaN
+        for (c, v) in r.iter().enumerate().take(17) {
             assert!(
                 v.parse::<f64>().is_ok_and(f64::is_finite),
                 "row {i} column {c} = {v:?}"
             );
         }
-        assert!(
-            r[17].parse::<f64>().unwrap() > 0.0,
-            "lowest_eigenvalue: {r:?}"
-        );
+        assert_eq!(r[17], "NaN", "lowest_eigenvalue is off by default");
         let (born, g): (f64, f64) = (r[15].parse().unwrap(), r[16].parse().unwrap());
         assert!(0.0 < g && g < born, "0 < G < G_Born: {r:?}");
         assert!(r[14] == "0" || r[14] == "1", "converged is 0/1: {r:?}");

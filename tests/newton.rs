@@ -27,6 +27,7 @@ fn run(n: usize, phi: f64, minimizer: MinimizerKind) -> (Vec<(Sample, Option<Eve
         Minimizer::new(params),
         AqsParams {
             steps: 200,
+            eigenvalue: true,
             ..Default::default()
         },
     );
@@ -215,12 +216,17 @@ fn per_step() {
     let steps: u64 = std::env::var("NEWTON_STEPS").map_or(200, |s| s.parse().unwrap());
     let st = jamflow::io::lammps::read_data(Path::new(&path)).unwrap();
     let sys = System::new(st, Harmonic::default(), NeighborParams::default());
-    let mut aqs = Aqs::start(
-        sys,
-        Minimizer::new(MinimizeParams::default()),
-        AqsParams::default(),
-    );
+    let mut params = MinimizeParams::default();
+    if let Ok(r) = std::env::var("NEWTON_RATIO") {
+        params.newton.refactor_ratio = r.parse().unwrap();
+    }
+    let aqs_params = AqsParams {
+        eigenvalue: std::env::var("NEWTON_EIGENVALUE").is_ok(),
+        ..Default::default()
+    };
+    let mut aqs = Aqs::start(sys, Minimizer::new(params), aqs_params);
     let t0 = Instant::now();
+    let (mut evals, mut facts) = (0, 0);
     for _ in 0..steps {
         let f0 = aqs.factor_cache().factorizations();
         let q0 = aqs.factor_cache().profile;
@@ -228,6 +234,8 @@ fn per_step() {
         let t = Instant::now();
         let (s, e) = aqs.advance();
         let s1 = aqs.minimizer.newton_stats();
+        evals += s.force_evals;
+        facts += aqs.factor_cache().factorizations() - f0;
         eprintln!(
             "step {:4} evals {:6} iters {:5} fact {:3} shifted {} fallback {} (evals {:6}) \
              {:7.2} ms event {} |F| {:.1e} lambda {:.3e} solves {} ({:.2} ms)",
@@ -247,7 +255,7 @@ fn per_step() {
         );
     }
     eprintln!(
-        "total {:.2} s; profile {:?}",
+        "total {:.2} s, {evals} evaluations, {facts} factorizations; profile {:?}",
         t0.elapsed().as_secs_f64(),
         aqs.factor_cache().profile
     );

@@ -40,14 +40,18 @@ pub struct AqsParams {
     /// A disc has "moved" in an event when its non-affine displacement over the step exceeds
     /// this, in d.
     pub moved_threshold: f64,
-    /// Report G_Born and the Hessian shear modulus G per step (one sparse Cholesky per step,
-    /// about 5% of a step at N = 900).
+    /// Report G_Born and the Hessian shear modulus G per step. It costs one solve: the
+    /// factorization at each minimum is made anyway for the Newton minimizer, which starts
+    /// the next step from it (with `cg` or `fire` it is one factorization per step).
     pub modulus: bool,
-    /// Report the lowest non-trivial Hessian eigenvalue per step (inverse iteration: 10 to 100
-    /// solves, so off by default). Needs `modulus`.
+    /// Report the lowest non-trivial Hessian eigenvalue per step, by inverse iteration on the
+    /// same factor started from H^+ Xi (15 to 90 solves, about 20% of a Newton step at
+    /// N = 900, so off by default). Needs `modulus`.
     pub eigenvalue: bool,
     /// Start each minimization from the linear-response prediction x + (dgamma y, 0) +
-    /// H^+ Xi dgamma instead of the affine image alone. On an elastic branch the start is then
+    /// H^+ Xi dgamma instead of the affine image alone. The Newton minimizer does this by
+    /// itself (its first step applies the minimum's factor to the affine forces, the same
+    /// prediction to first order), so this is for `cg` and `fire`. On an elastic branch the start is then
     /// O(dgamma^2) from the minimum rather than O(dgamma), which the minimizer sees as fewer
     /// iterations. Uses the factorization of the modulus, so it needs `modulus`. It moves the
     /// start, not the minimum: on elastic branches both land in the same minimum (T3); at a
@@ -65,7 +69,7 @@ impl Default for AqsParams {
             stress_drop_tol: 1e-9,
             moved_threshold: 0.01,
             modulus: true,
-            eigenvalue: true,
+            eigenvalue: false,
             predictor: false,
         }
     }

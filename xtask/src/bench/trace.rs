@@ -81,7 +81,7 @@ impl Trace {
 pub enum Mode {
     /// CG from the affine image, no Hessian work at all (LAMMPS's algorithm).
     Plain,
-    /// The defaults: the Newton minimizer, modulus and eigenvalue on (their cost included).
+    /// The defaults: the Newton minimizer and the modulus of every step (its cost included).
     Newton,
 }
 

@@ -31,8 +31,8 @@ pub fn vs_lammps(a: &BenchArgs) -> Result<()> {
         "jamflow {} ({}), {}; LAMMPS: see below; {} consecutive AQS steps of 5e-5 after a \
          pre-shear to {}, |F|_2 <= 1e-12, one thread each. LAMMPS `min_style` cg, fire and \
          hftn (`lammps-inputs/bench.in`); jamflow plain CG (no Hessian work, as LAMMPS) and its \
-         default (the Newton minimizer, with the shear modulus and the lowest eigenvalue of \
-         every step included in its time). Ratios: LAMMPS CG / jamflow default, and the \
+         default (the Newton minimizer, with the shear modulus of every step included in its \
+         time). Ratios: LAMMPS CG / jamflow default, and the \
          fastest LAMMPS / jamflow default.\n",
         commit(),
         cpu(),
