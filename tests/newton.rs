@@ -80,6 +80,17 @@ fn default_and_plain_paths_agree_before_the_first_event() {
     };
     let (en, ep) = (evals(&newton), evals(&plain));
     eprintln!("median evaluations per elastic step: Newton {en}, plain CG {ep}");
+    let on_events = |r: &[(Sample, Option<Event>)]| -> Vec<(u64, u64)> {
+        r.iter()
+            .filter(|(_, e)| e.is_some())
+            .map(|(s, _)| (s.step, s.force_evals))
+            .collect()
+    };
+    eprintln!(
+        "evaluations on event steps (step, evals): Newton {:?}, plain CG {:?}",
+        on_events(&newton),
+        on_events(&plain)
+    );
     assert!(en * 10 < ep, "Newton {en} vs plain {ep}");
     // the modulus and the eigenvalue of every elastic step come from the same factor
     for (s, _) in &newton[..upto] {
@@ -259,4 +270,60 @@ fn per_step() {
         t0.elapsed().as_secs_f64(),
         aqs.factor_cache().profile
     );
+}
+
+/// faer's AMD against the nested dissection of `hessian::ordering` on the shifted Hessian of
+/// the benchmark's start states: nnz(L) and the numeric factorization time (median of 21).
+/// `cargo test --release --test newton orderings -- --ignored --nocapture`
+#[test]
+#[ignore = "a measurement: needs target/bench/start_*.data from `cargo xtask bench`"]
+fn orderings() {
+    use jamflow::hessian::{assemble_shifted, FactorCache, Factorization, Ordering};
+    for name in [
+        "start_900_0.86.data",
+        "start_900_0.846.data",
+        "start_2500_0.86.data",
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("target/bench")
+            .join(name);
+        let Ok(st) = jamflow::io::lammps::read_data(&path) else {
+            panic!("{} missing", path.display());
+        };
+        let sys = System::new(st, Harmonic::default(), NeighborParams::default());
+        let s = &sys.state;
+        let rattler = jamflow::contacts::rattlers(s.len(), &sys.contacts());
+        let h = assemble_shifted(
+            &s.pos,
+            &s.radius,
+            &s.cell,
+            &sys.neighbors,
+            &sys.potential,
+            &rattler,
+            false,
+        );
+        for ordering in [Ordering::Amd, Ordering::NestedDissection] {
+            for kind in [Factorization::Simplicial, Factorization::Supernodal] {
+                let mut c = FactorCache::with_ordering(kind, ordering);
+                let t = Instant::now();
+                c.factorize(&h).unwrap();
+                let first = t.elapsed().as_secs_f64();
+                let mut ts: Vec<f64> = (0..21)
+                    .map(|_| {
+                        let t = Instant::now();
+                        c.factorize(&h).unwrap();
+                        t.elapsed().as_secs_f64()
+                    })
+                    .collect();
+                ts.sort_by(f64::total_cmp);
+                eprintln!(
+                    "{name}: {ordering:?} {kind:?}: nnz(L) {}, analysis + factorization {:.2} ms, \
+                     factorization {:.2} ms",
+                    c.factor_nnz(),
+                    1e3 * first,
+                    1e3 * ts[10]
+                );
+            }
+        }
+    }
 }

@@ -57,7 +57,8 @@ pub enum Ordering {
     /// faer's approximate minimum degree (its default).
     #[default]
     Amd,
-    /// Nested dissection of the disc graph by BFS level sets ([`nested_dissection`]),
+    /// Nested dissection of the disc graph by BFS level sets
+    /// ([`super::ordering::nested_dissection`]),
     /// separators last; AMD-like fill on a 2D network is its target.
     NestedDissection,
 }

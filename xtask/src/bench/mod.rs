@@ -47,6 +47,10 @@ pub struct BenchArgs {
     /// Cases N:phi for --vs-lammps (default the three of the issue).
     #[arg(long, value_delimiter = ',')]
     case: Vec<String>,
+    /// LAMMPS minimizers timed in --vs-lammps (cg is needed for the ratios; fire and hftn
+    /// can take 10x longer at ftol 1e-12).
+    #[arg(long, value_delimiter = ',', default_values_t = ["cg".to_string(), "fire".to_string(), "hftn".to_string()])]
+    lammps_styles: Vec<String>,
     /// MD steps timed per N in --vs-lammps (walled MD at rate 1e-3, N = 900 and 2500; 0: no MD).
     #[arg(long, default_value_t = 2000)]
     md_steps: u64,

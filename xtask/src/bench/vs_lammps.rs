@@ -60,13 +60,21 @@ pub fn vs_lammps(a: &BenchArgs) -> Result<()> {
             "bench: N={n} phi={phi}: pre-shear {:.1} s",
             t.elapsed().as_secs_f64()
         );
-        let mut lmp: Vec<Trace> = Vec::new();
+        anyhow::ensure!(
+            a.lammps_styles.iter().any(|s| s == "cg"),
+            "--lammps-styles must include cg (the targets' reference)"
+        );
+        let mut lmp: Vec<Option<Trace>> = Vec::new();
         for style in STYLES {
+            if !a.lammps_styles.iter().any(|s| s == style) {
+                lmp.push(None);
+                continue;
+            }
             let log = dir.join(format!("lammps_{style}_{n}_{phi}.log"));
             let l = lammps_trace(&data, steps, style, &log)?;
             version = lammps_version(&log);
             eprintln!("bench: N={n} phi={phi}: LAMMPS {style} {:.1} s", l.total());
-            lmp.push(l);
+            lmp.push(Some(l));
         }
         let (jp, _) = jamflow_trace(&data, steps, 1, Mode::Plain)?;
         eprintln!(
@@ -80,13 +88,16 @@ pub fn vs_lammps(a: &BenchArgs) -> Result<()> {
         );
         // LAMMPS does not classify its steps; its elastic medians use jamflow plain CG's
         // event flags (the same algorithm from the same state: they agree until an event)
-        let lmp: Vec<Trace> = lmp
+        let lmp: Vec<Option<Trace>> = lmp
             .into_iter()
-            .map(|l| Trace {
-                event: jp.event.clone(),
-                ..l
+            .map(|l| {
+                l.map(|l| Trace {
+                    event: jp.event.clone(),
+                    ..l
+                })
             })
             .collect();
+        let cg = lmp[0].as_ref().expect("cg ran");
         let case = format!("N={n} phi={phi}");
         let mut row = |q: &str, v: [f64; 5], unit: &str, prec: usize, ratio: bool| {
             let best = v[..3].iter().copied().fold(f64::INFINITY, f64::min);
@@ -116,7 +127,10 @@ pub fn vs_lammps(a: &BenchArgs) -> Result<()> {
                 r(best),
             );
         };
-        let all = |f: &dyn Fn(&Trace) -> f64| [f(&lmp[0]), f(&lmp[1]), f(&lmp[2]), f(&jp), f(&jn)];
+        let all = |f: &dyn Fn(&Trace) -> f64| {
+            let l = |k: usize| lmp[k].as_ref().map_or(f64::NAN, f);
+            [l(0), l(1), l(2), f(&jp), f(&jn)]
+        };
         row(
             &format!("total wall time, {steps} steps"),
             all(&|t| t.total()),
@@ -151,7 +165,7 @@ pub fn vs_lammps(a: &BenchArgs) -> Result<()> {
             1,
             false,
         );
-        let l_us = 1e6 * lmp[0].pair_neigh.iter().sum::<f64>() / lmp[0].evals.iter().sum::<f64>();
+        let l_us = 1e6 * cg.pair_neigh.iter().sum::<f64>() / cg.evals.iter().sum::<f64>();
         let j_us = jamflow_eval_us(&data)?;
         row(
             "one force evaluation (LAMMPS cg: Pair+Neigh / evals)",
