@@ -182,6 +182,7 @@ fn assemble_with<P: PairPotential>(
         block_of,
         disc_of,
         contacts,
+        network: None,
         col_ptr,
         row_idx,
         values,

@@ -1,10 +1,14 @@
-//! The factor cache: faer's sparse Cholesky factorization of the pinned Hessian, with its
-//! symbolic analysis kept while the sparsity pattern holds.
+//! The factor cache: a sparse Cholesky factorization H = L L^T of a pinned Hessian, kept
+//! with faer's symbolic analysis so that a new matrix on the same sparsity pattern costs a
+//! numeric factorization only. One cache serves the Newton minimizer (as its
+//! preconditioner), the shear modulus, the lowest eigenvalue and the next strain step's
+//! linear-response predictor.
 
 use super::Hessian;
 use crate::vec2::Vec2;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{LltError, LltRegularization};
+use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
@@ -46,6 +50,32 @@ pub enum Factorization {
     Supernodal,
 }
 
+/// The fill-reducing ordering of the symbolic analysis.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ordering {
+    /// faer's approximate minimum degree (its default).
+    #[default]
+    Amd,
+    /// Nested dissection of the disc graph by BFS level sets
+    /// ([`super::ordering::nested_dissection`]),
+    /// separators last; AMD-like fill on a 2D network is its target.
+    NestedDissection,
+}
+
+/// Where the Hessian work of a cache went (wall time; results never depend on it).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Profile {
+    /// Assembly of the matrices factorized into this cache, in s (added by the callers).
+    pub assembly: f64,
+    /// Symbolic analyses and numeric factorizations, in s.
+    pub factorization: f64,
+    /// Triangular solves, in s.
+    pub solves: f64,
+    /// Solves done.
+    pub solve_count: u64,
+}
+
 /// Sparse Cholesky H = L L^T of the pinned Hessian, for Newton steps H dx = F and for the
 /// linear response. Caches faer's symbolic analysis (AMD ordering, elimination tree, the
 /// pattern of L) and reuses it while the sparsity pattern of H (the contact network between
@@ -55,6 +85,7 @@ pub enum Factorization {
 #[derive(Debug, Default)]
 pub struct FactorCache {
     kind: Factorization,
+    ordering: Ordering,
     symbolic: Option<SymbolicCholesky<usize>>,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
@@ -62,8 +93,15 @@ pub struct FactorCache {
     pub(super) factorized: bool,
     n: usize,
     pub(super) disc_of: Vec<u32>,
+    /// Per-disc flag of the discs whose DOFs belong to the contact network (the rest are
+    /// shifted rattler blocks, decoupled from it); all true for [`super::assemble`].
+    pub(super) network: Vec<bool>,
+    /// The pinned disc of the factorized matrix.
+    pub(super) pinned: Option<usize>,
     analyses: u64,
     factorizations: u64,
+    /// Time spent, for the benchmark's split.
+    pub profile: Profile,
 }
 
 impl FactorCache {
@@ -79,6 +117,31 @@ impl FactorCache {
             kind,
             ..Default::default()
         }
+    }
+
+    /// An empty cache with this variant and ordering.
+    pub fn with_ordering(kind: Factorization, ordering: Ordering) -> FactorCache {
+        FactorCache {
+            kind,
+            ordering,
+            ..Default::default()
+        }
+    }
+
+    /// The pinned disc of the factorized matrix.
+    pub fn pinned(&self) -> Option<usize> {
+        self.pinned
+    }
+
+    /// Number of discs of the factorized matrix (0 before the first factorization).
+    pub fn discs(&self) -> usize {
+        self.n
+    }
+
+    /// Forgets the numeric factor (keeps the symbolic analysis, a pure function of the
+    /// pattern): the next solve needs a new factorization.
+    pub fn invalidate(&mut self) {
+        self.factorized = false;
     }
 
     /// Symbolic analyses done so far (one per change of sparsity pattern).
@@ -122,10 +185,31 @@ impl FactorCache {
     /// the numeric factorization (O(nnz(L)) memory, roughly O(N^1.5) flops for a 2D network
     /// under nested-dissection-like orderings).
     pub fn factorize(&mut self, h: &Hessian) -> Result<(), NotPositiveDefinite> {
+        let t = std::time::Instant::now();
+        let r = self.factorize_timed(h);
+        self.profile.factorization += t.elapsed().as_secs_f64();
+        r
+    }
+
+    fn factorize_timed(&mut self, h: &Hessian) -> Result<(), NotPositiveDefinite> {
         self.factorized = false;
         self.factorizations += 1;
         self.n = h.n;
         self.disc_of.clone_from(&h.disc_of);
+        self.pinned = h.pinned;
+        match &h.network {
+            Some(net) => self.network.clone_from(net),
+            None => {
+                self.network.clear();
+                self.network.resize(h.n, false);
+                for &d in &h.disc_of {
+                    self.network[d as usize] = true;
+                }
+                if let Some(p) = h.pinned {
+                    self.network[p] = true;
+                }
+            }
+        }
         let dim = h.dim();
         if dim == 0 {
             self.factorized = true;
@@ -133,10 +217,18 @@ impl FactorCache {
         }
         let pattern = SymbolicSparseColMatRef::new_checked(dim, dim, &h.col_ptr, None, &h.row_idx);
         if self.symbolic.is_none() || self.col_ptr != h.col_ptr || self.row_idx != h.row_idx {
+            let perm = match self.ordering {
+                Ordering::Amd => None,
+                Ordering::NestedDissection => Some(super::ordering::nested_dissection(h)),
+            };
+            let ordering = match &perm {
+                None => SymmetricOrdering::Amd,
+                Some((fwd, inv)) => SymmetricOrdering::Custom(PermRef::new_checked(fwd, inv, dim)),
+            };
             let symbolic = factorize_symbolic_cholesky(
                 pattern,
                 Side::Upper,
-                SymmetricOrdering::Amd,
+                ordering,
                 CholeskySymbolicParams {
                     supernodal_flop_ratio_threshold: match self.kind {
                         Factorization::Auto => SupernodalThreshold::AUTO,
@@ -199,20 +291,31 @@ impl FactorCache {
     /// rhs = F (forces, k d) this is the Newton step dx (in d) to the minimum of the local
     /// quadratic model; with rhs = Xi dgamma it is the non-affine linear response.
     /// Cost: two sparse triangular solves, O(nnz(L)). Panics if not factorized.
-    pub fn solve(&self, rhs: &[Vec2]) -> Vec<Vec2> {
+    pub fn solve(&mut self, rhs: &[Vec2]) -> Vec<Vec2> {
+        let mut v = Vec::new();
+        self.solve_into(rhs, &mut v, &mut Vec::new());
+        v
+    }
+
+    /// [`FactorCache::solve`] into `out`, with `dofs` as working memory (no allocation once
+    /// both have grown). Timed into [`FactorCache::profile`].
+    pub fn solve_into(&mut self, rhs: &[Vec2], out: &mut Vec<Vec2>, dofs: &mut Vec<f64>) {
         assert_eq!(rhs.len(), self.n, "one vector per disc");
-        let mut x = Vec::with_capacity(self.dim());
+        let t = std::time::Instant::now();
+        dofs.clear();
         for &d in &self.disc_of {
             let p = rhs[d as usize];
-            x.push(p.x);
-            x.push(p.y);
+            dofs.push(p.x);
+            dofs.push(p.y);
         }
-        self.solve_dofs(&mut x);
-        let mut v = vec![Vec2::ZERO; self.n];
+        self.solve_dofs(dofs);
+        out.clear();
+        out.resize(self.n, Vec2::ZERO);
         for (b, &d) in self.disc_of.iter().enumerate() {
-            v[d as usize] = Vec2::new(x[2 * b], x[2 * b + 1]);
+            out[d as usize] = Vec2::new(dofs[2 * b], dofs[2 * b + 1]);
         }
-        v
+        self.profile.solves += t.elapsed().as_secs_f64();
+        self.profile.solve_count += 1;
     }
 
     /// Overwrites the DOF vector `x` with H^-1 x.

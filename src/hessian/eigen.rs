@@ -1,4 +1,4 @@
-//! The lowest eigenvalue of the pinned Hessian by inverse iteration on its factor.
+//! The lowest eigenvalue of a factorized Hessian, by inverse iteration on the factor cache.
 
 use super::FactorCache;
 
@@ -68,7 +68,7 @@ fn inverse_iteration(
 }
 
 /// The lowest eigenvalue, in k, of the pinned, rattler-free Hessian held factorized by
-/// `solver` (after [`FactorCache::factorize`] or [`super::shear_modulus`]), by inverse iteration
+/// `solver` (after [`FactorCache::factorize`] or [`shear_modulus`]), by inverse iteration
 /// with shift 0 from a fixed pseudo-random start vector. NaN if H has no DOF.
 ///
 /// Returns a Rayleigh quotient, so an upper bound of the true value, converged to ~1e-7
@@ -92,7 +92,7 @@ pub fn lowest_eigenvalue(solver: &FactorCache) -> f64 {
 }
 
 /// [`lowest_eigenvalue`] and its iteration count.
-pub(super) fn lowest_eigenvalue_iter(solver: &FactorCache) -> (f64, usize) {
+pub(crate) fn lowest_eigenvalue_iter(solver: &FactorCache) -> (f64, usize) {
     assert!(
         solver.factorized,
         "lowest_eigenvalue needs a factorized solver"
@@ -124,7 +124,19 @@ pub fn lowest_nontrivial_eigenvalue(solver: &FactorCache) -> f64 {
 }
 
 /// [`lowest_nontrivial_eigenvalue`] and its iteration count.
-pub(super) fn lowest_nontrivial_eigenvalue_iter(solver: &FactorCache) -> (f64, usize) {
+pub(crate) fn lowest_nontrivial_eigenvalue_iter(solver: &FactorCache) -> (f64, usize) {
+    lowest_nontrivial_eigenvalue_from(solver, None)
+}
+
+/// [`lowest_nontrivial_eigenvalue`] and its iteration count, on the contact network of the
+/// cache (the discs flagged `network`; the shifted rattler blocks are decoupled from it and
+/// left out), from a start vector that mixes the per-disc field `hint` (e.g. the non-affine
+/// velocity H^+ Xi, dominated by the softest mode as it goes soft) with the fixed
+/// pseudo-random one. A function of the factor and `hint` only: the same bits on a resume.
+pub fn lowest_nontrivial_eigenvalue_from(
+    solver: &FactorCache,
+    hint: Option<&[crate::vec2::Vec2]>,
+) -> (f64, usize) {
     assert!(
         solver.factorized,
         "lowest_nontrivial_eigenvalue needs a factorized solver"
@@ -133,26 +145,53 @@ pub(super) fn lowest_nontrivial_eigenvalue_iter(solver: &FactorCache) -> (f64, u
     if nb == 0 {
         return (f64::NAN, 0);
     }
-    // full vector: block 0 = pinned disc, then the DOF blocks
+    // full vector: block 0 = pinned disc, then the DOF blocks; only network blocks count
+    let net: Vec<bool> = std::iter::once(true)
+        .chain(solver.disc_of.iter().map(|&d| solver.network[d as usize]))
+        .collect();
+    let m = net.iter().filter(|&&a| a).count() as f64;
     let project = |v: &mut [f64]| {
-        let m = (nb + 1) as f64;
         let (mut sx, mut sy) = (0.0, 0.0);
         for b in 0..=nb {
-            sx += v[2 * b];
-            sy += v[2 * b + 1];
+            if net[b] {
+                sx += v[2 * b];
+                sy += v[2 * b + 1];
+            }
         }
         for b in 0..=nb {
-            v[2 * b] -= sx / m;
-            v[2 * b + 1] -= sy / m;
+            if net[b] {
+                v[2 * b] -= sx / m;
+                v[2 * b + 1] -= sy / m;
+            } else {
+                v[2 * b] = 0.0;
+                v[2 * b + 1] = 0.0;
+            }
         }
     };
     let mut x = start_vector(2 * (nb + 1));
+    if let Some(h) = hint {
+        let mut y = vec![0.0; x.len()];
+        for (b, &d) in solver.disc_of.iter().enumerate() {
+            y[2 * b + 2] = h[d as usize].x;
+            y[2 * b + 3] = h[d as usize].y;
+        }
+        project(&mut y);
+        let ny = y.iter().map(|a| a * a).sum::<f64>().sqrt();
+        if ny > 0.0 && ny.is_finite() {
+            // mostly the hint, with every mode present
+            for (a, b) in x.iter_mut().zip(&y) {
+                *a = 0.1 * *a + b / ny;
+            }
+        }
+    }
     project(&mut x);
     let norm = x.iter().map(|a| a * a).sum::<f64>().sqrt();
     x.iter_mut().for_each(|a| *a /= norm);
+    let mut r = Vec::with_capacity(2 * nb);
     inverse_iteration(x, |x| {
         let mut y = vec![0.0; x.len()];
-        let mut r = x[2..].to_vec();
+        r.clear();
+        r.extend_from_slice(&x[2..]);
         solver.solve_dofs(&mut r);
         y[2..].copy_from_slice(&r);
         project(&mut y);

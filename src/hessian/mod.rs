@@ -32,15 +32,18 @@
 
 mod assemble;
 mod cholesky;
-mod eigen;
+pub mod eigen;
 mod moduli;
+pub mod ordering;
+pub mod shifted;
 
 pub use assemble::{assemble, assemble_on_neighbors};
-pub use cholesky::{FactorCache, Factorization, NotPositiveDefinite};
+pub use cholesky::{FactorCache, Factorization, NotPositiveDefinite, Ordering, Profile};
 pub use eigen::{lowest_eigenvalue, lowest_nontrivial_eigenvalue};
 pub use moduli::{
     affine_force, born_modulus, shear_modulus, shear_response, Response, ShearModulus,
 };
+pub use shifted::assemble_shifted;
 
 use crate::vec2::Vec2;
 
@@ -65,6 +68,9 @@ pub struct Hessian {
     pub disc_of: Vec<u32>,
     /// Contacts between active discs that entered H (pinned disc included).
     pub contacts: usize,
+    /// The contact-network discs when the matrix also holds decoupled rattler blocks
+    /// ([`assemble_shifted`]); None: every DOF disc (and the pinned one) is in the network.
+    pub network: Option<Vec<bool>>,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,

@@ -6,7 +6,7 @@ use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
 use crate::force::Stress;
 use crate::hessian::{FactorCache, Response};
-use crate::minimize::{MinimizeParams, Minimizer, Outcome};
+use crate::minimize::{MinimizeParams, Minimizer, MinimizerKind, Outcome};
 use crate::potential::PairPotential;
 use crate::system::System;
 use crate::vec2::Vec2;
@@ -30,14 +30,18 @@ pub struct AqsParams {
     /// A disc has "moved" in an event when its non-affine displacement over the step exceeds
     /// this, in d.
     pub moved_threshold: f64,
-    /// Report G_Born and the Hessian shear modulus G per step (one sparse Cholesky per step,
-    /// about 5% of a step at N = 900).
+    /// Report G_Born and the Hessian shear modulus G per step. It costs one solve: the
+    /// factorization at each minimum is made anyway for the Newton minimizer, which starts
+    /// the next step from it (with `cg` or `fire` it is one factorization per step).
     pub modulus: bool,
-    /// Report the lowest non-trivial Hessian eigenvalue per step (inverse iteration: 10 to 100
-    /// solves, so off by default). Needs `modulus`.
+    /// Report the lowest non-trivial Hessian eigenvalue per step, by inverse iteration on the
+    /// same factor started from H^+ Xi (15 to 90 solves, about 20% of a Newton step at
+    /// N = 900, so off by default). Needs `modulus`.
     pub eigenvalue: bool,
     /// Start each minimization from the linear-response prediction x + (dgamma y, 0) +
-    /// H^+ Xi dgamma instead of the affine image alone. On an elastic branch the start is then
+    /// H^+ Xi dgamma instead of the affine image alone. The Newton minimizer does this by
+    /// itself (its first step applies the minimum's factor to the affine forces, the same
+    /// prediction to first order), so this is for `cg` and `fire`. On an elastic branch the start is then
     /// O(dgamma^2) from the minimum rather than O(dgamma), which the minimizer sees as fewer
     /// iterations. Uses the factorization of the modulus, so it needs `modulus`. It moves the
     /// start, not the minimum: on elastic branches both land in the same minimum (T3); at a
@@ -213,8 +217,10 @@ pub struct Aqs<P: PairPotential> {
     pub last: Sample,
     /// Unwrapped positions at the previous minimum (the start of the latest step).
     pub before: Vec<Vec2>,
-    /// Factorizations for the modulus (a cache: results do not depend on it).
-    solver: FactorCache,
+    /// The factor of the shifted Hessian at `last`'s minimum: it gives the modulus, the
+    /// eigenvalue and the next step's predictor, and the Newton minimizer starts from it. A
+    /// function of the state at `last`, so recomputed exactly on a resume.
+    cache: FactorCache,
     /// Non-affine velocity H^+ Xi at `last` (empty: no prediction).
     velocity: Vec<Vec2>,
 }
@@ -223,8 +229,8 @@ impl<P: PairPotential> Aqs<P> {
     /// Minimizes the starting configuration (step 0) and returns the run.
     pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
         let out = minimizer.minimize(&mut sys);
-        let mut solver = FactorCache::new();
-        let (response, velocity) = respond(&sys, &mut solver, &params);
+        let mut cache = factor_cache(&minimizer.params);
+        let (response, velocity) = respond(&sys, &mut cache, &params, &minimizer.params);
         let last = sample(&sys, 0, &out, response);
         Aqs {
             sys,
@@ -232,9 +238,14 @@ impl<P: PairPotential> Aqs<P> {
             params,
             last,
             before: Vec::new(),
-            solver,
+            cache,
             velocity,
         }
+    }
+
+    /// The factor cache (its [`FactorCache::profile`] splits the Hessian work).
+    pub fn factor_cache(&self) -> &FactorCache {
+        &self.cache
     }
 
     /// Continues from a checkpointed state at the minimum `last`.
@@ -245,20 +256,16 @@ impl<P: PairPotential> Aqs<P> {
         params: AqsParams,
         last: Sample,
     ) -> Aqs<P> {
-        let mut solver = FactorCache::new();
-        let velocity = if params.predictor {
-            sys.compute();
-            respond(&sys, &mut solver, &params).1
-        } else {
-            Vec::new()
-        };
+        let mut cache = factor_cache(&minimizer.params);
+        sys.compute();
+        let (_, velocity) = respond(&sys, &mut cache, &params, &minimizer.params);
         Aqs {
             sys,
             minimizer,
             params,
             last,
             before: Vec::new(),
-            solver,
+            cache,
             velocity,
         }
     }
@@ -271,13 +278,14 @@ impl<P: PairPotential> Aqs<P> {
         if self.params.predictor && self.velocity.len() == self.sys.state.len() {
             self.sys.displace(&self.velocity, dg);
         }
-        let out = self.minimizer.minimize(&mut self.sys);
-        let (response, velocity) = respond(&self.sys, &mut self.solver, &self.params);
-        self.velocity = if self.params.predictor {
-            velocity
-        } else {
-            Vec::new()
-        };
+        let out = self.minimizer.minimize_with(&mut self.sys, &mut self.cache);
+        let (response, velocity) = respond(
+            &self.sys,
+            &mut self.cache,
+            &self.params,
+            &self.minimizer.params,
+        );
+        self.velocity = velocity;
         let s = sample(&self.sys, self.last.step + 1, &out, response);
         let drop = self.last.shear_stress - s.shear_stress;
         let energy_drop = self.last.energy - s.energy;
@@ -309,15 +317,32 @@ impl<P: PairPotential> Aqs<P> {
     }
 }
 
-/// The elastic response of a minimum, as `params` asks for it.
+/// The factor cache of a run with these minimizer settings.
+fn factor_cache(m: &MinimizeParams) -> FactorCache {
+    FactorCache::with_ordering(m.newton.factorization, m.newton.ordering)
+}
+
+/// The elastic response of a minimum, as `params` asks for it, and the predictor velocity
+/// (empty unless `predictor`). Factorizes at the minimum when the modulus is asked for or
+/// the Newton minimizer will start from the factor; else leaves the cache empty.
 fn respond<P: PairPotential>(
     sys: &System<P>,
-    solver: &mut FactorCache,
+    cache: &mut FactorCache,
     params: &AqsParams,
+    minimize: &MinimizeParams,
 ) -> (Response, Vec<Vec2>) {
-    if params.modulus {
-        sys.elastic_response(solver, params.eigenvalue)
+    if params.modulus || minimize.minimizer == MinimizerKind::Newton {
+        let (r, v) = sys.elastic_response(cache, params.modulus && params.eigenvalue);
+        (
+            if params.modulus {
+                r
+            } else {
+                Response::UNDEFINED
+            },
+            if params.predictor { v } else { Vec::new() },
+        )
     } else {
+        cache.invalidate();
         (Response::UNDEFINED, Vec::new())
     }
 }
@@ -328,6 +353,7 @@ fn respond<P: PairPotential>(
 /// validation tier T4, whose committed starting states it made.
 pub fn preshear<P: PairPotential>(sys: System<P>, strain: f64) -> System<P> {
     let coarse = MinimizeParams {
+        minimizer: MinimizerKind::Cg,
         ftol: 1e-10,
         ..Default::default()
     };

@@ -111,6 +111,6 @@ pub fn prepare_with<P: crate::potential::PairPotential>(
     let state = random_state(n, phi, seed)?;
     let mut sys =
         crate::system::System::new(state, potential, crate::neighbor::NeighborParams::default());
-    let out = crate::minimize::Minimizer::new(params).minimize(&mut sys);
+    let out = crate::minimize::Minimizer::new(params.for_quench()).minimize(&mut sys);
     Ok((sys.state, out))
 }

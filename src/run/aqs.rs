@@ -273,13 +273,10 @@ impl<P: PairPotential> Protocol for AqsRun<P> {
         }
     }
 
-    /// Writes the in-run chi4 so far, then makes the minimizer forget its kept
-    /// factorization, so that the next step depends on the checkpointed state alone (as it
-    /// does after a resume).
+    /// Writes the in-run chi4 so far. What the run keeps between steps besides the checkpoint
+    /// (the factor cache) is a function of the checkpointed state, so nothing is reset here.
     fn checkpointed(&mut self, dir: &Path) -> Result<()> {
-        self.write_chi4(dir)?;
-        self.aqs.minimizer.forget();
-        Ok(())
+        self.write_chi4(dir)
     }
 
     fn finish(&mut self, dir: &Path, observer: &mut dyn Observer) -> Result<()> {

@@ -11,6 +11,7 @@ mod md;
 mod md_chi4;
 mod md_config;
 mod newcomer;
+mod newton;
 mod physics;
 mod potential;
 mod safety;

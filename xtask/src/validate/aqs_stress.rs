@@ -6,7 +6,7 @@ use crate::lammps_env::read_csv;
 use anyhow::Result;
 use jamflow::cell::Cell;
 use jamflow::io::lammps::write_data;
-use jamflow::minimize::{MinimizeParams, Minimizer};
+use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
 use jamflow::neighbor::NeighborParams;
 use jamflow::observables::events::Segmentation;
 use jamflow::potential::Harmonic;
@@ -18,8 +18,15 @@ use std::path::Path;
 /// jamflow's AQS samples from a data file: step 0 is the minimization of the input.
 fn jamflow_aqs(cx: &Ctx, data: &Path, steps: u64, dgamma: f64, fast: bool) -> Result<Vec<Sample>> {
     let sys = cx.system(cx.read(data)?);
-    let mut params = MinimizeParams::default();
-    params.newton.enabled = fast;
+    let params = MinimizeParams {
+        // the fast path is the default Newton minimizer
+        minimizer: if fast {
+            MinimizerKind::Newton
+        } else {
+            MinimizerKind::Cg
+        },
+        ..Default::default()
+    };
     let mut aqs = Aqs::start(
         sys,
         Minimizer::new(params),

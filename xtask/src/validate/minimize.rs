@@ -71,11 +71,11 @@ pub fn run(cx: &mut Ctx, quick: bool) -> Result<()> {
             )?;
             let l = read_json(&json)?;
             let mut sys = cx.system(cx.read(&data)?);
-            let mut params = MinimizeParams {
-                minimizer: kind,
+            let params = MinimizeParams {
+                // the fast path is the default Newton minimizer
+                minimizer: if fast { MinimizerKind::Newton } else { kind },
                 ..Default::default()
             };
-            params.newton.enabled = fast;
             let out = Minimizer::new(params).minimize(&mut sys);
             let e_l = l["energy"].as_f64().context("energy")?;
             cx.check(Check {
