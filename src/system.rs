@@ -8,7 +8,7 @@ use crate::state::State;
 use crate::vec2::Vec2;
 
 /// Whether the factor at a minimum couples the rattlers' contacts to the network.
-const COUPLED_AT_MINIMUM: bool = false;
+const COUPLED_AT_MINIMUM: bool = true;
 
 /// A state and everything needed to evaluate it. `eval` always describes `state.pos` after
 /// [`System::compute`].

@@ -12,6 +12,11 @@
 //!   contact forming during a minimization meets a stiffness of the right scale. Rattler
 //!   blocks are decoupled from the network, so they change neither its factor nor its
 //!   moduli.
+//! * `coupled` (the Newton minimizer's refactorizations inside a step): the rattlers'
+//!   contacts couple them to the network, each with its pair block made positive
+//!   semi-definite, K+ = V'' n n^T + |V'/r| (I - n n^T): a compressed contact of a rattler is
+//!   unstable sideways, which is the rattler sliding off, not a plastic instability, and
+//!   must not make the factorization fail.
 //! * Every DOF: + [`DISC_SHIFT`] on the diagonal (floppy modes the rattler rule misses).
 //! * Pattern: every listed pair of two DOF discs, explicit zeros where there is no network
 //!   contact, so faer's symbolic analysis survives contacts opening and closing and rattler
@@ -137,10 +142,25 @@ pub fn assemble_shifted<P: PairPotential>(
             let kb = pair_block(potential, &c);
             let t = (potential.force(c.r, c.rc) / c.r).abs(); // |V'/r|
             let kd = [kb[0] + 2.0 * t, kb[1], kb[2] + 2.0 * t];
-            if coupled || (!rattler[i] && !rattler[j]) {
+            let network = !rattler[i] && !rattler[j];
+            if coupled || network {
                 contacts += 1;
-                add(&mut diag[i], if rattler[i] { kd } else { kb });
-                add(&mut diag[j], if rattler[j] { kd } else { kb });
+                // a rattler's contact enters with its transverse term made positive on both
+                // sides (a PSD pair block): a compressed single contact is unstable
+                // sideways, which is the rattler sliding off, not a plastic instability
+                let kb = if network {
+                    kb
+                } else {
+                    let (nx, ny) = (c.d.x / c.r, c.d.y / c.r);
+                    let (s, t) = (potential.stiffness(c.r, c.rc), t);
+                    [
+                        s * nx * nx + t * (1.0 - nx * nx),
+                        (s - t) * nx * ny,
+                        s * ny * ny + t * (1.0 - ny * ny),
+                    ]
+                };
+                add(&mut diag[i], kb);
+                add(&mut diag[j], kb);
                 let (a, b) = (block_of[i], block_of[j]);
                 if a != NO_DOF && b != NO_DOF {
                     let (lo, hi) = (a.min(b), a.max(b) as usize);

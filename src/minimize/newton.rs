@@ -14,10 +14,13 @@
 //!   instability: the factorization is retried on H + sigma I, sigma =
 //!   [`INSTABILITY_SHIFT`] times the contact stiffness. That succeeds where the lowest
 //!   eigenvalue is above -sigma (a floppy cluster, rounding), and the shifted factor serves.
-//!   Only if it fails too (an eigenvalue below -sigma: a plastic instability, or a point on
-//!   the way through one) does the fallback minimizer (CG or FIRE) run, until |F| has
-//!   fallen by [`FALLBACK_REDUCTION`], and then Newton tries again: the fallback gets close,
-//!   Newton finishes.
+//!   Negative curvature met at a point inside a step (contacts opening under the predictor
+//!   step) is ridden out with the larger [`TRANSIENT_SHIFT`], at most [`TRANSIENT_BUDGET`]
+//!   times per minimization: on an elastic step the iterate returns to a definite region
+//!   and the unshifted factor takes over. Only past that (an eigenvalue below -sigma
+//!   again: a plastic instability, or a point on the way through one) does the fallback
+//!   minimizer (CG or FIRE) run, until |F| has fallen by [`FALLBACK_REDUCTION`], and then
+//!   Newton tries again: the fallback gets close, Newton finishes.
 //! * **Determinism.** Nothing is kept between minimizations except the factor in the cache,
 //!   which in AQS is a function of the previous minimum: a resumed run repeats the same
 //!   arithmetic whatever the checkpoint interval.
@@ -35,6 +38,11 @@ use std::time::Instant;
 /// The shift sigma of the instability test, in units of the contact stiffness: a Cholesky
 /// that fails on H but succeeds on H + sigma I sees no eigenvalue below -sigma.
 pub const INSTABILITY_SHIFT: f64 = 1e-6;
+/// The larger shift, in units of the contact stiffness, that rides out negative curvature
+/// met at a point inside a step (at most [`TRANSIENT_BUDGET`] times per minimization).
+pub const TRANSIENT_SHIFT: f64 = 1e-3;
+/// How many factorizations per minimization may use [`TRANSIENT_SHIFT`].
+pub const TRANSIENT_BUDGET: u32 = 2;
 /// A fallback phase runs until |F| has fallen by this factor (or to ftol).
 pub const FALLBACK_REDUCTION: f64 = 1e-2;
 
@@ -155,6 +163,7 @@ fn refactor<P: PairPotential>(
     sys: &System<P>,
     cache: &mut FactorCache,
     stats: &mut NewtonStats,
+    budget: &mut u32,
 ) -> bool {
     let t = Instant::now();
     let st = &sys.state;
@@ -173,9 +182,16 @@ fn refactor<P: PairPotential>(
     if cache.factorize(&h).is_ok() {
         return true;
     }
-    h.shift_diagonal(INSTABILITY_SHIFT * sys.potential.contact_stiffness());
+    let kc = sys.potential.contact_stiffness();
+    h.shift_diagonal(INSTABILITY_SHIFT * kc);
     stats.factorizations += 1;
-    let ok = cache.factorize(&h).is_ok();
+    let mut ok = cache.factorize(&h).is_ok();
+    if !ok && *budget > 0 {
+        *budget -= 1;
+        h.shift_diagonal((TRANSIENT_SHIFT - INSTABILITY_SHIFT) * kc);
+        stats.factorizations += 1;
+        ok = cache.factorize(&h).is_ok();
+    }
     stats.shifted += u64::from(ok);
     ok
 }
@@ -207,9 +223,10 @@ pub(super) fn minimize<P: PairPotential>(
     }
     let mut iterations = 0u64;
     let mut fell_back = false;
+    let mut budget = TRANSIENT_BUDGET;
     let ratio2 = p.refactor_ratio * p.refactor_ratio;
-    let mut usable =
-        (cache.is_factorized() && cache.discs() == n) || refactor(sys, cache, &mut s.stats);
+    let mut usable = (cache.is_factorized() && cache.discs() == n)
+        || refactor(sys, cache, &mut s.stats, &mut budget);
     loop {
         if !usable {
             // a real instability: the fallback gets close, then Newton again
@@ -241,7 +258,7 @@ pub(super) fn minimize<P: PairPotential>(
                 // a cap (or a stuck line search) of the fallback is the minimization's
                 return done(iterations, out.stop, f2);
             }
-            usable = refactor(sys, cache, &mut s.stats);
+            usable = refactor(sys, cache, &mut s.stats, &mut budget);
             continue;
         }
         // Newton-preconditioned CG on the current factor
@@ -281,7 +298,7 @@ pub(super) fn minimize<P: PairPotential>(
                     usable = false;
                     break;
                 }
-                if !refactor(sys, cache, &mut s.stats) {
+                if !refactor(sys, cache, &mut s.stats, &mut budget) {
                     usable = false;
                     break;
                 }

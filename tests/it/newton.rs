@@ -284,3 +284,67 @@ fn orderings() {
         }
     }
 }
+
+/// Validation T3's box-flip case (N = 256, phi = 0.9, tilt 0.49, seed 21): at step 236 plain
+/// CG from the affine image leaves the elastic branch one step before it ends (so does
+/// LAMMPS's CG); the default path, started from the linear-response prediction, stays on it.
+/// The branch is real: plain CG in 10 substeps of dgamma / 10 from step 235 lands on the
+/// default path's minimum to 1e-9 (and so does 200 substeps, checked by hand), and both
+/// paths are together again at step 237.
+#[test]
+fn the_default_path_follows_a_branch_to_its_end_where_cg_leaves_it_early() {
+    use jamflow::cell::Cell;
+    let mut st = random_state(256, 0.9, 21).unwrap();
+    st.cell = Cell::new(st.cell.lx, st.cell.ly, 0.49).unwrap();
+    let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
+    Minimizer::new(MinimizeParams::default()).minimize(&mut sys);
+    let params = |minimizer, dgamma| {
+        (
+            MinimizeParams {
+                minimizer,
+                ..Default::default()
+            },
+            AqsParams {
+                dgamma,
+                ..Default::default()
+            },
+        )
+    };
+    let path = |minimizer| {
+        let (m, a) = params(minimizer, 5e-5);
+        let mut aqs = Aqs::start(sys.clone(), Minimizer::new(m), a);
+        let mut out = vec![(aqs.last.shear_stress, aqs.sys.clone())];
+        for _ in 0..237 {
+            aqs.advance();
+            out.push((aqs.last.shear_stress, aqs.sys.clone()));
+        }
+        out
+    };
+    let (cg, newton) = (path(MinimizerKind::Cg), path(MinimizerKind::Newton));
+    for k in 0..236 {
+        let d = (cg[k].0 - newton[k].0).abs();
+        assert!(d < 1e-9, "step {k}: |d sigma| = {d:e}");
+    }
+    let (m, a) = params(MinimizerKind::Cg, 5e-6);
+    let mut fine = Aqs::start(cg[235].1.clone(), Minimizer::new(m), a);
+    for _ in 0..10 {
+        fine.advance();
+    }
+    let q = fine.last.shear_stress;
+    eprintln!(
+        "step 236: plain CG {:.10e}, default {:.10e}, 10 substeps {q:.10e}",
+        cg[236].0, newton[236].0
+    );
+    assert!(
+        (cg[236].0 - newton[236].0).abs() > 1e-5,
+        "CG stayed on the branch"
+    );
+    assert!(
+        (newton[236].0 - q).abs() < 1e-9,
+        "the branch ends before step 236"
+    );
+    assert!(
+        (cg[237].0 - newton[237].0).abs() < 1e-9,
+        "not together at step 237"
+    );
+}

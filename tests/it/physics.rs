@@ -149,11 +149,20 @@ fn max_abs_diff(a: &[Vec2], b: &[Vec2]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Plain CG's minimum of a fresh quench (the cases below were chosen on its minima; the
+/// near-flip case needs one with no contact within 1e-5 of opening).
 fn minimized(n: usize, phi: f64, seed: u64) -> System<Harmonic> {
     let mut sys = system(random_state(n, phi, seed).unwrap());
-    let out = Minimizer::new(MinimizeParams::default()).minimize(&mut sys);
+    let out = Minimizer::new(plain_cg()).minimize(&mut sys);
     assert!(out.converged(), "preparing N={n} phi={phi}: {out:?}");
     sys
+}
+
+fn plain_cg() -> MinimizeParams {
+    MinimizeParams {
+        minimizer: jamflow::minimize::MinimizerKind::Cg,
+        ..Default::default()
+    }
 }
 
 // ------------------------------------------------------------------------------------------
@@ -512,7 +521,7 @@ fn stresses_are_strain_derivatives_of_the_energy() {
         // a minimized (force-balanced) configuration just below the flip
         let mut sys = minimized(256, 0.9, 7);
         sys.state.shear_affine(0.5 - h / 2.0);
-        Minimizer::new(MinimizeParams::default()).minimize(&mut sys);
+        Minimizer::new(plain_cg()).minimize(&mut sys);
         cases.push(("minimized near flip".into(), sys.state.clone()));
     }
     for (name, st) in &cases {
