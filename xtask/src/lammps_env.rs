@@ -20,15 +20,29 @@ pub fn root() -> PathBuf {
 }
 
 /// What the validate tiers need in the venv, as pip requirements: LAMMPS (its `lmp` and
-/// Python module) and numpy (`lammps_driver.py` reads per-atom arrays with it).
-pub const REQUIREMENTS: [&str; 2] = [LAMMPS_PACKAGE, "numpy"];
+/// Python module), numpy (`lammps_driver.py` reads per-atom arrays with it), and the readers
+/// of the round-trip tier TR: OVITO 3.17 (a PySide6 wheel that runs headless with
+/// `QT_QPA_PLATFORM=offscreen`), ASE 3.30, pandas and signac 2.4.1, all wheels on PyPI.
+pub const REQUIREMENTS: [&str; 6] = [
+    LAMMPS_PACKAGE,
+    "numpy",
+    "ovito==3.17.*",
+    "ase==3.30.*",
+    "pandas",
+    "signac==2.4.1",
+];
 
 /// Exits 0 when the venv matches [`REQUIREMENTS`]: the pinned LAMMPS version (`sys.argv[1]`),
-/// numpy, and the libmpi.so.12 of the `mpi` extra.
+/// numpy, the libmpi.so.12 of the `mpi` extra, and the TR readers' versions (read from their
+/// metadata, not imported: importing OVITO takes seconds).
 const CHECK: &str = "import importlib.metadata as m, os, sys\n\
                      assert m.version('lammps') == sys.argv[1]\n\
                      import numpy\n\
-                     assert os.path.exists(os.path.join(sys.prefix, 'lib', 'libmpi.so.12'))";
+                     assert os.path.exists(os.path.join(sys.prefix, 'lib', 'libmpi.so.12'))\n\
+                     assert m.version('ovito').startswith('3.17.')\n\
+                     assert m.version('ase').startswith('3.30.')\n\
+                     m.version('pandas')\n\
+                     assert m.version('signac') == '2.4.1'";
 
 /// The project venv, `.venv/` at the repository root.
 pub fn venv_dir() -> PathBuf {
@@ -76,7 +90,7 @@ pub fn python() -> Result<PathBuf> {
         .args(["-m", "pip", "install", "--quiet"])
         .args(REQUIREMENTS)
         .status()
-        .context("pip install lammps")?;
+        .with_context(|| format!("pip install {packages}"))?;
     if !st.success() {
         bail!("pip install {packages} failed");
     }

@@ -19,7 +19,8 @@ use clap::{Parser, Subcommand};
 #[derive(Parser)]
 #[command(
     about = "jamflow project tasks",
-    after_help = "The LAMMPS side runs in the project venv .venv/ (PyPI lammps[mpi] and numpy). \
+    after_help = "The LAMMPS side runs in the project venv .venv/ (PyPI lammps[mpi] and numpy, and \
+                  for the round-trip tier TR ovito, ase, pandas and signac). \
                   `cargo xtask venv` makes or updates it and prints its python; validate, \
                   reference and reference-md make it on first use; bench --vs-lammps needs \
                   it made. CI \
@@ -33,14 +34,15 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Task {
-    /// Create or update the project venv (.venv: `lammps[mpi]`, numpy) and print its python path.
+    /// Create or update the project venv (.venv: `lammps[mpi]`, numpy, ovito, ase, pandas,
+    /// signac) and print its python path.
     ///
-    /// Idempotent: a venv that already holds the pinned LAMMPS and numpy is left alone, so CI
+    /// Idempotent: a venv that already holds the pinned requirements is left alone, so CI
     /// calls it before every test run.
     Venv,
     /// Speed: jamflow alone, `--vs-lammps` side by side (AQS and MD, ratios), `--scaling`.
     Bench(bench::BenchArgs),
-    /// Compare jamflow with LAMMPS on the same inputs (tiers T0-T8).
+    /// Compare jamflow with LAMMPS on the same inputs (tiers T0-T8, TH, TR).
     Validate(validate::ValidateArgs),
     /// Regenerate the committed LAMMPS reference data (resumable; two LAMMPS runs at a time).
     Reference,

@@ -15,6 +15,7 @@
 //! | T7 | [`flow_curve`] | the walled MD flow curve at three strain rates, and its self-check |
 //! | T8 | [`born`] | the Born shear modulus against `compute born/matrix` |
 //! | TH | [`hertzian`] | the Hertzian potential against `pair_style lepton`: energy, stresses, forces |
+//! | TR | [`round_trip`] | run files read back by OVITO, ASE, pandas, numpy and signac |
 
 mod aqs_stress;
 mod born;
@@ -25,6 +26,7 @@ mod md_trajectory;
 mod minimize;
 mod rattlers;
 mod report;
+mod round_trip;
 mod sabotage;
 pub mod statistics;
 pub mod walled_md;
@@ -71,18 +73,20 @@ enum Tier {
     T7,
     T8,
     TH,
+    TR,
 }
 
 impl Tier {
     /// The order they run in: the exact one-shot comparisons first, then the self-check, then
     /// the statistical and MD tiers.
-    const ORDER: [Tier; 10] = [
+    const ORDER: [Tier; 11] = [
         Tier::T1,
         Tier::T2,
         Tier::T3,
         Tier::T5,
         Tier::T8,
         Tier::TH,
+        Tier::TR,
         Tier::T0,
         Tier::T4,
         Tier::T6,
@@ -102,6 +106,7 @@ impl Tier {
             Tier::T7 => "t7",
             Tier::T8 => "t8",
             Tier::TH => "th",
+            Tier::TR => "tr",
         }
     }
 
@@ -118,6 +123,7 @@ impl Tier {
             Tier::T7 => "T7",
             Tier::T8 => "T8",
             Tier::TH => "TH",
+            Tier::TR => "TR round trips",
         }
     }
 
@@ -133,6 +139,7 @@ impl Tier {
             Tier::T7 => flow_curve::run(cx, quick),
             Tier::T8 => born::run(cx, quick),
             Tier::TH => hertzian::run(cx, quick),
+            Tier::TR => round_trip::run(cx),
         }
     }
 }
