@@ -37,11 +37,23 @@ pub enum SweepCommand {
         #[arg(long)]
         quiet: bool,
     },
-    /// Print a table of the jobs and their states.
-    #[command(after_help = help::examples(&[("jamflow sweep status ws", "id, n, phi, seed, state, steps, error per job")]))]
+    /// Print a table of the jobs and their states; while jobs run (here or elsewhere), their
+    /// step, strain and rate and a total with an ETA, measured over a short sample.
+    #[command(after_help = help::examples(&[
+        ("jamflow sweep status ws", "id, n, phi, seed, state, steps, error per job"),
+        ("jamflow sweep status ws --watch", "follow the running jobs until none is left"),
+        ("jamflow sweep status ws --sample 0", "the table only, at once"),
+    ]))]
     Status {
         /// Workspace root.
         workspace: PathBuf,
+        /// Seconds between the two looks at the files that give the rates and the ETA, when a
+        /// job runs (0: no rates, no wait) [unit: s] [range: >= 0].
+        #[arg(long, default_value_t = 1.0)]
+        sample: f64,
+        /// Follow the running jobs (bars on a terminal, plain lines otherwise) until none runs.
+        #[arg(long)]
+        watch: bool,
     },
     /// Write a Slurm job-array script, one array task per pending job.
     #[command(after_help = help::examples(&[
@@ -103,7 +115,8 @@ pub fn run(c: SweepCommand) -> anyhow::Result<()> {
                 retry_failed,
                 quiet,
             };
-            let r = local::run(&ws, &exe()?, p)?;
+            let mut observer = super::progress::sweep_observer(quiet);
+            let r = local::run_with(&ws, &exe()?, p, observer.as_mut())?;
             eprintln!("{}: {}", ws.display(), r.counts);
             if !r.failed.is_empty() {
                 anyhow::bail!(
@@ -113,13 +126,11 @@ pub fn run(c: SweepCommand) -> anyhow::Result<()> {
                 );
             }
         }
-        SweepCommand::Status { workspace: ws } => {
-            let st: Vec<_> = workspace::jobs(&ws)?
-                .iter()
-                .map(workspace::status)
-                .collect();
-            print!("{}", workspace::status_table(&st));
-        }
+        SweepCommand::Status {
+            workspace: ws,
+            sample,
+            watch,
+        } => status(&ws, sample, watch)?,
         SweepCommand::Slurm {
             workspace: ws,
             out,
@@ -149,4 +160,54 @@ pub fn run(c: SweepCommand) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// `sweep status`: the table, then (while jobs run) the progress of the running jobs from two
+/// looks at their files `sample` seconds apart, or followed until none runs (`watch`).
+fn status(ws: &std::path::Path, sample: f64, watch: bool) -> anyhow::Result<()> {
+    use jamflow::sweep::progress::{lines, Tracker};
+    use jamflow::sweep::workspace::{self, Counts, JobState};
+    if !(sample.is_finite() && sample >= 0.0) {
+        anyhow::bail!("--sample {sample}: must be a number of seconds >= 0");
+    }
+    let jobs = workspace::jobs(ws)?;
+    let look = || -> (Counts, Vec<jamflow::sweep::workspace::Job>) {
+        let st: Vec<_> = jobs.iter().map(workspace::status).collect();
+        let running = st
+            .iter()
+            .filter(|s| s.state == JobState::Running)
+            .map(|s| s.job.clone())
+            .collect();
+        (Counts::of(&st), running)
+    };
+    let st: Vec<_> = jobs.iter().map(workspace::status).collect();
+    print!("{}", workspace::status_table(&st));
+    let (mut counts, mut running) = look();
+    if running.is_empty() || (sample == 0.0 && !watch) {
+        return Ok(());
+    }
+    let mut tracker = Tracker::new(jobs.clone());
+    tracker.sample(counts, &refs(&running));
+    if !watch {
+        std::thread::sleep(std::time::Duration::from_secs_f64(sample));
+        (counts, running) = look();
+        print!("{}", lines(&tracker.sample(counts, &refs(&running))));
+        return Ok(());
+    }
+    let mut observer = super::progress::sweep_observer(false);
+    let every = std::time::Duration::from_secs_f64(sample.max(0.2));
+    loop {
+        std::thread::sleep(every);
+        (counts, running) = look();
+        let p = tracker.sample(counts, &refs(&running));
+        if running.is_empty() {
+            observer.end(&p);
+            return Ok(());
+        }
+        observer.update(&p);
+    }
+}
+
+fn refs(jobs: &[jamflow::sweep::workspace::Job]) -> Vec<&jamflow::sweep::workspace::Job> {
+    jobs.iter().collect()
 }

@@ -2,6 +2,7 @@
 //! `jamflow run DIR` (so a failing or killed job touches no other, and a killed sweep
 //! resumes each job from its own checkpoint).
 
+use super::progress::{PlainLines, Quiet, SweepObserver, Tracker};
 use super::workspace::{self, files, Counts, Job, JobState, JobStatus};
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -62,9 +63,24 @@ struct Running {
 
 /// Runs the runnable jobs of workspace `ws`, `params.jobs` at a time, each as the child
 /// process `jamflow run DIR` of the binary `jamflow` (stdout and stderr appended to
-/// DIR/job.log). Progress goes to stderr: jobs done, running and failed, and an ETA from
-/// the steps done so far.
+/// DIR/job.log). Progress goes to stderr as plain lines ([`PlainLines`]; nothing with
+/// `params.quiet`): jobs done, running and failed, an ETA from the steps done so far, and
+/// each running job's step, strain and rate.
 pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport> {
+    if params.quiet {
+        run_with(ws, jamflow, params, &mut Quiet)
+    } else {
+        run_with(ws, jamflow, params, &mut PlainLines::default())
+    }
+}
+
+/// [`run`], with its progress reported to `observer` (about once a second) instead.
+pub fn run_with(
+    ws: &Path,
+    jamflow: &Path,
+    params: LocalParams,
+    observer: &mut dyn SweepObserver,
+) -> Result<SweepReport> {
     if params.jobs == 0 {
         return Err(Error::invalid("jobs", 0, "must be at least 1"));
     }
@@ -82,29 +98,18 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
         running_elsewhere: before.running,
         ..Default::default()
     };
-    let total_jobs = queue.len();
-    let steps_total: u64 = queue
-        .iter()
-        .map(|j| workspace::status(j).steps_total.unwrap_or(0))
-        .sum();
-    let all: Vec<Job> = queue.iter().cloned().collect();
-    let steps_start = steps_at(&all);
-    let log = |msg: &str| {
-        if !params.quiet {
-            eprintln!("{msg}");
-        }
-    };
-    log(&format!(
-        "sweep {}: {total_jobs} jobs to run, {} at a time ({} done already, {} failed left alone, {} running elsewhere)",
+    let mut tracker = Tracker::new(queue.iter().cloned().collect());
+    observer.message(&format!(
+        "sweep {}: {} jobs to run, {} at a time ({} done already, {} failed left alone, {} running elsewhere)",
         ws.display(),
+        queue.len(),
         params.jobs,
         report.already_done,
         report.skipped_failed,
         report.running_elsewhere
     ));
-    let t0 = Instant::now();
     let mut running: Vec<Running> = Vec::new();
-    let mut last_report = Instant::now();
+    let mut last_report: Option<Instant> = None;
     let mut changed = false;
     while !queue.is_empty() || !running.is_empty() {
         while running.len() < params.jobs {
@@ -113,21 +118,10 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
             running.push(Running { job, child });
         }
         // reported after the refill, so `running` counts the jobs that replaced the finished
-        if changed || last_report.elapsed() > Duration::from_secs(30) {
-            last_report = Instant::now();
+        if changed || last_report.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
+            last_report = Some(Instant::now());
             changed = false;
-            report_progress(&ProgressLine {
-                t0,
-                all: &all,
-                steps_start,
-                steps_total,
-                total_jobs,
-                finished: report.finished,
-                running: running.len(),
-                failed: report.failed.len(),
-                pending: queue.len(),
-                quiet: params.quiet,
-            });
+            observer.update(&sample(&mut tracker, &report, &running, queue.len()));
         }
         std::thread::sleep(Duration::from_millis(50));
         let mut i = 0;
@@ -156,7 +150,7 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
                         format!("jamflow run exited with {status}; see job.log\n").as_bytes(),
                     );
                 }
-                log(&format!(
+                observer.message(&format!(
                     "job {} failed: {}",
                     r.job.id,
                     std::fs::read_to_string(&err)
@@ -169,18 +163,7 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
             }
         }
     }
-    report_progress(&ProgressLine {
-        t0,
-        all: &all,
-        steps_start,
-        steps_total,
-        total_jobs,
-        finished: report.finished,
-        running: 0,
-        failed: report.failed.len(),
-        pending: 0,
-        quiet: params.quiet,
-    });
+    observer.end(&sample(&mut tracker, &report, &running, 0));
     report.counts = Counts::of(
         &workspace::jobs(ws)?
             .iter()
@@ -234,49 +217,19 @@ fn spawn(jamflow: &Path, job: &Job) -> Result<Child> {
         .map_err(|e| Error::io(jamflow, e))
 }
 
-fn steps_at(jobs: &[Job]) -> u64 {
-    jobs.iter()
-        .map(|j| {
-            let s = workspace::status(j);
-            s.steps_done.min(s.steps_total.unwrap_or(u64::MAX))
-        })
-        .sum()
-}
-
-struct ProgressLine<'a> {
-    t0: Instant,
-    all: &'a [Job],
-    steps_start: u64,
-    steps_total: u64,
-    total_jobs: usize,
-    finished: usize,
-    running: usize,
-    failed: usize,
+/// The progress now: the counts of this sweep's jobs and the running children.
+fn sample(
+    tracker: &mut Tracker,
+    report: &SweepReport,
+    running: &[Running],
     pending: usize,
-    quiet: bool,
-}
-
-/// One progress line: jobs by state, steps over all jobs of this sweep, and an ETA from the
-/// rate of steps since the sweep began.
-fn report_progress(p: &ProgressLine) {
-    if p.quiet {
-        return;
-    }
-    let steps_now = steps_at(p.all);
-    let el = p.t0.elapsed().as_secs_f64();
-    let rate = steps_now.saturating_sub(p.steps_start) as f64 / el.max(1e-9);
-    let eta = if steps_now >= p.steps_total {
-        "0 s".to_string()
-    } else if rate > 0.0 {
-        format!(
-            "{:.0} s",
-            p.steps_total.saturating_sub(steps_now) as f64 / rate
-        )
-    } else {
-        "?".into()
+) -> super::progress::SweepProgress {
+    let counts = Counts {
+        pending,
+        running: running.len(),
+        done: report.finished,
+        failed: report.failed.len(),
     };
-    eprintln!(
-        "[{el:.0} s] {} of {} done, {} running, {} failed, {} pending; steps {steps_now}/{}; ETA {eta}",
-        p.finished, p.total_jobs, p.running, p.failed, p.pending, p.steps_total
-    );
+    let jobs: Vec<&Job> = running.iter().map(|r| &r.job).collect();
+    tracker.sample(counts, &jobs)
 }

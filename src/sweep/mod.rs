@@ -18,6 +18,7 @@
 pub mod job;
 pub mod local;
 pub mod md;
+pub mod progress;
 pub mod slurm;
 pub mod spec;
 pub mod statepoint;

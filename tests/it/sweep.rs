@@ -734,3 +734,90 @@ fn killed_sweep_resumes() {
         .count();
     assert!(resumed >= 1, "no job resumed from its checkpoint");
 }
+
+/// Without a terminal, `sweep run` shows its progress as plain lines: a total with the job
+/// counts, the steps and an ETA, and under it one line per running job with its step, strain
+/// and rate; the last total has every step done and ETA 0.
+#[test]
+fn sweep_run_progress_is_plain_lines_without_a_terminal() {
+    let d = tmp();
+    let ws = init(d.path(), SPEC);
+    let ids: Vec<String> = job_dirs(&ws)
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    let err = stderr(&ok(d.path(), &["sweep", "run", "ws", "--jobs", "2"]));
+    let lines: Vec<&str> = err.lines().collect();
+    // the first total comes right after the first two jobs started, before any step
+    let first = lines
+        .iter()
+        .position(|l| l.contains("0 of 4 done, 2 running, 0 failed, 2 pending; steps 0/120; ETA ?"))
+        .unwrap_or_else(|| panic!("no first total line:\n{err}"));
+    assert!(lines[first].starts_with("[0 s] "), "{err}");
+    for l in &lines[first + 1..first + 3] {
+        let id = l
+            .strip_prefix("  job ")
+            .and_then(|r| r.split(':').next())
+            .unwrap_or_else(|| panic!("not a job line: {l}\n{err}"));
+        assert!(ids.iter().any(|i| i == id), "{l}");
+        assert!(
+            l.contains(": step 0/30, strain 0, rate after the next sample"),
+            "{l}"
+        );
+    }
+    // every job line names a step of 30, a strain and, after its first sample, two rates
+    for l in lines.iter().filter(|l| l.starts_with("  job ")) {
+        assert!(l.contains("/30, strain "), "{l}");
+        assert!(
+            l.ends_with("rate after the next sample")
+                || (l.contains(" strain/s, ") && l.ends_with(" steps/s")),
+            "{l}"
+        );
+    }
+    let last = lines
+        .iter()
+        .rev()
+        .find(|l| l.starts_with('['))
+        .unwrap_or_else(|| panic!("no total line:\n{err}"));
+    assert!(
+        last.ends_with("4 of 4 done, 0 running, 0 failed, 0 pending; steps 120/120; ETA 0 s"),
+        "{err}"
+    );
+}
+
+/// `sweep status` of a job running elsewhere (its lock held here, three steps in its table)
+/// shows that job's step and strain from its files, with rates over the sample, and the
+/// total; `--sample 0` prints the table only.
+#[test]
+fn sweep_status_shows_a_running_job_from_its_files() {
+    let d = tmp();
+    let ws = init(d.path(), SPEC);
+    let j = job_dirs(&ws)[0].clone();
+    let id = j.file_name().unwrap().to_string_lossy().into_owned();
+    fs::write(
+        j.join("observables.csv"),
+        "step,strain,energy\n0,0,1\n1,5e-5,1\n2,1e-4,1\n3,1.5e-4,1\n",
+    )
+    .unwrap();
+    let lock = fs::File::create(j.join("job.lock")).unwrap();
+    lock.lock().unwrap();
+    let out = ok(d.path(), &["sweep", "status", "ws", "--sample", "0.2"]);
+    let t = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        t.contains("0 of 4 done, 1 running, 0 failed, 3 pending; steps 3/120; ETA ?"),
+        "{t}"
+    );
+    assert!(
+        t.contains(&format!(
+            "  job {id}: step 3/30, strain 0.00015, 0 strain/s, 0 steps/s\n"
+        )),
+        "{t}"
+    );
+    let out = ok(d.path(), &["sweep", "status", "ws", "--sample", "0"]);
+    let t = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        t.contains("4 jobs: 0 done, 1 running") && !t.contains("  job "),
+        "{t}"
+    );
+    drop(lock);
+}
