@@ -358,3 +358,261 @@ fn lammps_export_under_mpi_follows_jamflow_to_the_first_event() {
     ok(p, &["analyze", "lx", "--transient", "0"]);
     assert!(p.join("lx/analysis.json").exists());
 }
+
+// ------------------------------------------------------------------------------------------
+// The README's key tables against the spec structs (one source for help and docs): `--help`
+// takes its defaults from the structs' `Default` impls (src/cli/help.rs), and this test holds
+// the README's tables to the same impls, so neither can drift from the code.
+
+/// One row of a README key table: its keys (full TOML paths), its default cell, its meaning.
+#[derive(Debug)]
+struct KeyRow {
+    keys: Vec<String>,
+    defaults: String,
+    meaning: String,
+}
+
+/// The rows of the first key table after the line containing `title`. Keys after the first
+/// of a row may omit the table (`minimize.ftol`, `max_iterations` = `minimize.max_iterations`).
+fn key_table(readme: &str, title: &str) -> Vec<KeyRow> {
+    let at = readme
+        .find(title)
+        .unwrap_or_else(|| panic!("README has no `{title}`"));
+    readme[at..]
+        .lines()
+        .skip_while(|l| !l.starts_with("| key |"))
+        .skip(2)
+        .take_while(|l| l.starts_with("| "))
+        .map(|l| {
+            let cells: Vec<&str> = l
+                .trim_start_matches("| ")
+                .trim_end_matches(" |")
+                .splitn(3, " | ")
+                .collect();
+            assert_eq!(cells.len(), 3, "a key row has 3 cells: {l}");
+            let names: Vec<&str> = cells[0].split(", ").map(|k| k.trim_matches('`')).collect();
+            let prefix = names[0].rsplit_once('.').map_or("", |(p, _)| p);
+            let keys = names
+                .iter()
+                .map(|k| {
+                    if k.contains('.') || prefix.is_empty() {
+                        k.to_string()
+                    } else {
+                        format!("{prefix}.{k}")
+                    }
+                })
+                .collect();
+            KeyRow {
+                keys,
+                defaults: cells[1].to_string(),
+                meaning: cells[2].to_string(),
+            }
+        })
+        .collect()
+}
+
+/// Every leaf of a TOML table by its dotted path.
+fn leaves(
+    prefix: &str,
+    v: &toml::Value,
+    out: &mut std::collections::BTreeMap<String, toml::Value>,
+) {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let p = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                leaves(&p, v, out);
+            }
+        }
+        _ => {
+            out.insert(prefix.to_string(), v.clone());
+        }
+    }
+}
+
+/// The default spec's keys and values, `[potential]` included (the spec leaves it out when
+/// it is the default).
+fn default_keys<T: serde::Serialize>(spec: &T) -> std::collections::BTreeMap<String, toml::Value> {
+    let mut out = std::collections::BTreeMap::new();
+    leaves("", &toml::Value::try_from(spec).unwrap(), &mut out);
+    let pot = toml::Value::try_from(jamflow::potential::PotentialSpec::default()).unwrap();
+    leaves("potential", &pot, &mut out);
+    out.remove("jamflow_version");
+    out
+}
+
+/// A README default against the struct's: numbers as numbers (1e6 is 1000000), names without
+/// their backticks.
+fn same_default(readme: &str, code: &toml::Value) -> bool {
+    let r = readme.trim().trim_matches('`');
+    match code {
+        toml::Value::Integer(i) => r.parse::<f64>().is_ok_and(|x| x == *i as f64),
+        toml::Value::Float(f) => r.parse::<f64>().is_ok_and(|x| x == *f),
+        toml::Value::Boolean(b) => r == b.to_string(),
+        toml::Value::String(s) => r == s,
+        _ => false,
+    }
+}
+
+/// Checks `rows` against `code` (removing what they cover): each key exists with the default
+/// the README gives. Three forms are not a list of values: `unset` (the key is absent by
+/// default), `t_c/50` (md.dt: absent, resolved from the contact time at run time) and a
+/// `table.*` row whose meaning lists `` `name` value `` pairs (`minimize.fire.*`).
+fn check_rows(
+    rows: &[KeyRow],
+    code: &mut std::collections::BTreeMap<String, toml::Value>,
+    errors: &mut Vec<String>,
+) {
+    for row in rows {
+        if row.keys.len() == 1 && row.keys[0].ends_with(".*") {
+            let table = row.keys[0].trim_end_matches(".*");
+            // `name` value pairs in the meaning
+            let pairs: Vec<(String, String)> = row
+                .meaning
+                .split(", ")
+                .filter_map(|p| {
+                    let p = p.trim().strip_prefix('`')?;
+                    let (name, value) = p.split_once("` ")?;
+                    Some((format!("{table}.{name}"), value.to_string()))
+                })
+                .collect();
+            if pairs.is_empty() {
+                continue; // "as AQS": the caller compares the tables
+            }
+            for (k, v) in pairs {
+                match code.remove(&k) {
+                    Some(c) if same_default(&v, &c) => {}
+                    Some(c) => errors.push(format!("`{k}`: README {v}, code {c}")),
+                    None => errors.push(format!("`{k}`: in the README, not in the spec")),
+                }
+            }
+            continue;
+        }
+        let values: Vec<&str> = row.defaults.split(", ").collect();
+        if values.len() != row.keys.len() {
+            errors.push(format!(
+                "{:?}: {} keys, {} defaults",
+                row.keys,
+                row.keys.len(),
+                values.len()
+            ));
+            continue;
+        }
+        for (k, v) in row.keys.iter().zip(values) {
+            if ["unset", "t_c/50"].contains(&v) {
+                if let Some(c) = code.get(k) {
+                    errors.push(format!(
+                        "`{k}`: README {v}, but the code has the default {c}"
+                    ));
+                }
+                continue;
+            }
+            match code.remove(k) {
+                Some(c) if same_default(v, &c) => {}
+                Some(c) => errors.push(format!("`{k}`: README {v}, code {c}")),
+                None => errors.push(format!("`{k}`: in the README, not in the spec")),
+            }
+        }
+    }
+}
+
+#[test]
+fn readme_key_tables_match_the_spec_structs() {
+    let readme = include_str!("../../README.md");
+    let mut errors = Vec::new();
+
+    // AQS: every key of AqsSpec::default(), with its default
+    let aqs_rows = key_table(readme, "### run.toml keys");
+    let mut aqs = default_keys(&AqsSpec::default());
+    check_rows(&aqs_rows, &mut aqs, &mut errors);
+    for k in aqs.keys() {
+        errors.push(format!(
+            "`{k}` (AQS): in the spec, not in the README's run.toml keys"
+        ));
+    }
+
+    // MD: its own table; `[system]`, `[potential]` and `config` as for AQS, `minimize.*` "as
+    // AQS" (so the MD minimizer defaults must be the AQS ones)
+    let md_rows = key_table(readme, "MD spec keys");
+    let mut md = default_keys(&MdSpec::default());
+    check_rows(&md_rows, &mut md, &mut errors);
+    let aqs_all = default_keys(&AqsSpec::default());
+    let shared = |k: &str| {
+        k.starts_with("system.") || k.starts_with("potential.") || k.starts_with("minimize.")
+    };
+    assert!(md_rows
+        .iter()
+        .any(|r| r.keys == ["minimize.*"] && r.defaults == "as AQS"));
+    for (k, v) in &md {
+        if !shared(k) {
+            errors.push(format!(
+                "`{k}` (MD): in the spec, not in the README's MD spec keys"
+            ));
+        } else if aqs_all.get(k) != Some(v) {
+            errors.push(format!(
+                "`{k}` (MD): README says as for AQS, but MD {v} and AQS {:?}",
+                aqs_all.get(k)
+            ));
+        }
+    }
+    assert!(
+        errors.is_empty(),
+        "README key tables out of date:\n{}",
+        errors.join("\n")
+    );
+    // the test reads what it should: both tables, and the fire pairs
+    assert!(
+        aqs_rows.len() >= 15 && md_rows.len() >= 7,
+        "{aqs_rows:?}\n{md_rows:?}"
+    );
+}
+
+/// The check above fails on a stale table: a changed default, a key the README lacks, and a
+/// key the spec lacks.
+#[test]
+fn a_stale_readme_key_table_is_caught() {
+    let readme = include_str!("../../README.md");
+    let check = |text: &str| {
+        let mut code = default_keys(&AqsSpec::default());
+        let mut errors = Vec::new();
+        check_rows(
+            &key_table(text, "### run.toml keys"),
+            &mut code,
+            &mut errors,
+        );
+        errors.extend(code.keys().map(|k| format!("`{k}` missing")));
+        errors
+    };
+    assert!(check(readme).is_empty(), "{:?}", check(readme));
+    let row = "| `neighbor.skin` | 0.3 |";
+    assert!(readme.contains(row));
+    let changed = check(&readme.replace(row, "| `neighbor.skin` | 0.4 |"));
+    assert!(
+        changed
+            .iter()
+            .any(|e| e.contains("neighbor.skin") && e.contains("0.4")),
+        "{changed:?}"
+    );
+    let renamed = check(&readme.replace(row, "| `neighbor.skins` | 0.3 |"));
+    assert!(
+        renamed
+            .iter()
+            .any(|e| e.contains("neighbor.skins") && e.contains("not in the spec")),
+        "{renamed:?}"
+    );
+    assert!(
+        renamed
+            .iter()
+            .any(|e| e.contains("`neighbor.skin` missing")),
+        "{renamed:?}"
+    );
+    let fire = check(&readme.replace("`dtgrow` 1.1", "`dtgrow` 1.2"));
+    assert!(
+        fire.iter().any(|e| e.contains("minimize.fire.dtgrow")),
+        "{fire:?}"
+    );
+}
