@@ -1,5 +1,6 @@
 //! A newcomer's first hour (issue 15): `--help` with defaults, units, ranges and examples; the
-//! commands printed after a run; numbers for people; `analyze` on a directory of runs.
+//! commands printed after a run; numbers for people; `analyze` on a directory of runs; the
+//! README's key tables held to the spec structs and to `--help`.
 
 use crate::util::{ok, stderr, stdout, tmp};
 use jamflow::run::spec::{AqsSpec, MdSpec};
@@ -364,11 +365,13 @@ fn lammps_export_under_mpi_follows_jamflow_to_the_first_event() {
 // takes its defaults from the structs' `Default` impls (src/cli/help.rs), and this test holds
 // the README's tables to the same impls, so neither can drift from the code.
 
-/// One row of a README key table: its keys (full TOML paths), its default cell, its meaning.
+/// One row of a README key table: its keys (full TOML paths), its default, unit and meaning
+/// cells.
 #[derive(Debug)]
 struct KeyRow {
     keys: Vec<String>,
     defaults: String,
+    units: String,
     meaning: String,
 }
 
@@ -387,9 +390,9 @@ fn key_table(readme: &str, title: &str) -> Vec<KeyRow> {
             let cells: Vec<&str> = l
                 .trim_start_matches("| ")
                 .trim_end_matches(" |")
-                .splitn(3, " | ")
+                .splitn(4, " | ")
                 .collect();
-            assert_eq!(cells.len(), 3, "a key row has 3 cells: {l}");
+            assert_eq!(cells.len(), 4, "a key row has 4 cells: {l}");
             let names: Vec<&str> = cells[0].split(", ").map(|k| k.trim_matches('`')).collect();
             let prefix = names[0].rsplit_once('.').map_or("", |(p, _)| p);
             let keys = names
@@ -405,7 +408,8 @@ fn key_table(readme: &str, title: &str) -> Vec<KeyRow> {
             KeyRow {
                 keys,
                 defaults: cells[1].to_string(),
-                meaning: cells[2].to_string(),
+                units: cells[2].to_string(),
+                meaning: cells[3].to_string(),
             }
         })
         .collect()
@@ -493,9 +497,10 @@ fn check_rows(
             continue;
         }
         let values: Vec<&str> = row.defaults.split(", ").collect();
-        if values.len() != row.keys.len() {
+        let units = row.units.split(", ").count();
+        if values.len() != row.keys.len() || units != row.keys.len() {
             errors.push(format!(
-                "{:?}: {} keys, {} defaults",
+                "{:?}: {} keys, {} defaults, {units} units",
                 row.keys,
                 row.keys.len(),
                 values.len()
@@ -615,4 +620,85 @@ fn a_stale_readme_key_table_is_caught() {
         fire.iter().any(|e| e.contains("minimize.fire.dtgrow")),
         "{fire:?}"
     );
+}
+
+/// Key -> (default, unit) of a table's plain rows.
+fn key_cells(rows: &[KeyRow]) -> std::collections::BTreeMap<String, (String, String)> {
+    let mut out = std::collections::BTreeMap::new();
+    for r in rows {
+        let d: Vec<&str> = r.defaults.split(", ").collect();
+        let u: Vec<&str> = r.units.split(", ").collect();
+        if d.len() == r.keys.len() && u.len() == r.keys.len() {
+            for (k, (d, u)) in r.keys.iter().zip(d.iter().zip(u)) {
+                out.insert(k.clone(), (d.to_string(), u.to_string()));
+            }
+        }
+    }
+    out
+}
+
+/// `--help` and the README key tables agree on the unit and the default of every option that
+/// sets a spec key: the option names its key, e.g. `(aqs.steps)`, or is `--n`, `--phi`,
+/// `--seed` (`system.*`).
+#[test]
+fn help_and_readme_agree_on_units_and_defaults() {
+    let readme = include_str!("../../README.md");
+    let aqs = key_cells(&key_table(readme, "### run.toml keys"));
+    let mut md = aqs.clone();
+    md.retain(|k, _| k.starts_with("system.") || k.starts_with("minimize."));
+    md.extend(key_cells(&key_table(readme, "MD spec keys")));
+    let d = tmp();
+    let mut checked = 0;
+    for (cmd, table) in [("aqs", &aqs), ("md", &md)] {
+        let help = stdout(&ok(d.path(), &[cmd, "--help"]));
+        let flags: Vec<&str> = help
+            .lines()
+            .filter_map(|l| l.trim_start().strip_prefix("--"))
+            .filter_map(|l| l.split([' ', '\n']).next())
+            .collect();
+        for flag in flags {
+            let flag = format!("--{flag}");
+            let text = option_help(&help, &flag).replace('\n', " ");
+            let key = match flag.as_str() {
+                "--n" | "--phi" | "--seed" => format!("system.{}", &flag[2..]),
+                _ => match table
+                    .keys()
+                    .find(|k| text.contains(&format!("({k})")) || text.contains(&format!("({k};")))
+                {
+                    Some(k) => k.clone(),
+                    None => continue,
+                },
+            };
+            let (default, unit) = &table[&key];
+            let field = |name: &str| {
+                let at = text.find(&format!("[{name}: "))? + name.len() + 3;
+                // ranges hold brackets: the field ends at the first "] [" or the last "]"
+                let rest = &text[at..];
+                let end = rest.find("] [").unwrap_or_else(|| rest.rfind(']').unwrap());
+                Some(rest[..end].trim().to_string())
+            };
+            // a name (an enum, a switch) has no unit: "-" in the README
+            let h_unit = field("unit").unwrap_or_else(|| "-".into());
+            assert_eq!(
+                &h_unit, unit,
+                "{cmd} {flag} ({key}): unit in --help and README"
+            );
+            let h_default =
+                field("default").unwrap_or_else(|| panic!("{cmd} {flag}: no default in {text}"));
+            if default == "t_c/50" {
+                assert!(text.contains("default t_c/50"), "{cmd} {flag}: {text}");
+            } else {
+                let (a, b) = (h_default.parse::<f64>(), default.parse::<f64>());
+                assert!(
+                    matches!((a, b), (Ok(a), Ok(b)) if a == b)
+                        || h_default == default.trim_matches('`'),
+                    "{cmd} {flag} ({key}): --help default {h_default}, README {default}"
+                );
+            }
+            checked += 1;
+        }
+    }
+    // n, phi, seed, steps, dgamma, ftol, three intervals (aqs); the same three, strain rate,
+    // steps, dt, damping, mass, three intervals (md)
+    assert!(checked >= 20, "only {checked} options checked");
 }
