@@ -220,8 +220,9 @@ def check_tables(tables):
             os.path.relpath(f, run) for f in glob.glob(os.path.join(run, "**", "*.csv"), recursive=True)
         )
         case = f"{t['case']} CSV tables (pandas)"
-        count(case, "tables without a schema in columns.rs: " + " ".join(sorted(set(found) - set(schemas))) , len(set(found) - set(schemas)), 0)
-        count(case, "schemas without a table: " + " ".join(sorted(set(schemas) - set(found))), len(set(schemas) - set(found)), 0)
+        extra, missing = sorted(set(found) - set(schemas)), sorted(set(schemas) - set(found))
+        count(case, "tables without a schema in columns.rs" + "".join(" " + f for f in extra), len(extra), 0)
+        count(case, "tables of columns.rs not written" + "".join(" " + f for f in missing), len(missing), 0)
         for name in found:
             if name not in schemas:
                 continue
