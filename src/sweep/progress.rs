@@ -269,7 +269,11 @@ impl Tracker {
                 strain_rate,
             });
         }
-        // a job that stopped since the last sample: its final count, once
+        // a job that stopped since the last sample: its final count, once; every job when
+        // none runs (the end of a sweep)
+        if running.is_empty() {
+            self.steps = self.jobs.iter().map(steps_of).collect();
+        }
         for id in std::mem::take(&mut self.was_running) {
             if running.iter().all(|j| j.id != id) {
                 if let Some(k) = self.jobs.iter().position(|x| x.id == id) {

@@ -821,3 +821,43 @@ fn sweep_status_shows_a_running_job_from_its_files() {
     );
     drop(lock);
 }
+
+/// `sweep status --watch` follows a job running elsewhere and returns once none runs, with a
+/// last total line.
+#[test]
+fn sweep_status_watch_follows_until_no_job_runs() {
+    let d = tmp();
+    let ws = init(d.path(), SPEC);
+    let j = job_dirs(&ws)[0].clone();
+    let lock = fs::File::create(j.join("job.lock")).unwrap();
+    lock.lock().unwrap();
+    let mut watch = std::process::Command::new(exe())
+        .args(["sweep", "status", "ws", "--watch", "--sample", "0.2"])
+        .current_dir(d.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    assert!(
+        watch.try_wait().unwrap().is_none(),
+        "--watch ended while a job ran"
+    );
+    drop(lock);
+    let t0 = Instant::now();
+    while watch.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = watch.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("0 of 4 done, 1 running, 0 failed, 3 pending"),
+        "{err}"
+    );
+    let last = err.lines().rev().find(|l| l.starts_with('[')).unwrap_or("");
+    assert!(
+        last.contains("0 of 4 done, 0 running, 0 failed, 4 pending; steps 0/120"),
+        "{err}"
+    );
+}
