@@ -5,7 +5,8 @@ signac), compared with what jamflow knows (`expected.json`, written by round_tri
 
 Writes one row per check: case, quantity, tool value, jamflow value, difference and the name
 of its tolerance (the numbers and the reasons are in round_trip.rs). Every difference is a
-maximum over discs, frames or fields, or a count of mismatches.
+maximum over discs, frames or fields, or a count of mismatches. Rows with `expect_fail` come
+from the self-check: the same checks against wrong expectations, which must fail.
 """
 
 import csv
@@ -301,7 +302,36 @@ def main():
     check_tables(want["tables"])
     check_npy(want["tables"])
     check_signac(want["signac"])
+    self_check(want)
     json.dump(rows, open(sys.argv[2], "w"), indent=1)
+
+
+def self_check(want):
+    """The same checks against deliberately wrong expectations: the rows they target must
+    fail (the tier can fail). A tilt of the wrong sign, a misnamed column, swapped types."""
+    global rows
+    kept, rows = rows, []
+    aqs = want["aqs"]
+    check_trajectory(aqs["dir"], dict(aqs, frames=[[s, lx, ly, -xy, f] for s, lx, ly, xy, f in aqs["frames"]]))
+    t = want["tables"][0]
+    obs = t["schemas"]["observables.csv"]
+    check_tables([dict(t, schemas=dict(t["schemas"], **{"observables.csv": ["stepp"] + obs[1:]}))])
+    d = want["data"][0][1]
+    w = d["files"]["final.data"]
+    check_data_ase("AQS", os.path.join(d["dir"], "final.data"), dict(w, types=[3 - k for k in w["types"]]))
+    targets = [
+        "cell lx, ly, xy, origin of every frame",
+        "positions against snapshots",
+        "observables.csv: columns differing",
+        "final.data: types differing",
+    ]
+    wrong = [r for r in rows if any(q in r["quantity"] for q in targets)]
+    rows = kept
+    for r in wrong:
+        r["case"] = "self-check: " + r["case"]
+        r["expect_fail"] = True
+    assert len(wrong) == len(targets), [r["quantity"] for r in wrong]
+    rows += wrong
 
 
 main()

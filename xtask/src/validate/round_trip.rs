@@ -19,6 +19,9 @@
 //! - signac, the workspace of `jamflow sweep init`: `get_project` opens it; its job ids and
 //!   statepoints are jamflow's, and signac's own id of each statepoint is its directory.
 //!
+//! A self-check runs the same checks against wrong expectations (a tilt of the wrong sign, a
+//! misnamed column, swapped types): those rows must exceed their tolerances.
+//!
 //! The table's LAMMPS column holds the tool's value here (NaN where a row is a maximum over
 //! discs or frames; the difference column holds it). About 5 s, most of it importing OVITO.
 
@@ -231,10 +234,30 @@ pub fn run(cx: &mut Ctx) -> Result<()> {
             Some("csv") => CSV,
             t => bail!("round_trip.py: unknown tolerance {t:?}"),
         };
+        let (case, quantity) = (
+            r["case"].as_str().unwrap_or(""),
+            r["quantity"].as_str().unwrap_or(""),
+        );
+        if r["expect_fail"].as_bool() == Some(true) {
+            // the self-check: this row compares with a wrong expectation and must fail; the
+            // jamflow column holds its difference, the LAMMPS column its tolerance
+            let d = f("difference");
+            let failed = d.is_nan() || d > tolerance;
+            cx.check(Check {
+                tier: "TR",
+                case,
+                quantity: &format!("must exceed its tolerance: {quantity}"),
+                jamflow: f("difference"),
+                lammps: tolerance,
+                difference: if failed { 0.0 } else { 1.0 },
+                tolerance: 0.0,
+            });
+            continue;
+        }
         cx.check(Check {
             tier: "TR",
-            case: r["case"].as_str().unwrap_or(""),
-            quantity: r["quantity"].as_str().unwrap_or(""),
+            case,
+            quantity,
             jamflow: f("jamflow"),
             lammps: f("tool"),
             difference: f("difference"),
