@@ -206,6 +206,84 @@ pub struct Moments {
     pub std: Estimate,
 }
 
+/// The Gaussian core of a sample: its centre (the median) and width Delta = IQR / 1.349 (the
+/// interquartile range of a Gaussian of standard deviation s is 1.349 s), the paper's Delta g:
+/// the scale that superimposes the cores of P(g), blind to the far tail of soft steps that
+/// inflates the standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Core {
+    /// Samples.
+    pub n: usize,
+    /// The median, in the sample's unit; its error from the batches.
+    pub centre: Estimate,
+    /// IQR / 1.349, in the sample's unit; its error from the batches.
+    pub width: Estimate,
+}
+
+/// Batches of [`Core`]'s errors: the series is cut into this many contiguous pieces, and the
+/// error of a statistic is the spread of its per-batch values / sqrt(batches).
+pub const CORE_BATCHES: usize = 8;
+
+/// The q-quantile of sorted `s` (linear interpolation between order statistics).
+pub fn quantile_sorted(s: &[f64], q: f64) -> f64 {
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    let h = (s.len() - 1) as f64 * q.clamp(0.0, 1.0);
+    let (lo, f) = (h.floor() as usize, h - h.floor());
+    if lo + 1 < s.len() {
+        s[lo] + f * (s[lo + 1] - s[lo])
+    } else {
+        s[lo]
+    }
+}
+
+impl Core {
+    /// The core of the ordered series `x` (non-finite samples dropped). Errors: batch means
+    /// over [`CORE_BATCHES`] contiguous batches, marked unconverged when a batch is shorter
+    /// than twice the block at which the blocked error of the mean of `x` levelled off (or
+    /// that never levelled off): then the batches are correlated and the error a lower bound.
+    pub fn of(x: &[f64]) -> Core {
+        let x: Vec<f64> = x.iter().copied().filter(|v| v.is_finite()).collect();
+        let stat = |v: &[f64]| {
+            let mut s = v.to_vec();
+            s.sort_by(f64::total_cmp);
+            let m = quantile_sorted(&s, 0.5);
+            let w = (quantile_sorted(&s, 0.75) - quantile_sorted(&s, 0.25)) / 1.349;
+            (m, w)
+        };
+        let (m, w) = stat(&x);
+        let len = x.len() / CORE_BATCHES;
+        let nan = Estimate::new(f64::NAN, f64::NAN);
+        if len < 4 {
+            return Core {
+                n: x.len(),
+                centre: Estimate { value: m, ..nan },
+                width: Estimate { value: w, ..nan },
+            };
+        }
+        let per: Vec<(f64, f64)> = x.chunks_exact(len).take(CORE_BATCHES).map(stat).collect();
+        let b = CORE_BATCHES as f64;
+        let se = |f: &dyn Fn(&(f64, f64)) -> f64| {
+            let mu = per.iter().map(f).sum::<f64>() / b;
+            (per.iter().map(|p| (f(p) - mu).powi(2)).sum::<f64>() / (b - 1.0) / b).sqrt()
+        };
+        let blocked = blocked_mean(&x);
+        let converged = blocked.converged && len >= 2 * blocked.block;
+        let est = |value, stderr| Estimate {
+            value,
+            stderr,
+            block: Some(len),
+            converged,
+        };
+        Core {
+            n: x.len(),
+            centre: est(m, se(&|p| p.0)),
+            width: est(w, se(&|p| p.1)),
+        }
+    }
+}
+
 /// Serde for an f64 that may be NaN: JSON has no NaN, so it is written as null and read
 /// back from null (`#[serde(with = "nullable")]`).
 pub mod nullable {
@@ -342,6 +420,42 @@ mod tests {
             let back = Histogram::from_csv(Path::new("h.csv"), &h.to_csv()).unwrap();
             assert_eq!(back, h);
         }
+    }
+
+    #[test]
+    fn the_core_width_is_the_gaussian_sigma_whatever_the_tail() {
+        // exact Gaussian quartiles: IQR / 1.349 of N(m, s) is s (to the 1.349 rounding of
+        // 2 * 0.674490 = 1.348980)
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (m, s) = (0.3, 0.02);
+        let mut x: Vec<f64> = (0..40_000)
+            .map(|_| {
+                let (u, v): (f64, f64) = (rng.random(), rng.random());
+                m + s * (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+            })
+            .collect();
+        let c = Core::of(&x);
+        assert!((c.width.value / s - 1.0).abs() < 0.02, "{:?}", c.width);
+        assert!((c.centre.value - m).abs() < 3e-4, "{:?}", c.centre);
+        // independent samples: the batch error matches the asymptotic 1.166 s / sqrt(n) of the
+        // IQR estimator within its own 1/sqrt(2 (8 - 1)) noise
+        let want = 1.166 * s / (x.len() as f64).sqrt();
+        assert!(
+            (c.width.stderr / want - 1.0).abs() < 0.6,
+            "{} vs {want}",
+            c.width.stderr
+        );
+        assert!(c.width.converged);
+        // a 5% tail far below (the soft steps before events) leaves the core width alone but
+        // triples the standard deviation
+        for k in 0..x.len() / 20 {
+            x[20 * k] = m - 1.0 - (k % 7) as f64 * 0.1;
+        }
+        let c = Core::of(&x);
+        assert!((c.width.value / s - 1.0).abs() < 0.1, "{:?}", c.width);
+        assert!(Moments::of(&x).std.value > 10.0 * s);
+        assert_eq!(quantile_sorted(&[1.0, 2.0, 3.0, 4.0], 0.5), 2.5);
     }
 
     #[test]

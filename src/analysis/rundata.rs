@@ -1,6 +1,7 @@
 //! Reading an AQS run directory back: `observables.csv` by column name (so added columns,
 //! such as the analytic `shear_modulus`, are picked up when present and ignored otherwise),
-//! `events.csv`, `run.toml` and the starting minimum for N, phi and L.
+//! `events.csv` (only for what `observables.csv` cannot give: each event's largest non-affine
+//! displacement), `run.toml` and the starting minimum for N, phi, L and the area.
 
 use crate::error::{Error, Result};
 use crate::run::layout as files;
@@ -21,8 +22,14 @@ pub struct RunData {
     pub box_length: f64,
     /// Strain step Delta gamma.
     pub dgamma: f64,
-    /// The event rule's stress tolerance, in k (from run.toml).
-    pub stress_drop_tol: f64,
+    /// Box area A, in d^2.
+    pub area: f64,
+    /// eps_D of the event rule as run.toml sets it (`aqs.dissipation_threshold`; None: the
+    /// calibrated default).
+    pub dissipation_threshold: Option<f64>,
+    /// The old rule's `aqs.stress_drop_tol` when run.toml still sets it (an older run: its
+    /// events are recomputed by the dissipation rule).
+    pub legacy_stress_drop_tol: Option<f64>,
     /// Cumulative strain gamma.
     pub strain: Vec<f64>,
     /// Energy E, in k d^2.
@@ -37,8 +44,13 @@ pub struct RunData {
     pub z_nr: Vec<f64>,
     /// The analytic shear modulus G (Hessian, Maloney-Lemaitre), in k, when recorded.
     pub shear_modulus: Option<Vec<f64>>,
+    /// Step of each minimum (the `step` column).
+    pub steps: Vec<u64>,
     /// Rows of events.csv (the engine's own event list, for a cross-check).
     pub events_csv: usize,
+    /// (step, max_nonaffine in d) of each row of events.csv, when it has that column (None:
+    /// an older run, or a LAMMPS import, whose displacements are unknown).
+    pub max_nonaffine: Option<Vec<(u64, f64)>>,
 }
 
 fn parse_err(path: &Path, line: usize, msg: String) -> Error {
@@ -50,6 +62,26 @@ fn parse_err(path: &Path, line: usize, msg: String) -> Error {
 }
 
 impl RunData {
+    /// The event rule of the run: its area, N, strain step and eps_D.
+    pub fn rule(&self) -> crate::observables::events::EventRule {
+        crate::observables::events::EventRule::new(
+            self.area,
+            self.n,
+            self.dgamma,
+            self.dissipation_threshold,
+        )
+    }
+
+    /// The run's segmentation by the one event rule, recomputed from `observables.csv`.
+    pub fn segmentation(&self) -> crate::observables::events::Segmentation {
+        crate::observables::events::Segmentation::new(
+            &self.strain,
+            &self.stress,
+            &self.energy,
+            &self.rule(),
+        )
+    }
+
     /// Reads the run directory `dir`.
     pub fn read(dir: &Path) -> Result<RunData> {
         let spec = AqsSpec::read(&dir.join(files::SPEC))?;
@@ -69,24 +101,48 @@ impl RunData {
                 "fewer than two minima: nothing to analyze".into(),
             ));
         }
-        let events_path = dir.join(files::EVENTS);
-        let events_csv = Table::read(&events_path).map_or(0, |t| t.len());
-        // N, phi and L from the starting minimum (right also for runs started from a file)
-        let (n, phi, box_length) = match crate::io::lammps::read_data(&dir.join(files::INITIAL)) {
-            Ok(st) => (st.len(), st.packing_fraction(), st.cell.lx),
-            Err(_) => {
-                let s = &spec.system;
-                let area = crate::state::disc_area(s.n);
-                (s.n, s.phi, (area / s.phi).sqrt())
-            }
+        let steps: Vec<u64> = match t.optional("step")? {
+            Some(v) => v,
+            None => (0..strain.len() as u64).collect(),
         };
+        let events_path = dir.join(files::EVENTS);
+        let (events_csv, max_nonaffine) = match Table::read(&events_path) {
+            Ok(e) => {
+                let u = match e.optional::<f64>("max_nonaffine")? {
+                    Some(u) => {
+                        let s: Vec<u64> = e.column("step")?;
+                        // an import writes NaN: unknown as for an older run
+                        let known = u.iter().any(|v| v.is_finite()) || u.is_empty();
+                        known.then(|| s.into_iter().zip(u).collect())
+                    }
+                    None => None,
+                };
+                (e.len(), u)
+            }
+            Err(_) => (0, None),
+        };
+        // N, phi, L and A from the starting minimum (right also for runs started from a
+        // file), or a LAMMPS job's starting configuration
+        let (n, phi, box_length, area) =
+            match crate::io::lammps::read_data(&dir.join(files::INITIAL))
+                .or_else(|_| crate::io::lammps::read_data(&dir.join(files::lammps_job::START)))
+            {
+                Ok(st) => (st.len(), st.packing_fraction(), st.cell.lx, st.cell.area()),
+                Err(_) => {
+                    let s = &spec.system;
+                    let a = crate::state::disc_area(s.n) / s.phi;
+                    (s.n, s.phi, a.sqrt(), a)
+                }
+            };
         Ok(RunData {
             dir: dir.to_path_buf(),
             n,
             phi,
             box_length,
             dgamma: spec.aqs.dgamma,
-            stress_drop_tol: spec.aqs.stress_drop_tol,
+            area,
+            dissipation_threshold: spec.aqs.dissipation_threshold,
+            legacy_stress_drop_tol: spec.aqs.legacy_stress_drop_tol,
             energy,
             pressure,
             stress,
@@ -94,7 +150,9 @@ impl RunData {
             z_nr,
             shear_modulus: t.optional("shear_modulus")?,
             strain,
+            steps,
             events_csv,
+            max_nonaffine,
         })
     }
 }

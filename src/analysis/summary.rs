@@ -2,7 +2,7 @@
 //! "Quasistatic simulations", figs. 1-6), every mean with a blocked standard error, written as
 //! `analysis.json` plus histogram tables.
 
-use crate::analysis::distribution::{Binning, Estimate, Histogram, Moments};
+use crate::analysis::distribution::{Binning, Core, Estimate, Histogram, Moments};
 use crate::analysis::fit::{fit_cutoff_power_law, CutoffPowerLawFit};
 use crate::analysis::rundata::RunData;
 use crate::analysis::steady::{steady_window, SteadyWindow, Transient};
@@ -14,12 +14,19 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The version tag of `analysis.json`.
-pub const SCHEMA: &str = "jamflow-analysis/1";
+///
+/// 2: events by the dissipation rule (D > eps_D, stress-raising events included, drops only in
+/// the Delta sigma statistics), `g_core` (Delta g = IQR / 1.349, the collapse centred on the
+/// median), `plasticity.dissipation`, `max_nonaffine`, `smallest_drop`, `jamming.intermittent`.
+pub const SCHEMA: &str = "jamflow-analysis/2";
 
 /// The paper's rescaling of the width of P(g): Delta g ~ p^0.25 N^-1/2 (fig. 3).
 pub const PAPER_BETA_G: f64 = crate::analysis::paper::get("beta_g").stated.value();
 /// The paper's rescaling of the width of P(z): Delta z ~ p^-0.35 N^-1/2 (fig. 4).
 pub const PAPER_BETA_Z: f64 = crate::analysis::paper::get("beta_z").stated.value();
+
+/// Euler's constant gamma_E.
+const EULER_GAMMA: f64 = 0.577_215_664_901_532_9;
 
 /// The choices of an analysis.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -93,10 +100,19 @@ pub struct RunInfo {
     pub steps: usize,
     /// Total strain.
     pub strain: f64,
-    /// The event rule's stress tolerance, in k.
-    pub stress_drop_tol: f64,
-    /// Plastic events in the steady window, by the segmentation here (the engine's rule).
+    /// Box area A, in d^2.
+    pub area: f64,
+    /// eps_D of the event rule used, in k d^2 (run.toml's `aqs.dissipation_threshold`, or the
+    /// calibrated default for this A, N and Delta gamma).
+    pub dissipation_threshold: f64,
+    /// Plastic events in the steady window (D > eps_D, recomputed from observables.csv by
+    /// the one rule, [`crate::observables::events::Segmentation`]).
     pub events: usize,
+    /// Of those, the stress-raising ones (no drop; they end a branch).
+    pub stress_raising_events: usize,
+    /// Whether events.csv gave each event's largest non-affine displacement (false for an
+    /// older run or a LAMMPS import: `plasticity.max_nonaffine` is then undefined).
+    pub max_nonaffine_known: bool,
     /// Rows of events.csv (the engine's events over the whole run, transient included).
     pub events_csv: usize,
 }
@@ -104,15 +120,26 @@ pub struct RunInfo {
 /// Plastic events and elastic branches.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Plasticity {
-    /// Branch lengths Delta gamma (elastic strain between consecutive events: the strain
-    /// from the minimum after one event to the minimum before the next), dimensionless.
+    /// Branch lengths Delta gamma (elastic strain between consecutive events, stress-raising
+    /// ones included: the strain from the minimum after one event to the minimum before the
+    /// next), dimensionless.
     pub branch_length: Moments,
     /// Mean strain between consecutive events (branch length + the event step), with error.
     pub event_spacing: Estimate,
-    /// Stress drops Delta sigma, in k.
+    /// Stress drops Delta sigma > 0 (the stress-dropping events), in k.
     pub stress_drop: Moments,
-    /// Energy drops Delta E, in k d^2.
+    /// The smallest stress drop of the window, in k: the resolution of the drop statistics
+    /// (null without drops).
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub smallest_drop: f64,
+    /// Energy drops E_before - E_after of the stress-dropping events, in k d^2 (negative
+    /// where the step's work exceeded the release).
     pub energy_drop: Moments,
+    /// Dissipation D of every event, in k d^2.
+    pub dissipation: Moments,
+    /// Largest single-disc non-affine displacement of each event, in d (NaN when events.csv
+    /// does not give it: `run.max_nonaffine_known`).
+    pub max_nonaffine: Moments,
     /// The yield stress sigma_y: the stress at the top of each branch (just before each
     /// event), in k (fig. 2).
     pub yield_stress: Moments,
@@ -121,10 +148,16 @@ pub struct Plasticity {
     pub drop_fit: Option<CutoffPowerLawFit>,
     /// sigma_L / dsigma_avg (the paper: about 5).
     pub sigma_l_over_mean_drop: Option<Estimate>,
-    /// dsigma_avg / dgamma_avg, a modulus to compare with g_avg (fig. 6 caption).
+    /// What the fitted form predicts for sigma_L / dsigma_avg from the resolution alone:
+    /// ln(sigma_L / dsigma_min) - 0.5772 (the mean of P ~ x^-1 exp(-x / sigma_L) cut at
+    /// x_min << sigma_L is sigma_L / (ln(sigma_L / x_min) - Euler's gamma)).
+    pub sigma_l_over_mean_drop_predicted: Option<f64>,
+    /// dsigma_avg / dgamma_avg (drops over branches), a modulus to compare with g_avg (fig. 6
+    /// caption).
     pub mean_drop_over_mean_branch: Estimate,
-    /// (dsigma_avg / dgamma_avg) / g_avg: 1 when branches are straight and every drop is
-    /// resolved.
+    /// (<sigma_before - sigma_after> over every event, rising ones negative) / dgamma_avg /
+    /// g_avg: 1 when branches are straight and every event is resolved (the stress a
+    /// branch gains is what the next event changes).
     pub consistency_ratio: Estimate,
 }
 
@@ -140,6 +173,10 @@ pub struct Jamming {
     /// Jamming events per unit strain.
     #[serde(with = "crate::analysis::distribution::nullable")]
     pub rate: f64,
+    /// Some steady minimum is freely flowing: the run is intermittent, and its P(g), branch
+    /// and drop statistics mix flowing stretches with jammed ones (figures 3 and 6 mark or
+    /// leave out such runs).
+    pub intermittent: bool,
 }
 
 /// Everything `jamflow analyze` reports for one run (`analysis.json`).
@@ -167,8 +204,11 @@ pub struct Analysis {
     /// Contact number of the non-rattlers z_nr.
     pub z_nr: Moments,
     /// The local slope g = d sigma / d gamma on elastic steps (the paper's nonlinear modulus,
-    /// fig. 3), in k; g_avg = mean, Delta g = std.
+    /// fig. 3), in k; g_avg = mean. Its std includes the far tail of soft steps.
     pub g: Moments,
+    /// The Gaussian core of P(g): the paper's Delta g = IQR / 1.349 (`width`), centred on the
+    /// median, in k.
+    pub g_core: Core,
     /// The analytic shear modulus G of each steady minimum, when observables.csv has a
     /// `shear_modulus` column, in k.
     pub g_analytic: Option<Moments>,
@@ -291,13 +331,32 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         warnings.push(no_steady_state(data, &w));
     }
     let from = w.first;
-    let seg = Segmentation::new(&data.stress, &data.energy, data.stress_drop_tol);
+    let rule = data.rule();
+    let seg = Segmentation::new(&data.strain, &data.stress, &data.energy, &rule);
+    if let Some(t) = data.legacy_stress_drop_tol {
+        warnings.push(format!(
+            "run.toml sets the old rule's aqs.stress_drop_tol = {t:e}, which is ignored: events \
+             are recomputed from observables.csv as steps that dissipate D > eps_D = {:e} k d^2",
+            rule.threshold
+        ));
+    }
+    if data.max_nonaffine.is_none() {
+        warnings.push(
+            "events.csv gives no max_nonaffine (an older run, or a LAMMPS import): events are \
+             recomputed from observables.csv, and their largest non-affine displacement is \
+             unknown (NaN)"
+                .into(),
+        );
+    }
     // an event at k uses the minimum k - 1 (the top of its branch): keep k - 1 >= from
     let from_ev = from + 1;
     let slopes = seg.elastic_slopes(&data.strain, &data.stress, from_ev);
     let branches = seg.branch_lengths(&data.strain, from_ev);
     let drops = seg.stress_drops(&data.stress, from_ev);
     let edrops = seg.energy_drops(&data.energy, from_ev);
+    let dissipations = seg.dissipations(from_ev);
+    let changes = seg.event_stress_changes(&data.stress, from_ev);
+    let (_, rising) = seg.counts(from_ev);
     let tops = seg.yield_stresses(&data.stress, from_ev);
     let events: Vec<usize> = seg
         .events
@@ -308,6 +367,16 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     let spacing: Vec<f64> = events
         .windows(2)
         .map(|p| data.strain[p[1]] - data.strain[p[0]])
+        .collect();
+    let max_u: Vec<f64> = events
+        .iter()
+        .map(|&k| {
+            let step = data.steps.get(k).copied();
+            data.max_nonaffine
+                .as_ref()
+                .and_then(|m| m.iter().find(|e| Some(e.0) == step))
+                .map_or(f64::NAN, |e| e.1)
+        })
         .collect();
     if events.len() < 10 {
         warnings.push(format!(
@@ -325,6 +394,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     let z = Moments::of(&win(&data.z));
     let z_nr = Moments::of(&win(&data.z_nr));
     let g = Moments::of(&slopes);
+    let g_core = Core::of(&slopes);
     let g_analytic = data.shear_modulus.as_ref().map(|gm| Moments::of(&win(gm)));
     let branch_length = Moments::of(&branches);
     let stress_drop = Moments::of(&drops);
@@ -334,6 +404,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         warnings.push("too few stress drops for the fit of P(dsigma)".into());
     }
     let mean_drop_over_mean_branch = stress_drop.mean.ratio(branch_length.mean);
+    let smallest_drop = drops.iter().copied().fold(f64::NAN, f64::min);
     let free = data.pressure[from..]
         .iter()
         .filter(|&&p| p <= params.zero_pressure)
@@ -350,9 +421,18 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     let plasticity = Plasticity {
         event_spacing: Moments::of(&spacing).mean,
         energy_drop: Moments::of(&edrops),
+        dissipation: Moments::of(&dissipations),
+        max_nonaffine: Moments::of(&max_u),
         yield_stress: Moments::of(&tops),
         sigma_l_over_mean_drop: drop_fit.map(|f| f.scale.ratio(stress_drop.mean)),
-        consistency_ratio: mean_drop_over_mean_branch.ratio(g.mean),
+        sigma_l_over_mean_drop_predicted: drop_fit
+            .map(|f| (f.scale.value / smallest_drop).ln() - EULER_GAMMA)
+            .filter(|v| v.is_finite()),
+        smallest_drop,
+        consistency_ratio: Moments::of(&changes)
+            .mean
+            .ratio(branch_length.mean)
+            .ratio(g.mean),
         mean_drop_over_mean_branch,
         drop_fit,
         branch_length,
@@ -421,8 +501,15 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     // the paper's collapses: x = (q - q_avg) / (p^beta N^-1/2), P scaled by the same factor
     let p = pressure.mean.value;
     let nf = data.n as f64;
+    // P(g) is centred on its core (the median), not on a mean pulled down by the soft tail
     for (name, q, m, beta, hist) in [
-        ("g_collapse", &slopes, g.mean.value, PAPER_BETA_G, None),
+        (
+            "g_collapse",
+            &slopes,
+            g_core.centre.value,
+            PAPER_BETA_G,
+            None,
+        ),
         (
             "z_collapse",
             &zs,
@@ -454,8 +541,11 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
             dgamma: data.dgamma,
             steps: nmin - 1,
             strain: data.strain[nmin - 1] - data.strain[0],
-            stress_drop_tol: data.stress_drop_tol,
+            area: data.area,
+            dissipation_threshold: rule.threshold,
             events: events.len(),
+            stress_raising_events: rising,
+            max_nonaffine_known: data.max_nonaffine.is_some(),
             events_csv: data.events_csv,
         },
         params: *params,
@@ -466,6 +556,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         z,
         z_nr,
         g,
+        g_core,
         g_analytic,
         plasticity,
         jamming: Jamming {
@@ -477,6 +568,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
             } else {
                 f64::NAN
             },
+            intermittent: free > 0,
         },
         tables,
         warnings,
@@ -544,7 +636,7 @@ mod tests {
             phi: 0.9,
             box_length: 10.0,
             dgamma: dg,
-            stress_drop_tol: 1e-9,
+            area: 100.0,
             ..Default::default()
         };
         let (mut s, mut e) = (0.0, 0.0);
@@ -553,8 +645,9 @@ mod tests {
                 s = 0.0;
                 e -= 1.0;
             } else if i > 0 {
+                // elastic: dE = A sigma dgamma exactly on a straight branch (D = 0)
+                e += d.area * (s + 0.5 * g0 * dg) * dg;
                 s += g0 * dg;
-                e += 0.01;
             }
             d.strain.push(i as f64 * dg);
             d.stress.push(s);
@@ -586,6 +679,10 @@ mod tests {
         assert!((pl.branch_length.mean.value - k as f64 * dg).abs() < 1e-12);
         assert!((pl.event_spacing.value - (k + 1) as f64 * dg).abs() < 1e-12);
         assert!((a.g.mean.value - g0).abs() < 1e-9 && a.g.std.value < 1e-9);
+        assert!((a.g_core.centre.value - g0).abs() < 1e-9 && a.g_core.width.value < 1e-9);
+        assert_eq!(a.run.stress_raising_events, 0);
+        assert!(!a.run.max_nonaffine_known && a.plasticity.max_nonaffine.mean.value.is_nan());
+        assert!((pl.smallest_drop - drop).abs() < 1e-12);
         // straight branches, every drop resolved: dsigma_avg / dgamma_avg = g_avg
         assert!((pl.consistency_ratio.value - 1.0).abs() < 1e-9);
         assert_eq!(t["stress_drop"].counts.iter().sum::<u64>(), teeth as u64);

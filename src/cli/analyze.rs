@@ -89,16 +89,20 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
         });
         let r = analyze_run(run, out.as_deref(), &params)?;
         eprintln!(
-            "{}: N={} phi={} {} events, <sigma> {}, <p> {}, <sigma>/<p> {}, g_avg {}, dsigma_avg {}, dgamma_avg {} -> {}",
+            "{}: N={} phi={} {} events (D > eps_D = {} k d^2; {} raise the stress), <sigma> {}, <p> {}, <sigma>/<p> {}, g_avg {}, Delta g {} (IQR/1.349), dsigma_avg {} (smallest drop resolved {}), dgamma_avg {} -> {}",
             run.display(),
             r.run.n,
             h(r.run.phi),
             r.run.events,
+            h(r.run.dissipation_threshold),
+            r.run.stress_raising_events,
             h(r.stress.mean.value),
             h(r.pressure.mean.value),
             jamflow::io::fmt_digits(r.stress.mean.value / r.pressure.mean.value, 3),
             h(r.g.mean.value),
+            h(r.g_core.width.value),
             h(r.plasticity.stress_drop.mean.value),
+            h(r.plasticity.smallest_drop),
             h(r.plasticity.branch_length.mean.value),
             out.as_deref().unwrap_or(run).join("analysis.json").display()
         );

@@ -91,7 +91,7 @@ pub fn run(a: Chi4Args) -> anyhow::Result<()> {
                 k.h_over_n,
                 k.gamma,
                 k.a,
-                k.xi_over_l.map_or("?".into(), |x| format!("{x:.3}"))
+                format!("{:.3} (sqrt(h/N))", k.xi_over_l)
             ),
             None => eprintln!("{}: no complete window", where_.display()),
         }

@@ -1,16 +1,113 @@
 //! Segmentation of a stress-strain curve into elastic branches and plastic events.
 //!
-//! A step k (the transition from minimum k-1 to minimum k) is a plastic event when the shear
-//! stress falls by more than a tolerance *and* the energy falls (see
-//! [`crate::protocol::aqs::AqsParams::stress_drop_tol`] for why the energy condition
-//! separates the softening step before an instability from an event). Every other step is
-//! elastic. An elastic branch is a maximal run of elastic steps.
+//! Step k (from minimum k-1 to minimum k over the strain step Delta gamma_k) dissipates
+//!
+//! D_k = A (sigma_{k-1} + sigma_k) Delta gamma_k / 2 - (E_k - E_{k-1})   (k d^2),
+//!
+//! the work the box did on the discs (trapezoid rule) minus the energy they stored, with A the
+//! box area, sigma the shear stress (> 0 sheared forward, the `shear_stress` column) and E the
+//! *total* energy (the `energy` column). On an elastic branch dE/dgamma = A sigma, so D_k is
+//! only the trapezoid error -A Delta gamma^3 sigma'' / 12 (both signs); a plastic event
+//! releases stored energy as heat, D_k > 0, whatever the sign of sigma or of its change. A
+//! step is a plastic event when D_k > eps_D ([`EventRule`]); every other step is elastic.
+//! Events that raise the stress are events too (they end a branch) but are not stress drops:
+//! the paper's Delta sigma statistics use the drops, Delta sigma > 0. An elastic branch is a
+//! maximal run of elastic steps, so a branch ends at every event, rising ones included.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-/// True if the step from (sigma_prev, e_prev) to (sigma, e) is a plastic event.
-pub fn is_event(sigma_prev: f64, e_prev: f64, sigma: f64, e: f64, stress_drop_tol: f64) -> bool {
-    sigma_prev - sigma > stress_drop_tol && e_prev - e > 0.0
+/// eps_D / (A Delta gamma^3) of the default threshold (dimensionless: a curvature sigma''
+/// in k, times 1/12, that elastic branches stay below).
+///
+/// Calibrated on six `jamflow aqs` runs from a fresh quench (transient included): N = 100,
+/// 400, 900 at phi = 0.86, N = 400 at phi = 0.845, Delta gamma = 5e-5 (3000-4000 steps) and
+/// 2e-4 (N = 100, 400; 3000 steps). On the steps whose non-affine displacement is elastic
+/// (sum of u^2 within 3x its median), D / (A Delta gamma^3) has its 99.9% quantile at 96-213
+/// and its maximum at 164-1031 (the largest at N = 400, Delta gamma = 2e-4); it is the
+/// trapezoid error -sigma'' / 12 of a curved branch (negative where a branch softens, so the
+/// large negative values just before an instability never count). At 1500 no such step is
+/// an event in any of the runs, while the steps above it carry a non-affine jump (largest
+/// single-disc |u| 1e-3 to 0.5 d against 2-8e-4 d on elastic steps). At N = 900 and
+/// Delta gamma = 5e-5 it is eps_D = 2.3e-7 k d^2 (N = 400: 1.0e-7), between the elastic
+/// tail (~1e-8) and the least dissipative rearrangements (~1e-7 and up). It grows as
+/// Delta gamma^3: at Delta gamma = 2e-4 and N = 400, 6.5e-6, so coarse steps resolve only
+/// larger events (the paper's footnote on finite Delta gamma).
+pub const THRESHOLD_PER_AREA_DGAMMA3: f64 = 1500.0;
+
+/// Floor of the default threshold per disc, in k d^2: far above the rounding of E (a few ulp
+/// of E ~ 1e-4 N .. 1e-2 N k d^2, so ~1e-18 N) and of the minimizer's energy error at
+/// ftol = 1e-12 (|F|^2 / (2 lambda_min) ~ 1e-19), for steps so small that
+/// A Delta gamma^3 falls below it.
+pub const THRESHOLD_FLOOR_PER_DISC: f64 = 1e-14;
+
+/// The default eps_D = max(1500 A Delta gamma^3, 1e-14 N), in k d^2, for a box of area `area`
+/// (d^2) holding `n` discs, sheared in steps of `dgamma` (see
+/// [`THRESHOLD_PER_AREA_DGAMMA3`] for the calibration).
+pub fn default_threshold(area: f64, n: usize, dgamma: f64) -> f64 {
+    (THRESHOLD_PER_AREA_DGAMMA3 * area * dgamma.powi(3)).max(THRESHOLD_FLOOR_PER_DISC * n as f64)
+}
+
+/// The dissipation D = A (sigma_prev + sigma) dgamma / 2 - (e - e_prev) of one step, in
+/// k d^2 (`area` A in d^2, stresses in k, total energies in k d^2).
+pub fn dissipation(
+    area: f64,
+    dgamma: f64,
+    sigma_prev: f64,
+    e_prev: f64,
+    sigma: f64,
+    e: f64,
+) -> f64 {
+    area * 0.5 * (sigma_prev + sigma) * dgamma - (e - e_prev)
+}
+
+/// The one event rule: a step is a plastic event when it dissipates more than `threshold`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EventRule {
+    /// Box area A, in d^2.
+    pub area: f64,
+    /// eps_D, in k d^2.
+    pub threshold: f64,
+}
+
+/// What the rule says of one step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepClass {
+    /// D, in k d^2.
+    pub dissipation: f64,
+    /// D > eps_D.
+    pub event: bool,
+    /// An event whose stress did not fall (sigma_k >= sigma_{k-1}): not a stress drop.
+    pub rising: bool,
+}
+
+impl EventRule {
+    /// The rule for a box of `area` (d^2) with `n` discs, strain step `dgamma`: eps_D is
+    /// `threshold` when given (a spec's `aqs.dissipation_threshold`), else
+    /// [`default_threshold`].
+    pub fn new(area: f64, n: usize, dgamma: f64, threshold: Option<f64>) -> EventRule {
+        EventRule {
+            area,
+            threshold: threshold.unwrap_or_else(|| default_threshold(area, n, dgamma)),
+        }
+    }
+
+    /// Classifies the step from (sigma_prev, e_prev) to (sigma, e) over the strain `dgamma`.
+    pub fn classify(
+        &self,
+        dgamma: f64,
+        sigma_prev: f64,
+        e_prev: f64,
+        sigma: f64,
+        e: f64,
+    ) -> StepClass {
+        let d = dissipation(self.area, dgamma, sigma_prev, e_prev, sigma, e);
+        let event = d > self.threshold;
+        StepClass {
+            dissipation: d,
+            event,
+            rising: event && sigma >= sigma_prev,
+        }
+    }
 }
 
 /// The elastic branches and plastic events of a recorded curve.
@@ -18,23 +115,42 @@ pub fn is_event(sigma_prev: f64, e_prev: f64, sigma: f64, e: f64, stress_drop_to
 pub struct Segmentation {
     /// Indices k (into the series) of the minima reached by a plastic event, ascending.
     pub events: Vec<usize>,
+    /// Per event: the stress did not fall over it (a stress-raising dissipative step).
+    pub rising: Vec<bool>,
+    /// Per event: its dissipation D, in k d^2.
+    pub dissipation: Vec<f64>,
 }
 
 impl Segmentation {
-    /// Segments the series `stress[k]`, `energy[k]` (one entry per minimum, in strain order).
-    pub fn new(stress: &[f64], energy: &[f64], stress_drop_tol: f64) -> Segmentation {
-        let events = (1..stress.len().min(energy.len()))
-            .filter(|&k| {
-                is_event(
-                    stress[k - 1],
-                    energy[k - 1],
-                    stress[k],
-                    energy[k],
-                    stress_drop_tol,
-                )
-            })
-            .collect();
-        Segmentation { events }
+    /// Segments the series `strain[k]`, `stress[k]`, `energy[k]` (one entry per minimum, in
+    /// strain order) by `rule`.
+    pub fn new(strain: &[f64], stress: &[f64], energy: &[f64], rule: &EventRule) -> Segmentation {
+        let mut s = Segmentation::default();
+        let n = strain.len().min(stress.len()).min(energy.len());
+        for k in 1..n {
+            let c = rule.classify(
+                strain[k] - strain[k - 1],
+                stress[k - 1],
+                energy[k - 1],
+                stress[k],
+                energy[k],
+            );
+            if c.event {
+                s.events.push(k);
+                s.rising.push(c.rising);
+                s.dissipation.push(c.dissipation);
+            }
+        }
+        s
+    }
+
+    /// The events at index >= `from` that drop the stress (Delta sigma > 0), in k.
+    fn drops(&self, from: usize) -> impl Iterator<Item = usize> + '_ {
+        self.events
+            .iter()
+            .zip(&self.rising)
+            .filter(move |(&k, &r)| k >= from && !r)
+            .map(|(&k, _)| k)
     }
 
     /// Local slopes g = (sigma_k - sigma_{k-1}) / (gamma_k - gamma_{k-1}) of every elastic step
@@ -53,7 +169,8 @@ impl Segmentation {
     }
 
     /// Lengths (in strain) of complete elastic branches that start at or after index `from`:
-    /// the strain between consecutive events.
+    /// the strain from the minimum after one event to the minimum before the next, rising
+    /// events included.
     pub fn branch_lengths(&self, strain: &[f64], from: usize) -> Vec<f64> {
         self.events
             .windows(2)
@@ -62,8 +179,18 @@ impl Segmentation {
             .collect()
     }
 
-    /// Stress drops sigma_{k-1} - sigma_k (> 0) of events at index >= `from`, in k.
+    /// Stress drops sigma_{k-1} - sigma_k (> 0) of the stress-dropping events at index >=
+    /// `from`, in k.
     pub fn stress_drops(&self, stress: &[f64], from: usize) -> Vec<f64> {
+        self.drops(from)
+            .map(|k| stress[k - 1] - stress[k])
+            .collect()
+    }
+
+    /// Signed stress changes sigma_{k-1} - sigma_k of every event at index >= `from` (rising
+    /// events negative), in k: their mean over the mean branch length is g_avg for straight
+    /// branches.
+    pub fn event_stress_changes(&self, stress: &[f64], from: usize) -> Vec<f64> {
         self.events
             .iter()
             .filter(|&&k| k >= from)
@@ -71,23 +198,34 @@ impl Segmentation {
             .collect()
     }
 
-    /// Energy drops E_{k-1} - E_k (> 0) of events at index >= `from`, in k d^2.
+    /// Energy drops E_{k-1} - E_k of the stress-dropping events at index >= `from`, in k d^2
+    /// (negative when the work of the step exceeded what the event released).
     pub fn energy_drops(&self, energy: &[f64], from: usize) -> Vec<f64> {
-        self.events
-            .iter()
-            .filter(|&&k| k >= from)
-            .map(|&k| energy[k - 1] - energy[k])
+        self.drops(from)
+            .map(|k| energy[k - 1] - energy[k])
             .collect()
     }
 
-    /// Stress at the top of each branch (just before each event at index >= `from`): the
-    /// samples of the paper's yield stress sigma_y.
-    pub fn yield_stresses(&self, stress: &[f64], from: usize) -> Vec<f64> {
+    /// Dissipations D (> eps_D) of every event at index >= `from`, in k d^2.
+    pub fn dissipations(&self, from: usize) -> Vec<f64> {
         self.events
             .iter()
-            .filter(|&&k| k >= from)
-            .map(|&k| stress[k - 1])
+            .zip(&self.dissipation)
+            .filter(|(&k, _)| k >= from)
+            .map(|(_, &d)| d)
             .collect()
+    }
+
+    /// Events at index >= `from`, and how many of them raise the stress.
+    pub fn counts(&self, from: usize) -> (usize, usize) {
+        let n = self.events.iter().filter(|&&k| k >= from).count();
+        (n, n - self.drops(from).count())
+    }
+
+    /// Stress at the top of each branch that ends in a stress drop (just before each
+    /// dropping event at index >= `from`): the samples of the paper's yield stress sigma_y.
+    pub fn yield_stresses(&self, stress: &[f64], from: usize) -> Vec<f64> {
+        self.drops(from).map(|k| stress[k - 1]).collect()
     }
 }
 
@@ -95,26 +233,120 @@ impl Segmentation {
 mod tests {
     use super::*;
 
-    #[test]
-    fn a_sawtooth_segments_into_its_teeth() {
-        // three teeth of slope 2 with drops of 0.5 at k = 4 and 8; a soft step at k = 7
-        // lowers sigma but raises E (not an event)
-        let strain: Vec<f64> = (0..11).map(|k| k as f64 * 0.1).collect();
-        let stress = [0.0, 0.2, 0.4, 0.6, 0.1, 0.3, 0.5, 0.49, 0.0, 0.2, 0.4];
-        let mut energy = vec![0.0; 11];
-        for k in 1..11 {
-            // elastic: dE = A sigma dgamma > 0; events release energy
-            energy[k] = energy[k - 1] + if k == 4 || k == 8 { -1.0 } else { 0.05 };
+    /// A curve that obeys dE = A sigma dgamma exactly on elastic steps (linear sigma: no
+    /// trapezoid error), with the given steps replaced by (delta sigma, delta E) jumps.
+    fn curve(
+        a: f64,
+        dg: f64,
+        n: usize,
+        g: f64,
+        s0: f64,
+        jumps: &[(usize, f64, f64)],
+    ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (mut x, mut s, mut e) = (vec![0.0], vec![s0], vec![0.0]);
+        for k in 1..n {
+            let (ds, de) = match jumps.iter().find(|j| j.0 == k) {
+                Some(&(_, ds, de)) => (ds, de),
+                None => {
+                    let ds = g * dg;
+                    (ds, a * (s[k - 1] + 0.5 * ds) * dg)
+                }
+            };
+            x.push(k as f64 * dg);
+            s.push(s[k - 1] + ds);
+            e.push(e[k - 1] + de);
         }
-        let s = Segmentation::new(&stress, &energy, 1e-9);
-        assert_eq!(s.events, vec![4, 8]);
-        let g = s.elastic_slopes(&strain, &stress, 0);
-        assert_eq!(g.len(), 8);
-        assert!((g[0] - 2.0).abs() < 1e-12 && (g[5] + 0.1).abs() < 1e-9);
-        assert_eq!(s.stress_drops(&stress, 0), vec![0.5, 0.49]);
-        let l = s.branch_lengths(&strain, 0);
-        assert_eq!(l.len(), 1);
-        assert!((l[0] - 0.3).abs() < 1e-12); // from the minimum after event 4 to the one before 8
-        assert_eq!(s.yield_stresses(&stress, 5), vec![0.49]);
+        (x, s, e)
+    }
+
+    #[test]
+    fn dissipation_is_the_trapezoid_work_minus_the_stored_energy() {
+        // A = 100 d^2, sigma 0.01 -> 0.02 k over 1e-3: work 1.5e-3 k d^2; E rises 1e-3
+        let d = dissipation(100.0, 1e-3, 0.01, 0.5, 0.02, 0.501);
+        assert!((d - 5e-4).abs() < 1e-15, "{d}");
+        // a quadratic branch sigma = c gamma^2 with E = A c gamma^3 / 3 exactly: D is the
+        // trapezoid error -A dgamma^3 sigma'' / 12 = -A c dgamma^3 / 6
+        let (a, c, g0, dg) = (50.0, 3.0, 0.2, 1e-2);
+        let e = |g: f64| a * c * g * g * g / 3.0;
+        let s = |g: f64| c * g * g;
+        let d = dissipation(a, dg, s(g0), e(g0), s(g0 + dg), e(g0 + dg));
+        assert!((d - a * c * dg.powi(3) / 6.0).abs() < 1e-15, "{d}");
+    }
+
+    #[test]
+    fn the_default_threshold_scales_with_area_and_dgamma_cubed_above_a_floor() {
+        let t = default_threshold(1000.0, 900, 5e-5);
+        assert!((t - 1500.0 * 1000.0 * 1.25e-13).abs() < 1e-20);
+        assert!((default_threshold(1000.0, 900, 1e-4) / t - 8.0).abs() < 1e-12);
+        assert_eq!(default_threshold(1000.0, 900, 1e-8), 9e-12);
+        let r = EventRule::new(1000.0, 900, 5e-5, Some(1e-3));
+        assert_eq!(r.threshold, 1e-3);
+    }
+
+    #[test]
+    fn a_falling_stress_with_rising_energy_that_dissipates_is_an_event() {
+        // the case the old rule (sigma falls *and* E falls) missed: at sigma = 2e-3 in a box of
+        // A = 1000 the step of 5e-5 does 1e-4 of work; E rises 9e-5 while sigma falls 1e-5,
+        // so 1e-5 k d^2 was dissipated
+        let r = EventRule {
+            area: 1000.0,
+            threshold: 1e-7,
+        };
+        let c = r.classify(5e-5, 2e-3, 1.0, 1.99e-3, 1.0 + 9e-5);
+        assert!(c.event && !c.rising, "{c:?}");
+        // to the rounding of E = 1 (2e-16)
+        assert!((c.dissipation - (1000.0 * 0.5 * (2e-3 + 1.99e-3) * 5e-5 - 9e-5)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn an_elastic_step_at_negative_stress_lowers_e_and_is_no_event() {
+        // the spurious events of the old rule: at sigma < 0 an elastic step lowers both
+        // sigma and E (dE = A sigma dgamma < 0), yet dissipates nothing
+        let r = EventRule {
+            area: 1000.0,
+            threshold: 1e-7,
+        };
+        let (s0, s1, dg) = (-2e-3, -2.01e-3, 5e-5);
+        let de = 1000.0 * 0.5 * (s0 + s1) * dg; // -1.0e-4
+        let c = r.classify(dg, s0, 1.0, s1, 1.0 + de);
+        assert!(!c.event, "{c:?}");
+        assert!(c.dissipation.abs() < 1e-15); // the rounding of E = 1
+                                              // a drop at sigma < 0 that releases energy is one
+        let c = r.classify(dg, s0, 1.0, s0 - 1e-4, 1.0 + de - 1e-5);
+        assert!(c.event && !c.rising, "{c:?}");
+    }
+
+    #[test]
+    fn a_sawtooth_segments_into_its_teeth_with_a_rising_event_ending_a_branch() {
+        // straight branches of slope 2 in a box of A = 100; drops at k = 4 and 8 dissipate;
+        // k = 6 raises the stress by 0.05 while dissipating 1e-3 (an event, not a drop)
+        let (a, dg) = (100.0, 0.1);
+        let jumps = [
+            (4, -0.5, -1.0),
+            (6, 0.05, a * 0.325 * dg - 1e-3),
+            (8, -0.45, -1.0),
+        ];
+        let (x, s, e) = curve(a, dg, 11, 2.0, 0.0, &jumps);
+        let r = EventRule {
+            area: a,
+            threshold: 1e-9,
+        };
+        let seg = Segmentation::new(&x, &s, &e, &r);
+        assert_eq!(seg.events, vec![4, 6, 8]);
+        assert_eq!(seg.rising, vec![false, true, false]);
+        assert_eq!(seg.counts(0), (3, 1));
+        let g = seg.elastic_slopes(&x, &s, 0);
+        assert_eq!(g.len(), 7);
+        assert!(g.iter().all(|v| (v - 2.0).abs() < 1e-9), "{g:?}");
+        let drops = seg.stress_drops(&s, 0);
+        assert_eq!(drops.len(), 2);
+        assert!((drops[0] - 0.5).abs() < 1e-12 && (drops[1] - 0.45).abs() < 1e-12);
+        // branches: 4..5 (one step), 6..7 (one step)
+        let l = seg.branch_lengths(&x, 0);
+        assert_eq!(l.len(), 2);
+        assert!(l.iter().all(|v| (v - dg).abs() < 1e-12), "{l:?}");
+        assert_eq!(seg.yield_stresses(&s, 5), vec![s[7]]);
+        let d = seg.dissipations(0);
+        assert!((d[1] - 1e-3).abs() < 1e-12, "{d:?}");
     }
 }

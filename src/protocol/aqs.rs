@@ -7,6 +7,7 @@ use crate::error::{Error, Result};
 use crate::force::Stress;
 use crate::hessian::{FactorCache, Response};
 use crate::minimize::{MinimizeParams, Minimizer, Outcome};
+use crate::observables::events::EventRule;
 use crate::potential::PairPotential;
 use crate::system::System;
 use crate::vec2::Vec2;
@@ -20,13 +21,19 @@ pub struct AqsParams {
     pub steps: u64,
     /// Strain step Delta gamma (the paper: 5e-5).
     pub dgamma: f64,
-    /// A step is a plastic event when the shear stress falls by more than this, in k, *and*
-    /// the energy falls. On an elastic branch dE/dgamma = A sigma, so at sigma > 0 every
-    /// elastic step raises E, however soft the branch: the softening step just before an
-    /// instability lowers sigma slightly but raises E, and is not an event. The default 1e-9
-    /// sits far above the stress noise of a minimum at ftol = 1e-12 (~1e-15) and far below
-    /// the smallest drops a step of 5e-5 resolves (~g dgamma ~ 1e-6).
-    pub stress_drop_tol: f64,
+    /// eps_D of the event rule, in k d^2: a step is a plastic event when it dissipates
+    /// D = A (sigma_{k-1} + sigma_k) dgamma / 2 - Delta E > eps_D
+    /// ([`crate::observables::events`]). Unset (the default): the calibrated
+    /// max(1500 A dgamma^3, 1e-14 N), above the trapezoid error of elastic steps
+    /// ([`crate::observables::events::default_threshold`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dissipation_threshold: Option<f64>,
+    /// The old event rule's stress tolerance (sigma fell by more *and* E fell), replaced by
+    /// `dissipation_threshold`. Read so that older run directories still analyze (their
+    /// events are recomputed by the dissipation rule); a new run or a resume that sets it
+    /// is refused with what it now means. Never written.
+    #[serde(rename = "stress_drop_tol", skip_serializing)]
+    pub legacy_stress_drop_tol: Option<f64>,
     /// A disc has "moved" in an event when its non-affine displacement over the step exceeds
     /// this, in d.
     pub moved_threshold: f64,
@@ -52,7 +59,8 @@ impl Default for AqsParams {
         AqsParams {
             steps: 2000,
             dgamma: 5e-5,
-            stress_drop_tol: 1e-9,
+            dissipation_threshold: None,
+            legacy_stress_drop_tol: None,
             moved_threshold: 0.01,
             modulus: true,
             eigenvalue: false,
@@ -79,12 +87,21 @@ impl AqsParams {
                 "strain steps above 1e-2 are not quasistatic (and outgrow the neighbor skin)",
             ));
         }
-        if !(self.stress_drop_tol.is_finite() && self.stress_drop_tol >= 0.0) {
+        if let Some(t) = self.legacy_stress_drop_tol {
             return Err(Error::invalid(
                 &f("stress_drop_tol"),
-                self.stress_drop_tol,
-                "must be >= 0",
+                t,
+                &format!("is gone: an event is now a step that dissipates energy, D = A (sigma_prev + sigma) dgamma / 2 - dE > {prefix}dissipation_threshold (k d^2; unset: the calibrated max(1500 A dgamma^3, 1e-14 N)); delete the key, or set {prefix}dissipation_threshold"),
             ));
+        }
+        if let Some(t) = self.dissipation_threshold {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(Error::invalid(
+                    &f("dissipation_threshold"),
+                    t,
+                    "must be an energy >= 0 (k d^2)",
+                ));
+            }
         }
         if !(self.moved_threshold.is_finite() && self.moved_threshold > 0.0) {
             return Err(Error::invalid(
@@ -184,20 +201,53 @@ pub fn sample<P: PairPotential>(
     }
 }
 
-/// A plastic event: one row of `events.csv`.
+/// A plastic event (a step that dissipated more than eps_D): one row of `events.csv`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Event {
-    /// The step whose minimization dropped the stress.
+    /// The step that dissipated.
     pub step: u64,
-    /// Cumulative strain after the drop.
+    /// Cumulative strain after the event.
     pub strain: f64,
-    /// sigma before - sigma after (> 0), in k.
+    /// sigma before - sigma after, in k (> 0 for a stress drop).
     pub stress_drop: f64,
-    /// E before - E after, in k d^2 (positive for a dissipative event).
+    /// E before - E after, in k d^2 (negative when the step's work exceeded what the event
+    /// released).
     pub energy_drop: f64,
+    /// D = A (sigma_before + sigma_after) dgamma / 2 - (E_after - E_before) > eps_D, in k d^2.
+    pub dissipation: f64,
+    /// The stress did not fall: a stress-raising event, which ends a branch but is no drop.
+    pub raises_stress: bool,
+    /// Largest single-disc non-affine displacement of the step
+    /// ([`crate::cell::nonaffine_displacement`]), in d (NaN when unknown: a run imported from
+    /// LAMMPS, or events recomputed from an older run's observables).
+    pub max_nonaffine: f64,
     /// Discs whose non-affine displacement over the step exceeds `moved_threshold` (None
-    /// when unknown: a run imported from LAMMPS, which writes no per-step positions).
+    /// when unknown, as for `max_nonaffine`).
     pub moved: Option<usize>,
+}
+
+impl Event {
+    /// The event of step `s` after `prev` as `rule` classifies it (None: elastic), with
+    /// unknown displacements.
+    pub fn of(prev: &Sample, s: &Sample, rule: &EventRule) -> Option<Event> {
+        let c = rule.classify(
+            s.strain - prev.strain,
+            prev.shear_stress,
+            prev.energy,
+            s.shear_stress,
+            s.energy,
+        );
+        c.event.then(|| Event {
+            step: s.step,
+            strain: s.strain,
+            stress_drop: prev.shear_stress - s.shear_stress,
+            energy_drop: prev.energy - s.energy,
+            dissipation: c.dissipation,
+            raises_stress: c.rising,
+            max_nonaffine: f64::NAN,
+            moved: None,
+        })
+    }
 }
 
 /// An AQS run in memory: the system, its minimizer and the previous sample.
@@ -209,6 +259,8 @@ pub struct Aqs<P: PairPotential> {
     pub minimizer: Minimizer,
     /// Protocol parameters.
     pub params: AqsParams,
+    /// The event rule (eps_D from `params` and the box).
+    pub rule: EventRule,
     /// The latest sample.
     pub last: Sample,
     /// Unwrapped positions at the previous minimum (the start of the latest step).
@@ -227,6 +279,7 @@ impl<P: PairPotential> Aqs<P> {
         let (response, velocity) = respond(&sys, &mut solver, &params);
         let last = sample(&sys, 0, &out, response);
         Aqs {
+            rule: rule_of(&sys, &params),
             sys,
             minimizer,
             params,
@@ -253,6 +306,7 @@ impl<P: PairPotential> Aqs<P> {
             Vec::new()
         };
         Aqs {
+            rule: rule_of(&sys, &params),
             sys,
             minimizer,
             params,
@@ -279,34 +333,33 @@ impl<P: PairPotential> Aqs<P> {
             Vec::new()
         };
         let s = sample(&self.sys, self.last.step + 1, &out, response);
-        let drop = self.last.shear_stress - s.shear_stress;
-        let energy_drop = self.last.energy - s.energy;
-        let event = crate::observables::events::is_event(
-            self.last.shear_stress,
-            self.last.energy,
-            s.shear_stress,
-            s.energy,
-            self.params.stress_drop_tol,
-        )
-        .then(|| {
+        let event = Event::of(&self.last, &s, &self.rule).map(|e| {
             let now = self.sys.state.unwrapped();
             let t2 = self.params.moved_threshold * self.params.moved_threshold;
-            let moved = now
+            let u2: Vec<f64> = now
                 .iter()
                 .zip(&self.before)
-                .filter(|(&a, &b)| nonaffine_displacement(b, a, dg).norm2() > t2)
-                .count();
+                .map(|(&a, &b)| nonaffine_displacement(b, a, dg).norm2())
+                .collect();
             Event {
-                step: s.step,
-                strain: s.strain,
-                stress_drop: drop,
-                energy_drop,
-                moved: Some(moved),
+                max_nonaffine: u2.iter().copied().fold(0.0, f64::max).sqrt(),
+                moved: Some(u2.iter().filter(|&&v| v > t2).count()),
+                ..e
             }
         });
         self.last = s;
         (s, event)
     }
+}
+
+/// The event rule of a run: its box area, N and strain step.
+fn rule_of<P: PairPotential>(sys: &System<P>, params: &AqsParams) -> EventRule {
+    EventRule::new(
+        sys.state.cell.area(),
+        sys.state.len(),
+        params.dgamma,
+        params.dissipation_threshold,
+    )
 }
 
 /// The elastic response of a minimum, as `params` asks for it.

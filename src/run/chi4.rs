@@ -3,12 +3,12 @@
 
 use super::columns::{Chi4PeakRow, Chi4Row, CHI4_PEAKS, CHI4_TABLE};
 use super::layout;
-use super::spec::MdSpec;
+use super::spec::{AqsSpec, MdSpec};
 use super::table::Table;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::observables::chi4::Chi4Result;
-use crate::observables::events::Segmentation;
+use crate::observables::events::{EventRule, Segmentation};
 use crate::protocol::md::Boundary;
 use std::path::{Path, PathBuf};
 
@@ -50,7 +50,7 @@ pub fn write(r: &Chi4Result, dir: &Path) -> Result<()> {
                 h_over_n: w.h / n,
                 gamma_over_dgamma_avg: r.sums.dgamma_avg.map(|d| w.gamma / d),
                 xi,
-                xi_over_l: r.sums.box_length.map(|l| xi / l),
+                xi_over_l: crate::observables::chi4::xi_over_l(w.h, r.sums.n),
                 peak_at_edge: w.peak_at_edge,
             }
         })
@@ -61,14 +61,30 @@ pub fn write(r: &Chi4Result, dir: &Path) -> Result<()> {
     )
 }
 
-/// Reads a `chi4.json`.
+/// Reads a `chi4.json` of this jamflow's format
+/// ([`crate::observables::chi4::FORMAT`]); an older one is refused with how to
+/// remake it.
 pub fn read(path: &Path) -> Result<Chi4Result> {
     let text = crate::io::read_text(path)?;
-    serde_json::from_str(&text).map_err(|e| Error::Parse {
+    let r: Chi4Result = serde_json::from_str(&text).map_err(|e| Error::Parse {
         path: path.to_path_buf(),
         line: e.line(),
         msg: e.to_string(),
-    })
+    })?;
+    let want = crate::observables::chi4::FORMAT;
+    if r.format != want {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            line: 1,
+            msg: format!(
+                "chi4.json format {}, this jamflow reads format {want} (xi / L = sqrt(h / N), \
+                 dgamma_avg by the dissipation event rule): remake it with `jamflow chi4` on \
+                 the run directory",
+                r.format
+            ),
+        });
+    }
+    Ok(r)
 }
 
 /// The snapshot index of a run directory: (step, strain, file) rows in order.
@@ -86,31 +102,39 @@ pub fn read_snapshot_index(dir: &Path) -> Result<Vec<(u64, f64, PathBuf)>> {
 }
 
 /// Mean elastic branch length dgamma_avg of an AQS run directory, from its
-/// `observables.csv` (strain per step) and `events.csv` (the steps the run detected as
-/// plastic events, [`crate::observables::events::is_event`]); branches that start before
-/// strain `transient` are skipped. None when the run has no events table or fewer than two
-/// steady-state events.
+/// `observables.csv` segmented by the one event rule
+/// ([`crate::observables::events::Segmentation`], D > eps_D with the box of `initial.data`
+/// and `run.toml`'s threshold), so an older run's `events.csv` of another rule is not used;
+/// branches that start before strain `transient` are skipped. None when the run has no
+/// observables, spec or starting minimum, or fewer than two steady-state events.
 pub fn dgamma_avg_of_run(dir: &Path, transient: f64) -> Result<Option<f64>> {
-    let (obs, ev) = (dir.join(layout::OBSERVABLES), dir.join(layout::EVENTS));
-    if !obs.exists() || !ev.exists() {
+    let (obs, spec, init) = (
+        dir.join(layout::OBSERVABLES),
+        dir.join(layout::SPEC),
+        dir.join(layout::INITIAL),
+    );
+    if !obs.exists() || !spec.exists() || !init.exists() {
         return Ok(None);
     }
+    let Ok(spec) = AqsSpec::read(&spec) else {
+        return Ok(None); // an MD run: no events
+    };
+    let start = crate::io::lammps::read_data(&init)?;
+    let rule = EventRule::new(
+        start.cell.area(),
+        start.len(),
+        spec.aqs.dgamma,
+        spec.aqs.dissipation_threshold,
+    );
     let o = Table::read(&obs)?;
-    let steps: Vec<u64> = o.column("step")?;
     let strain: Vec<f64> = o.column("strain")?;
-    let events: Vec<u64> = Table::read(&ev)?.column("step")?;
-    // the series index of a step (rows are consecutive steps from the first)
-    let first = steps.first().copied().unwrap_or(0);
-    let idx: Vec<usize> = events
-        .iter()
-        .filter_map(|&s| s.checked_sub(first).map(|k| k as usize))
-        .filter(|&k| k < strain.len())
-        .collect();
+    let stress: Vec<f64> = o.column("shear_stress")?;
+    let energy: Vec<f64> = o.column("energy")?;
     let from = strain
         .iter()
         .position(|&g| g >= transient)
         .unwrap_or(strain.len());
-    let seg = Segmentation { events: idx };
+    let seg = Segmentation::new(&strain, &stress, &energy, &rule);
     let l = seg.branch_lengths(&strain, from);
     Ok((!l.is_empty()).then(|| l.iter().sum::<f64>() / l.len() as f64))
 }

@@ -32,13 +32,20 @@ pub static OBSERVABLES: Schema<Sample> = Schema {
     ],
 };
 
-/// `events.csv` of an AQS run: one row per plastic event.
+/// `events.csv` of an AQS run: one row per plastic event (a step with D > eps_D,
+/// [`crate::observables::events`]). The header is the table's schema, which every
+/// checkpoint records: a run checkpointed under the old rule's header
+/// (`step,strain,stress_drop,energy_drop,moved`) is refused on resume, and `analyze`
+/// recomputes an older run's events from its `observables.csv` (`max_nonaffine` unknown).
 pub static EVENTS: Schema<Event> = Schema {
     columns: &[
         column!("step", |e| Value::Int(e.step)),
         column!("strain", |e| Value::Real(e.strain)),
         column!("stress_drop", |e| Value::Real(e.stress_drop)),
         column!("energy_drop", |e| Value::Real(e.energy_drop)),
+        column!("dissipation", |e| Value::Real(e.dissipation)),
+        column!("raises_stress", |e| Value::Flag(e.raises_stress)),
+        column!("max_nonaffine", |e| Value::Real(e.max_nonaffine)),
         column!("moved", |e| Value::MaybeInt(e.moved.map(|m| m as u64))),
     ],
 };
@@ -149,10 +156,10 @@ pub struct Chi4PeakRow {
     pub h_over_n: f64,
     /// gamma / dgamma_avg (absent without dgamma_avg).
     pub gamma_over_dgamma_avg: Option<f64>,
-    /// xi = sqrt(h), in d.
+    /// xi = sqrt(h) (h counts correlated discs).
     pub xi: f64,
-    /// xi / L (absent without L).
-    pub xi_over_l: Option<f64>,
+    /// xi / L = sqrt(h / N).
+    pub xi_over_l: f64,
     /// a* at an edge of the a grid.
     pub peak_at_edge: bool,
 }
@@ -170,7 +177,7 @@ pub static CHI4_PEAKS: Schema<Chi4PeakRow> = Schema {
             r.gamma_over_dgamma_avg
         )),
         column!("xi", |r| Value::Real(r.xi)),
-        column!("xi_over_l", |r| Value::Maybe(r.xi_over_l)),
+        column!("xi_over_l", |r| Value::Real(r.xi_over_l)),
         column!("peak_at_edge", |r| Value::Flag(r.peak_at_edge)),
     ],
 };

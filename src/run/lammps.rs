@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::hessian::Response;
 use crate::io::lammps::{pxy_from_shear_stress, read_data, write_data};
 use crate::io::write_atomic;
-use crate::observables::events::is_event;
+use crate::observables::events::EventRule;
 use crate::potential::PotentialSpec;
 use crate::protocol::aqs::{Event, Sample};
 use crate::protocol::prepare::random_state;
@@ -156,8 +156,9 @@ pub struct ImportSummary {
 /// into jamflow's run-directory files in `dir`: `observables.csv` (jamflow's columns and
 /// signs: shear stress sigma = -pxy, the cumulative strain step * dgamma, never the tilt,
 /// which flips; converged = LAMMPS stopped on the force tolerance) and `events.csv` (jamflow's
-/// event rule with run.toml's `aqs.stress_drop_tol`). LAMMPS writes no per-step positions,
-/// so the events' `moved` column is empty.
+/// event rule, D > eps_D, with the box of `start.data` and run.toml's
+/// `aqs.dissipation_threshold`). LAMMPS writes no per-step positions, so the events'
+/// `max_nonaffine` is NaN and `moved` empty.
 pub fn import_lammps_run(dir: &Path) -> Result<ImportSummary> {
     let spec = AqsSpec::read(&dir.join(layout::SPEC))?;
     let path = dir.join(lammps_job::CSV);
@@ -215,25 +216,17 @@ pub fn import_lammps_run(dir: &Path) -> Result<ImportSummary> {
             response: Response::UNDEFINED,
         })
         .collect();
+    let start = read_data(&dir.join(lammps_job::START))?;
+    let rule = EventRule::new(
+        start.cell.area(),
+        start.len(),
+        spec.aqs.dgamma,
+        spec.aqs.dissipation_threshold,
+    );
+    // LAMMPS writes no per-step positions: displacements unknown
     let events: Vec<Event> = samples
         .windows(2)
-        .filter(|w| {
-            is_event(
-                w[0].shear_stress,
-                w[0].energy,
-                w[1].shear_stress,
-                w[1].energy,
-                spec.aqs.stress_drop_tol,
-            )
-        })
-        .map(|w| Event {
-            step: w[1].step,
-            strain: w[1].strain,
-            stress_drop: w[0].shear_stress - w[1].shear_stress,
-            energy_drop: w[0].energy - w[1].energy,
-            // LAMMPS writes no per-step positions
-            moved: None,
-        })
+        .filter_map(|w| Event::of(&w[0], &w[1], &rule))
         .collect();
     write_atomic(
         &dir.join(layout::OBSERVABLES),
@@ -282,6 +275,9 @@ mod tests {
         ];
         let csv = format!("{head}\n{}\n", rows.join("\n"));
         std::fs::write(d.path().join(lammps_job::CSV), &csv).unwrap();
+        // the event rule takes the box from the job's start
+        let st = random_state(4, 0.5, 1).unwrap();
+        write_data(&d.path().join(lammps_job::START), &st).unwrap();
         let r = import_lammps_run(d.path()).unwrap();
         assert_eq!(r, ImportSummary { rows: 3, events: 1 });
         let obs = std::fs::read_to_string(d.path().join("observables.csv")).unwrap();
@@ -293,10 +289,16 @@ mod tests {
         );
         assert!(l[3].ends_with(",2e-12,0,NaN,NaN,NaN"), "{}", l[3]);
         let ev = std::fs::read_to_string(d.path().join("events.csv")).unwrap();
-        assert_eq!(
-            ev.lines().nth(1),
-            Some("2,0.0001,0.001,0.050000000000000044,")
+        // D = A (sigma_1 + sigma_2) dgamma / 2 + 0.05; displacements unknown
+        let row = ev.lines().nth(1).unwrap();
+        assert!(
+            row.starts_with("2,0.0001,0.001,0.050000000000000044,"),
+            "{row}"
         );
+        assert!(row.ends_with(",0,NaN,"), "{row}");
+        let d_col: f64 = row.split(',').nth(4).unwrap().parse().unwrap();
+        let want = st.cell.area() * 0.5 * (0.003 + 0.002) * (0.0001 - 5e-5) + 0.05;
+        assert!((d_col - want).abs() < 1e-15, "{d_col} vs {want}");
         std::fs::write(d.path().join(lammps_job::CSV), csv.replace(",1.05,", ",x,")).unwrap();
         let e = import_lammps_run(d.path()).unwrap_err().to_string();
         assert!(e.contains("aqs.csv:4") && e.contains("energy"), "{e}");

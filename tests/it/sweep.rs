@@ -664,15 +664,19 @@ fn lammps_export_runs_and_imports() {
         .skip(1)
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect();
+    let start = jamflow::io::lammps::read_data(&lx.join("start.data")).unwrap();
+    let rule =
+        jamflow::observables::events::EventRule::new(start.cell.area(), start.len(), 1e-3, None);
     let want: Vec<usize> = (1..rows.len())
         .filter(|&k| {
-            jamflow::observables::events::is_event(
+            rule.classify(
+                rows[k][1] - rows[k - 1][1],
                 rows[k - 1][4],
                 rows[k - 1][2],
                 rows[k][4],
                 rows[k][2],
-                1e-9,
             )
+            .event
         })
         .collect();
     assert_eq!(steps, want);

@@ -29,7 +29,7 @@ mod estimator;
 mod result;
 
 pub use estimator::{Chi4Accumulator, WindowSums};
-pub use result::{Chi4Peak, Chi4Result, Chi4Source, Chi4Sums, Chi4Window};
+pub use result::{xi_over_l, Chi4Peak, Chi4Result, Chi4Source, Chi4Sums, Chi4Window, FORMAT};
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};

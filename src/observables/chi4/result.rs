@@ -74,15 +74,27 @@ pub struct Chi4Peak {
     pub h_over_n: f64,
     /// gamma / dgamma_avg at the maximum (None without dgamma_avg).
     pub gamma_over_dgamma_avg: Option<f64>,
-    /// xi = sqrt(h), in d.
+    /// xi = sqrt(h): h = xi^2 counts correlated *discs*, so xi is in units of the disc
+    /// spacing.
     pub xi: f64,
-    /// xi / L (the paper: about 0.3; None without L).
-    pub xi_over_l: Option<f64>,
+    /// xi / L = sqrt(h / N), L = sqrt(N) in the same units (the paper: about 0.3).
+    pub xi_over_l: f64,
+}
+
+/// The format of `chi4.json`. 2: `peak.xi_over_l` = sqrt(h / N) (1: sqrt(h) / L with L in
+/// d, 12-15% smaller), and dgamma_avg from the dissipation event rule.
+pub const FORMAT: u32 = 2;
+
+fn format_1() -> u32 {
+    1
 }
 
 /// Everything `chi4.json` holds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Chi4Result {
+    /// [`FORMAT`] (files without it are format 1).
+    #[serde(default = "format_1")]
+    pub format: u32,
     /// The raw sums (merge runs from these).
     pub sums: Chi4Sums,
     /// chi4 per window.
@@ -130,9 +142,10 @@ impl Chi4Result {
                 h_over_n: w.h / sums.n as f64,
                 gamma_over_dgamma_avg: sums.dgamma_avg.map(|d| w.gamma / d),
                 xi: w.h.max(0.0).sqrt(),
-                xi_over_l: sums.box_length.map(|l| w.h.max(0.0).sqrt() / l),
+                xi_over_l: xi_over_l(w.h, sums.n),
             });
         Chi4Result {
+            format: FORMAT,
             sums,
             windows,
             peak,
@@ -203,6 +216,16 @@ impl Chi4Result {
         s.box_length = mean(&|x| x.box_length);
         s.dgamma_avg = mean(&|x| x.dgamma_avg);
         Ok(Chi4Result::from_sums(s))
+    }
+}
+
+/// xi / L = sqrt(h / N): the paper's xi^2 = h counts correlated discs, and the box holds N,
+/// so xi and L = sqrt(N) are both in units of the disc spacing (NaN for h < 0 or N = 0).
+pub fn xi_over_l(h: f64, n: usize) -> f64 {
+    if h >= 0.0 && n > 0 {
+        (h / n as f64).sqrt()
+    } else {
+        f64::NAN
     }
 }
 

@@ -10,7 +10,6 @@ use jamflow::analysis::rundata::RunData;
 use jamflow::analysis::scaling::Scaling;
 use jamflow::analysis::stats::ks_two_sample;
 use jamflow::analysis::steady::{steady_window, Transient};
-use jamflow::observables::events::Segmentation;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -112,7 +111,7 @@ fn est(e: Option<Estimate>) -> String {
     }
 }
 
-/// xi / L = sqrt(h_max) / L of each main run's chi4.json, as "min-max (N = .., phi = ..)".
+/// xi / L = sqrt(h_max / N) of each main run's chi4.json, as "min-max (N = .., phi = ..)".
 pub fn xi_over_l(runs: &[PathBuf]) -> Result<String> {
     let mut best: Option<(f64, String)> = None;
     let mut all = Vec::new();
@@ -121,7 +120,7 @@ pub fn xi_over_l(runs: &[PathBuf]) -> Result<String> {
         if let Some(x) = r
             .peak
             .as_ref()
-            .and_then(|p| p.xi_over_l)
+            .map(|p| p.xi_over_l)
             .filter(|x| x.is_finite())
         {
             all.push(x);
@@ -230,7 +229,7 @@ pub fn convergence(run_dirs: &[PathBuf], runs: &[AqsRun]) -> Result<String> {
     for (r, dir) in conv.iter().zip(&conv_dirs) {
         let d = RunData::read(dir)?;
         let w = steady_window(&d.strain, &d.stress, Transient::Auto);
-        let seg = Segmentation::new(&d.stress, &d.energy, d.stress_drop_tol);
+        let seg = d.segmentation();
         let drops = seg.stress_drops(&d.stress, w.first + 1);
         let br = seg.branch_lengths(&d.strain, w.first + 1);
         rows.push((r.dgamma, drops, br));

@@ -8,7 +8,7 @@ use jamflow::cell::Cell;
 use jamflow::io::lammps::write_data;
 use jamflow::minimize::{MinimizeParams, Minimizer};
 use jamflow::neighbor::NeighborParams;
-use jamflow::observables::events::Segmentation;
+use jamflow::observables::events::{EventRule, Segmentation};
 use jamflow::potential::Harmonic;
 use jamflow::protocol::aqs::{Aqs, AqsParams, Sample};
 use jamflow::protocol::prepare::random_state;
@@ -88,9 +88,11 @@ pub fn run(cx: &mut Ctx, quick: bool) -> Result<()> {
             // jamflow's sigma as LAMMPS would report it (-pxy), through the convention layer
             let j_sigma: Vec<f64> = j.iter().map(|x| -cx.pxy(x.shear_stress)).collect();
             let je: Vec<f64> = j.iter().map(|x| x.energy).collect();
-            let tol = AqsParams::default().stress_drop_tol;
-            let ev_j = Segmentation::new(&j_sigma, &je, tol).events;
-            let ev_l = Segmentation::new(&l_sigma, &le, tol).events;
+            // one event rule for both engines: the box of the shared start
+            let rule = EventRule::new(sys.state.cell.area(), n, 5e-5, None);
+            let strain: Vec<f64> = (0..j.len().max(l.len())).map(|k| k as f64 * 5e-5).collect();
+            let ev_j = Segmentation::new(&strain, &j_sigma, &je, &rule).events;
+            let ev_l = Segmentation::new(&strain, &l_sigma, &le, &rule).events;
             let first_j = ev_j.first().copied().unwrap_or(usize::MAX);
             let first_l = ev_l.first().copied().unwrap_or(usize::MAX);
             let upto = first_j.min(first_l).min(j_sigma.len()).min(l_sigma.len());

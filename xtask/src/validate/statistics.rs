@@ -17,7 +17,7 @@ use jamflow::analysis::stats::{blocked_mean, ks_two_sample};
 use jamflow::io::lammps::{read_data, write_data};
 use jamflow::minimize::{MinimizeParams, Minimizer};
 use jamflow::neighbor::NeighborParams;
-use jamflow::observables::events::Segmentation;
+use jamflow::observables::events::{EventRule, Segmentation};
 use jamflow::potential::Harmonic;
 use jamflow::protocol::aqs::{Aqs, AqsParams};
 use jamflow::protocol::prepare::random_state;
@@ -290,9 +290,8 @@ struct Stats {
     drops: Vec<f64>,
 }
 
-fn collect(stats: &mut Stats, s: &Series, transient: usize) {
-    let tol = AqsParams::default().stress_drop_tol;
-    let seg = Segmentation::new(&s.stress, &s.energy, tol);
+fn collect(stats: &mut Stats, s: &Series, transient: usize, rule: &EventRule) {
+    let seg = Segmentation::new(&s.strain, &s.stress, &s.energy, rule);
     let t = transient;
     let mut add = |k: &'static str, v: Vec<f64>| stats.samples.entry(k).or_default().push(v);
     add("shear stress", s.stress[t..].to_vec());
@@ -384,11 +383,14 @@ pub fn run(cx: &mut Ctx, quick: bool) -> Result<()> {
         js.sort_by_key(|(s, _)| *s);
         let (mut sj, mut sl) = (Stats::default(), Stats::default());
         for (seed, s) in &js {
-            collect(&mut sj, s, e.transient);
+            // one event rule for both engines: the box of the shared start
+            let st = read_data(&start_file(&refdir, e, *seed)?)?;
+            let rule = EventRule::new(st.cell.area(), st.len(), DGAMMA, None);
+            collect(&mut sj, s, e.transient, &rule);
             let csv = refdir.join(format!("lammps_{}.csv", e.name(*seed)));
             let l = lammps_series(&csv)
                 .with_context(|| format!("{}: run `cargo xtask reference` first", csv.display()))?;
-            collect(&mut sl, &l, e.transient);
+            collect(&mut sl, &l, e.transient, &rule);
         }
         for q in [
             "shear stress",
