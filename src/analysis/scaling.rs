@@ -44,7 +44,8 @@ pub struct StatePoint {
     pub delta_z: Estimate,
     /// g_avg, in k.
     pub g: Estimate,
-    /// Delta g, in k.
+    /// Delta g = IQR / 1.349 of P(g), the width of its Gaussian core (the paper's Delta g), in
+    /// k.
     pub delta_g: Estimate,
     /// The mean analytic shear modulus G (Hessian), in k, when the runs recorded it.
     #[serde(default)]
@@ -220,7 +221,7 @@ pub fn state_points(analyses: &[(PathBuf, Analysis)]) -> Vec<StatePoint> {
                 z_nr: c(&|a| a.z_nr.mean),
                 delta_z: c(&|a| a.z.std),
                 g: c(&|a| a.g.mean),
-                delta_g: c(&|a| a.g.std),
+                delta_g: c(&|a| a.g_core.width),
                 g_analytic: {
                     let v: Vec<Estimate> = g
                         .iter()
@@ -454,10 +455,16 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         let v = w.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (w.len().max(2) - 1) as f64;
         v.sqrt() / m
     };
+    // the spread of a collapse is read over the jammed points: an intermittent point's P(g)
+    // mixes flowing stretches in (its width is still listed)
+    let is_jammed: Vec<bool> = points
+        .iter()
+        .map(|p| p.unjammed_fraction == 0.0 && p.pressure.value > 0.0)
+        .collect();
     for (name, rescaling, widths) in [
         (
             "g",
-            format!("(g - g_avg) / (p^{PAPER_BETA_G} N^-1/2)"),
+            format!("(g - median g) / (p^{PAPER_BETA_G} N^-1/2)"),
             points
                 .iter()
                 .map(|p| p.delta_g.value / (p.pressure.value.powf(PAPER_BETA_G) / root_n(p)))
@@ -482,7 +489,13 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
             points.iter().map(|p| p.branch_cv).collect(),
         ),
     ] {
-        let spread = width_spread(&widths);
+        let kept: Vec<f64> = widths
+            .iter()
+            .zip(&is_jammed)
+            .filter(|(_, &j)| j)
+            .map(|(&w, _)| w)
+            .collect();
+        let spread = width_spread(&kept);
         collapses.insert(
             name.to_string(),
             Collapse {

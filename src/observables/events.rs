@@ -16,35 +16,35 @@
 
 use serde::{Deserialize, Serialize};
 
-/// eps_D / (A Delta gamma^3) of the default threshold (dimensionless: a curvature sigma''
-/// in k, times 1/12, that elastic branches stay below).
+/// eps_D of the default threshold at Delta gamma = 5e-5 (the paper's step), in k d^2; it
+/// scales as Delta gamma^3 ([`default_threshold`]).
 ///
-/// Calibrated on six `jamflow aqs` runs from a fresh quench (transient included): N = 100,
-/// 400, 900 at phi = 0.86, N = 400 at phi = 0.845, Delta gamma = 5e-5 (3000-4000 steps) and
-/// 2e-4 (N = 100, 400; 3000 steps). On the steps whose non-affine displacement is elastic
-/// (sum of u^2 within 3x its median), D / (A Delta gamma^3) has its 99.9% quantile at 96-213
-/// and its maximum at 164-1031 (the largest at N = 400, Delta gamma = 2e-4); it is the
-/// trapezoid error -sigma'' / 12 of a curved branch (negative where a branch softens, so the
-/// large negative values just before an instability never count). At 1500 no such step is
-/// an event in any of the runs, while the steps above it carry a non-affine jump (largest
-/// single-disc |u| 1e-3 to 0.5 d against 2-8e-4 d on elastic steps). At N = 900 and
-/// Delta gamma = 5e-5 it is eps_D = 2.3e-7 k d^2 (N = 400: 1.0e-7), between the elastic
-/// tail (~1e-8) and the least dissipative rearrangements (~1e-7 and up). It grows as
-/// Delta gamma^3: at Delta gamma = 2e-4 and N = 400, 6.5e-6, so coarse steps resolve only
-/// larger events (the paper's footnote on finite Delta gamma).
-pub const THRESHOLD_PER_AREA_DGAMMA3: f64 = 1500.0;
+/// Calibrated against an independent test of each step: the same step redone in 20
+/// substeps, where the trapezoid error of an elastic step shrinks 400x and a rearrangement's
+/// dissipation stays (runs from fresh quenches at phi = 0.86, N = 100 (3 seeds, 1500 steps
+/// each, two starting at sigma < 0) and N = 400 (2 seeds, 1200 steps), Delta gamma = 5e-5).
+/// The elastic steps whose substeps dissipate nothing reach D = 9.5e-8 at N = 100 and
+/// 5.2e-8 at N = 400 (one at 1.1e-7 in 2400 steps); the rearrangements that dissipate least
+/// give 1.3e-7 at N = 100 and 4.7e-8 to 1.3e-7 at N = 400. The tail does not grow with N:
+/// it comes from localized soft spots just before instabilities, whose A sigma'' (the
+/// trapezoid error is -A Delta gamma^3 sigma'' / 12) is set by the soft zone, not by the box.
+/// 1e-7 sits at the top of that tail: at N = 400 it misses the ~15% of rearrangements that
+/// dissipate 5e-8 to 1e-7 and admits about one elastic step in 2400. The largest elastic D
+/// of the plain runs (six runs, N = 100-900, phi = 0.845-0.86) is 4e-8 at Delta gamma = 5e-5.
+pub const THRESHOLD_AT_PAPER_STEP: f64 = 1e-7;
 
 /// Floor of the default threshold per disc, in k d^2: far above the rounding of E (a few ulp
 /// of E ~ 1e-4 N .. 1e-2 N k d^2, so ~1e-18 N) and of the minimizer's energy error at
-/// ftol = 1e-12 (|F|^2 / (2 lambda_min) ~ 1e-19), for steps so small that
-/// A Delta gamma^3 falls below it.
+/// ftol = 1e-12 (|F|^2 / (2 lambda_min) ~ 1e-19), for steps so small that the scaled
+/// threshold falls below it.
 pub const THRESHOLD_FLOOR_PER_DISC: f64 = 1e-14;
 
-/// The default eps_D = max(1500 A Delta gamma^3, 1e-14 N), in k d^2, for a box of area `area`
-/// (d^2) holding `n` discs, sheared in steps of `dgamma` (see
-/// [`THRESHOLD_PER_AREA_DGAMMA3`] for the calibration).
-pub fn default_threshold(area: f64, n: usize, dgamma: f64) -> f64 {
-    (THRESHOLD_PER_AREA_DGAMMA3 * area * dgamma.powi(3)).max(THRESHOLD_FLOOR_PER_DISC * n as f64)
+/// The default eps_D = max(1e-7 (Delta gamma / 5e-5)^3, 1e-14 N), in k d^2, for `n` discs
+/// sheared in steps of `dgamma` (see [`THRESHOLD_AT_PAPER_STEP`] for the calibration): the
+/// elastic trapezoid error grows as Delta gamma^3, so coarse steps resolve only larger
+/// events (the paper's footnote on finite Delta gamma).
+pub fn default_threshold(n: usize, dgamma: f64) -> f64 {
+    (THRESHOLD_AT_PAPER_STEP * (dgamma / 5e-5).powi(3)).max(THRESHOLD_FLOOR_PER_DISC * n as f64)
 }
 
 /// The dissipation D = A (sigma_prev + sigma) dgamma / 2 - (e - e_prev) of one step, in
@@ -87,7 +87,7 @@ impl EventRule {
     pub fn new(area: f64, n: usize, dgamma: f64, threshold: Option<f64>) -> EventRule {
         EventRule {
             area,
-            threshold: threshold.unwrap_or_else(|| default_threshold(area, n, dgamma)),
+            threshold: threshold.unwrap_or_else(|| default_threshold(n, dgamma)),
         }
     }
 
@@ -274,13 +274,13 @@ mod tests {
     }
 
     #[test]
-    fn the_default_threshold_scales_with_area_and_dgamma_cubed_above_a_floor() {
-        let t = default_threshold(1000.0, 900, 5e-5);
-        assert!((t - 1500.0 * 1000.0 * 1.25e-13).abs() < 1e-20);
-        assert!((default_threshold(1000.0, 900, 1e-4) / t - 8.0).abs() < 1e-12);
-        assert_eq!(default_threshold(1000.0, 900, 1e-8), 9e-12);
+    fn the_default_threshold_scales_with_dgamma_cubed_above_a_floor() {
+        assert_eq!(default_threshold(900, 5e-5), 1e-7);
+        assert!((default_threshold(900, 1e-4) / 1e-7 - 8.0).abs() < 1e-12);
+        assert_eq!(default_threshold(900, 1e-8), 9e-12);
         let r = EventRule::new(1000.0, 900, 5e-5, Some(1e-3));
         assert_eq!(r.threshold, 1e-3);
+        assert_eq!(EventRule::new(1000.0, 900, 5e-5, None).threshold, 1e-7);
     }
 
     #[test]

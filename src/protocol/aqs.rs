@@ -24,8 +24,8 @@ pub struct AqsParams {
     /// eps_D of the event rule, in k d^2: a step is a plastic event when it dissipates
     /// D = A (sigma_{k-1} + sigma_k) dgamma / 2 - Delta E > eps_D
     /// ([`crate::observables::events`]). Unset (the default): the calibrated
-    /// max(1500 A dgamma^3, 1e-14 N), above the trapezoid error of elastic steps
-    /// ([`crate::observables::events::default_threshold`]).
+    /// max(1e-7 (dgamma / 5e-5)^3, 1e-14 N), at the top of the trapezoid error of elastic
+    /// steps ([`crate::observables::events::default_threshold`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dissipation_threshold: Option<f64>,
     /// The old event rule's stress tolerance (sigma fell by more *and* E fell), replaced by
@@ -91,7 +91,7 @@ impl AqsParams {
             return Err(Error::invalid(
                 &f("stress_drop_tol"),
                 t,
-                &format!("is gone: an event is now a step that dissipates energy, D = A (sigma_prev + sigma) dgamma / 2 - dE > {prefix}dissipation_threshold (k d^2; unset: the calibrated max(1500 A dgamma^3, 1e-14 N)); delete the key, or set {prefix}dissipation_threshold"),
+                &format!("is gone: an event is now a step that dissipates energy, D = A (sigma_prev + sigma) dgamma / 2 - dE > {prefix}dissipation_threshold (k d^2; unset: the calibrated max(1e-7 (dgamma / 5e-5)^3, 1e-14 N)); delete the key, or set {prefix}dissipation_threshold"),
             ));
         }
         if let Some(t) = self.dissipation_threshold {

@@ -164,3 +164,36 @@ pub fn box_length_of_run(dir: &Path) -> Result<Option<f64>> {
 pub fn md_spec_of_run(dir: &Path) -> Option<MdSpec> {
     MdSpec::read(&dir.join(layout::SPEC)).ok()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observables::chi4::{Chi4Sums, FORMAT};
+
+    #[test]
+    fn a_chi4_json_of_the_old_format_is_refused_with_how_to_remake_it() {
+        let d = tempfile::tempdir().unwrap();
+        let r = Chi4Result::from_sums(Chi4Sums {
+            source: crate::observables::chi4::Chi4Source::Snapshots,
+            runs: vec![],
+            n: 4,
+            box_length: Some(2.0),
+            transient: 0.0,
+            frame_dgamma: 1e-4,
+            dgamma_avg: None,
+            a: vec![0.1],
+            windows: vec![],
+        });
+        assert_eq!(r.format, FORMAT);
+        write(&r, d.path()).unwrap();
+        let p = d.path().join(layout::CHI4_JSON);
+        assert_eq!(read(&p).unwrap(), r);
+        // format 1 had no `format` key
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        v.as_object_mut().unwrap().remove("format");
+        std::fs::write(&p, v.to_string()).unwrap();
+        let e = read(&p).unwrap_err().to_string();
+        assert!(e.contains("format 1") && e.contains("jamflow chi4"), "{e}");
+    }
+}

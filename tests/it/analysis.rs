@@ -60,27 +60,48 @@ fn analyze_scaling_and_figures_on_real_runs() {
     assert!(out.status.success(), "{}", stderr(&out));
     for name in ["r086", "r090"] {
         let a = json(&an.join(name).join("analysis.json"));
-        assert_eq!(a["schema"], "jamflow-analysis/1");
+        assert_eq!(a["schema"], "jamflow-analysis/2");
         assert_eq!(a["run"]["n"], 64);
         let first = a["steady"]["first"].as_u64().unwrap();
         // 0.02 / 2e-4 = 100 steps discarded (to rounding of the cumulative strain)
         assert!((99..=101).contains(&first), "{first}");
-        // the segmentation must find exactly the engine's events after the window start,
-        // with the same mean drop (events.csv is written by the engine at run time)
+        // the segmentation (recomputed from observables.csv) must find exactly the engine's
+        // events after the window start, with the same mean drop over the stress-dropping
+        // ones (events.csv is written by the engine at run time)
         let ev = fs::read_to_string(dir.join(name).join("events.csv")).unwrap();
-        let drops: Vec<f64> = ev
+        assert!(ev.starts_with(
+            "step,strain,stress_drop,energy_drop,dissipation,raises_stress,max_nonaffine,moved\n"
+        ));
+        let rows: Vec<Vec<String>> = ev
             .lines()
             .skip(1)
-            .filter_map(|l| {
-                let c: Vec<&str> = l.split(',').collect();
-                (c[0].parse::<u64>().unwrap() > first).then(|| c[2].parse().unwrap())
-            })
+            .map(|l| l.split(',').map(String::from).collect())
+            .filter(|c: &Vec<String>| c[0].parse::<u64>().unwrap() > first)
             .collect();
-        assert!(drops.len() >= 3, "{name}: only {} events", drops.len());
-        assert_eq!(a["run"]["events"].as_u64().unwrap() as usize, drops.len());
+        let drops: Vec<f64> = rows
+            .iter()
+            .filter(|c| c[5] == "0")
+            .map(|c| c[2].parse().unwrap())
+            .collect();
+        assert!(drops.len() >= 3, "{name}: only {} drops", drops.len());
+        assert!(drops.iter().all(|&d| d > 0.0));
+        assert_eq!(a["run"]["events"].as_u64().unwrap() as usize, rows.len());
+        assert_eq!(
+            a["run"]["stress_raising_events"].as_u64().unwrap() as usize,
+            rows.len() - drops.len()
+        );
+        // every event dissipated more than eps_D and moved some disc non-affinely
+        let eps = f(&a["run"]["dissipation_threshold"]);
+        for c in &rows {
+            assert!(c[4].parse::<f64>().unwrap() > eps, "{c:?}");
+            assert!(c[6].parse::<f64>().unwrap() > 0.0, "{c:?}");
+        }
+        assert_eq!(a["run"]["max_nonaffine_known"], true);
         let m = drops.iter().sum::<f64>() / drops.len() as f64;
         let pl = &a["plasticity"];
         assert!((f(&pl["stress_drop"]["mean"]["value"]) / m - 1.0).abs() < 1e-12);
+        let smallest = drops.iter().copied().fold(f64::INFINITY, f64::min);
+        assert_eq!(f(&pl["smallest_drop"]), smallest);
         // every histogram table is there and counts its samples
         for (k, file) in a["tables"].as_object().unwrap() {
             let text = fs::read_to_string(an.join(name).join(file.as_str().unwrap())).unwrap();
@@ -152,6 +173,73 @@ fn analyze_scaling_and_figures_on_real_runs() {
             }
         }
     }
+}
+
+#[test]
+fn an_older_run_directory_is_analyzed_with_its_events_recomputed() {
+    // a run of the old rule: run.toml sets aqs.stress_drop_tol, events.csv has the old five
+    // columns (and other rows); analyze recomputes the same events as a new run's, and says
+    // that max_nonaffine is unknown
+    let dir = runs();
+    let t = tmp();
+    let old = t.path().join("old");
+    fs::create_dir_all(&old).unwrap();
+    for f in ["observables.csv", "initial.data"] {
+        fs::copy(dir.join("r090").join(f), old.join(f)).unwrap();
+    }
+    let spec = fs::read_to_string(dir.join("r090").join("run.toml")).unwrap();
+    let spec = spec.replace("[aqs]\n", "[aqs]\nstress_drop_tol = 1e-9\n");
+    assert!(spec.contains("stress_drop_tol"));
+    fs::write(old.join("run.toml"), spec).unwrap();
+    fs::write(
+        old.join("events.csv"),
+        "step,strain,stress_drop,energy_drop,moved\n7,0.0014,1e-5,1e-6,3\n",
+    )
+    .unwrap();
+    let out = jamflow(t.path())
+        .args(["analyze", "old", "--transient", "0.02", "--out", "an_old"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let e = stderr(&out);
+    assert!(
+        e.contains("max_nonaffine") && e.contains("stress_drop_tol"),
+        "{e}"
+    );
+    let a = json(&t.path().join("an_old/old/analysis.json"));
+    assert_eq!(a["run"]["max_nonaffine_known"], false);
+    assert!(a["plasticity"]["max_nonaffine"]["mean"]["value"].is_null());
+    let out = jamflow(dir)
+        .args(["analyze", "r090", "--transient", "0.02", "--out"])
+        .arg(t.path().join("an_new"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let b = json(&t.path().join("an_new/r090/analysis.json"));
+    assert_eq!(a["run"]["events"], b["run"]["events"]);
+    assert_eq!(
+        a["plasticity"]["stress_drop"],
+        b["plasticity"]["stress_drop"]
+    );
+    // a new run from that spec is refused with what the key now means
+    let out = jamflow(t.path())
+        .args([
+            "aqs",
+            "--spec",
+            "old/run.toml",
+            "--steps",
+            "1",
+            "--out",
+            "x",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let e = stderr(&out);
+    assert!(
+        e.contains("stress_drop_tol") && e.contains("dissipation_threshold"),
+        "{e}"
+    );
 }
 
 #[test]

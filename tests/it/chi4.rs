@@ -83,6 +83,13 @@ fn in_run_and_snapshot_chi4_agree_to_the_bit_and_survive_a_kill() {
     assert!(peak["h"].as_f64().unwrap() > 0.0);
     let xi_l = peak["xi_over_l"].as_f64().unwrap();
     assert!(xi_l > 0.0 && xi_l < 1.0, "xi/L = {xi_l}");
+    // xi / L = sqrt(h / N): h counts correlated discs, L = sqrt(N) of them
+    let h = peak["h"].as_f64().unwrap();
+    assert!(
+        (xi_l - (h / 64.0).sqrt()).abs() < 1e-15,
+        "{xi_l} vs h = {h}"
+    );
+    assert_eq!(inrun["format"], 2);
     for win in w {
         for c in win["chi4"].as_array().unwrap() {
             assert!(c.as_f64().unwrap() > -1e-9);
@@ -134,13 +141,17 @@ fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
     let p = d.path();
     fs::write(p.join("spec.toml"), "").unwrap();
     ok(p, &[RUN, &["A"]].concat());
-    let events: Vec<(u64, usize)> = fs::read_to_string(p.join("A/events.csv"))
+    let events: Vec<(u64, usize, f64)> = fs::read_to_string(p.join("A/events.csv"))
         .unwrap()
         .lines()
         .skip(1)
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            (f[0].parse().unwrap(), f[4].parse().unwrap())
+            (
+                f[0].parse().unwrap(),
+                f[7].parse().unwrap(),
+                f[6].parse().unwrap(),
+            )
         })
         .collect();
     assert!(!events.is_empty(), "the run should have plastic events");
@@ -152,7 +163,7 @@ fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
         .collect();
     assert_eq!(frames.len(), events.len(), "one frame per event");
     let dgamma = 1e-4;
-    for (&k, &(step, moved)) in frames.iter().zip(&events) {
+    for (&k, &(step, moved, max_u)) in frames.iter().zip(&events) {
         assert_eq!(lines[k + 1].parse::<u64>().unwrap(), step);
         assert_eq!(lines[k + 3], "64");
         assert_eq!(
@@ -164,6 +175,7 @@ fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
         let (b, a) = (s(step - 1), s(step));
         let mut d2 = Vec::new();
         let mut n_moved = 0;
+        let mut largest: f64 = 0.0;
         for i in 0..64 {
             let f: Vec<f64> = lines[k + 9 + i]
                 .split(' ')
@@ -177,11 +189,17 @@ fn the_event_dump_holds_the_nonaffine_displacement_and_d2min_of_each_event() {
             );
             assert!((f[8] - ux.hypot(uy)).abs() < 1e-14);
             n_moved += usize::from(f[8] > 0.01);
+            largest = largest.max(ux.hypot(uy));
             assert!(f[9] >= 0.0);
             d2.push(f[9]);
         }
         // events.csv counts discs that moved more than 0.01 d (moved_threshold)
         assert_eq!(n_moved, moved, "step {step}");
+        // and max_nonaffine is the largest single-disc |u| of the step
+        assert!(
+            (largest - max_u).abs() < 1e-14,
+            "step {step}: {largest} vs {max_u}"
+        );
         // an event is non-affine: the largest D2min is far above an elastic step's
         // (displacements ~ dgamma ~ 1e-4 d give D2min ~ 1e-8 d^2)
         let max = d2.iter().cloned().fold(0.0, f64::max);

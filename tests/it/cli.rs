@@ -87,7 +87,8 @@ fn num(m: &serde_json::Map<String, serde_json::Value>, k: &str) -> f64 {
 }
 
 const OBS_HEADER: &str = "step,strain,energy,pressure,shear_stress,pxx,pyy,contacts,z,z_nr,rattlers,iterations,force_evals,residual_force,converged,born_modulus,shear_modulus,lowest_eigenvalue";
-const EVENTS_HEADER: &str = "step,strain,stress_drop,energy_drop,moved";
+const EVENTS_HEADER: &str =
+    "step,strain,stress_drop,energy_drop,dissipation,raises_stress,max_nonaffine,moved";
 
 // ---------------------------------------------------------------------------------------------
 // 1. bad input: exit 2, a message naming the field, nothing written
@@ -749,14 +750,14 @@ fn aqs_run_directory_layout_and_spec_reproduction() {
     let (header, events) = csv_rows(&run.join("events.csv"));
     assert_eq!(header, EVENTS_HEADER);
     for e in &events {
-        assert_eq!(e.len(), 5, "{e:?}");
+        assert_eq!(e.len(), 8, "{e:?}");
         let step: u64 = e[0].parse().unwrap();
         assert!((1..=steps).contains(&step));
-        assert!(
-            e[2].parse::<f64>().unwrap() > 0.0 && e[3].parse::<f64>().unwrap() > 0.0,
-            "{e:?}"
-        );
-        assert!(e[4].parse::<usize>().unwrap() <= n);
+        // an event dissipates; it drops the stress unless marked stress-raising
+        assert!(e[4].parse::<f64>().unwrap() > 0.0, "{e:?}");
+        assert_eq!(e[2].parse::<f64>().unwrap() > 0.0, e[5] == "0", "{e:?}");
+        assert!(e[6].parse::<f64>().unwrap() > 0.0, "{e:?}");
+        assert!(e[7].parse::<usize>().unwrap() <= n);
         assert_eq!(
             e[1], rows[step as usize][1],
             "event strain is that step's strain"

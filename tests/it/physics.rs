@@ -1402,3 +1402,109 @@ fn the_predictor_lands_in_the_same_minima_on_elastic_branches() {
     );
     eprintln!("force evaluations without / with the predictor: {evals:?}");
 }
+
+// ------------------------------------------------------------------------------------------
+// 9. The event rule against the same step in substeps
+// ------------------------------------------------------------------------------------------
+
+/// The event rule (D > eps_D) against an independent measure of each step's dissipation: the
+/// same step redone from the same minimum in 20 substeps. On an elastic branch the
+/// trapezoid error of D (-A dgamma^3 sigma'' / 12) then shrinks 20^2 = 400x, while a
+/// rearrangement dissipates what it dissipates. A fresh N = 100 quench at phi = 0.86 (seed 3)
+/// starts at sigma < 0, where the old rule ("sigma falls and E falls") called every elastic
+/// step an event. Probed: every step with D > eps_D / 10 or that the old rule called an event.
+/// Checked, on the probes whose substeps end in the same minimum (|dE| < 1e-11 k d^2: two
+/// ftol = 1e-12 minima agree to ~1e-19 in E, rounding ~1e-14 relative of E ~ 0.02):
+/// - the old rule's events at sigma < 0 that the new rule rejects dissipate nothing in
+///   substeps (< 1e-9 k d^2, against eps_D = 1e-7): spurious events (there are some);
+/// - an event with D > 10 eps_D dissipates it in substeps too (within 50%: the substeps'
+///   own trapezoid error and the path through the instability differ);
+/// - some events have a falling stress and a rising energy, and their substeps confirm the
+///   dissipation (> eps_D / 2): the events the old rule missed.
+#[test]
+fn the_event_rule_counts_dissipation_and_not_the_sign_of_the_stress() {
+    use jamflow::observables::events::dissipation;
+    let sys = minimized(100, 0.86, 3);
+    assert!(
+        sys.stress().shear_stress < 0.0,
+        "this quench starts at sigma < 0"
+    );
+    let dg = 5e-5;
+    let params = AqsParams {
+        dgamma: dg,
+        modulus: false,
+        ..Default::default()
+    };
+    let mut aqs = Aqs::start(sys, Minimizer::new(MinimizeParams::default()), params);
+    let (area, eps) = (aqs.rule.area, aqs.rule.threshold);
+    assert_eq!(eps, 1e-7);
+    let (mut spurious, mut missed, mut confirmed) = (0, 0, 0);
+    for _ in 0..1500 {
+        let (base, s0) = (aqs.sys.clone(), aqs.last);
+        let (s1, event) = aqs.advance();
+        let d = dissipation(
+            area,
+            dg,
+            s0.shear_stress,
+            s0.energy,
+            s1.shear_stress,
+            s1.energy,
+        );
+        assert_eq!(event.is_some(), d > eps);
+        let old_rule = s0.shear_stress - s1.shear_stress > 1e-9 && s0.energy > s1.energy;
+        if !(d > 0.1 * eps || old_rule) {
+            continue;
+        }
+        let mut fine = Aqs::resumed(
+            base,
+            Minimizer::new(MinimizeParams::default()),
+            AqsParams {
+                dgamma: dg / 20.0,
+                ..params
+            },
+            s0,
+        );
+        let (mut d_fine, mut prev) = (0.0, s0);
+        for _ in 0..20 {
+            let (s, _) = fine.advance();
+            d_fine += dissipation(
+                area,
+                dg / 20.0,
+                prev.shear_stress,
+                prev.energy,
+                s.shear_stress,
+                s.energy,
+            );
+            prev = s;
+        }
+        if (prev.energy - s1.energy).abs() >= 1e-11 {
+            continue; // the substeps took another path: no comparison
+        }
+        if old_rule && event.is_none() && s0.shear_stress < 0.0 {
+            assert!(
+                d_fine.abs() < 1e-9,
+                "step {}: D {d:e}, substeps {d_fine:e}",
+                s1.step
+            );
+            spurious += 1;
+        }
+        if d > 10.0 * eps {
+            assert!(
+                (d_fine / d - 1.0).abs() < 0.5,
+                "step {}: D {d:e}, substeps {d_fine:e}",
+                s1.step
+            );
+            confirmed += 1;
+        }
+        if event.is_some() && s1.shear_stress < s0.shear_stress && s1.energy > s0.energy {
+            assert!(
+                d_fine > 0.5 * eps,
+                "step {}: D {d:e}, substeps {d_fine:e}",
+                s1.step
+            );
+            missed += 1;
+        }
+    }
+    eprintln!("{spurious} spurious old-rule events at sigma < 0, {missed} events with falling sigma and rising E, {confirmed} large events confirmed");
+    assert!(spurious >= 5 && missed >= 1 && confirmed >= 5);
+}

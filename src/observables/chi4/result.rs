@@ -242,3 +242,20 @@ fn argmax(v: &[f64]) -> (usize, f64) {
         best
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn xi_over_l_counts_correlated_discs_against_the_n_in_the_box() {
+        // h = xi^2 = 0.09 N correlated discs: xi is 0.3 of L = sqrt(N), whatever N
+        for n in [400, 900, 2500] {
+            let h = 0.09 * n as f64;
+            assert!((xi_over_l(h, n) - 0.3).abs() < 1e-15);
+        }
+        // a region of h = N discs is the whole box
+        assert_eq!(xi_over_l(900.0, 900), 1.0);
+        assert!(xi_over_l(-1e-3, 900).is_nan() && xi_over_l(1.0, 0).is_nan());
+    }
+}

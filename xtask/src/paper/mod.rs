@@ -304,12 +304,27 @@ pub fn run(a: PaperArgs) -> Result<()> {
             "jamflow analyze (strain-step study)",
         )?;
     }
-    // chi4 from each main run's snapshots (one chi4.json per run, read by `figures`)
+    // chi4 from each main run's snapshots (one chi4.json per run, read by `figures`), over
+    // the run's steady state: window origins from the end of the transient `analyze` found
     let main_runs = dirs(Group::Main);
-    run_cmd(
-        Command::new(&bin).arg("chi4").args(&main_runs),
-        "jamflow chi4",
-    )?;
+    for d in &main_runs {
+        let a = jamflow::analysis::summary::read_analysis(
+            &analysis.join(d.file_name().unwrap()).join("analysis.json"),
+        )?;
+        let transient = a.steady.transient_strain;
+        anyhow::ensure!(
+            transient.is_finite(),
+            "{}: no steady window for chi4 (analysis.json steady.transient_strain = {transient})",
+            d.display()
+        );
+        run_cmd(
+            Command::new(&bin)
+                .arg("chi4")
+                .arg(d)
+                .args(["--transient", &transient.to_string()]),
+            &format!("jamflow chi4 {} --transient {transient}", d.display()),
+        )?;
+    }
     let xi = report::xi_over_l(&main_runs)?;
     let an_dirs: Vec<PathBuf> = scaled
         .iter()
