@@ -148,12 +148,18 @@ pub struct Collapse {
     pub table: String,
 }
 
+/// One estimate from the runs of a state point. Every run's error converged: the
+/// inverse-variance mean. A run's blocked error that did not converge is only a lower bound,
+/// so with two or more runs (independent seeds, as T4 uses) the error is the spread of their
+/// values, sd / sqrt(runs), which needs no blocking; a single run keeps its bound, flagged
+/// `converged = false`.
 fn combine(xs: &[Estimate]) -> Estimate {
     let good: Vec<&Estimate> = xs
         .iter()
         .filter(|e| e.value.is_finite() && e.stderr.is_finite() && e.stderr > 0.0)
         .collect();
-    if good.len() == xs.len() && !good.is_empty() {
+    let all_converged = xs.iter().all(|e| e.converged);
+    if good.len() == xs.len() && !good.is_empty() && all_converged {
         let w: f64 = good.iter().map(|e| 1.0 / (e.stderr * e.stderr)).sum();
         let m = good
             .iter()
@@ -168,14 +174,13 @@ fn combine(xs: &[Estimate]) -> Estimate {
             .filter(|v| v.is_finite())
             .collect();
         let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        let se = if v.len() == 1 {
-            xs[0].stderr
-        } else {
-            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>()
-                / (v.len() - 1).max(1) as f64
-                / v.len() as f64)
-                .sqrt()
-        };
+        if v.len() == 1 {
+            return Estimate { value: m, ..xs[0] };
+        }
+        let se = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>()
+            / (v.len() - 1).max(1) as f64
+            / v.len() as f64)
+            .sqrt();
         Estimate::new(m, se)
     }
 }
@@ -637,6 +642,33 @@ mod tests {
             unjammed_fraction: 0.0,
             sources: Vec::new(),
         }
+    }
+
+    #[test]
+    fn unconverged_errors_are_replaced_by_the_seed_spread_or_stay_flagged() {
+        let blocked = |v: f64, se: f64, converged: bool| Estimate {
+            value: v,
+            stderr: se,
+            block: Some(64),
+            converged,
+        };
+        // converged: inverse-variance weights
+        let c = combine(&[blocked(1.0, 0.1, true), blocked(2.0, 0.1, true)]);
+        assert!((c.value - 1.5).abs() < 1e-12 && (c.stderr - 0.1 / 2f64.sqrt()).abs() < 1e-12);
+        assert!(c.converged);
+        // an unconverged bound of 0.002 on values 1.0, 1.2, 1.4: the seeds' spread
+        // sd / sqrt(3) = 0.2 / sqrt(3), never the bound
+        let c = combine(&[
+            blocked(1.0, 0.002, false),
+            blocked(1.2, 0.002, false),
+            blocked(1.4, 0.002, true),
+        ]);
+        assert!((c.value - 1.2).abs() < 1e-12);
+        assert!((c.stderr - 0.2 / 3f64.sqrt()).abs() < 1e-12, "{c:?}");
+        assert!(c.converged);
+        // one run: its bound, still flagged
+        let c = combine(&[blocked(1.0, 0.002, false)]);
+        assert!(!c.converged && c.stderr == 0.002);
     }
 
     #[test]

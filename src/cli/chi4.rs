@@ -83,7 +83,7 @@ pub fn run(a: Chi4Args) -> anyhow::Result<()> {
     let show = |where_: &std::path::Path, r: &Chi4Result| {
         match &r.peak {
             Some(k) => eprintln!(
-                "{}: N={} {} windows; max chi4 h={:.4} (h/N={:.3e}) at gamma={:.3e}, a*={:.3e}; xi/L={}",
+                "{}: N={} {} windows; max chi4 h={:.4} (h/N={:.3e}) at gamma={:.3e}, a*={:.3e}; xi/L={:.3} (sqrt(h/N))",
                 where_.display(),
                 r.sums.n,
                 r.windows.len(),
@@ -91,7 +91,7 @@ pub fn run(a: Chi4Args) -> anyhow::Result<()> {
                 k.h_over_n,
                 k.gamma,
                 k.a,
-                format!("{:.3} (sqrt(h/N))", k.xi_over_l)
+                k.xi_over_l
             ),
             None => eprintln!("{}: no complete window", where_.display()),
         }

@@ -104,8 +104,14 @@ fn collapse_series(d: &FigureData, table: &str, log: bool) -> Vec<Series> {
         .enumerate()
         .filter_map(|(k, (dir, a))| {
             let h: Histogram = read_table(dir, a, table)?;
+            // an intermittent run mixes flowing stretches into its distributions: marked
+            let label = if a.jamming.intermittent {
+                format!("{} (intermittent)", label(a))
+            } else {
+                label(a)
+            };
             Some(Series {
-                label: label(a),
+                label,
                 points: histogram_points(&h.centers(), &h.density, log),
                 yerr: Vec::new(),
                 color: color(k),
@@ -363,7 +369,7 @@ where
         &bottom,
         &Panel {
             title: format!("P(g) collapse, Δg = p^{PAPER_BETA_G} N^-1/2"),
-            xlabel: "(g - g_avg) / Δg".into(),
+            xlabel: "(g - median g) / Δg".into(),
             ylabel: "Δg P(g)".into(),
             logx: false,
             logy: false,

@@ -237,7 +237,7 @@ impl Event {
             s.shear_stress,
             s.energy,
         );
-        c.event.then(|| Event {
+        c.event.then_some(Event {
             step: s.step,
             strain: s.strain,
             stress_drop: prev.shear_stress - s.shear_stress,

@@ -365,6 +365,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
         md_dirs: &md_dirs,
         xi: &xi,
         scaling: &sc_dir,
+        analysis: &analysis,
         figures: &figs,
         started: t0,
     }

@@ -101,7 +101,13 @@ pub fn md_section(md_dirs: &[PathBuf], aqs_runs: &[PathBuf]) -> Result<String> {
 fn est(e: Option<Estimate>) -> String {
     match e {
         Some(e) if e.value.is_finite() => {
-            if e.stderr.is_finite() {
+            if e.stderr.is_finite() && !e.converged {
+                // a blocked error short of its plateau bounds the error from below only
+                format!(
+                    "{:.3} ± >{:.3} (one run, blocking unconverged: a lower bound)",
+                    e.value, e.stderr
+                )
+            } else if e.stderr.is_finite() {
                 format!("{:.3} ± {:.3}", e.value, e.stderr)
             } else {
                 format!("{:.3} (no error)", e.value)
@@ -214,6 +220,47 @@ fn table(s: &Scaling, quick: bool, conv: &str, xi: &str) -> String {
     t
 }
 
+/// Per analyzed run: its events by the dissipation rule, the smallest stress drop it
+/// resolves (sigma_L / dsigma_avg = ln(sigma_L / dsigma_min) - 0.58 for the fitted form, so the
+/// ratio measures the resolution too), Delta g (core width) beside the plain std, and whether
+/// it is intermittent (marked in figures 3-6, left out of the fits).
+pub fn events_section(analysis: &Path) -> Result<String> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(analysis)?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("analysis.json").exists())
+        .collect();
+    dirs.sort();
+    let mut t = String::from(
+        "\n## Events, resolution and widths per run\n\nEvents: steps that dissipate \
+         D = A (sigma_{k-1} + sigma_k) dgamma / 2 - dE > eps_D (steady window); the stress drops \
+         are the events that lower the stress. sigma_L / dsigma_avg from the fit, and what the fitted \
+         form predicts from the smallest drop resolved alone, ln(sigma_L / dsigma_min) - 0.58.\n\n\
+         | run | events | raising sigma | eps_D | smallest drop | sigma_L / dsigma_avg | ln(sigma_L / dsigma_min) - 0.58 | Delta g (IQR/1.349) | std g | intermittent |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for d in dirs {
+        let a = jamflow::analysis::summary::read_analysis(&d.join("analysis.json"))?;
+        let pl = &a.plasticity;
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {:.1e} | {:.2e} | {} | {} | {} | {:.3e} | {} |",
+            d.file_name().unwrap().to_string_lossy(),
+            a.run.events,
+            a.run.stress_raising_events,
+            a.run.dissipation_threshold,
+            pl.smallest_drop,
+            est(pl.sigma_l_over_mean_drop),
+            pl.sigma_l_over_mean_drop_predicted
+                .map_or("n/a".into(), |v| format!("{v:.2}")),
+            est(Some(a.g_core.width)),
+            a.g.std.value,
+            if a.jamming.intermittent { "yes" } else { "no" },
+        );
+    }
+    Ok(t)
+}
+
 /// The strain-step study: dsigma_avg, dgamma_avg and the KS test of P(dsigma) against the
 /// dgamma = 5e-5 run.
 pub fn convergence(run_dirs: &[PathBuf], runs: &[AqsRun]) -> Result<String> {
@@ -282,6 +329,8 @@ pub struct Report<'a> {
     pub xi: &'a str,
     /// The directory of `scaling.json`.
     pub scaling: &'a Path,
+    /// The directory `jamflow analyze` wrote (one `<run name>/analysis.json` each).
+    pub analysis: &'a Path,
     /// The directory `jamflow figures` wrote.
     pub figures: &'a Path,
     /// When this invocation started.
@@ -337,10 +386,15 @@ impl Report<'_> {
         }
         let _ = writeln!(
             md,
-            "\n## The paper's numbers beside jamflow's\n\nErrors are one standard error (blocked \
-             means; fit errors scaled by sqrt(chi2_red) when it exceeds 1).\n\n{}",
+            "\n## The paper's numbers beside jamflow's\n\nErrors are one standard error: blocked \
+             means where blocking converged, else the spread of independent seeds of the state \
+             point (sd / sqrt(seeds)); a single run whose blocking did not converge is marked \
+             as a lower bound. Fit errors are scaled by sqrt(chi2_red) when it exceeds 1. Delta g \
+             is the core width IQR / 1.349 of P(g); xi / L = sqrt(h / N); events are steps that \
+             dissipate D > eps_D.\n\n{}",
             table(&s, self.quick, &conv, self.xi)
         );
+        md.push_str(&events_section(self.analysis)?);
         if !s.notes.is_empty() {
             let _ = writeln!(md, "\nWhat these runs cannot support:\n");
             for n in &s.notes {
