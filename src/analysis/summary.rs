@@ -122,8 +122,10 @@ pub struct RunInfo {
 pub struct Plasticity {
     /// Branch lengths Delta gamma (elastic strain between consecutive events, stress-raising
     /// ones included: the strain from the minimum after one event to the minimum before the
-    /// next), dimensionless.
+    /// next), dimensionless; branches that touch a freely flowing minimum are left out.
     pub branch_length: Moments,
+    /// Branches left out of `branch_length` because they touch a freely flowing minimum.
+    pub flowing_branches: usize,
     /// Mean strain between consecutive events (branch length + the event step), with error.
     pub event_spacing: Estimate,
     /// Stress drops Delta sigma > 0 (the stress-dropping events), in k.
@@ -203,8 +205,9 @@ pub struct Analysis {
     pub z: Moments,
     /// Contact number of the non-rattlers z_nr.
     pub z_nr: Moments,
-    /// The local slope g = d sigma / d gamma on elastic steps (the paper's nonlinear modulus,
-    /// fig. 3), in k; g_avg = mean. Its std includes the far tail of soft steps.
+    /// The local slope g = d sigma / d gamma on elastic steps between jammed minima (the
+    /// paper's nonlinear modulus, fig. 3), in k; g_avg = mean. Its std includes the far tail
+    /// of soft steps.
     pub g: Moments,
     /// The Gaussian core of P(g): the paper's Delta g = IQR / 1.349 (`width`), centred on the
     /// median, in k.
@@ -350,8 +353,23 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     }
     // an event at k uses the minimum k - 1 (the top of its branch): keep k - 1 >= from
     let from_ev = from + 1;
-    let slopes = seg.elastic_slopes(&data.strain, &data.stress, from_ev);
-    let branches = seg.branch_lengths(&data.strain, from_ev);
+    // freely flowing minima (p <= zero_pressure, sigma ~ 0) are no elastic branch: the slopes
+    // and branches of an intermittent run keep the jammed stretches only
+    let jammed = |k: usize| data.pressure[k] > params.zero_pressure;
+    let steps = seg.elastic_steps(nmin, from_ev);
+    let slopes: Vec<f64> = steps
+        .iter()
+        .filter(|&&k| jammed(k - 1) && jammed(k))
+        .map(|&k| (data.stress[k] - data.stress[k - 1]) / (data.strain[k] - data.strain[k - 1]))
+        .collect();
+    let all_branches = seg.branches(from_ev);
+    let branches: Vec<f64> = all_branches
+        .iter()
+        .filter(|&&(a, b)| (a..=b).all(jammed))
+        .map(|&(a, b)| data.strain[b] - data.strain[a])
+        .collect();
+    let flowing_steps = steps.len() - slopes.len();
+    let flowing_branches = all_branches.len() - branches.len();
     let drops = seg.stress_drops(&data.stress, from_ev);
     let edrops = seg.energy_drops(&data.energy, from_ev);
     let dissipations = seg.dissipations(from_ev);
@@ -414,7 +432,9 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     if free > 0 {
         warnings.push(format!(
             "{free} freely flowing minima (p <= {:e}): the run is in the intermittent regime; \
-             g, z and event statistics mix jammed and unjammed states",
+             P(g) leaves out the {flowing_steps} elastic steps and the branch lengths the \
+             {flowing_branches} branches that touch a flowing minimum, but z, the stress and the \
+             event statistics still mix jammed and unjammed states",
             params.zero_pressure
         ));
     }
@@ -436,6 +456,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         mean_drop_over_mean_branch,
         drop_fit,
         branch_length,
+        flowing_branches,
         stress_drop,
     };
     // tables: about sqrt(n) bins (5 at least, `bins` at most), so sparse samples stay readable
@@ -697,6 +718,33 @@ mod tests {
         // z alternates 4, 4.02, 4.04 on the 2/N = 0.02 lattice: three full bins
         let hz = &t["z"];
         assert_eq!(hz.counts.iter().filter(|&&c| c > 0).count(), 3);
+    }
+
+    #[test]
+    fn a_freely_flowing_stretch_is_left_out_of_the_slopes_and_branches() {
+        // tooth 10 (minima 200..=219) flows freely: p = 0 (its sigma and E are left as the
+        // sawtooth's, so only the pressure tells)
+        let (teeth, k, g0, dg) = (40, 19, 0.5, 1e-4);
+        let mut d = sawtooth(teeth, k, g0, dg);
+        for p in &mut d.pressure[200..220] {
+            *p = 0.0;
+        }
+        let p = AnalysisParams {
+            transient: Transient::Strain(0.0),
+            ..Default::default()
+        };
+        let (a, _) = analyze(&d, &p).unwrap();
+        let (b, _) = analyze(&sawtooth(teeth, k, g0, dg), &p).unwrap();
+        assert!(a.jamming.intermittent && !b.jamming.intermittent);
+        // events every 20 steps: the branch of minima 200..=219 flows and is left out
+        assert_eq!(a.plasticity.flowing_branches, 1);
+        assert_eq!(
+            a.plasticity.branch_length.n,
+            b.plasticity.branch_length.n - 1
+        );
+        // and so are its 19 elastic steps 201..=219 (steps 200 and 220 are events)
+        assert_eq!(a.g.n, b.g.n - 19);
+        assert!(a.warnings.iter().any(|w| w.contains("19 elastic steps")));
     }
 
     #[test]

@@ -153,29 +153,47 @@ impl Segmentation {
             .map(|(&k, _)| k)
     }
 
+    /// The elastic steps k >= `from` (k < `len`, the series length), ascending: step k goes
+    /// from minimum k-1 to minimum k.
+    pub fn elastic_steps(&self, len: usize, from: usize) -> Vec<usize> {
+        let mut ev = self.events.iter().peekable();
+        let mut out = Vec::new();
+        for k in from.max(1)..len {
+            while ev.next_if(|&&e| e < k).is_some() {}
+            if ev.peek() != Some(&&k) {
+                out.push(k);
+            }
+        }
+        out
+    }
+
     /// Local slopes g = (sigma_k - sigma_{k-1}) / (gamma_k - gamma_{k-1}) of every elastic step
     /// k >= `from` (the paper's nonlinear modulus on elastic branches), in k.
     pub fn elastic_slopes(&self, strain: &[f64], stress: &[f64], from: usize) -> Vec<f64> {
-        let mut ev = self.events.iter().peekable();
-        let mut out = Vec::new();
-        for k in from.max(1)..stress.len() {
-            while ev.next_if(|&&e| e < k).is_some() {}
-            if ev.peek() == Some(&&k) {
-                continue;
-            }
-            out.push((stress[k] - stress[k - 1]) / (strain[k] - strain[k - 1]));
-        }
-        out
+        self.elastic_steps(stress.len(), from)
+            .into_iter()
+            .map(|k| (stress[k] - stress[k - 1]) / (strain[k] - strain[k - 1]))
+            .collect()
+    }
+
+    /// The complete elastic branches that start at or after index `from`, as the indices
+    /// (first, last) of their minima: first the minimum after one event, last the one before
+    /// the next (rising events included).
+    pub fn branches(&self, from: usize) -> Vec<(usize, usize)> {
+        self.events
+            .windows(2)
+            .filter(|w| w[0] >= from)
+            .map(|w| (w[0], w[1] - 1))
+            .collect()
     }
 
     /// Lengths (in strain) of complete elastic branches that start at or after index `from`:
     /// the strain from the minimum after one event to the minimum before the next, rising
     /// events included.
     pub fn branch_lengths(&self, strain: &[f64], from: usize) -> Vec<f64> {
-        self.events
-            .windows(2)
-            .filter(|w| w[0] >= from)
-            .map(|w| strain[w[1] - 1] - strain[w[0]])
+        self.branches(from)
+            .into_iter()
+            .map(|(a, b)| strain[b] - strain[a])
             .collect()
     }
 
@@ -342,6 +360,8 @@ mod tests {
         assert_eq!(drops.len(), 2);
         assert!((drops[0] - 0.5).abs() < 1e-12 && (drops[1] - 0.45).abs() < 1e-12);
         // branches: 4..5 (one step), 6..7 (one step)
+        assert_eq!(seg.branches(0), vec![(4, 5), (6, 7)]);
+        assert_eq!(seg.elastic_steps(11, 5), vec![5, 7, 9, 10]);
         let l = seg.branch_lengths(&x, 0);
         assert_eq!(l.len(), 2);
         assert!(l.iter().all(|v| (v - dg).abs() < 1e-12), "{l:?}");
