@@ -74,15 +74,27 @@ pub struct Chi4Peak {
     pub h_over_n: f64,
     /// gamma / dgamma_avg at the maximum (None without dgamma_avg).
     pub gamma_over_dgamma_avg: Option<f64>,
-    /// xi = sqrt(h), in d.
+    /// xi = sqrt(h): h = xi^2 counts correlated *discs*, so xi is in units of the disc
+    /// spacing.
     pub xi: f64,
-    /// xi / L (the paper: about 0.3; None without L).
-    pub xi_over_l: Option<f64>,
+    /// xi / L = sqrt(h / N), L = sqrt(N) in the same units (the paper: about 0.3).
+    pub xi_over_l: f64,
+}
+
+/// The format of `chi4.json`. 2: `peak.xi_over_l` = sqrt(h / N) (1: sqrt(h) / L with L in
+/// d, 12-15% smaller), and dgamma_avg from the dissipation event rule.
+pub const FORMAT: u32 = 2;
+
+fn format_1() -> u32 {
+    1
 }
 
 /// Everything `chi4.json` holds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Chi4Result {
+    /// [`FORMAT`] (files without it are format 1).
+    #[serde(default = "format_1")]
+    pub format: u32,
     /// The raw sums (merge runs from these).
     pub sums: Chi4Sums,
     /// chi4 per window.
@@ -130,9 +142,10 @@ impl Chi4Result {
                 h_over_n: w.h / sums.n as f64,
                 gamma_over_dgamma_avg: sums.dgamma_avg.map(|d| w.gamma / d),
                 xi: w.h.max(0.0).sqrt(),
-                xi_over_l: sums.box_length.map(|l| w.h.max(0.0).sqrt() / l),
+                xi_over_l: xi_over_l(w.h, sums.n),
             });
         Chi4Result {
+            format: FORMAT,
             sums,
             windows,
             peak,
@@ -206,6 +219,16 @@ impl Chi4Result {
     }
 }
 
+/// xi / L = sqrt(h / N): the paper's xi^2 = h counts correlated discs, and the box holds N,
+/// so xi and L = sqrt(N) are both in units of the disc spacing (NaN for h < 0 or N = 0).
+pub fn xi_over_l(h: f64, n: usize) -> f64 {
+    if h >= 0.0 && n > 0 {
+        (h / n as f64).sqrt()
+    } else {
+        f64::NAN
+    }
+}
+
 fn argmax(v: &[f64]) -> (usize, f64) {
     let mut best = (0, f64::NEG_INFINITY);
     for (k, &x) in v.iter().enumerate() {
@@ -217,5 +240,22 @@ fn argmax(v: &[f64]) -> (usize, f64) {
         (0, f64::NAN)
     } else {
         best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn xi_over_l_counts_correlated_discs_against_the_n_in_the_box() {
+        // h = xi^2 = 0.09 N correlated discs: xi is 0.3 of L = sqrt(N), whatever N
+        for n in [400, 900, 2500] {
+            let h = 0.09 * n as f64;
+            assert!((xi_over_l(h, n) - 0.3).abs() < 1e-15);
+        }
+        // a region of h = N discs is the whole box
+        assert_eq!(xi_over_l(900.0, 900), 1.0);
+        assert!(xi_over_l(-1e-3, 900).is_nan() && xi_over_l(1.0, 0).is_nan());
     }
 }
