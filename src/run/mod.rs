@@ -227,17 +227,34 @@ pub fn is_locked(dir: &Path) -> bool {
 
 /// The error of a run directory whose lock another process holds.
 fn held(dir: &Path) -> Error {
-    let who = lock_holder(&dir.join(layout::LOCK))
-        .map(|pid| format!("process {pid}"))
-        .unwrap_or_else(|| "another process".into());
+    held_error(dir, lock_holder(&dir.join(layout::LOCK)))
+}
+
+/// [`held`] with the lock's `holder`, where the platform tells it.
+fn held_error(dir: &Path, holder: Option<u32>) -> Error {
     Error::invalid(
         "DIR",
         dir.display(),
-        &format!("{who} is running this run directory (it holds job.lock); wait for it or stop it"),
+        &format!(
+            "{} is running this run directory (it holds job.lock, {}); wait for it or stop it",
+            holder_name(holder),
+            dir.join(layout::LOCK).display()
+        ),
     )
 }
 
+fn holder_name(holder: Option<u32>) -> String {
+    holder.map_or_else(|| "another process".into(), |pid| format!("process {pid}"))
+}
+
+/// Who holds the lock of the run directory `dir`: "process PID" where the platform tells
+/// (Linux's /proc/locks), else "another process".
+pub fn lock_holder_name(dir: &Path) -> String {
+    holder_name(lock_holder(&dir.join(layout::LOCK)))
+}
+
 /// The pid holding the flock on `path`, from /proc/locks (Linux), matched by inode.
+#[cfg(target_os = "linux")]
 fn lock_holder(path: &Path) -> Option<u32> {
     use std::os::unix::fs::MetadataExt;
     let ino = std::fs::metadata(path).ok()?.ino();
@@ -249,6 +266,12 @@ fn lock_holder(path: &Path) -> Option<u32> {
         let i: u64 = dev_ino.rsplit(':').next()?.parse().ok()?;
         (t.get(1) == Some(&"FLOCK") && i == ino).then(|| t.get(4)?.parse().ok())?
     })
+}
+
+/// Elsewhere no portable interface names a flock's holder: the messages name the lock file.
+#[cfg(not(target_os = "linux"))]
+fn lock_holder(_path: &Path) -> Option<u32> {
+    None
 }
 
 #[cfg(test)]
@@ -282,6 +305,22 @@ mod tests {
             1,
             "nothing left aside"
         );
+    }
+
+    #[test]
+    fn a_held_lock_is_named_by_its_file_where_no_pid_is_known() {
+        let dir = Path::new("runs/a");
+        let m = held_error(dir, None).to_string();
+        assert!(
+            m.contains("another process") && m.contains("runs/a/job.lock"),
+            "{m}"
+        );
+        let m = held_error(dir, Some(42)).to_string();
+        assert!(
+            m.contains("process 42") && m.contains("runs/a/job.lock"),
+            "{m}"
+        );
+        assert!(held_error(dir, None).is_input_error());
     }
 
     #[test]

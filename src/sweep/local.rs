@@ -40,8 +40,10 @@ pub struct SweepReport {
     pub already_done: usize,
     /// Jobs that had failed before and were left alone.
     pub skipped_failed: usize,
-    /// Jobs another process was running.
+    /// Jobs another process was running (held by its lock); this sweep waited for them.
     pub running_elsewhere: usize,
+    /// Of those, the jobs the other process finished.
+    pub finished_elsewhere: usize,
     /// The counts at the end.
     pub counts: Counts,
 }
@@ -64,6 +66,11 @@ struct Running {
 /// process `jamflow run DIR` of the binary `jamflow` (stdout and stderr appended to
 /// DIR/job.log). Progress goes to stderr: jobs done, running and failed, and an ETA from
 /// the steps done so far.
+///
+/// A job whose lock another process holds (a job of an earlier sweep still running, a
+/// `jamflow run` by hand) gets no process of this sweep: the sweep names it and its holder,
+/// waits until the lock is released, then counts it if it finished there or runs it if it
+/// stopped before its end. While waited for, such a job takes one of the `jobs` slots.
 pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport> {
     if params.jobs == 0 {
         return Err(Error::invalid("jobs", 0, "must be at least 1"));
@@ -82,7 +89,8 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
         running_elsewhere: before.running,
         ..Default::default()
     };
-    let total_jobs = queue.len();
+    // with the jobs held elsewhere, which this sweep waits for (and may run)
+    let total_jobs = queue.len() + before.running;
     let steps_total: u64 = queue
         .iter()
         .map(|j| workspace::status(j).steps_total.unwrap_or(0))
@@ -102,13 +110,25 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
         report.skipped_failed,
         report.running_elsewhere
     ));
+    let mut held = Held::default();
+    for st in statuses.iter().filter(|s| s.state == JobState::Running) {
+        held.wait_for(st.job.clone(), &log);
+    }
     let t0 = Instant::now();
     let mut running: Vec<Running> = Vec::new();
     let mut last_report = Instant::now();
     let mut changed = false;
-    while !queue.is_empty() || !running.is_empty() {
-        while running.len() < params.jobs {
+    while !queue.is_empty() || !running.is_empty() || !held.jobs.is_empty() {
+        held.release(&mut queue, &mut report, params, &log);
+        // the jobs held elsewhere take their slots: the machine runs --jobs jobs at most
+        while running.len() + held.jobs.len() < params.jobs {
             let Some(job) = queue.pop_front() else { break };
+            if super::job::is_running(&job.dir) {
+                // another process took it since the scan: never start a second one on it
+                report.running_elsewhere += 1;
+                held.wait_for(job, &log);
+                continue;
+            }
             let child = spawn(jamflow, &job)?;
             running.push(Running { job, child });
         }
@@ -122,7 +142,7 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
                 steps_start,
                 steps_total,
                 total_jobs,
-                finished: report.finished,
+                finished: report.finished + report.finished_elsewhere,
                 running: running.len(),
                 failed: report.failed.len(),
                 pending: queue.len(),
@@ -145,8 +165,10 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
             if status.success() {
                 report.finished += 1;
             } else if super::job::is_running(&r.job.dir) {
-                // another process took the job between the scan and the spawn
+                // another process took the job between the check and the child's lock: the
+                // child refused it untouched; wait for the other process
                 report.running_elsewhere += 1;
+                held.wait_for(r.job, &log);
             } else {
                 let err = r.job.dir.join(files::ERROR);
                 if !err.exists() {
@@ -175,7 +197,7 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
         steps_start,
         steps_total,
         total_jobs,
-        finished: report.finished,
+        finished: report.finished + report.finished_elsewhere,
         running: 0,
         failed: report.failed.len(),
         pending: 0,
@@ -188,6 +210,60 @@ pub fn run(ws: &Path, jamflow: &Path, params: LocalParams) -> Result<SweepReport
             .collect::<Vec<_>>(),
     );
     Ok(report)
+}
+
+/// The jobs whose lock another process holds (an earlier sweep's job, a `jamflow run` by
+/// hand): the sweep starts no process on them, and waits until their lock is released.
+#[derive(Default)]
+struct Held {
+    jobs: Vec<Job>,
+}
+
+impl Held {
+    fn wait_for(&mut self, job: Job, log: &dyn Fn(&str)) {
+        log(&format!(
+            "job {}: {} holds {}; waiting for it (no second process is started on it)",
+            job.id,
+            crate::run::lock_holder_name(&job.dir),
+            job.dir.join(files::LOCK).display()
+        ));
+        self.jobs.push(job);
+    }
+
+    /// Takes the jobs whose lock was released: a finished one is counted, a pending one
+    /// (its process was killed) queued, a failed one queued with `retry_failed`, else left.
+    fn release(
+        &mut self,
+        queue: &mut std::collections::VecDeque<Job>,
+        report: &mut SweepReport,
+        params: LocalParams,
+        log: &dyn Fn(&str),
+    ) {
+        let mut i = 0;
+        while i < self.jobs.len() {
+            let st = workspace::status(&self.jobs[i]);
+            if st.state == JobState::Running {
+                i += 1;
+                continue;
+            }
+            let job = self.jobs.swap_remove(i);
+            let what = match st.state {
+                JobState::Done => {
+                    report.finished_elsewhere += 1;
+                    "finished there"
+                }
+                JobState::Failed if !params.retry_failed => {
+                    report.skipped_failed += 1;
+                    "failed there; left alone (--retry-failed runs it)"
+                }
+                _ => {
+                    queue.push_back(job.clone());
+                    "stopped before its end; running it here"
+                }
+            };
+            log(&format!("job {}: released, {what}", job.id));
+        }
+    }
 }
 
 /// The environment variable through which `sweep run` gives its jobs its pid, so that they

@@ -612,3 +612,77 @@ fn jobs_die_with_a_killed_sweep() {
         "orphaned jobs still run after the sweep was killed"
     );
 }
+
+/// A rerun of `sweep run` while another process holds jobs' locks (an earlier sweep's jobs)
+/// starts no process on them: it names them and their holder and waits; a job locked after
+/// the sweep's scan is caught before its spawn too. Once released, the pending jobs run, and
+/// the sweep ends with every job done.
+#[test]
+fn a_sweep_rerun_waits_for_jobs_another_process_holds() {
+    use std::time::{Duration, Instant};
+    let d = tmp();
+    let p = d.path();
+    let spec = "[grid]\nprotocol = \"aqs\"\nn = 64\nphi = 0.9\nseed = [1, 2, 3]\n[base.aqs]\nsteps = 150\n[base.output]\ncheckpoint_every = 50\ndump_every = 0\nsnapshot_every = 0\n";
+    fs::write(p.join("spec.toml"), spec).unwrap();
+    ok(p, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
+    let jobs: Vec<_> = jamflow::sweep::workspace::jobs(&p.join("ws"))
+        .unwrap()
+        .into_iter()
+        .map(|j| j.dir)
+        .collect();
+    let (a, b, c) = (&jobs[0], &jobs[1], &jobs[2]);
+    let hold = |j: &Path| {
+        let f = fs::File::create(j.join("job.lock")).unwrap();
+        f.lock().unwrap();
+        f
+    };
+    let lock_a = hold(a);
+    let mut sweep = std::process::Command::new(crate::util::exe())
+        .args(["sweep", "run", "ws", "--jobs", "2"])
+        .current_dir(p)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // a is held: one slot is left, b runs in it; c is locked while b runs, before its spawn
+    let t0 = Instant::now();
+    while !b.join("job.log").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "b never started");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let lock_c = hold(c);
+    while !b.join("done.json").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "b never finished");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        sweep.try_wait().unwrap().is_none(),
+        "the sweep ended without waiting for the held jobs"
+    );
+    for j in [a, c] {
+        assert!(
+            !j.join("job.log").exists(),
+            "a second process was started on {}: {}",
+            j.display(),
+            fs::read_to_string(j.join("job.log")).unwrap_or_default()
+        );
+    }
+    drop(lock_a);
+    drop(lock_c);
+    let out = sweep.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    for j in [a, b, c] {
+        assert!(j.join("done.json").exists(), "{}: {err}", j.display());
+    }
+    let me = format!("process {}", std::process::id());
+    for j in [a, c] {
+        let id = j.file_name().unwrap().to_string_lossy();
+        assert!(
+            err.lines()
+                .any(|l| l.contains(&*id) && l.contains(&me) && l.contains("waiting")),
+            "{id} is not named as waited for: {err}"
+        );
+    }
+}
