@@ -45,6 +45,21 @@ pub enum Error {
         /// What is wrong.
         msg: String,
     },
+    /// A run's energy, stress or pressure became non-finite (a runtime failure, exit 1): it
+    /// stopped before the next checkpoint, so its last checkpoint is kept.
+    #[error("{}: the run diverged: {what} = {value} at step {step}; stopped, its last checkpoint ({}) is kept", dir.display(), checkpoint.display())]
+    Diverged {
+        /// The run directory.
+        dir: PathBuf,
+        /// Its last checkpoint, kept.
+        checkpoint: PathBuf,
+        /// The step at which it diverged.
+        step: u64,
+        /// What became non-finite ("energy", "pressure", ...).
+        what: String,
+        /// Its value.
+        value: f64,
+    },
     /// An I/O error on a named file.
     #[error("{}: {err}", path.display())]
     Io {
@@ -77,8 +92,35 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         match self {
             Error::Io { err, .. } => err.kind() == std::io::ErrorKind::NotFound,
-            _ => true,
+            Error::Diverged { .. } => false,
+            Error::InvalidParameter { .. }
+            | Error::Parse { .. }
+            | Error::Spec { .. }
+            | Error::RunDirExists(_)
+            | Error::Checkpoint { .. } => true,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_diverged_run_is_a_runtime_failure_naming_its_checkpoint() {
+        let e = Error::Diverged {
+            dir: PathBuf::from("runs/a"),
+            checkpoint: PathBuf::from("runs/a/checkpoint.bin"),
+            step: 7,
+            what: "pressure".into(),
+            value: f64::INFINITY,
+        };
+        assert!(!e.is_input_error(), "exit 1, not 2");
+        let m = e.to_string();
+        assert!(
+            m.contains("pressure = inf at step 7") && m.contains("runs/a/checkpoint.bin"),
+            "{m}"
+        );
     }
 }
 

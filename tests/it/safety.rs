@@ -686,3 +686,37 @@ fn a_sweep_rerun_waits_for_jobs_another_process_holds() {
         );
     }
 }
+
+/// A run whose pressure overflows (a potential stiff enough that the virial sum leaves f64,
+/// which the input checks accept) stops with exit 1 at the step it diverges, names what
+/// and where, and keeps its last checkpoint intact: a resume reads it and diverges again.
+#[test]
+fn a_diverging_run_stops_with_exit_1_and_keeps_its_checkpoint() {
+    let d = tmp();
+    let p = d.path();
+    fs::write(
+        p.join("stiff.toml"),
+        "[system]\nn = 32\nphi = 0.9\n[aqs]\nsteps = 20\n[potential]\nkind = \"harmonic\"\nk = 1.6e307\n[output]\ncheckpoint_every = 1\n",
+    )
+    .unwrap();
+    for args in [
+        &["aqs", "--spec", "stiff.toml", "--quiet", "--out", "a"][..],
+        &["aqs", "--resume", "a", "--quiet"],
+    ] {
+        let out = crate::util::jamflow(p).args(args).output().unwrap();
+        let err = crate::util::stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("diverged")
+                && err.contains("= inf at step")
+                && err.contains("a/checkpoint.bin"),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(p.join("a/checkpoint.bin").exists());
+        assert!(
+            !p.join("a/final.data").exists(),
+            "a diverged run has no final state"
+        );
+    }
+}
