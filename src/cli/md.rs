@@ -124,6 +124,10 @@ pub fn run(a: MdArgs) -> anyhow::Result<()> {
             ),
         })
     });
+    spec.check(a.spec.as_deref())?;
+    if a.spec.is_none() && !a.quiet {
+        eprintln!("{}", super::defaults_notice("md", &dir));
+    }
     let s = jamflow::run::md::run(&spec, &dir, a.force, &mut *observer(a.quiet))?;
     report(&dir, &s);
     Ok(())

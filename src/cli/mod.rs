@@ -135,3 +135,14 @@ pub fn set_config(config: &mut Option<PathBuf>, flag: Option<PathBuf>) {
         *config = Some(abs);
     }
 }
+
+/// The first line of a run of `jamflow CMD` without `--spec`: which values it runs with, and
+/// where to see and override them.
+pub fn defaults_notice(cmd: &str, dir: &std::path::Path) -> String {
+    format!(
+        "no --spec given: the keys no flag sets take jamflow's built-in defaults (listed by \
+         `jamflow {cmd} --help`; override them with flags or a --spec file); {} will hold \
+         every value used",
+        dir.join(jamflow::run::layout::SPEC).display()
+    )
+}

@@ -133,21 +133,216 @@ impl Default for AqsSpec {
 spec_file!(AqsSpec);
 
 impl AqsSpec {
-    /// Checks every parameter's range; errors name the TOML key.
+    /// Checks every parameter's range; errors name the TOML key. The first error is
+    /// reported, in the order of run.toml's tables (system and the box it makes, potential,
+    /// aqs and the run's length, minimize, neighbor, chi4, event_dump).
     pub fn validate(&self) -> Result<()> {
+        first(self.errors())
+    }
+
+    /// [`AqsSpec::validate`] for a spec read from `file` (then overridden by flags): the
+    /// error reported is the one whose key comes first in the file, named with the file and
+    /// line ([`first_in_file`]).
+    pub fn check(&self, file: Option<&Path>) -> Result<()> {
+        first_in_file(self.errors(), file, toml::Value::try_from(self).ok())
+    }
+
+    /// Every section's first error, in [`AqsSpec::validate`]'s order.
+    fn errors(&self) -> Vec<Error> {
+        let mut errors = Vec::new();
+        let mut add = |r: Result<()>| errors.extend(r.err());
         if self.config.is_none() {
-            self.system.validate("system.")?;
+            let system = self.system.validate("system.");
+            let valid = system.is_ok();
+            add(system);
+            if valid {
+                self.box_fits().into_iter().for_each(|e| add(Err(e)));
+            }
         }
-        self.potential.validate("potential.")?;
-        self.aqs.validate("aqs.")?;
-        self.minimize.validate("minimize.")?;
-        self.chi4.validate("chi4.")?;
-        self.event_dump.validate("event_dump.")?;
+        add(self.potential.validate("potential."));
+        let aqs = self.aqs.validate("aqs.");
+        let valid = aqs.is_ok();
+        add(aqs);
+        if valid {
+            add(run_length(
+                "aqs.steps",
+                self.aqs.steps,
+                self.aqs.steps as f64 * self.aqs.dgamma,
+                "steps x dgamma",
+            ));
+        }
+        add(self.minimize.validate("minimize."));
         let skin = self.neighbor.skin;
         if !(skin.is_finite() && skin > 0.0) {
-            return Err(Error::invalid("neighbor.skin", skin, "must be positive"));
+            add(Err(Error::invalid(
+                "neighbor.skin",
+                skin,
+                "must be positive",
+            )));
         }
-        Ok(())
+        add(self.chi4.validate("chi4."));
+        add(self.event_dump.validate("event_dump."));
+        errors
+    }
+
+    /// The box of a fresh configuration must hold a pair through one image only, and the
+    /// event dump's D2min neighborhood. Refused naming `system.n` (the box follows from N and
+    /// phi); a D2min neighborhood too large for the box also names
+    /// `event_dump.d2min_cutoff`, reported instead where the spec file sets that key first
+    /// ([`first_in_file`]), so the message names the user's own input.
+    fn box_fits(&self) -> Vec<Error> {
+        let (n, phi) = (self.system.n, self.system.phi);
+        let l = self.system.box_length();
+        // the smallest even N whose box exceeds `need`, at this phi
+        let n_for = |need: f64| {
+            let per_disc = crate::state::disc_area(2) / 2.0;
+            let m = (need * need * phi / per_disc).floor() + 1.0;
+            format!("{:.0}", 2.0 * (m / 2.0).ceil())
+        };
+        let need = 2.0 * crate::state::MAX_CONTACT;
+        if l < need {
+            return vec![Error::invalid(
+                "system.n",
+                n,
+                &format!(
+                    "at phi = {phi} the box is L = {l:.3} d, shorter than twice the largest contact distance ({need} d): a pair would interact through two images; use N >= {}",
+                    n_for(need)
+                ),
+            )];
+        }
+        let cutoff = self.event_dump.d2min_cutoff;
+        // the tilt leaves the box width between L and L / sqrt(1.25)
+        let half = 0.5 * l / 1.25f64.sqrt();
+        if !(self.event_dump.enabled && cutoff.is_finite() && cutoff >= half) {
+            return Vec::new();
+        }
+        let n_min = n_for(2.0 * 1.25f64.sqrt() * cutoff);
+        vec![
+            Error::invalid(
+                "system.n",
+                n,
+                &format!(
+                    "at phi = {phi} the box is L = {l:.3} d, too small for the event dump's D2min neighborhood: event_dump.d2min_cutoff = {cutoff} d must stay below half the sheared box width ({half:.3} d); use N >= {n_min}, lower event_dump.d2min_cutoff, or set event_dump.enabled = false"
+                ),
+            ),
+            Error::invalid(
+                "event_dump.d2min_cutoff",
+                cutoff,
+                &format!(
+                    "must stay below half the sheared box width ({half:.3} d) of the box of N = {n} at phi = {phi} (L = {l:.3} d), for one minimum image per pair; lower it, raise system.n to {n_min} or more, or set event_dump.enabled = false"
+                ),
+            ),
+        ]
+    }
+}
+
+/// Longest run accepted, in steps (AQS strain steps, MD timesteps): 10^9. The cumulative
+/// strain (or time) after k steps, k x dgamma in f64, resolves one step only to
+/// k x 1.1e-16 of itself, 1e-7 at this limit; such a run would also take years.
+pub const MAX_STEPS: u64 = 1_000_000_000;
+
+/// Largest cumulative strain accepted, gamma = 10^6 (AQS: steps x dgamma; MD: steps x dt x
+/// strain_rate). Unwrapped positions (snapshots, D2min, chi4) grow as gamma L, so their
+/// absolute precision is gamma x 2.2e-16 box lengths: 2e-10 L at this limit.
+pub const MAX_STRAIN: f64 = 1e6;
+
+/// Refuses a run of `steps` (the key `key`) longer than [`MAX_STEPS`] or with a cumulative
+/// `strain` (computed as `how`) above [`MAX_STRAIN`].
+fn run_length(key: &str, steps: u64, strain: f64, how: &str) -> Result<()> {
+    if steps > MAX_STEPS {
+        return Err(Error::invalid(
+            key,
+            steps,
+            &format!(
+                "at most {MAX_STEPS} steps: beyond, the cumulative strain (or time) resolves one step only to steps x 1.1e-16 of itself (f64), and the run would take years"
+            ),
+        ));
+    }
+    if strain > MAX_STRAIN {
+        return Err(Error::invalid(
+            key,
+            steps,
+            &format!(
+                "the cumulative strain {how} = {strain:e} exceeds {MAX_STRAIN:e}: unwrapped positions grow as strain x L and would keep less than 2e-10 box lengths of precision"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The first of `errors`, if any.
+fn first(errors: Vec<Error>) -> Result<()> {
+    errors.into_iter().next().map_or(Ok(()), Err)
+}
+
+/// The error to report of `errors` (in the documented order of a spec's `validate`): with
+/// the spec `file`, the one whose key comes first in the file, as `file:line: ...`; keys the
+/// file does not set (defaults) or that a flag overrode (the `resolved` spec holds another
+/// value than the file) have no line, and come after, in the documented order.
+pub fn first_in_file(
+    errors: Vec<Error>,
+    file: Option<&Path>,
+    resolved: Option<toml::Value>,
+) -> Result<()> {
+    let located = file.zip(resolved).and_then(|(path, resolved)| {
+        let text = crate::io::read_text(path).ok()?;
+        let given: toml::Value = toml::from_str::<toml::Table>(&text).ok()?.into();
+        let at = errors
+            .iter()
+            .enumerate()
+            .filter_map(|(i, e)| {
+                let Error::InvalidParameter { field, .. } = e else {
+                    return None;
+                };
+                let line = key_line(&text, field)?;
+                same(value_at(&given, field)?, value_at(&resolved, field)?).then_some((line, i))
+            })
+            .min()?;
+        Some((path, at))
+    });
+    match located {
+        Some((path, (line, i))) => Err(Error::Parse {
+            path: path.to_path_buf(),
+            line,
+            msg: errors[i].to_string(),
+        }),
+        None => first(errors),
+    }
+}
+
+/// The 1-based line of the dotted `key` ("aqs.steps") in TOML `text`, where it is set as
+/// `key = value` under its `[table]` (or as a dotted key).
+pub fn key_line(text: &str, key: &str) -> Option<usize> {
+    let mut table = String::new();
+    for (i, l) in text.lines().enumerate() {
+        let l = l.trim();
+        if let Some(h) = l.strip_prefix('[') {
+            table = h.split(']').next().unwrap_or("").trim().to_string();
+        } else if let Some((k, _)) = l.split_once('=') {
+            let k = k.trim().trim_matches('"');
+            let full = if table.is_empty() {
+                k.to_string()
+            } else {
+                format!("{table}.{k}")
+            };
+            if full == key {
+                return Some(i + 1);
+            }
+        }
+    }
+    None
+}
+
+fn value_at<'a>(v: &'a toml::Value, key: &str) -> Option<&'a toml::Value> {
+    key.split('.').try_fold(v, |v, k| v.get(k))
+}
+
+/// Equal TOML values, an integer equal to a float (`dgamma = 1` is 1.0).
+fn same(a: &toml::Value, b: &toml::Value) -> bool {
+    let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
+    match (num(a), num(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
     }
 }
 
@@ -234,28 +429,55 @@ impl Default for MdSpec {
 spec_file!(MdSpec);
 
 impl MdSpec {
-    /// Checks every parameter's range; errors name the TOML key.
+    /// Checks every parameter's range; errors name the TOML key. The first error is
+    /// reported, in the order of run.toml's tables (system, potential, md and the run's
+    /// length, walls, minimize, neighbor, output).
     pub fn validate(&self) -> Result<()> {
+        first(self.errors())
+    }
+
+    /// [`MdSpec::validate`] for a spec read from `file` (then overridden by flags): the error
+    /// reported is the one whose key comes first in the file, named with the file and line
+    /// ([`first_in_file`]).
+    pub fn check(&self, file: Option<&Path>) -> Result<()> {
+        first_in_file(self.errors(), file, toml::Value::try_from(self).ok())
+    }
+
+    /// Every section's first error, in [`MdSpec::validate`]'s order.
+    fn errors(&self) -> Vec<Error> {
+        let mut errors = Vec::new();
+        let mut add = |r: Result<()>| errors.extend(r.err());
         if self.config.is_none() {
-            self.system.validate("system.")?;
+            add(self.system.validate("system."));
         }
-        self.potential.validate("potential.")?;
-        self.md
-            .validate("md.", self.potential.contact_stiffness())?;
+        add(self.potential.validate("potential."));
+        let stiffness = self.potential.contact_stiffness();
+        let md = self.md.validate("md.", stiffness);
+        let valid = md.is_ok();
+        add(md);
+        if valid {
+            let dt = self.md.timestep(stiffness);
+            add(run_length(
+                "md.steps",
+                self.md.steps,
+                self.md.steps as f64 * dt * self.md.strain_rate,
+                "steps x dt x strain_rate",
+            ));
+        }
         if self.md.boundary == crate::protocol::md::Boundary::Walls {
-            self.walls.validate("walls.")?;
+            add(self.walls.validate("walls."));
         }
-        self.minimize.validate("minimize.")?;
-        self.output.validate("output.")?;
+        add(self.minimize.validate("minimize."));
         let skin = self.neighbor.skin;
         if !(skin.is_finite() && skin > 0.0 && skin < 2.0) {
-            return Err(Error::invalid(
+            add(Err(Error::invalid(
                 "neighbor.skin",
                 skin,
                 "must lie in (0, 2) (the walls' y margin is 4 d)",
-            ));
+            )));
         }
-        Ok(())
+        add(self.output.validate("output."));
+        errors
     }
 }
 

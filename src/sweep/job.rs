@@ -77,7 +77,7 @@ pub fn run_job(dir: &Path, observer: &mut dyn Observer) -> Result<JobOutcome> {
 
 fn run_locked(dir: &Path, lock: &JobLock, observer: &mut dyn Observer) -> Result<DoneRecord> {
     let spec_path = dir.join(crate::run::layout::SPEC);
-    let text = std::fs::read_to_string(&spec_path).map_err(|e| Error::io(&spec_path, e))?;
+    let text = crate::io::read_text(&spec_path)?;
     let protocol = Protocol::of_run_toml(&spec_path, &text)?;
     let t0 = std::time::Instant::now();
     let resumed = dir.join(crate::run::layout::CHECKPOINT).exists();
@@ -87,6 +87,7 @@ fn run_locked(dir: &Path, lock: &JobLock, observer: &mut dyn Observer) -> Result
                 aqs::resume_locked(dir, lock, observer)?
             } else {
                 let spec = AqsSpec::parse(&spec_path, &text)?;
+                spec.check(Some(&spec_path))?;
                 clear_run_files(dir)?;
                 aqs::run_in_place(&spec, dir, lock, observer)?
             };

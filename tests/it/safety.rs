@@ -720,3 +720,169 @@ fn a_diverging_run_stops_with_exit_1_and_keeps_its_checkpoint() {
         );
     }
 }
+
+/// Spec errors name the user's own input: a box too small for N names `system.n`, not a key
+/// the user never set; with a spec file, the first offending key in the file is reported,
+/// with the file and line, unless a flag overrode it.
+#[test]
+fn spec_errors_name_the_users_own_input_in_file_order() {
+    let d = tmp();
+    let p = d.path();
+    for (n, needle) in [("2", "use N >= 6"), ("4", "use N >= 6"), ("8", "d2min")] {
+        let err = input_error(
+            p,
+            &["aqs", "--n", n, "--steps", "2", "--quiet", "--out", "r"],
+            &[&format!("`system.n` ({n})"), needle],
+        );
+        assert!(!err.contains("`event_dump.d2min_cutoff` ("), "{err}");
+    }
+    fs::write(p.join("a.toml"), "[aqs]\ndgamma = 1.0\n[system]\nn = 3\n").unwrap();
+    input_error(
+        p,
+        &["aqs", "--spec", "a.toml", "--quiet", "--out", "r"],
+        &["a.toml:2:", "`aqs.dgamma`"],
+    );
+    fs::write(p.join("b.toml"), "[system]\nn = 3\n\n[aqs]\ndgamma = 1.0\n").unwrap();
+    input_error(
+        p,
+        &["aqs", "--spec", "b.toml", "--quiet", "--out", "r"],
+        &["b.toml:2:", "`system.n`"],
+    );
+    // a D2min cutoff the user set first is named as such, at its line
+    fs::write(
+        p.join("c.toml"),
+        "[event_dump]\nd2min_cutoff = 9.0\n[system]\nn = 64\n",
+    )
+    .unwrap();
+    input_error(
+        p,
+        &["aqs", "--spec", "c.toml", "--quiet", "--out", "r"],
+        &["c.toml:2:", "`event_dump.d2min_cutoff` (9)", "system.n"],
+    );
+    // a key a flag overrode has no line in the file
+    fs::write(p.join("d.toml"), "[system]\nn = 64\n[aqs]\nsteps = 5\n").unwrap();
+    let err = input_error(
+        p,
+        &[
+            "aqs",
+            "--spec",
+            "d.toml",
+            "--steps",
+            "2000000000",
+            "--quiet",
+            "--out",
+            "r",
+        ],
+        &["`aqs.steps` (2000000000)"],
+    );
+    assert!(!err.contains("d.toml:"), "{err}");
+    assert!(!p.join("r").exists());
+}
+
+/// Step counts and cumulative strains beyond what f64 resolves are refused at input, naming
+/// the key (and the file and line where a spec sets it).
+#[test]
+fn run_lengths_beyond_precision_are_refused() {
+    let d = tmp();
+    let p = d.path();
+    input_error(
+        p,
+        &[
+            "aqs",
+            "--n",
+            "64",
+            "--steps",
+            "18446744073709551615",
+            "--quiet",
+            "--out",
+            "r",
+        ],
+        &["`aqs.steps`", "at most 1000000000 steps"],
+    );
+    input_error(
+        p,
+        &[
+            "aqs",
+            "--n",
+            "64",
+            "--steps",
+            "500000000",
+            "--dgamma",
+            "1e-2",
+            "--quiet",
+            "--out",
+            "r",
+        ],
+        &["`aqs.steps`", "cumulative strain", "5e6"],
+    );
+    fs::write(
+        p.join("m.toml"),
+        "[system]\nn = 40\n\n[md]\nsteps = 2000000000\n",
+    )
+    .unwrap();
+    input_error(
+        p,
+        &["md", "--spec", "m.toml", "--quiet", "--out", "r"],
+        &["m.toml:5:", "`md.steps`", "at most 1000000000 steps"],
+    );
+    assert!(!p.join("r").exists());
+}
+
+/// A run without --spec says first that it runs on built-in defaults, and where to see them.
+#[test]
+fn a_run_on_defaults_says_so_first() {
+    let d = tmp();
+    let p = d.path();
+    let out = ok(p, &["aqs", "--n", "64", "--steps", "2", "--out", "r"]);
+    let err = crate::util::stderr(&out);
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.contains("built-in defaults")
+            && first.contains("jamflow aqs --help")
+            && first.contains("r/run.toml"),
+        "{err}"
+    );
+    fs::write(p.join("s.toml"), "[system]\nn = 64\n[aqs]\nsteps = 2\n").unwrap();
+    let out = ok(p, &["aqs", "--spec", "s.toml", "--out", "s"]);
+    assert!(!crate::util::stderr(&out).contains("built-in defaults"));
+}
+
+/// Binary (non-UTF-8) data files and specs are input errors (exit 2) naming the file, for
+/// every command that reads them; so is a data file with more Atoms lines than its header
+/// declares.
+#[test]
+fn binary_files_and_extra_atoms_lines_are_input_errors() {
+    let d = tmp();
+    let p = d.path();
+    let binary = [0x7f, b'E', b'L', b'F', 0xff, 0xfe, 0, 1, b'\n', 0x80];
+    fs::write(p.join("bin.data"), binary).unwrap();
+    fs::write(p.join("bin.toml"), binary).unwrap();
+    for args in [
+        &["eval", "bin.data"][..],
+        &["aqs", "--config", "bin.data", "--quiet", "--out", "r"],
+        &["md", "--config", "bin.data", "--quiet", "--out", "r"],
+    ] {
+        input_error(p, args, &["bin.data", "not a text file"]);
+    }
+    for args in [
+        &["aqs", "--spec", "bin.toml", "--quiet", "--out", "r"][..],
+        &["md", "--spec", "bin.toml", "--quiet", "--out", "r"],
+    ] {
+        input_error(p, args, &["bin.toml", "not a text file"]);
+    }
+    // a job directory whose run.toml is binary
+    fs::create_dir(p.join("j")).unwrap();
+    fs::write(p.join("j/run.toml"), binary).unwrap();
+    input_error(p, &["run", "j"], &["j/run.toml", "not a text file"]);
+    assert!(!p.join("r").exists());
+
+    edited_data(p, "short.data", |l, _| {
+        let k = l.iter().position(|x| x.ends_with(" atoms")).unwrap();
+        l[k] = "15 atoms".into();
+    });
+    input_error(
+        p,
+        &["eval", "short.data"],
+        &["short.data:", "more Atoms lines than the header's 15 atoms"],
+    );
+}

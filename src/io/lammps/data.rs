@@ -243,6 +243,8 @@ fn parse(path: &Path, text: &str, style: AtomStyle) -> Result<MdData> {
     let mut vel = vec![None; natoms];
     let mut atom_line = vec![0usize; natoms];
     let mut has_velocities = false;
+    // the last section read, named when more rows follow it than the header declares
+    let mut section = "section";
     let mut k = h.end;
     while k < lines.len() {
         let l = strip(lines[k]);
@@ -277,13 +279,16 @@ fn parse(path: &Path, text: &str, style: AtomStyle) -> Result<MdData> {
             other if other.split_whitespace().next().is_some_and(is_number) => {
                 return Err(err(
                     ln,
-                    format!(
-                        "more lines than the header's {natoms} atoms (or a stray line): `{other}`"
-                    ),
+                    if section == "Masses" {
+                        format!("more Masses lines than the header's {} atom types (or a stray line): `{other}`", h.ntypes)
+                    } else {
+                        format!("more {section} lines than the header's {natoms} atoms (or a stray line): `{other}`")
+                    },
                 ));
             }
             other => return Err(err(ln, format!("unsupported section `{other}`"))),
         };
+        section = l;
         let mut read = 0;
         while read < count {
             if k >= lines.len() {
