@@ -116,9 +116,8 @@ pub fn run(a: AqsArgs) -> anyhow::Result<()> {
         PathBuf::from("runs").join(name)
     });
     spec.check(a.spec.as_deref())?;
-    if a.spec.is_none() && !a.quiet {
-        eprintln!("{}", super::defaults_notice("aqs", &dir));
-    }
+    let bytes = spec.output_bytes();
+    super::before_run("aqs", &dir, a.spec.is_none(), a.quiet, bytes);
     let s = jamflow::run::aqs::run(&spec, &dir, a.force, &mut *observer(a.quiet))?;
     report(&dir, &s)
 }

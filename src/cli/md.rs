@@ -125,9 +125,8 @@ pub fn run(a: MdArgs) -> anyhow::Result<()> {
         })
     });
     spec.check(a.spec.as_deref())?;
-    if a.spec.is_none() && !a.quiet {
-        eprintln!("{}", super::defaults_notice("md", &dir));
-    }
+    let bytes = spec.output_bytes();
+    super::before_run("md", &dir, a.spec.is_none(), a.quiet, bytes);
     let s = jamflow::run::md::run(&spec, &dir, a.force, &mut *observer(a.quiet))?;
     report(&dir, &s);
     Ok(())

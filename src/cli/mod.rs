@@ -136,6 +136,18 @@ pub fn set_config(config: &mut Option<PathBuf>, flag: Option<PathBuf>) {
     }
 }
 
+/// What a fresh run of `jamflow CMD` into `dir` says first: that it runs on the built-in
+/// defaults (`defaults`, unless `quiet`), and a warning when its estimated output, `bytes`,
+/// exceeds the free disk space there.
+pub fn before_run(cmd: &str, dir: &std::path::Path, defaults: bool, quiet: bool, bytes: f64) {
+    if defaults && !quiet {
+        eprintln!("{}", defaults_notice(cmd, dir));
+    }
+    if let Some(w) = jamflow::run::disk_warning(dir, bytes) {
+        eprintln!("warning: {w}");
+    }
+}
+
 /// The first line of a run of `jamflow CMD` without `--spec`: which values it runs with, and
 /// where to see and override them.
 pub fn defaults_notice(cmd: &str, dir: &std::path::Path) -> String {

@@ -26,6 +26,51 @@ use crate::error::{Error, Result};
 use std::fs::{File, OpenOptions, TryLockError};
 use std::path::{Path, PathBuf};
 
+/// Free bytes for an unprivileged user on the file system that holds `path` (or its nearest
+/// existing ancestor), from statvfs; None where it cannot tell.
+#[cfg(unix)]
+pub fn free_bytes(path: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let mut p = std::path::absolute(path).ok()?;
+    while !p.exists() {
+        p = p.parent()?.to_path_buf();
+    }
+    let c = std::ffi::CString::new(p.as_os_str().as_bytes()).ok()?;
+    let mut s = std::mem::MaybeUninit::<libc::statvfs>::zeroed();
+    // SAFETY: `c` is a NUL-terminated path, and `s` a statvfs that the call fills on success
+    // (checked before it is read).
+    let s = unsafe {
+        if libc::statvfs(c.as_ptr(), s.as_mut_ptr()) != 0 {
+            return None;
+        }
+        s.assume_init()
+    };
+    #[allow(clippy::unnecessary_cast)] // the field types differ between platforms
+    Some(s.f_bavail as u64 * s.f_frsize as u64)
+}
+
+/// None: no portable way to tell the free space here.
+#[cfg(not(unix))]
+pub fn free_bytes(_path: &Path) -> Option<u64> {
+    None
+}
+
+/// The warning for a run whose estimated output, `bytes`, exceeds the free space where its
+/// directory `dir` will be. A warning, not a refusal: the estimate errs high, and space may
+/// be freed while the run goes on.
+pub fn disk_warning(dir: &Path, bytes: f64) -> Option<String> {
+    let free = free_bytes(dir)? as f64;
+    let gb = |b: f64| format!("{:.3} GB", b / 1e9);
+    (bytes > free).then(|| {
+        format!(
+            "this run may write about {} into {}, more than the {} free there; lower the steps or the output intervals, or free space",
+            gb(bytes),
+            dir.display(),
+            gb(free)
+        )
+    })
+}
+
 /// Removes temporary files that a killed atomic write left in the run directory `dir` and its
 /// snapshots.
 pub fn remove_stale_temps(dir: &Path) -> Result<()> {
@@ -305,6 +350,16 @@ mod tests {
             1,
             "nothing left aside"
         );
+    }
+
+    #[test]
+    fn free_space_is_known_here_and_warns_only_beyond_it() {
+        let d = tempfile::tempdir().unwrap();
+        let free = free_bytes(&d.path().join("not/yet")).expect("statvfs answers on unix");
+        assert!(free > 0);
+        assert!(disk_warning(d.path(), 1.0).is_none());
+        let w = disk_warning(d.path(), 2.0 * free as f64 + 1e12).unwrap();
+        assert!(w.contains("GB") && w.contains("free"), "{w}");
     }
 
     #[test]

@@ -236,6 +236,57 @@ impl AqsSpec {
     }
 }
 
+/// Discs of the run of `config` (read from it; 0 when it cannot be read: the run's own
+/// error follows) or of a fresh `system`.
+fn discs(config: &Option<PathBuf>, system: &SystemParams, md: bool) -> usize {
+    match config {
+        None => system.n,
+        Some(p) if md => crate::io::lammps::read_md_data(p).map_or(0, |d| d.state.len()),
+        Some(p) => crate::io::lammps::read_data(p).map_or(0, |s| s.len()),
+    }
+}
+
+/// Frames written over `steps` steps every `every` steps (0: never; step 0 is written).
+fn frames(steps: u64, every: u64) -> f64 {
+    if every == 0 {
+        0.0
+    } else {
+        1.0 + (steps / every) as f64
+    }
+}
+
+impl AqsSpec {
+    /// An estimate of the bytes the run writes, for the free-space warning (it errs high):
+    /// a row of observables.csv (~400 bytes) per step, a dump frame (~60 bytes per disc)
+    /// per `dump_every`, a snapshot (16 bytes per disc) per `snapshot_every`, and with the
+    /// event dump a frame (~120 bytes per disc) for one step in ten (events are rarer).
+    pub fn output_bytes(&self) -> f64 {
+        let n = discs(&self.config, &self.system, false) as f64;
+        let (steps, o) = (self.aqs.steps, &self.output);
+        let events = if self.event_dump.enabled {
+            0.1 * steps as f64
+        } else {
+            0.0
+        };
+        400.0 * steps as f64
+            + frames(steps, o.dump_every) * 60.0 * n
+            + frames(steps, o.snapshot_every) * (16.0 * n + 128.0)
+            + events * 120.0 * n
+    }
+}
+
+impl MdSpec {
+    /// An estimate of the bytes the run writes, for the free-space warning (it errs high): a
+    /// row of observables.csv (~400 bytes) and `profile_bins` rows of profile.csv (~100
+    /// bytes) per `sample_every`, a snapshot (16 bytes per disc) per `snapshot_every`.
+    pub fn output_bytes(&self) -> f64 {
+        let n = discs(&self.config, &self.system, true) as f64;
+        let (steps, o) = (self.md.steps, &self.output);
+        frames(steps, o.sample_every) * (400.0 + 100.0 * o.profile_bins as f64)
+            + frames(steps, o.snapshot_every) * (16.0 * n + 128.0)
+    }
+}
+
 /// Longest run accepted, in steps (AQS strain steps, MD timesteps): 10^9. The cumulative
 /// strain (or time) after k steps, k x dgamma in f64, resolves one step only to
 /// k x 1.1e-16 of itself, 1e-7 at this limit; such a run would also take years.

@@ -886,3 +886,32 @@ fn binary_files_and_extra_atoms_lines_are_input_errors() {
         &["short.data:", "more Atoms lines than the header's 15 atoms"],
     );
 }
+
+/// A run whose estimated output exceeds the free disk space is warned about before it
+/// starts (here ~250 TB of dump frames; the run then stops on its existing directory).
+#[test]
+fn a_run_larger_than_the_free_disk_is_warned_about() {
+    let d = tmp();
+    let p = d.path();
+    fs::create_dir(p.join("r")).unwrap();
+    let args = [
+        "aqs",
+        "--n",
+        "4096",
+        "--steps",
+        "999999999",
+        "--dump-every",
+        "1",
+        "--quiet",
+        "--out",
+        "r",
+    ];
+    let err = input_error(p, &args, &["warning:", "GB", "free there", "exists"]);
+    assert!(err.find("warning:") < err.find("exists"), "{err}");
+    // a small run says nothing of the kind
+    let out = ok(
+        p,
+        &["aqs", "--n", "64", "--steps", "2", "--quiet", "--out", "s"],
+    );
+    assert!(!crate::util::stderr(&out).contains("free there"));
+}
