@@ -102,6 +102,9 @@ impl Error {
     }
 }
 
+/// The library's result type.
+pub type Result<T> = std::result::Result<T, Error>;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -123,6 +126,3 @@ mod tests {
         );
     }
 }
-
-/// The library's result type.
-pub type Result<T> = std::result::Result<T, Error>;

@@ -248,11 +248,7 @@ fn discs(config: &Option<PathBuf>, system: &SystemParams, md: bool) -> usize {
 
 /// Frames written over `steps` steps every `every` steps (0: never; step 0 is written).
 fn frames(steps: u64, every: u64) -> f64 {
-    if every == 0 {
-        0.0
-    } else {
-        1.0 + (steps / every) as f64
-    }
+    steps.checked_div(every).map_or(0.0, |k| 1.0 + k as f64)
 }
 
 impl AqsSpec {
