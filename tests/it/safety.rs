@@ -845,6 +845,31 @@ fn a_run_on_defaults_says_so_first() {
     fs::write(p.join("s.toml"), "[system]\nn = 64\n[aqs]\nsteps = 2\n").unwrap();
     let out = ok(p, &["aqs", "--spec", "s.toml", "--out", "s"]);
     assert!(!crate::util::stderr(&out).contains("built-in defaults"));
+    let md = [
+        "md",
+        "--n",
+        "64",
+        "--phi",
+        "0.9",
+        "--boundary",
+        "lees-edwards",
+        "--steps",
+        "200",
+        "--sample-every",
+        "100",
+        "--checkpoint-every",
+        "200",
+        "--snapshot-every",
+        "0",
+        "--out",
+        "m",
+    ];
+    let err = crate::util::stderr(&ok(p, &md));
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.contains("built-in defaults") && first.contains("jamflow md --help"),
+        "{err}"
+    );
 }
 
 /// Binary (non-UTF-8) data files and specs are input errors (exit 2) naming the file, for
