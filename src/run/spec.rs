@@ -495,7 +495,12 @@ impl MdSpec {
         let mut errors = Vec::new();
         let mut add = |r: Result<()>| errors.extend(r.err());
         if self.config.is_none() {
-            add(self.system.validate("system."));
+            let system = self.system.validate("system.");
+            let valid = system.is_ok();
+            add(system);
+            if valid {
+                self.box_fits().into_iter().for_each(|e| add(Err(e)));
+            }
         }
         add(self.potential.validate("potential."));
         let stiffness = self.potential.contact_stiffness();
@@ -525,6 +530,74 @@ impl MdSpec {
         }
         add(self.output.validate("output."));
         errors
+    }
+}
+
+impl MdSpec {
+    /// The box of a fresh configuration must hold a pair through one image only: refused
+    /// naming `system.n` (the box follows from N, phi and, between walls, the gap), and
+    /// `walls.gap`, reported instead where the spec file sets it first ([`first_in_file`]).
+    fn box_fits(&self) -> Vec<Error> {
+        use crate::protocol::md::Boundary;
+        let (n, phi) = (self.system.n, self.system.phi);
+        let need = 2.0 * crate::state::MAX_CONTACT;
+        let walls = self.md.boundary == Boundary::Walls;
+        if walls && self.walls.validate("walls.").is_err() {
+            return Vec::new();
+        }
+        let width = |n: usize| {
+            if walls {
+                self.walls.box_length_x(n, phi)
+            } else {
+                SystemParams { n, ..self.system }.box_length()
+            }
+        };
+        let l = width(n);
+        if l >= need {
+            return Vec::new();
+        }
+        // the smallest even N whose box is wide enough (the width grows with N): doubled
+        // past it, then bisected
+        let (mut lo, mut hi) = (n, n + 2 - n % 2);
+        for _ in 0..64 {
+            if width(hi) >= need {
+                break;
+            }
+            (lo, hi) = (hi, 2 * hi);
+        }
+        while hi - lo > 2 {
+            let mid = (lo + hi) / 4 * 2;
+            if width(mid) >= need {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let n_min = hi;
+        let what = if walls {
+            format!(
+                "between walls {} d apart the box is Lx = {l:.3} d wide",
+                self.walls.gap
+            )
+        } else {
+            format!("the box is L = {l:.3} d")
+        };
+        let reason = format!(
+            "at phi = {phi} {what}, narrower than twice the largest contact distance ({need} d): a pair would interact through two images"
+        );
+        let mut e = vec![Error::invalid(
+            "system.n",
+            n,
+            &format!("{reason}; use N >= {n_min}"),
+        )];
+        if walls {
+            e.push(Error::invalid(
+                "walls.gap",
+                self.walls.gap,
+                &format!("with N = {n}, {reason}; narrow the gap or raise system.n"),
+            ));
+        }
+        e
     }
 }
 

@@ -759,6 +759,18 @@ fn spec_errors_name_the_users_own_input_in_file_order() {
         &["aqs", "--spec", "c.toml", "--quiet", "--out", "r"],
         &["c.toml:2:", "`event_dump.d2min_cutoff` (9)", "system.n"],
     );
+    // MD: a box too narrow between its walls names N, or the gap where the file sets it first
+    input_error(
+        p,
+        &["md", "--n", "40", "--quiet", "--out", "r"],
+        &["`system.n` (40)", "use N >= 110", "walls"],
+    );
+    fs::write(p.join("w.toml"), "[walls]\ngap = 52.8\n[system]\nn = 40\n").unwrap();
+    input_error(
+        p,
+        &["md", "--spec", "w.toml", "--quiet", "--out", "r"],
+        &["w.toml:2:", "`walls.gap` (52.8)", "system.n"],
+    );
     // a key a flag overrode has no line in the file
     fs::write(p.join("d.toml"), "[system]\nn = 64\n[aqs]\nsteps = 5\n").unwrap();
     let err = input_error(
@@ -817,7 +829,7 @@ fn run_lengths_beyond_precision_are_refused() {
     );
     fs::write(
         p.join("m.toml"),
-        "[system]\nn = 40\n\n[md]\nsteps = 2000000000\n",
+        "[system]\nn = 200\n\n[md]\nsteps = 2000000000\n",
     )
     .unwrap();
     input_error(
