@@ -115,6 +115,9 @@ pub fn run(a: AqsArgs) -> anyhow::Result<()> {
         };
         PathBuf::from("runs").join(name)
     });
+    spec.check(a.spec.as_deref())?;
+    let bytes = spec.output_bytes();
+    super::before_run("aqs", &dir, a.spec.is_none(), a.quiet, bytes);
     let s = jamflow::run::aqs::run(&spec, &dir, a.force, &mut *observer(a.quiet))?;
     report(&dir, &s)
 }

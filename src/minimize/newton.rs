@@ -229,6 +229,10 @@ pub(super) fn minimize<P: PairPotential>(
         || refactor(sys, cache, &mut s.stats, &mut budget);
     loop {
         if !usable {
+            if !f2.is_finite() {
+                // overflowed forces: no minimizer can reduce them by a factor
+                return done(iterations, StopReason::LineSearch, f2);
+            }
             // a real instability: the fallback gets close, then Newton again
             let t = Instant::now();
             let evals0 = sys.force_evals;
@@ -257,6 +261,10 @@ pub(super) fn minimize<P: PairPotential>(
             if !out.converged() {
                 // a cap (or a stuck line search) of the fallback is the minimization's
                 return done(iterations, out.stop, f2);
+            }
+            if out.iterations == 0 {
+                // converged without a step: the same point again, nothing would change
+                return done(iterations, StopReason::LineSearch, f2);
             }
             usable = refactor(sys, cache, &mut s.stats, &mut budget);
             continue;

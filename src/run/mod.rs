@@ -26,6 +26,51 @@ use crate::error::{Error, Result};
 use std::fs::{File, OpenOptions, TryLockError};
 use std::path::{Path, PathBuf};
 
+/// Free bytes for an unprivileged user on the file system that holds `path` (or its nearest
+/// existing ancestor), from statvfs; None where it cannot tell.
+#[cfg(unix)]
+pub fn free_bytes(path: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let mut p = std::path::absolute(path).ok()?;
+    while !p.exists() {
+        p = p.parent()?.to_path_buf();
+    }
+    let c = std::ffi::CString::new(p.as_os_str().as_bytes()).ok()?;
+    let mut s = std::mem::MaybeUninit::<libc::statvfs>::zeroed();
+    // SAFETY: `c` is a NUL-terminated path, and `s` a statvfs that the call fills on success
+    // (checked before it is read).
+    let s = unsafe {
+        if libc::statvfs(c.as_ptr(), s.as_mut_ptr()) != 0 {
+            return None;
+        }
+        s.assume_init()
+    };
+    #[allow(clippy::unnecessary_cast)] // the field types differ between platforms
+    Some(s.f_bavail as u64 * s.f_frsize as u64)
+}
+
+/// None: no portable way to tell the free space here.
+#[cfg(not(unix))]
+pub fn free_bytes(_path: &Path) -> Option<u64> {
+    None
+}
+
+/// The warning for a run whose estimated output, `bytes`, exceeds the free space where its
+/// directory `dir` will be. A warning, not a refusal: the estimate errs high, and space may
+/// be freed while the run goes on.
+pub fn disk_warning(dir: &Path, bytes: f64) -> Option<String> {
+    let free = free_bytes(dir)? as f64;
+    let gb = |b: f64| format!("{:.3} GB", b / 1e9);
+    (bytes > free).then(|| {
+        format!(
+            "this run may write about {} into {}, more than the {} free there; lower the steps or the output intervals, or free space",
+            gb(bytes),
+            dir.display(),
+            gb(free)
+        )
+    })
+}
+
 /// Removes temporary files that a killed atomic write left in the run directory `dir` and its
 /// snapshots.
 pub fn remove_stale_temps(dir: &Path) -> Result<()> {
@@ -227,17 +272,34 @@ pub fn is_locked(dir: &Path) -> bool {
 
 /// The error of a run directory whose lock another process holds.
 fn held(dir: &Path) -> Error {
-    let who = lock_holder(&dir.join(layout::LOCK))
-        .map(|pid| format!("process {pid}"))
-        .unwrap_or_else(|| "another process".into());
+    held_error(dir, lock_holder(&dir.join(layout::LOCK)))
+}
+
+/// [`held`] with the lock's `holder`, where the platform tells it.
+fn held_error(dir: &Path, holder: Option<u32>) -> Error {
     Error::invalid(
         "DIR",
         dir.display(),
-        &format!("{who} is running this run directory (it holds job.lock); wait for it or stop it"),
+        &format!(
+            "{} is running this run directory (it holds job.lock, {}); wait for it or stop it",
+            holder_name(holder),
+            dir.join(layout::LOCK).display()
+        ),
     )
 }
 
+fn holder_name(holder: Option<u32>) -> String {
+    holder.map_or_else(|| "another process".into(), |pid| format!("process {pid}"))
+}
+
+/// Who holds the lock of the run directory `dir`: "process PID" where the platform tells
+/// (Linux's /proc/locks), else "another process".
+pub fn lock_holder_name(dir: &Path) -> String {
+    holder_name(lock_holder(&dir.join(layout::LOCK)))
+}
+
 /// The pid holding the flock on `path`, from /proc/locks (Linux), matched by inode.
+#[cfg(target_os = "linux")]
 fn lock_holder(path: &Path) -> Option<u32> {
     use std::os::unix::fs::MetadataExt;
     let ino = std::fs::metadata(path).ok()?.ino();
@@ -249,6 +311,12 @@ fn lock_holder(path: &Path) -> Option<u32> {
         let i: u64 = dev_ino.rsplit(':').next()?.parse().ok()?;
         (t.get(1) == Some(&"FLOCK") && i == ino).then(|| t.get(4)?.parse().ok())?
     })
+}
+
+/// Elsewhere no portable interface names a flock's holder: the messages name the lock file.
+#[cfg(not(target_os = "linux"))]
+fn lock_holder(_path: &Path) -> Option<u32> {
+    None
 }
 
 #[cfg(test)]
@@ -282,6 +350,32 @@ mod tests {
             1,
             "nothing left aside"
         );
+    }
+
+    #[test]
+    fn free_space_is_known_here_and_warns_only_beyond_it() {
+        let d = tempfile::tempdir().unwrap();
+        let free = free_bytes(&d.path().join("not/yet")).expect("statvfs answers on unix");
+        assert!(free > 0);
+        assert!(disk_warning(d.path(), 1.0).is_none());
+        let w = disk_warning(d.path(), 2.0 * free as f64 + 1e12).unwrap();
+        assert!(w.contains("GB") && w.contains("free"), "{w}");
+    }
+
+    #[test]
+    fn a_held_lock_is_named_by_its_file_where_no_pid_is_known() {
+        let dir = Path::new("runs/a");
+        let m = held_error(dir, None).to_string();
+        assert!(
+            m.contains("another process") && m.contains("runs/a/job.lock"),
+            "{m}"
+        );
+        let m = held_error(dir, Some(42)).to_string();
+        assert!(
+            m.contains("process 42") && m.contains("runs/a/job.lock"),
+            "{m}"
+        );
+        assert!(held_error(dir, None).is_input_error());
     }
 
     #[test]

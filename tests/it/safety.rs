@@ -612,3 +612,343 @@ fn jobs_die_with_a_killed_sweep() {
         "orphaned jobs still run after the sweep was killed"
     );
 }
+
+/// A rerun of `sweep run` while another process holds jobs' locks (an earlier sweep's jobs)
+/// starts no process on them: it names them and their holder and waits; a job locked after
+/// the sweep's scan is caught before its spawn too. Once released, the pending jobs run, and
+/// the sweep ends with every job done.
+#[test]
+fn a_sweep_rerun_waits_for_jobs_another_process_holds() {
+    use std::time::{Duration, Instant};
+    let d = tmp();
+    let p = d.path();
+    let spec = "[grid]\nprotocol = \"aqs\"\nn = 64\nphi = 0.9\nseed = [1, 2, 3]\n[base.aqs]\nsteps = 150\n[base.output]\ncheckpoint_every = 50\ndump_every = 0\nsnapshot_every = 0\n";
+    fs::write(p.join("spec.toml"), spec).unwrap();
+    ok(p, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
+    let jobs: Vec<_> = jamflow::sweep::workspace::jobs(&p.join("ws"))
+        .unwrap()
+        .into_iter()
+        .map(|j| j.dir)
+        .collect();
+    let (a, b, c) = (&jobs[0], &jobs[1], &jobs[2]);
+    let hold = |j: &Path| {
+        let f = fs::File::create(j.join("job.lock")).unwrap();
+        f.lock().unwrap();
+        f
+    };
+    let lock_a = hold(a);
+    let mut sweep = std::process::Command::new(crate::util::exe())
+        .args(["sweep", "run", "ws", "--jobs", "2"])
+        .current_dir(p)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // a is held: one slot is left, b runs in it; c is locked while b runs, before its spawn
+    let t0 = Instant::now();
+    while !b.join("job.log").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "b never started");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let lock_c = hold(c);
+    while !b.join("done.json").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "b never finished");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        sweep.try_wait().unwrap().is_none(),
+        "the sweep ended without waiting for the held jobs"
+    );
+    for j in [a, c] {
+        assert!(
+            !j.join("job.log").exists(),
+            "a second process was started on {}: {}",
+            j.display(),
+            fs::read_to_string(j.join("job.log")).unwrap_or_default()
+        );
+    }
+    drop(lock_a);
+    drop(lock_c);
+    let out = sweep.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    for j in [a, b, c] {
+        assert!(j.join("done.json").exists(), "{}: {err}", j.display());
+    }
+    let me = format!("process {}", std::process::id());
+    for j in [a, c] {
+        let id = j.file_name().unwrap().to_string_lossy();
+        assert!(
+            err.lines()
+                .any(|l| l.contains(&*id) && l.contains(&me) && l.contains("waiting")),
+            "{id} is not named as waited for: {err}"
+        );
+    }
+}
+
+/// A run whose pressure overflows (a potential stiff enough that the virial sum leaves f64,
+/// which the input checks accept) stops with exit 1 at the step it diverges, names what
+/// and where, and keeps its last checkpoint intact: a resume reads it and diverges again.
+#[test]
+fn a_diverging_run_stops_with_exit_1_and_keeps_its_checkpoint() {
+    let d = tmp();
+    let p = d.path();
+    fs::write(
+        p.join("stiff.toml"),
+        "[system]\nn = 32\nphi = 0.9\n[aqs]\nsteps = 20\n[potential]\nkind = \"harmonic\"\nk = 1.6e307\n[output]\ncheckpoint_every = 1\n",
+    )
+    .unwrap();
+    for args in [
+        &["aqs", "--spec", "stiff.toml", "--quiet", "--out", "a"][..],
+        &["aqs", "--resume", "a", "--quiet"],
+    ] {
+        let out = crate::util::jamflow(p).args(args).output().unwrap();
+        let err = crate::util::stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("diverged")
+                && err.contains("= inf at step")
+                && err.contains("a/checkpoint.bin"),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(p.join("a/checkpoint.bin").exists());
+        assert!(
+            !p.join("a/final.data").exists(),
+            "a diverged run has no final state"
+        );
+    }
+}
+
+/// Spec errors name the user's own input: a box too small for N names `system.n`, not a key
+/// the user never set; with a spec file, the first offending key in the file is reported,
+/// with the file and line, unless a flag overrode it.
+#[test]
+fn spec_errors_name_the_users_own_input_in_file_order() {
+    let d = tmp();
+    let p = d.path();
+    for (n, needle) in [("2", "use N >= 6"), ("4", "use N >= 6"), ("8", "d2min")] {
+        let err = input_error(
+            p,
+            &["aqs", "--n", n, "--steps", "2", "--quiet", "--out", "r"],
+            &[&format!("`system.n` ({n})"), needle],
+        );
+        assert!(!err.contains("`event_dump.d2min_cutoff` ("), "{err}");
+    }
+    fs::write(p.join("a.toml"), "[aqs]\ndgamma = 1.0\n[system]\nn = 3\n").unwrap();
+    input_error(
+        p,
+        &["aqs", "--spec", "a.toml", "--quiet", "--out", "r"],
+        &["a.toml:2:", "`aqs.dgamma`"],
+    );
+    fs::write(p.join("b.toml"), "[system]\nn = 3\n\n[aqs]\ndgamma = 1.0\n").unwrap();
+    input_error(
+        p,
+        &["aqs", "--spec", "b.toml", "--quiet", "--out", "r"],
+        &["b.toml:2:", "`system.n`"],
+    );
+    // a D2min cutoff the user set first is named as such, at its line
+    fs::write(
+        p.join("c.toml"),
+        "[event_dump]\nd2min_cutoff = 9.0\n[system]\nn = 64\n",
+    )
+    .unwrap();
+    input_error(
+        p,
+        &["aqs", "--spec", "c.toml", "--quiet", "--out", "r"],
+        &["c.toml:2:", "`event_dump.d2min_cutoff` (9)", "system.n"],
+    );
+    // MD: a box too narrow between its walls names N, or the gap where the file sets it first
+    input_error(
+        p,
+        &["md", "--n", "40", "--quiet", "--out", "r"],
+        &["`system.n` (40)", "use N >= 110", "walls"],
+    );
+    fs::write(p.join("w.toml"), "[walls]\ngap = 52.8\n[system]\nn = 40\n").unwrap();
+    input_error(
+        p,
+        &["md", "--spec", "w.toml", "--quiet", "--out", "r"],
+        &["w.toml:2:", "`walls.gap` (52.8)", "system.n"],
+    );
+    // a key a flag overrode has no line in the file
+    fs::write(p.join("d.toml"), "[system]\nn = 64\n[aqs]\nsteps = 5\n").unwrap();
+    let err = input_error(
+        p,
+        &[
+            "aqs",
+            "--spec",
+            "d.toml",
+            "--steps",
+            "2000000000",
+            "--quiet",
+            "--out",
+            "r",
+        ],
+        &["`aqs.steps` (2000000000)"],
+    );
+    assert!(!err.contains("d.toml:"), "{err}");
+    assert!(!p.join("r").exists());
+}
+
+/// Step counts and cumulative strains beyond what f64 resolves are refused at input, naming
+/// the key (and the file and line where a spec sets it).
+#[test]
+fn run_lengths_beyond_precision_are_refused() {
+    let d = tmp();
+    let p = d.path();
+    input_error(
+        p,
+        &[
+            "aqs",
+            "--n",
+            "64",
+            "--steps",
+            "18446744073709551615",
+            "--quiet",
+            "--out",
+            "r",
+        ],
+        &["`aqs.steps`", "at most 1000000000 steps"],
+    );
+    input_error(
+        p,
+        &[
+            "aqs",
+            "--n",
+            "64",
+            "--steps",
+            "500000000",
+            "--dgamma",
+            "1e-2",
+            "--quiet",
+            "--out",
+            "r",
+        ],
+        &["`aqs.steps`", "cumulative strain", "5e6"],
+    );
+    fs::write(
+        p.join("m.toml"),
+        "[system]\nn = 200\n\n[md]\nsteps = 2000000000\n",
+    )
+    .unwrap();
+    input_error(
+        p,
+        &["md", "--spec", "m.toml", "--quiet", "--out", "r"],
+        &["m.toml:5:", "`md.steps`", "at most 1000000000 steps"],
+    );
+    assert!(!p.join("r").exists());
+}
+
+/// A run without --spec says first that it runs on built-in defaults, and where to see them.
+#[test]
+fn a_run_on_defaults_says_so_first() {
+    let d = tmp();
+    let p = d.path();
+    let out = ok(p, &["aqs", "--n", "64", "--steps", "2", "--out", "r"]);
+    let err = crate::util::stderr(&out);
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.contains("built-in defaults")
+            && first.contains("jamflow aqs --help")
+            && first.contains("r/run.toml"),
+        "{err}"
+    );
+    fs::write(p.join("s.toml"), "[system]\nn = 64\n[aqs]\nsteps = 2\n").unwrap();
+    let out = ok(p, &["aqs", "--spec", "s.toml", "--out", "s"]);
+    assert!(!crate::util::stderr(&out).contains("built-in defaults"));
+    let md = [
+        "md",
+        "--n",
+        "64",
+        "--phi",
+        "0.9",
+        "--boundary",
+        "lees-edwards",
+        "--steps",
+        "200",
+        "--sample-every",
+        "100",
+        "--checkpoint-every",
+        "200",
+        "--snapshot-every",
+        "0",
+        "--out",
+        "m",
+    ];
+    let err = crate::util::stderr(&ok(p, &md));
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.contains("built-in defaults") && first.contains("jamflow md --help"),
+        "{err}"
+    );
+}
+
+/// Binary (non-UTF-8) data files and specs are input errors (exit 2) naming the file, for
+/// every command that reads them; so is a data file with more Atoms lines than its header
+/// declares.
+#[test]
+fn binary_files_and_extra_atoms_lines_are_input_errors() {
+    let d = tmp();
+    let p = d.path();
+    let binary = [0x7f, b'E', b'L', b'F', 0xff, 0xfe, 0, 1, b'\n', 0x80];
+    fs::write(p.join("bin.data"), binary).unwrap();
+    fs::write(p.join("bin.toml"), binary).unwrap();
+    for args in [
+        &["eval", "bin.data"][..],
+        &["aqs", "--config", "bin.data", "--quiet", "--out", "r"],
+        &["md", "--config", "bin.data", "--quiet", "--out", "r"],
+    ] {
+        input_error(p, args, &["bin.data", "not a text file"]);
+    }
+    for args in [
+        &["aqs", "--spec", "bin.toml", "--quiet", "--out", "r"][..],
+        &["md", "--spec", "bin.toml", "--quiet", "--out", "r"],
+    ] {
+        input_error(p, args, &["bin.toml", "not a text file"]);
+    }
+    // a job directory whose run.toml is binary
+    fs::create_dir(p.join("j")).unwrap();
+    fs::write(p.join("j/run.toml"), binary).unwrap();
+    input_error(p, &["run", "j"], &["j/run.toml", "not a text file"]);
+    assert!(!p.join("r").exists());
+
+    edited_data(p, "short.data", |l, _| {
+        let k = l.iter().position(|x| x.ends_with(" atoms")).unwrap();
+        l[k] = "15 atoms".into();
+    });
+    input_error(
+        p,
+        &["eval", "short.data"],
+        &["short.data:", "more Atoms lines than the header's 15 atoms"],
+    );
+}
+
+/// A run whose estimated output exceeds the free disk space is warned about before it
+/// starts (here ~250 TB of dump frames; the run then stops on its existing directory).
+#[test]
+fn a_run_larger_than_the_free_disk_is_warned_about() {
+    let d = tmp();
+    let p = d.path();
+    fs::create_dir(p.join("r")).unwrap();
+    let args = [
+        "aqs",
+        "--n",
+        "4096",
+        "--steps",
+        "999999999",
+        "--dump-every",
+        "1",
+        "--quiet",
+        "--out",
+        "r",
+    ];
+    let err = input_error(p, &args, &["warning:", "GB", "free there", "exists"]);
+    assert!(err.find("warning:") < err.find("exists"), "{err}");
+    // a small run says nothing of the kind
+    let out = ok(
+        p,
+        &["aqs", "--n", "64", "--steps", "2", "--quiet", "--out", "s"],
+    );
+    assert!(!crate::util::stderr(&out).contains("free there"));
+}
