@@ -7,6 +7,35 @@ use crate::pair::{pair_block, PairView};
 use crate::potential::PairPotential;
 use crate::vec2::Vec2;
 
+/// The upper-triangle CSC pattern of a 2x2-block matrix: block column b holds the blocks of
+/// its upper neighbours `upper[start[b]..start[b] + deg[b]]` (increasing) and its diagonal
+/// block, so DOF column 2b has 2 deg + 1 rows and 2b + 1 has 2 deg + 2 (rows sorted).
+pub(super) fn block_columns(
+    upper: &[u32],
+    start: &[usize],
+    deg: &[usize],
+) -> (Vec<usize>, Vec<usize>) {
+    let nb = deg.len();
+    let mut col_ptr = Vec::with_capacity(2 * nb + 1);
+    col_ptr.push(0usize);
+    let mut row_idx = Vec::new();
+    for b in 0..nb {
+        let nbrs = &upper[start[b]..start[b] + deg[b]];
+        for c in 0..2 {
+            for &a in nbrs {
+                row_idx.push(2 * a as usize);
+                row_idx.push(2 * a as usize + 1);
+            }
+            row_idx.push(2 * b);
+            if c == 1 {
+                row_idx.push(2 * b + 1);
+            }
+            col_ptr.push(row_idx.len());
+        }
+    }
+    (col_ptr, row_idx)
+}
+
 /// Calls `f(i, j, r_ij, K)` for every contact between active discs, in list order, with K
 /// the contact's [`pair_block`]. The contacts are the force pass's, through the one pair
 /// kernel [`PairView::contact`].
@@ -133,25 +162,7 @@ fn assemble_with<P: PairPotential>(
         }
     }
     let deg: Vec<usize> = (0..nb).map(|b| fill[b] - start[b]).collect();
-    // columns 2b (2 deg + 1 rows) and 2b + 1 (2 deg + 2 rows)
-    let dim = 2 * nb;
-    let mut col_ptr = Vec::with_capacity(dim + 1);
-    col_ptr.push(0usize);
-    let mut row_idx = Vec::new();
-    for b in 0..nb {
-        let nbrs = &upper[start[b]..start[b] + deg[b]];
-        for c in 0..2 {
-            for &a in nbrs {
-                row_idx.push(2 * a as usize);
-                row_idx.push(2 * a as usize + 1);
-            }
-            row_idx.push(2 * b);
-            if c == 1 {
-                row_idx.push(2 * b + 1);
-            }
-            col_ptr.push(row_idx.len());
-        }
-    }
+    let (col_ptr, row_idx) = block_columns(&upper, &start, &deg);
     let mut values = vec![0.0; row_idx.len()];
     let diag = |values: &mut [f64], b: usize, k: &[f64; 3]| {
         let (c0, c1) = (col_ptr[2 * b], col_ptr[2 * b + 1]);

@@ -68,7 +68,7 @@ fn inverse_iteration(
 }
 
 /// The lowest eigenvalue, in k, of the pinned, rattler-free Hessian held factorized by
-/// `solver` (after [`FactorCache::factorize`] or [`shear_modulus`]), by inverse iteration
+/// `solver` (after [`FactorCache::factorize`] or [`super::shear_modulus`]), by inverse iteration
 /// with shift 0 from a fixed pseudo-random start vector. NaN if H has no DOF.
 ///
 /// Returns a Rayleigh quotient, so an upper bound of the true value, converged to ~1e-7

@@ -22,6 +22,7 @@
 //!   contact, so faer's symbolic analysis survives contacts opening and closing and rattler
 //!   sets changing; it changes only when the list is rebuilt or the pinned disc changes.
 
+use super::assemble::block_columns;
 use super::{Hessian, NO_DOF};
 use crate::cell::Cell;
 use crate::neighbor::Neighbors;
@@ -111,24 +112,7 @@ pub fn assemble_shifted<P: PairPotential>(
         }
         deg[b] = k;
     }
-    let dim = 2 * nb;
-    let mut col_ptr = Vec::with_capacity(dim + 1);
-    col_ptr.push(0usize);
-    let mut row_idx = Vec::new();
-    for b in 0..nb {
-        let nbrs = &upper[start[b]..start[b] + deg[b]];
-        for c in 0..2 {
-            for &a in nbrs {
-                row_idx.push(2 * a as usize);
-                row_idx.push(2 * a as usize + 1);
-            }
-            row_idx.push(2 * b);
-            if c == 1 {
-                row_idx.push(2 * b + 1);
-            }
-            col_ptr.push(row_idx.len());
-        }
-    }
+    let (col_ptr, row_idx) = block_columns(&upper, &start, &deg);
     let mut values = vec![0.0; row_idx.len()];
     let mut diag = vec![[0.0f64; 3]; n];
     let add = |t: &mut [f64; 3], k: [f64; 3]| {
