@@ -61,8 +61,10 @@ const D2MIN: f64 = 1e-10;
 const CSV: f64 = 4.5e-16;
 
 /// The AQS run: N = 64, dgamma = 1e-2 for 60 steps, so the tilt passes 1/2 at step 51 and
-/// the box flips; events occur from step 2 on at this step size.
-const AQS: &str = "[system]\nn = 64\nphi = 0.9\nseed = 3\n\n[aqs]\nsteps = 60\ndgamma = 1e-2\n\n\
+/// the box flips; events occur from step 2 on at this step size (eps_D set explicitly: the default
+/// grows as dgamma^3 and at 1e-2 would count none; this tier checks the file formats).
+const AQS: &str = "[system]\nn = 64\nphi = 0.9\nseed = 3\n\n[aqs]\nsteps = 60\ndgamma = 1e-2\n\
+                   dissipation_threshold = 1e-6\n\n\
                    [output]\ncheckpoint_every = 20\ndump_every = 1\nsnapshot_every = 1\n\n\
                    [chi4]\nenabled = true\n";
 /// The walled MD run: 64 mobile discs in a gap of 8 d.
@@ -75,7 +77,7 @@ const MD_LE: &str = "[system]\nn = 64\nphi = 0.9\nseed = 5\n\n[md]\nboundary = \
                      strain_rate = 1e-2\nsteps = 400\n\n[output]\nsample_every = 50\n\
                      snapshot_every = 100\ncheckpoint_every = 200\nprofile_bins = 4\n";
 /// The sweep: two seeds at two phi, AQS (init only: signac reads the workspace, not runs).
-const SWEEP: &str = "[grid]\nprotocol = \"aqs\"\nn = 16\nphi = [0.86, 0.9]\nseed = [1, 2]\n\n\
+const SWEEP: &str = "[grid]\nprotocol = \"aqs\"\nn = 32\nphi = [0.86, 0.9]\nseed = [1, 2]\n\n\
                      [base.aqs]\nsteps = 10\n";
 
 /// The reader-side script, beside this file.
