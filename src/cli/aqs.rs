@@ -118,6 +118,12 @@ pub fn run(a: AqsArgs) -> anyhow::Result<()> {
     spec.check(a.spec.as_deref())?;
     let bytes = spec.output_bytes();
     super::before_run("aqs", &dir, a.spec.is_none(), a.quiet, bytes);
+    if !a.quiet && !spec.aqs.eigenvalue {
+        eprintln!(
+            "observables.csv: lowest_eigenvalue is NaN: aqs.eigenvalue is off by default (its \
+             inverse iteration costs 15-90 solves a step); set aqs.eigenvalue = true for it"
+        );
+    }
     let s = jamflow::run::aqs::run(&spec, &dir, a.force, &mut *observer(a.quiet))?;
     report(&dir, &s)
 }
