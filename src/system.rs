@@ -7,9 +7,6 @@ use crate::potential::PairPotential;
 use crate::state::State;
 use crate::vec2::Vec2;
 
-/// Whether the factor at a minimum couples the rattlers' contacts to the network.
-const COUPLED_AT_MINIMUM: bool = true;
-
 /// A state and everything needed to evaluate it. `eval` always describes `state.pos` after
 /// [`System::compute`].
 #[derive(Clone, Debug)]
@@ -95,17 +92,6 @@ impl<P: PairPotential> System<P> {
         cache: &mut crate::hessian::FactorCache,
         eigenvalue: bool,
     ) -> (crate::hessian::Response, Vec<Vec2>) {
-        self.elastic_response_on(cache, eigenvalue, COUPLED_AT_MINIMUM)
-    }
-
-    /// [`System::elastic_response`] on the shifted Hessian with the rattlers' contacts
-    /// `coupled` to the network or not ([`crate::hessian::assemble_shifted`]).
-    pub fn elastic_response_on(
-        &self,
-        cache: &mut crate::hessian::FactorCache,
-        eigenvalue: bool,
-        coupled: bool,
-    ) -> (crate::hessian::Response, Vec<Vec2>) {
         use crate::hessian::{affine_force, assemble_shifted, born_modulus, Response};
         let rattler = crate::contacts::rattlers(self.state.len(), &self.contacts());
         let active: Vec<bool> = rattler.iter().map(|&r| !r).collect();
@@ -118,7 +104,7 @@ impl<P: PairPotential> System<P> {
             &self.neighbors,
             &self.potential,
             &rattler,
-            coupled,
+            false, // rattlers decoupled: G and the eigenvalue are the rattler-free network's
         );
         cache.profile.assembly += t.elapsed().as_secs_f64();
         if cache.factorize(&h).is_err() {
@@ -158,5 +144,51 @@ impl<P: PairPotential> System<P> {
             &self.state.cell,
             &self.neighbors,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hessian::{shear_modulus, FactorCache};
+    use crate::minimize::{MinimizeParams, Minimizer};
+    use crate::neighbor::NeighborParams;
+    use crate::potential::Harmonic;
+    use crate::protocol::prepare::random_state;
+
+    /// The per-step G of `elastic_response` (from the shifted all-disc factor the Newton
+    /// minimizer reuses) is the rattler-free network's G of `hessian::shear_modulus`: the
+    /// rattler blocks are decoupled. Both are Xi^T H^+ Xi / A on the same network; the
+    /// 1e-12 k diagonal shift of the shifted matrix moves it by 1e-12 |H^+ Xi|^2 / A, 8e-9
+    /// relative in the N = 400 case, so the tolerance is 1e-7. Coupling the rattlers'
+    /// contacts into the factor at the minimum moves G by 8e-6 relative in the N = 256 case
+    /// (it fails this test), up to 1e-3 at N = 900.
+    #[test]
+    fn the_per_step_modulus_is_the_rattler_free_networks() {
+        for (n, phi, seed) in [(256, 0.86, 3), (400, 0.9, 8)] {
+            let st = random_state(n, phi, seed).unwrap();
+            let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
+            assert!(Minimizer::new(MinimizeParams::default())
+                .minimize(&mut sys)
+                .converged());
+            let rattler = crate::contacts::rattlers(n, &sys.contacts());
+            assert!(rattler.iter().any(|&r| r), "the case needs rattlers");
+            let active: Vec<bool> = rattler.iter().map(|&r| !r).collect();
+            let s = &sys.state;
+            let g = shear_modulus(
+                &s.pos,
+                &s.radius,
+                &s.cell,
+                &sys.neighbors,
+                &sys.potential,
+                &active,
+                &mut FactorCache::new(),
+            )
+            .unwrap()
+            .g;
+            let r = sys.elastic_response(&mut FactorCache::new(), false).0;
+            let rel = (r.shear_modulus - g).abs() / g.abs();
+            assert!(rel < 1e-7, "N={n}: G {} vs {g}: {rel:e}", r.shear_modulus);
+        }
     }
 }
