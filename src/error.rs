@@ -47,12 +47,12 @@ pub enum Error {
     },
     /// A run's energy, stress or pressure became non-finite (a runtime failure, exit 1): it
     /// stopped before the next checkpoint, so its last checkpoint is kept.
-    #[error("{}: the run diverged: {what} = {value} at step {step}; stopped, its last checkpoint ({}) is kept", dir.display(), checkpoint.display())]
+    #[error("{}: the run diverged: {what} = {value} at step {step}; stopped, {}", dir.display(), kept(checkpoint))]
     Diverged {
         /// The run directory.
         dir: PathBuf,
-        /// Its last checkpoint, kept.
-        checkpoint: PathBuf,
+        /// Its last checkpoint, kept; None where the start already diverged.
+        checkpoint: Option<PathBuf>,
         /// The step at which it diverged.
         step: u64,
         /// What became non-finite ("energy", "pressure", ...).
@@ -68,6 +68,16 @@ pub enum Error {
         /// The underlying error (shown in the message, so not chained as a source).
         err: std::io::Error,
     },
+}
+
+/// The end of a [`Error::Diverged`] message: which checkpoint is kept.
+fn kept(checkpoint: &Option<PathBuf>) -> String {
+    match checkpoint {
+        Some(c) => format!("its last checkpoint ({}) is kept", c.display()),
+        None => "before any checkpoint: the starting state itself is not finite (check the \
+                 potential's k and the initial state)"
+            .to_string(),
+    }
 }
 
 impl Error {
@@ -113,7 +123,7 @@ mod tests {
     fn a_diverged_run_is_a_runtime_failure_naming_its_checkpoint() {
         let e = Error::Diverged {
             dir: PathBuf::from("runs/a"),
-            checkpoint: PathBuf::from("runs/a/checkpoint.bin"),
+            checkpoint: Some(PathBuf::from("runs/a/checkpoint.bin")),
             step: 7,
             what: "pressure".into(),
             value: f64::INFINITY,

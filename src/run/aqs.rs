@@ -241,15 +241,6 @@ impl<P: PairPotential> Protocol for AqsRun<P> {
         observer: &mut dyn Observer,
     ) -> Result<bool> {
         let (s, event) = self.aqs.advance();
-        for (what, x) in [
-            ("energy", s.energy),
-            ("shear stress", s.shear_stress),
-            ("pressure", s.pressure),
-        ] {
-            if !x.is_finite() {
-                return Err(driver::diverged(dir, s.step, what, x));
-            }
-        }
         if !s.converged {
             self.unconverged += 1;
             observer.warn(&format!(
@@ -324,8 +315,19 @@ impl<P: PairPotential> AqsRun<P> {
     }
 
     /// The rows of the latest minimum: observables, the event, snapshots and dump frames.
+    /// Writes the rows of the latest step, after checking that it is finite (step 0 too: a
+    /// start whose energy overflows writes no row).
     fn write_rows(&mut self, dir: &Path, tables: &mut Tables, event: Option<Event>) -> Result<()> {
         let s = self.aqs.last;
+        for (what, x) in [
+            ("energy", s.energy),
+            ("shear stress", s.shear_stress),
+            ("pressure", s.pressure),
+        ] {
+            if !x.is_finite() {
+                return Err(driver::diverged(dir, s.step, what, x));
+            }
+        }
         let obs = tables.get(TABLE_OBSERVABLES);
         obs.write_line(&OBSERVABLES.row(&s))?;
         obs.flush()?;

@@ -298,9 +298,10 @@ fn save_checkpoint<P: Protocol>(
 /// The error (exit 1, a runtime failure) of a run whose `what` became the non-finite `x` at
 /// `step`: it stops before the next checkpoint, so the last one is kept for inspection.
 pub fn diverged(dir: &Path, step: u64, what: &str, x: f64) -> Error {
+    let checkpoint = dir.join(super::layout::CHECKPOINT);
     Error::Diverged {
         dir: dir.to_path_buf(),
-        checkpoint: dir.join(super::layout::CHECKPOINT),
+        checkpoint: checkpoint.exists().then_some(checkpoint),
         step,
         what: what.to_string(),
         value: x,

@@ -687,11 +687,12 @@ fn a_sweep_rerun_waits_for_jobs_another_process_holds() {
     }
 }
 
-/// A run whose pressure overflows (a potential stiff enough that the virial sum leaves f64,
-/// which the input checks accept) stops with exit 1 at the step it diverges, names what
-/// and where, and keeps its last checkpoint intact: a resume reads it and diverges again.
+/// A run whose stress overflows (a potential stiff enough that the virial sum leaves f64,
+/// which the input checks accept) stops with exit 1 at the step it diverges, step 0
+/// included, names what and where, and writes no row of infinities. (No accepted input
+/// diverges after step 0; the message naming the kept checkpoint is tested in `error`.)
 #[test]
-fn a_diverging_run_stops_with_exit_1_and_keeps_its_checkpoint() {
+fn a_diverging_run_stops_with_exit_1_and_writes_no_infinite_row() {
     let d = tmp();
     let p = d.path();
     fs::write(
@@ -699,26 +700,36 @@ fn a_diverging_run_stops_with_exit_1_and_keeps_its_checkpoint() {
         "[system]\nn = 32\nphi = 0.9\n[aqs]\nsteps = 20\n[potential]\nkind = \"harmonic\"\nk = 1.6e307\n[output]\ncheckpoint_every = 1\n",
     )
     .unwrap();
-    for args in [
-        &["aqs", "--spec", "stiff.toml", "--quiet", "--out", "a"][..],
-        &["aqs", "--resume", "a", "--quiet"],
-    ] {
-        let out = crate::util::jamflow(p).args(args).output().unwrap();
-        let err = crate::util::stderr(&out);
-        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
-        assert!(
-            err.contains("diverged")
-                && err.contains("= inf at step")
-                && err.contains("a/checkpoint.bin"),
-            "{args:?}: {err}"
-        );
-        assert!(!err.contains("panicked"), "{err}");
-        assert!(p.join("a/checkpoint.bin").exists());
-        assert!(
-            !p.join("a/final.data").exists(),
-            "a diverged run has no final state"
-        );
-    }
+    let out = crate::util::jamflow(p)
+        .args(["aqs", "--spec", "stiff.toml", "--quiet", "--out", "a"])
+        .output()
+        .unwrap();
+    let err = crate::util::stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    // k d^2 = 1.6e307 overflows the virial of the starting state: step 0 is checked too,
+    // so no row of infinities is written and no checkpoint exists yet
+    assert!(
+        err.contains("diverged")
+            && err.contains("= inf at step 0")
+            && err.contains("before any checkpoint"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let rows = fs::read_to_string(p.join("a/observables.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 1, "only the header: {rows}");
+    assert!(!p.join("a/checkpoint.bin").exists());
+    assert!(
+        !p.join("a/final.data").exists(),
+        "a diverged run has no final state"
+    );
+    let out = crate::util::jamflow(p)
+        .args(["aqs", "--resume", "a", "--quiet"])
+        .output()
+        .unwrap();
+    let err = crate::util::stderr(&out);
+    assert_ne!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("checkpoint"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
 }
 
 /// Spec errors name the user's own input: a box too small for N names `system.n`, not a key
