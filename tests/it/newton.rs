@@ -4,7 +4,7 @@
 use crate::util::{count_lines, ok, start_and_kill, tmp};
 use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
 use jamflow::neighbor::NeighborParams;
-use jamflow::potential::Harmonic;
+use jamflow::potential::{Harmonic, Hertzian, PairPotential};
 use jamflow::protocol::aqs::{preshear, Aqs, AqsParams, Event, Sample};
 use jamflow::protocol::prepare::random_state;
 use jamflow::system::System;
@@ -14,11 +14,18 @@ use std::time::Instant;
 /// 200 AQS steps from a steady state (pre-sheared to 0.05) with the given minimizer, and the
 /// number of steps whose minimization fell back.
 fn run(n: usize, phi: f64, minimizer: MinimizerKind) -> (Vec<(Sample, Option<Event>)>, u64) {
+    run_with(Harmonic::default(), n, phi, minimizer)
+}
+
+/// [`run`] with the potential `potential`.
+fn run_with<P: PairPotential>(
+    potential: P,
+    n: usize,
+    phi: f64,
+    minimizer: MinimizerKind,
+) -> (Vec<(Sample, Option<Event>)>, u64) {
     let st = random_state(n, phi, 5).unwrap();
-    let sys = preshear(
-        System::new(st, Harmonic::default(), NeighborParams::default()),
-        0.05,
-    );
+    let sys = preshear(System::new(st, potential, NeighborParams::default()), 0.05);
     let params = MinimizeParams {
         minimizer,
         ..Default::default()
@@ -106,6 +113,44 @@ fn default_and_plain_paths_agree_before_the_first_event() {
             .all(|(s, _)| s.residual_force <= 1e-12),
         "converged"
     );
+}
+
+/// The same agreement for the Hertzian potential, whose contact stiffness vanishes at contact
+/// (V'' ~ h^(1/2)): the first event on the same step, sigma equal before it to 1e-12 (both
+/// stop at |F| <= 1e-12 in the same basin; sigma is 2.7e-4 here, so the harmonic test's
+/// 1e-10 would allow 4e-7 of it; 7e-14 is seen), and a tenth of the plain path's
+/// evaluations (15 against 789 seen).
+#[test]
+fn default_and_plain_paths_agree_for_the_hertzian_potential() {
+    let (n, phi) = (256, 0.86);
+    let (newton, fallbacks) = run_with(Hertzian::default(), n, phi, MinimizerKind::Newton);
+    let (plain, _) = run_with(Hertzian::default(), n, phi, MinimizerKind::Cg);
+    let first = |r: &[(Sample, Option<Event>)]| r.iter().position(|(_, e)| e.is_some());
+    let (ef, ep) = (first(&newton), first(&plain));
+    let upto = ef.unwrap_or(newton.len());
+    let worst = (0..upto)
+        .map(|k| (newton[k].0.shear_stress - plain[k].0.shear_stress).abs())
+        .fold(0.0, f64::max);
+    let evals = |r: &[(Sample, Option<Event>)]| {
+        median(r[..upto].iter().map(|(s, _)| s.force_evals).collect())
+    };
+    let (en, ep_evals) = (evals(&newton), evals(&plain));
+    eprintln!(
+        "Hertzian N={n} phi={phi}: first event at step {ef:?} (plain {ep:?}); worst sigma \
+         difference {worst:e} (sigma {:e}); median evaluations {en} vs {ep_evals}; Newton \
+         fallback steps {fallbacks}",
+        newton[0].0.shear_stress
+    );
+    assert_eq!(ef, ep, "first event");
+    assert!(upto > 10, "an elastic branch to compare: {upto} steps");
+    assert!(newton[..upto]
+        .iter()
+        .all(|(s, _)| s.converged && s.residual_force <= 1e-12));
+    assert!(worst < 1e-12, "sigma differs by {worst:e}");
+    assert!(en * 10 < ep_evals, "Newton {en} vs plain {ep_evals}");
+    assert!(newton[..upto]
+        .iter()
+        .all(|(s, _)| s.response.shear_modulus > 0.0));
 }
 
 // ---------------------------------------------------------------------------------------------
