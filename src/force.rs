@@ -7,9 +7,7 @@ use crate::potential::PairPotential;
 use crate::vec2::Vec2;
 use serde::Serialize;
 
-/// Pairs summed into one partial energy/virial before it is added to the total. Fixed, so
-/// that a parallel evaluation over chunks gives the same bits as the sequential one.
-pub const CHUNK: usize = 4096;
+pub use crate::neighbor::{CHUNK, PARALLEL_MIN_PAIRS};
 
 /// The result of one force evaluation, reused across evaluations (the hot loop allocates
 /// nothing once `forces` has its length).
@@ -24,14 +22,11 @@ pub struct Evaluation {
     pub virial: [[f64; 2]; 2],
     /// Number of pairs in contact (r_ij < r_c,ij).
     pub contacts: usize,
-    /// Per-pair forces of the parallel path (scratch).
-    pair_forces: Vec<Vec2>,
+    /// Lattice shift of each image code of the list (scratch).
+    shifts: Vec<Vec2>,
     /// Damped contacts and their damping forces on j, of [`evaluate_damped`] (scratch).
     damped: Vec<(u32, Vec2)>,
 }
-
-/// Below this many pairs the force loop runs sequentially (threads cost more than they save).
-pub const PARALLEL_MIN_PAIRS: usize = 4 * CHUNK;
 
 /// Stress of a configuration, from its virial over the box area (2D: energy per area, in k).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -160,7 +155,7 @@ struct ChunkSums {
 }
 
 impl ChunkSums {
-    /// Adds contact `c` with energy `de` and contact force `f` on j.
+    /// Adds contact `c` with energy `de` and contact force `f` on j (the damped pass).
     #[inline(always)]
     fn add(&mut self, c: &Contact, de: f64, f: Vec2) {
         self.e += de;
@@ -197,8 +192,12 @@ impl Totals {
 }
 
 /// Evaluates energy, forces, virial and contacts of the pairs of `neighbors` for positions
-/// `pos`, radii `radius` and box `cell`, into `out`: sequentially, or in parallel over fixed
-/// chunks with the same bits.
+/// `pos`, radii `radius` and box `cell`, into `out`: in one pass over the rows of the list,
+/// or in parallel over its blocks ([`crate::neighbor::PairLayout`]) with the same bits.
+///
+/// Each disc's force is summed in increasing pair index (in a block, the pairs that enter it
+/// from earlier blocks come first), and energy and virial in fixed chunks of whole rows
+/// added in chunk order, so the bits do not depend on the thread count.
 pub fn evaluate<P: PairPotential>(
     pos: &[Vec2],
     radius: &[f64],
@@ -207,24 +206,70 @@ pub fn evaluate<P: PairPotential>(
     potential: &P,
     out: &mut Evaluation,
 ) {
-    let view = PairView::new(pos, radius, cell, neighbors);
-    if view.len() >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
-        return evaluate_parallel(&view, potential, out);
-    }
+    let layout = &neighbors.layout;
+    assert_eq!(
+        layout.row_start.len(),
+        pos.len() + 1,
+        "a neighbor list built for these discs"
+    );
+    assert_eq!(pos.len(), radius.len(), "one radius per disc");
+    out.shifts.clear();
+    out.shifts
+        .extend(layout.images.iter().map(|&im| cell.lattice_shift(im)));
+    let k = Kernel {
+        pos,
+        radius,
+        pairs: &neighbors.pairs,
+        code: &layout.code,
+        shifts: &out.shifts,
+        row_start: &layout.row_start,
+        potential,
+    };
     out.forces.clear();
     out.forces.resize(pos.len(), Vec2::ZERO);
-    let forces = &mut out.forces;
+    let nc = layout.chunk_disc.len() - 1;
     let mut t = Totals::default();
-    let np = view.len();
-    for a in (0..np).step_by(CHUNK) {
-        let mut s = ChunkSums::default();
-        view.for_each_contact_in(a..(a + CHUNK).min(np), |c| {
-            let (de, f) = pair_force(potential, &c);
-            s.add(&c, de, f);
-            forces[c.j] += f;
-            forces[c.i] -= f;
-        });
-        t.add(&s);
+    if layout.blocks.len() > 1 && rayon::current_num_threads() > 1 {
+        use rayon::prelude::*;
+        let mut slices = Vec::with_capacity(layout.blocks.len());
+        let mut rest = &mut out.forces[..];
+        for b in &layout.blocks {
+            let (h, tail) = rest.split_at_mut(layout.discs(b).len());
+            slices.push(h);
+            rest = tail;
+        }
+        let sums: Vec<Vec<ChunkSums>> = layout
+            .blocks
+            .par_iter()
+            .zip(slices)
+            .map(|(b, forces)| {
+                let discs = layout.discs(b);
+                for &p in &b.cross_in {
+                    let [i, j] = k.pairs[p as usize];
+                    if let Some(f) = k.pair(p as usize, i as usize, j as usize) {
+                        forces[j as usize - discs.start] += f;
+                    }
+                }
+                b.chunks
+                    .clone()
+                    .map(|c| {
+                        k.dispatch::<true>(
+                            &layout.chunk_disc[c..c + 2],
+                            discs.start,
+                            discs.end,
+                            forces,
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        sums.iter().flatten().for_each(|s| t.add(s));
+    } else {
+        let n = pos.len();
+        for c in 0..nc {
+            let s = k.dispatch::<false>(&layout.chunk_disc[c..c + 2], 0, n, &mut out.forces);
+            t.add(&s);
+        }
     }
     t.store(out);
 }
@@ -248,10 +293,12 @@ pub fn evaluate_damped<P: PairPotential>(
     let (forces, damped) = (&mut out.forces, &mut out.damped);
     let mut t = Totals::default();
     let mut sums = PairSums::default();
-    let np = view.len();
-    for a in (0..np).step_by(CHUNK) {
+    let layout = &view.neighbors.layout;
+    for w in layout.chunk_disc.windows(2) {
+        let range =
+            layout.row_start[w[0] as usize] as usize..layout.row_start[w[1] as usize] as usize;
         let mut s = ChunkSums::default();
-        view.for_each_contact_in(a..(a + CHUNK).min(np), |c| {
+        view.for_each_contact_in(range, |c| {
             let (de, f) = pair_force(potential, &c);
             s.add(&c, de, f);
             forces[c.j] += f;
@@ -271,50 +318,142 @@ pub fn evaluate_damped<P: PairPotential>(
     sums
 }
 
-/// The same evaluation in two parallel passes with the same bits as the sequential loop:
-/// pair forces and chunk sums over fixed chunks, then a per-disc gather of the incident
-/// pair forces in pair order (`Neighbors::incident`), then the chunk sums added in order.
-fn evaluate_parallel<P: PairPotential>(view: &PairView, potential: &P, out: &mut Evaluation) {
-    use rayon::prelude::*;
-    let np = view.len();
-    out.pair_forces.resize(np, Vec2::ZERO);
-    let sums: Vec<ChunkSums> = out
-        .pair_forces
-        .par_chunks_mut(CHUNK)
-        .enumerate()
-        .map(|(ci, fs)| {
-            let a = ci * CHUNK;
-            fs.fill(Vec2::ZERO);
-            let mut s = ChunkSums::default();
-            view.for_each_contact_in(a..a + fs.len(), |c| {
-                let (de, f) = pair_force(potential, &c);
-                s.add(&c, de, f);
-                fs[c.pair - a] = f;
-            });
-            s
-        })
-        .collect();
-    let pf = &out.pair_forces;
-    let nb = view.neighbors;
-    let (start, inc) = (&nb.incident_start, &nb.incident);
-    out.forces.resize(view.pos.len(), Vec2::ZERO);
-    out.forces.par_iter_mut().enumerate().for_each(|(k, fk)| {
-        let mut acc = Vec2::ZERO;
-        for &e in &inc[start[k] as usize..start[k + 1] as usize] {
-            let f = pf[(e >> 1) as usize];
-            if f != Vec2::ZERO {
-                if e & 1 == 0 {
-                    acc += f;
-                } else {
-                    acc -= f;
-                }
-            }
+/// Pairs per batch of the force loop: their separations are gathered, then their forces
+/// computed in one vectorizable loop, then added to the discs in pair order.
+const BATCH: usize = 64;
+
+/// What the force loop reads: the configuration, the list's rows and the image shifts.
+struct Kernel<'a, P> {
+    pos: &'a [Vec2],
+    radius: &'a [f64],
+    pairs: &'a [[u32; 2]],
+    code: &'a [u8],
+    /// Lattice shift of each image code, m a + n b.
+    shifts: &'a [Vec2],
+    row_start: &'a [u32],
+    potential: &'a P,
+}
+
+impl<P: PairPotential> Kernel<'_, P> {
+    /// Separation r_ij = (r_j - r_i) + (m a + n b) of pair `p` with discs i, j: the bits of
+    /// [`Cell::separation`].
+    #[inline(always)]
+    fn separation(&self, p: usize, i: usize, j: usize) -> Vec2 {
+        (self.pos[j] - self.pos[i]) + self.shifts[self.code[p] as usize]
+    }
+
+    /// The force on j of pair `p` if it is in contact (the bits of [`pair_force`] on the
+    /// contact of [`PairView::contact`]).
+    #[inline(always)]
+    fn pair(&self, p: usize, i: usize, j: usize) -> Option<Vec2> {
+        let d = self.separation(p, i, j);
+        let rc = self.radius[i] + self.radius[j];
+        let r2 = d.norm2();
+        if r2 < rc * rc && r2 > 0.0 {
+            let r = r2.sqrt();
+            Some(d * (self.potential.force(r, rc) / r))
+        } else {
+            None
         }
-        *fk = acc;
-    });
-    let mut t = Totals::default();
-    sums.iter().for_each(|s| t.add(s));
-    t.store(out);
+    }
+
+    /// [`Kernel::chunk`], compiled for AVX2 where the CPU has it: the batch's force loop
+    /// runs 4 pairs wide instead of 2. The same bits: the same IEEE operations in the same
+    /// order (no fused multiply-adds; Rust never contracts a * b + c on its own).
+    #[inline(always)]
+    fn dispatch<const BOUNDED: bool>(
+        &self,
+        chunk: &[u32],
+        base: usize,
+        end: usize,
+        forces: &mut [Vec2],
+    ) -> ChunkSums {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the one requirement of `chunk_avx2`
+            return unsafe { self.chunk_avx2::<BOUNDED>(chunk, base, end, forces) };
+        }
+        self.chunk::<BOUNDED>(chunk, base, end, forces)
+    }
+
+    /// [`Kernel::chunk`] with AVX2 enabled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn chunk_avx2<const BOUNDED: bool>(
+        &self,
+        chunk: &[u32],
+        base: usize,
+        end: usize,
+        forces: &mut [Vec2],
+    ) -> ChunkSums {
+        self.chunk::<BOUNDED>(chunk, base, end, forces)
+    }
+
+    /// One chunk (discs `chunk[0]..chunk[1]`, whole rows): adds each pair's force to its
+    /// two discs in pair order and returns the chunk's sums. `forces` holds discs
+    /// `base..end`; with `BOUNDED`, a pair's end j >= `end` (another block's disc) is not
+    /// added to.
+    #[inline(always)]
+    fn chunk<const BOUNDED: bool>(
+        &self,
+        chunk: &[u32],
+        base: usize,
+        end: usize,
+        forces: &mut [Vec2],
+    ) -> ChunkSums {
+        let (p0, p1) = (
+            self.row_start[chunk[0] as usize] as usize,
+            self.row_start[chunk[1] as usize] as usize,
+        );
+        let mut s = ChunkSums::default();
+        let mut dx = [0.0f64; BATCH];
+        let mut dy = [0.0f64; BATCH];
+        let mut rc = [0.0f64; BATCH];
+        let mut fx = [0.0f64; BATCH];
+        let mut fy = [0.0f64; BATCH];
+        let mut en = [0.0f64; BATCH];
+        let mut a = p0;
+        while a < p1 {
+            let m = BATCH.min(p1 - a);
+            let pairs = &self.pairs[a..a + m];
+            for (k, &[i, j]) in pairs.iter().enumerate() {
+                let (i, j) = (i as usize, j as usize);
+                let d = self.separation(a + k, i, j);
+                dx[k] = d.x;
+                dy[k] = d.y;
+                rc[k] = self.radius[i] + self.radius[j];
+            }
+            for k in 0..m {
+                let (x, y, c) = (dx[k], dy[k], rc[k]);
+                let r2 = x * x + y * y;
+                let inside = r2 < c * c && r2 > 0.0;
+                let r = r2.sqrt();
+                let g = self.potential.force(r, c) / r;
+                let e = self.potential.energy(r, c);
+                // a select, not a product: outside contact g and e may be NaN
+                fx[k] = if inside { x * g } else { 0.0 };
+                fy[k] = if inside { y * g } else { 0.0 };
+                en[k] = if inside { e } else { 0.0 };
+                s.contacts += usize::from(inside);
+            }
+            // a pair out of contact adds zeros: the same bits as skipping it (no sum here
+            // is ever -0)
+            for (k, &[i, j]) in pairs.iter().enumerate() {
+                let (i, j) = (i as usize, j as usize);
+                let f = Vec2::new(fx[k], fy[k]);
+                s.e += en[k];
+                s.wxx += dx[k] * f.x;
+                s.wyy += dy[k] * f.y;
+                s.wxy += dx[k] * f.y;
+                if !BOUNDED || j < end {
+                    forces[j - base] += f;
+                }
+                forces[i - base] -= f;
+            }
+            a += m;
+        }
+        s
+    }
 }
 
 /// The contacts (i, j, r_ij < r_c) among the candidate pairs of `neighbors`, in list order.
@@ -332,6 +471,103 @@ mod tests {
     use super::*;
     use crate::neighbor::NeighborParams;
     use crate::protocol::prepare::random_state;
+
+    fn same_bits(a: &Evaluation, b: &Evaluation) -> bool {
+        a.energy.to_bits() == b.energy.to_bits()
+            && a.virial == b.virial
+            && a.contacts == b.contacts
+            && a.forces.len() == b.forces.len()
+            && a.forces
+                .iter()
+                .zip(&b.forces)
+                .all(|(x, y)| x.x.to_bits() == y.x.to_bits() && x.y.to_bits() == y.y.to_bits())
+    }
+
+    fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+
+    /// The evaluation written plainly over the pair kernel's contacts: each force summed in
+    /// pair order, the sums over the layout's chunks.
+    fn plain<P: PairPotential>(st: &crate::state::State, nb: &Neighbors, pot: &P) -> Evaluation {
+        let view = PairView::of(st, nb);
+        let mut out = Evaluation {
+            forces: vec![Vec2::ZERO; st.len()],
+            ..Default::default()
+        };
+        let mut t = Totals::default();
+        let l = &nb.layout;
+        for w in l.chunk_disc.windows(2) {
+            let mut s = ChunkSums::default();
+            let range = l.row_start[w[0] as usize] as usize..l.row_start[w[1] as usize] as usize;
+            view.for_each_contact_in(range, |c| {
+                let (de, f) = pair_force(pot, &c);
+                s.add(&c, de, f);
+                out.forces[c.j] += f;
+                out.forces[c.i] -= f;
+            });
+            t.add(&s);
+        }
+        t.store(&mut out);
+        out
+    }
+
+    #[test]
+    fn the_kernel_gives_the_bits_of_the_plain_pair_loop_at_any_thread_count() {
+        use crate::potential::{Harmonic, Hertzian};
+        let mut st = random_state(24_000, 0.88, 7).unwrap();
+        st.cell.tilt = -0.41;
+        let mut sorted = st.clone();
+        sorted.permute(&crate::neighbor::hilbert_order(&st));
+        for (what, st) in [("random order", st), ("Hilbert order", sorted)] {
+            for build_threads in [1, 2, 3, 4] {
+                let mut st = st.clone();
+                let nb = in_pool(build_threads, || {
+                    let mut nb = Neighbors::new(NeighborParams::default());
+                    nb.build(&mut st);
+                    nb
+                });
+                assert!(nb.pairs.len() >= PARALLEL_MIN_PAIRS);
+                assert_eq!(nb.layout.blocks.len(), build_threads, "{what}");
+                let hz = Hertzian::default();
+                let (want_h, want_z) =
+                    (plain(&st, &nb, &Harmonic::default()), plain(&st, &nb, &hz));
+                assert!(want_h.contacts > 1000 && want_h.energy > 0.0);
+                for threads in [1, 2, 3] {
+                    let (h, z) = in_pool(threads, || {
+                        let (mut h, mut z) = (Evaluation::default(), Evaluation::default());
+                        evaluate(
+                            &st.pos,
+                            &st.radius,
+                            &st.cell,
+                            &nb,
+                            &Harmonic::default(),
+                            &mut h,
+                        );
+                        evaluate(&st.pos, &st.radius, &st.cell, &nb, &hz, &mut z);
+                        (h, z)
+                    });
+                    let at = format!("{what}, {build_threads} blocks, {threads} threads");
+                    assert!(same_bits(&h, &want_h), "harmonic, {at}");
+                    assert!(same_bits(&z, &want_z), "hertzian, {at}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_deserialized_list_has_the_layout_of_the_built_one() {
+        let mut st = random_state(3000, 0.86, 2).unwrap();
+        let mut nb = Neighbors::new(NeighborParams::default());
+        nb.build(&mut st);
+        let back: Neighbors = postcard::from_bytes(&postcard::to_stdvec(&nb).unwrap()).unwrap();
+        assert_eq!(back.layout, nb.layout);
+        assert!(!nb.layout.row_start.is_empty());
+    }
 
     #[test]
     fn the_parallel_path_gives_the_bits_of_the_sequential_one() {

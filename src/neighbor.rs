@@ -31,6 +31,7 @@ impl Default for NeighborParams {
 
 /// A half Verlet list and the reference it was built from.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(from = "Stored")]
 pub struct Neighbors {
     /// Candidate pairs (i, j), i < j, sorted.
     pub pairs: Vec<[u32; 2]>,
@@ -54,8 +55,165 @@ pub struct Neighbors {
     reference_flips: i64,
     /// Number of builds so far.
     pub builds: u64,
+    /// The force kernel's layout of the pairs (derived from `pairs` and `images`).
+    #[serde(skip)]
+    pub layout: PairLayout,
     #[serde(skip)]
     scratch: Scratch,
+}
+
+/// What a checkpoint holds of a [`Neighbors`]: the same fields, without the derived layout,
+/// which deserializing rebuilds.
+#[derive(Deserialize)]
+struct Stored {
+    pairs: Vec<[u32; 2]>,
+    images: Vec<[i8; 2]>,
+    incident_start: Vec<u32>,
+    incident: Vec<u32>,
+    skin: f64,
+    reference: Vec<Vec2>,
+    reference_strain: f64,
+    reference_flips: i64,
+    builds: u64,
+}
+
+impl From<Stored> for Neighbors {
+    fn from(s: Stored) -> Neighbors {
+        let layout = PairLayout::of(&s.pairs, &s.images, s.reference.len());
+        Neighbors {
+            pairs: s.pairs,
+            images: s.images,
+            incident_start: s.incident_start,
+            incident: s.incident,
+            skin: s.skin,
+            reference: s.reference,
+            reference_strain: s.reference_strain,
+            reference_flips: s.reference_flips,
+            builds: s.builds,
+            layout,
+            scratch: Scratch::default(),
+        }
+    }
+}
+
+/// Pairs summed into one partial energy and virial before it is added to the total: a chunk
+/// is the whole rows (pairs of one first disc i) up to the first row end at or past each
+/// multiple of `CHUNK` pairs. A function of the list alone, so a parallel evaluation over
+/// blocks of chunks gives the bits of the sequential one.
+pub const CHUNK: usize = 1024;
+
+/// Below this many pairs the force loop runs in one block (threads cost more than they save).
+pub const PARALLEL_MIN_PAIRS: usize = 16 * CHUNK;
+
+/// The force kernel's layout of a list: the pairs grouped in rows by their first disc, each
+/// pair's image as a code into a small table, the chunks of the sums, and the blocks of
+/// chunks that threads evaluate. Derived from the pairs and images at each build.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairLayout {
+    /// Index into `images` of each pair's lattice image.
+    pub code: Vec<u8>,
+    /// The distinct lattice images of the list, in increasing order.
+    pub images: Vec<[i8; 2]>,
+    /// First pair of each disc's row, N + 1 entries (pairs are sorted by their first disc).
+    pub row_start: Vec<u32>,
+    /// First disc of each chunk of the sums, then N ([`CHUNK`]).
+    pub chunk_disc: Vec<u32>,
+    /// Blocks of consecutive chunks, one per thread of the pool the list was built in (one
+    /// below [`PARALLEL_MIN_PAIRS`] pairs).
+    pub blocks: Vec<Block>,
+}
+
+/// A block of the parallel force loop: the discs of chunks `chunks` (whose forces the block
+/// owns), and the pairs of earlier blocks that end on them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Block {
+    /// Its chunks, `chunk_disc[start]..chunk_disc[end]` in discs.
+    pub chunks: std::ops::Range<usize>,
+    /// Pairs (i, j) with i before the block and j in it, in increasing pair index: their
+    /// forces on j come before every other contribution to j, in pair order.
+    pub cross_in: Vec<u32>,
+}
+
+impl PairLayout {
+    /// The layout of `pairs` (sorted by i) with `images`, over `n` discs, with one block
+    /// per thread of the current rayon pool.
+    pub fn of(pairs: &[[u32; 2]], images: &[[i8; 2]], n: usize) -> PairLayout {
+        let mut table: Vec<[i8; 2]> = images.to_vec();
+        table.sort_unstable();
+        table.dedup();
+        assert!(table.len() <= 256, "more than 256 distinct lattice images");
+        let code = images
+            .iter()
+            .map(|im| table.binary_search(im).expect("in the table") as u8)
+            .collect();
+        let mut row_start = vec![0u32; n + 1];
+        for &[i, _] in pairs {
+            row_start[i as usize + 1] += 1;
+        }
+        for k in 0..n {
+            row_start[k + 1] += row_start[k];
+        }
+        let mut chunk_disc = vec![0u32];
+        let mut next = CHUNK;
+        for (k, &start) in row_start.iter().enumerate().take(n).skip(1) {
+            if start as usize >= next {
+                chunk_disc.push(k as u32);
+                next = start as usize + CHUNK;
+            }
+        }
+        chunk_disc.push(n as u32);
+        let np = pairs.len();
+        let threads = if np >= PARALLEL_MIN_PAIRS {
+            rayon::current_num_threads()
+        } else {
+            1
+        };
+        let nc = chunk_disc.len() - 1;
+        // chunk c goes to the block of its middle pair's share of the pairs
+        let mut blocks: Vec<Block> = Vec::new();
+        for c in 0..nc {
+            let mid = (row_start[chunk_disc[c] as usize] as usize
+                + row_start[chunk_disc[c + 1] as usize] as usize)
+                / 2;
+            let b = (mid * threads / np.max(1)).min(threads - 1);
+            if blocks.len() <= b {
+                blocks.push(Block {
+                    chunks: c..c + 1,
+                    cross_in: Vec::new(),
+                });
+            } else {
+                blocks.last_mut().expect("a block").chunks.end = c + 1;
+            }
+        }
+        if blocks.len() > 1 {
+            let mut block_of = vec![0u32; n];
+            for (b, bl) in blocks.iter().enumerate() {
+                let (a, e) = (
+                    chunk_disc[bl.chunks.start] as usize,
+                    chunk_disc[bl.chunks.end] as usize,
+                );
+                block_of[a..e].fill(b as u32);
+            }
+            for (p, &[i, j]) in pairs.iter().enumerate() {
+                let (bi, bj) = (block_of[i as usize], block_of[j as usize]);
+                if bj != bi {
+                    blocks[bj as usize].cross_in.push(p as u32);
+                }
+            }
+        }
+        PairLayout {
+            code,
+            images: table,
+            row_start,
+            chunk_disc,
+            blocks,
+        }
+    }
+
+    /// The discs of block `b`, whose forces it owns.
+    pub fn discs(&self, b: &Block) -> std::ops::Range<usize> {
+        self.chunk_disc[b.chunks.start] as usize..self.chunk_disc[b.chunks.end] as usize
+    }
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -82,11 +240,23 @@ impl Neighbors {
             return true;
         }
         let dg = state.strain - self.reference_strain;
-        let mut dmax2: f64 = 0.0;
-        for (p, r) in state.pos.iter().zip(&self.reference) {
-            let d = crate::cell::nonaffine_displacement(*r, *p, dg);
-            dmax2 = dmax2.max(d.norm2());
+        // four running maxima (a max is exact in any order), so that the loop vectorizes;
+        // a NaN displacement is ignored, as f64::max ignores it
+        let d2 = |p: &Vec2, r: &Vec2| crate::cell::nonaffine_displacement(*r, *p, dg).norm2();
+        let mut m = [0.0f64; 4];
+        let (pc, rc) = (state.pos.chunks_exact(4), self.reference.chunks_exact(4));
+        let tail = pc
+            .remainder()
+            .iter()
+            .zip(rc.remainder())
+            .map(|(p, r)| d2(p, r));
+        for (p, r) in pc.zip(rc) {
+            for k in 0..4 {
+                let v = d2(&p[k], &r[k]);
+                m[k] = if v > m[k] { v } else { m[k] };
+            }
         }
+        let dmax2 = tail.chain(m).fold(0.0, f64::max);
         2.0 * dmax2.sqrt() + dg.abs() * (MAX_CONTACT + self.skin) >= self.skin
     }
 
@@ -202,7 +372,51 @@ impl Neighbors {
                 fill[k as usize] += 1;
             }
         }
+        self.layout = PairLayout::of(&self.pairs, &self.images, n);
     }
+}
+
+/// Index of the point (x, y) of a 2^`bits` x 2^`bits` grid along the Hilbert curve that
+/// starts at (0, 0) and ends at (2^bits - 1, 0).
+pub fn hilbert_index(mut x: u32, mut y: u32, bits: u32) -> u64 {
+    let n = 1u32 << bits;
+    let mut d = 0u64;
+    let mut s = n >> 1;
+    while s > 0 {
+        let rx = u32::from(x & s > 0);
+        let ry = u32::from(y & s > 0);
+        d += u64::from(s) * u64::from(s) * u64::from((3 * rx) ^ ry);
+        // rotate the quadrant so that the curve inside it starts where it enters
+        if ry == 0 {
+            if rx == 1 {
+                x = n - 1 - x;
+                y = n - 1 - y;
+            }
+            std::mem::swap(&mut x, &mut y);
+        }
+        s >>= 1;
+    }
+    d
+}
+
+/// The order of the discs of `state` along a Hilbert curve through the box (in fractional
+/// coordinates of the sheared cell, on a 2^16 grid; ties in index order): `order[k]` is the
+/// disc that goes to index k. A function of the positions alone.
+pub fn hilbert_order(state: &State) -> Vec<u32> {
+    const BITS: u32 = 16;
+    let side = f64::from(1u32 << BITS);
+    let mut keyed: Vec<(u64, u32)> = state
+        .pos
+        .iter()
+        .enumerate()
+        .map(|(k, &p)| {
+            let (fs, ft) = state.cell.fractional(p);
+            let g = |f: f64| ((f - f.floor()) * side).min(side - 1.0) as u32;
+            (hilbert_index(g(fs), g(ft), BITS), k as u32)
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, k)| k).collect()
 }
 
 #[cfg(test)]
@@ -261,6 +475,53 @@ mod tests {
                 assert!((d - s.cell.min_image(s.pos[j] - s.pos[i])).norm() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn the_hilbert_curve_visits_every_grid_point_once_in_unit_steps() {
+        let bits = 4;
+        let side = 1u32 << bits;
+        let mut at = vec![None; (side * side) as usize];
+        for x in 0..side {
+            for y in 0..side {
+                let d = hilbert_index(x, y, bits) as usize;
+                assert!(at[d].is_none(), "index {d} twice");
+                at[d] = Some((x, y));
+            }
+        }
+        let at: Vec<(u32, u32)> = at.into_iter().map(|p| p.unwrap()).collect();
+        assert_eq!(at[0], (0, 0));
+        assert_eq!(at[at.len() - 1], (side - 1, 0));
+        for w in at.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            assert_eq!(a.0.abs_diff(b.0) + a.1.abs_diff(b.1), 1, "{a:?} -> {b:?}");
+        }
+    }
+
+    #[test]
+    fn the_hilbert_order_is_a_permutation_that_keeps_neighbours_close() {
+        let mut s = random_state(4000, 60.0, 0.3, 5);
+        let order = hilbert_order(&s);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert!(seen.iter().enumerate().all(|(k, &v)| k as u32 == v));
+        let before = s.clone();
+        s.permute(&order);
+        for (k, &o) in order.iter().enumerate() {
+            assert_eq!(s.pos[k], before.pos[o as usize]);
+            assert_eq!(s.species[k], before.species[o as usize]);
+        }
+        // the mean index distance |i - j| of the list's pairs drops from ~N/3 to ~sqrt(N)
+        let spread = |s: &mut State| {
+            let mut nb = Neighbors::new(NeighborParams::default());
+            nb.build(s);
+            nb.pairs.iter().map(|&[i, j]| f64::from(j - i)).sum::<f64>() / nb.pairs.len() as f64
+        };
+        let (a, b) = (spread(&mut before.clone()), spread(&mut s));
+        assert!(
+            a > 1000.0 && b < 200.0,
+            "mean |i - j|: {a} random, {b} sorted"
+        );
     }
 
     #[test]

@@ -184,6 +184,18 @@ impl State {
             .collect()
     }
 
+    /// Reorders the discs: disc `order[k]` becomes disc k (`order` a permutation of 0..N).
+    pub fn permute(&mut self, order: &[u32]) {
+        assert_eq!(order.len(), self.len(), "a permutation of the discs");
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            *v = order.iter().map(|&k| v[k as usize]).collect();
+        }
+        apply(&mut self.pos, order);
+        apply(&mut self.species, order);
+        apply(&mut self.radius, order);
+        apply(&mut self.image, order);
+    }
+
     /// Positions wrapped into the primary cell, without touching the state (for output).
     pub fn wrapped_positions(&self) -> Vec<Vec2> {
         self.pos.iter().map(|p| self.cell.wrap(*p).0).collect()

@@ -10,8 +10,11 @@
 //!   microseconds per step against `lmp` on `lammps-inputs/md.in`;
 //! - `--scaling` ([`scaling`]): time per elastic AQS step (default path) for N = 900 to 10^5
 //!   (ftol = 1e-12 sqrt(N/2500) above N = 2500), the factorization's share, a CSV and the
-//!   log-log slope.
+//!   log-log slope;
+//! - `--kernel` ([`kernel`]): microseconds per force evaluation and nanoseconds per disc for
+//!   N = 900 to 10^5, 1 and 2 threads, and the 2-thread speed-up.
 
+mod kernel;
 mod scaling;
 mod trace;
 mod vs_lammps;
@@ -60,6 +63,12 @@ pub struct BenchArgs {
     /// Sizes for --scaling.
     #[arg(long, value_delimiter = ',', default_values_t = [900usize, 2500, 10000, 30000, 100000])]
     scaling_n: Vec<usize>,
+    /// Time one force evaluation for N = 900 to 10^5 instead (1 and 2 threads).
+    #[arg(long)]
+    kernel: bool,
+    /// Sizes for --kernel.
+    #[arg(long, value_delimiter = ',', default_values_t = [900usize, 2500, 10000, 30000, 100000])]
+    kernel_n: Vec<usize>,
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -173,6 +182,8 @@ fn alone(a: &BenchArgs) -> Result<()> {
 pub fn run(a: BenchArgs) -> Result<()> {
     if a.vs_lammps {
         vs_lammps::vs_lammps(&a)
+    } else if a.kernel {
+        kernel::kernel(&a)
     } else if a.scaling {
         scaling::scaling(&a)
     } else {

@@ -1,0 +1,104 @@
+//! `cargo xtask bench --kernel`: the cost of one force evaluation against N, 1 and 2 threads.
+
+use super::{median, out_dir, BenchArgs};
+use anyhow::Result;
+use jamflow::io::lammps::read_data;
+use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
+use jamflow::neighbor::{hilbert_order, NeighborParams};
+use jamflow::potential::Harmonic;
+use jamflow::protocol::prepare::random_state;
+use jamflow::state::State;
+use jamflow::system::System;
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// A jammed state at N: the bench's steady state (`start_N_phi.data`) where `cargo xtask
+/// bench` wrote one, else a random state quenched loosely (CG to |F|_2 <= 1e-3 sqrt(N), at
+/// most 5000 iterations): the kernel's cost depends on the pair count and the contact
+/// fraction, which a loose quench already has, and on the disc order, which stays random.
+fn jammed(n: usize, phi: f64) -> Result<State> {
+    let data = out_dir()?.join(format!("start_{n}_{phi}.data"));
+    if data.exists() {
+        return Ok(read_data(&data)?);
+    }
+    let t = Instant::now();
+    let mut sys = System::new(
+        random_state(n, phi, 1)?,
+        Harmonic::default(),
+        NeighborParams::default(),
+    );
+    let params = MinimizeParams {
+        minimizer: MinimizerKind::Cg,
+        ftol: 1e-3 * (n as f64).sqrt(),
+        max_iterations: 5000,
+        ..Default::default()
+    };
+    Minimizer::new(params).minimize(&mut sys);
+    eprintln!(
+        "kernel: N={n}: quench {:.1} s, |F| = {:.2e}",
+        t.elapsed().as_secs_f64(),
+        sys.eval.force_norm()
+    );
+    Ok(sys.state)
+}
+
+/// Microseconds per `System::compute` (list staleness check + evaluation), median of 9
+/// batches of about 0.2 s each.
+fn eval_us(sys: &mut System<Harmonic>) -> f64 {
+    let reps = (4_000_000 / sys.state.len()).max(10);
+    sys.compute();
+    let per: Vec<f64> = (0..9)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..reps {
+                sys.compute();
+            }
+            t.elapsed().as_secs_f64() * 1e6 / reps as f64
+        })
+        .collect();
+    median(&per)
+}
+
+/// The force kernel at each N: us per evaluation and ns per disc, 1 and 2 threads, and the
+/// 2-thread speed-up; `kernel.csv` in target/bench.
+pub fn kernel(a: &BenchArgs) -> Result<()> {
+    let mut csv = String::from("n,order,pairs,contacts,threads,us_per_eval,ns_per_disc\n");
+    println!(
+        "# force evaluation (System::compute), phi = {}, median of 9 batches\n",
+        a.phi
+    );
+    println!("| N | disc order | pairs | contacts | threads | us/eval | ns/disc | speed-up |\n|---|---|---|---|---|---|---|---|");
+    for &n in &a.kernel_n {
+        let random = jammed(n, a.phi)?;
+        let mut sorted = random.clone();
+        sorted.permute(&hilbert_order(&random));
+        for (order, state) in [("random", random), ("Hilbert", sorted)] {
+            let mut one = 0.0;
+            for threads in [1usize, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()?;
+                let (us, pairs, contacts) = pool.install(|| {
+                    let mut sys = System::new(
+                        state.clone(),
+                        Harmonic::default(),
+                        NeighborParams::default(),
+                    );
+                    let us = eval_us(&mut sys);
+                    (us, sys.neighbors.pairs.len(), sys.eval.contacts)
+                });
+                if threads == 1 {
+                    one = us;
+                }
+                let ns = 1e3 * us / n as f64;
+                println!(
+                "| {n} | {order} | {pairs} | {contacts} | {threads} | {us:.2} | {ns:.1} | {:.2}x |",
+                one / us
+            );
+                writeln!(csv, "{n},{order},{pairs},{contacts},{threads},{us},{ns}")?;
+            }
+        }
+    }
+    std::fs::write(out_dir()?.join("kernel.csv"), csv)?;
+    Ok(())
+}
