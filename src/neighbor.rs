@@ -376,6 +376,43 @@ impl Neighbors {
     }
 }
 
+/// When an AQS run sorts its discs along the Hilbert curve ([`hilbert_order`], HOOMD's SFC
+/// pack): after the minimization of step 0 and of every `every`-th step, in systems of at
+/// least `min_discs` discs. A function of the step alone, so a resumed run sorts where the
+/// uninterrupted one did, whatever `checkpoint_every` is. Shear is affine to first order,
+/// so neighbours stay neighbours and the order ages only through non-affine motion; below
+/// about 10^4 discs the whole system sits in L2 and sorting measured no gain
+/// (`cargo xtask bench --kernel`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SortSchedule {
+    /// Sort every this many steps (0: never).
+    pub every: u64,
+    /// Sort only systems of at least this many discs.
+    pub min_discs: usize,
+}
+
+impl Default for SortSchedule {
+    fn default() -> Self {
+        SortSchedule {
+            every: 500,
+            min_discs: 5000,
+        }
+    }
+}
+
+impl SortSchedule {
+    /// Never sort.
+    pub const NEVER: SortSchedule = SortSchedule {
+        every: 0,
+        min_discs: 0,
+    };
+
+    /// True if a system of `n` discs sorts after the minimization of step `step`.
+    pub fn due(&self, step: u64, n: usize) -> bool {
+        self.every > 0 && n >= self.min_discs && step.is_multiple_of(self.every)
+    }
+}
+
 /// Index of the point (x, y) of a 2^`bits` x 2^`bits` grid along the Hilbert curve that
 /// starts at (0, 0) and ends at (2^bits - 1, 0).
 pub fn hilbert_index(mut x: u32, mut y: u32, bits: u32) -> u64 {

@@ -53,7 +53,9 @@ pub fn disc_area(n: usize) -> f64 {
     std::f64::consts::PI * half * (0.25 + 0.49)
 }
 
-/// Positions and species of N discs in a Lees-Edwards box. Disc `i` is LAMMPS atom id `i + 1`.
+/// Positions and species of N discs in a Lees-Edwards box. Disc `i` is LAMMPS atom `id[i]`:
+/// `i + 1` until the discs are sorted for locality ([`State::permute`]); everything written
+/// out is in id order ([`State::by_id`]).
 ///
 /// Positions are kept near the primary cell (they are wrapped at each neighbor-list build);
 /// `image` counts the lattice shifts removed so that [`State::unwrapped`] is continuous in time.
@@ -73,6 +75,8 @@ pub struct State {
     pub flips: i64,
     /// Cumulative shear strain since the run began (not the box tilt, which flips).
     pub strain: f64,
+    /// LAMMPS atom id of each disc, a permutation of 1..=N.
+    pub id: Vec<u32>,
 }
 
 impl State {
@@ -117,6 +121,7 @@ impl State {
             image: vec![[0, 0]; n],
             flips: 0,
             strain: 0.0,
+            id: (1..=n as u32).collect(),
         })
     }
 
@@ -184,7 +189,8 @@ impl State {
             .collect()
     }
 
-    /// Reorders the discs: disc `order[k]` becomes disc k (`order` a permutation of 0..N).
+    /// Reorders the discs: disc `order[k]` becomes disc k (`order` a permutation of 0..N),
+    /// each keeping its atom id.
     pub fn permute(&mut self, order: &[u32]) {
         assert_eq!(order.len(), self.len(), "a permutation of the discs");
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
@@ -194,6 +200,22 @@ impl State {
         apply(&mut self.species, order);
         apply(&mut self.radius, order);
         apply(&mut self.image, order);
+        apply(&mut self.id, order);
+    }
+
+    /// The disc indices in increasing atom id: the order of every output.
+    pub fn by_id(&self) -> Vec<usize> {
+        let mut k = vec![0usize; self.len()];
+        for (i, &id) in self.id.iter().enumerate() {
+            k[id as usize - 1] = i;
+        }
+        k
+    }
+
+    /// A per-disc array `v` (in disc order) rearranged in atom-id order.
+    pub fn in_id_order<T: Copy>(&self, v: &[T]) -> Vec<T> {
+        assert_eq!(v.len(), self.len(), "one value per disc");
+        self.by_id().into_iter().map(|i| v[i]).collect()
     }
 
     /// Positions wrapped into the primary cell, without touching the state (for output).

@@ -65,6 +65,26 @@ impl<P: PairPotential> System<P> {
         self.force_evals += 1;
     }
 
+    /// Sorts the discs along the Hilbert curve for locality ([`crate::neighbor::hilbert_order`];
+    /// each keeps its atom id), rebuilds the list and evaluates again (not counted in
+    /// `force_evals`: it is the same configuration). Returns the order applied: disc
+    /// `order[k]` became disc k. Only at a safe point: a per-disc vector held elsewhere must be
+    /// permuted with it, and a Hessian factor (whose DOFs follow the disc order) computed anew.
+    pub fn sort_discs(&mut self) -> Vec<u32> {
+        let order = crate::neighbor::hilbert_order(&self.state);
+        self.state.permute(&order);
+        self.neighbors.build(&mut self.state);
+        evaluate(
+            &self.state.pos,
+            &self.state.radius,
+            &self.state.cell,
+            &self.neighbors,
+            &self.potential,
+            &mut self.eval,
+        );
+        order
+    }
+
     /// Moves every disc by `step * dir[i]` (no evaluation).
     pub fn displace(&mut self, dir: &[Vec2], step: f64) {
         for (p, d) in self.state.pos.iter_mut().zip(dir) {

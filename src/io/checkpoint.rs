@@ -7,9 +7,10 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::path::Path;
 
 const MAGIC: &[u8; 7] = b"JAMFLOW";
-/// The byte format written: `JAMFLOW2`, u64 body length, u32 CRC-32 of the body (both
-/// little-endian), body. Format 1 (`JAMFLOW1` + body, no checksum) is refused.
-pub const FORMAT: u8 = b'2';
+/// The byte format written: `JAMFLOW3`, u64 body length, u32 CRC-32 of the body (both
+/// little-endian), body. Format 3 added the atom ids of the discs (which a locality sort
+/// permutes); format 2 (the same without them) and 1 (no checksum) are refused.
+pub const FORMAT: u8 = b'3';
 const HEAD: usize = MAGIC.len() + 1 + 8 + 4;
 
 /// Writes `value` to `path` atomically (temp file + rename).

@@ -7,6 +7,7 @@ use crate::error::{Error, Result};
 use crate::force::Stress;
 use crate::hessian::{FactorCache, Response};
 use crate::minimize::{MinimizeParams, Minimizer, MinimizerKind, Outcome};
+use crate::neighbor::SortSchedule;
 use crate::observables::events::EventRule;
 use crate::potential::PairPotential;
 use crate::system::System;
@@ -56,6 +57,9 @@ pub struct AqsParams {
     /// the force evaluations (contacts that open and close within a step limit it), about
     /// what the per-step factorization costs.
     pub predictor: bool,
+    /// When the discs are sorted for locality (not a spec key).
+    #[serde(skip)]
+    pub sort: SortSchedule,
 }
 
 impl Default for AqsParams {
@@ -69,6 +73,7 @@ impl Default for AqsParams {
             modulus: true,
             eigenvalue: false,
             predictor: false,
+            sort: SortSchedule::default(),
         }
     }
 }
@@ -281,6 +286,9 @@ impl<P: PairPotential> Aqs<P> {
     /// Minimizes the starting configuration (step 0) and returns the run.
     pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
         let out = minimizer.minimize(&mut sys);
+        if params.sort.due(0, sys.state.len()) {
+            sys.sort_discs();
+        }
         let mut cache = factor_cache(&minimizer.params);
         let (response, velocity) = respond(&sys, &mut cache, &params, &minimizer.params);
         let last = sample(&sys, 0, &out, response);
@@ -333,6 +341,15 @@ impl<P: PairPotential> Aqs<P> {
             self.sys.displace(&self.velocity, dg);
         }
         let out = self.minimizer.minimize_with(&mut self.sys, &mut self.cache);
+        // the safe point of the locality sort: at a minimum, before its factorization
+        if self
+            .params
+            .sort
+            .due(self.last.step + 1, self.sys.state.len())
+        {
+            let order = self.sys.sort_discs();
+            self.before = order.iter().map(|&k| self.before[k as usize]).collect();
+        }
         let (response, velocity) = respond(
             &self.sys,
             &mut self.cache,

@@ -341,7 +341,12 @@ impl<P: PairPotential> AqsRun<P> {
             }
         }
         if let Some(acc) = &mut self.chi4 {
-            let y: Vec<f64> = self.aqs.sys.state.unwrapped().iter().map(|p| p.y).collect();
+            let st = &self.aqs.sys.state;
+            let y: Vec<f64> = st
+                .in_id_order(&st.unwrapped())
+                .iter()
+                .map(|p| p.y)
+                .collect();
             acc.push(s.step, s.strain, &y)?;
         }
         let every = |n: u64| n > 0 && s.step.is_multiple_of(n);
@@ -349,7 +354,11 @@ impl<P: PairPotential> AqsRun<P> {
             let file = layout::snapshot_name(s.step);
             write_npy_xy(
                 &dir.join(layout::SNAPSHOTS).join(&file),
-                &self.aqs.sys.state.unwrapped(),
+                &self
+                    .aqs
+                    .sys
+                    .state
+                    .in_id_order(&self.aqs.sys.state.unwrapped()),
             )?;
             tables
                 .get(TABLE_INDEX)

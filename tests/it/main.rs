@@ -12,6 +12,7 @@ mod md_chi4;
 mod md_config;
 mod newcomer;
 mod newton;
+mod order;
 mod physics;
 mod potential;
 mod safety;

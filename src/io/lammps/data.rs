@@ -90,13 +90,10 @@ pub fn data_file_text(state: &State) -> String {
     let _ = writeln!(s, "-0.5 0.5 zlo zhi");
     let _ = writeln!(s, "{} 0 0 xy xz yz\n", c.tilt_length());
     let _ = writeln!(s, "Masses\n\n1 1\n2 1\n\nAtoms # atomic\n");
-    for (i, (p, sp)) in state
-        .wrapped_positions()
-        .iter()
-        .zip(&state.species)
-        .enumerate()
-    {
-        let _ = writeln!(s, "{} {} {} {} 0", i + 1, sp.lammps_type(), p.x, p.y);
+    let wrapped = state.wrapped_positions();
+    for i in state.by_id() {
+        let (p, sp) = (wrapped[i], state.species[i]);
+        let _ = writeln!(s, "{} {} {} {} 0", state.id[i], sp.lammps_type(), p.x, p.y);
     }
     s
 }

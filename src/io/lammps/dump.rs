@@ -31,11 +31,13 @@ pub fn dump_frame_with_columns(
         xy,
         c.ly
     );
-    for (i, p) in state.wrapped_positions().iter().enumerate() {
+    let wrapped = state.wrapped_positions();
+    for i in state.by_id() {
+        let p = wrapped[i];
         let _ = write!(
             out,
             "{} {} {} {} 0 {}",
-            i + 1,
+            state.id[i],
             state.species[i].lammps_type(),
             p.x,
             p.y,

@@ -4,7 +4,7 @@
 //! |---|---|
 //! | box `[0, lx) x [0, ly)`, tilt *strain* `tilt` | `xlo xhi`, `ylo yhi`, tilt *length* `xy = tilt * ly` |
 //! | species Small / Large | atom types 1 / 2 |
-//! | disc i | atom id i + 1 |
+//! | disc i (sorted for locality in large AQS runs) | atom id `state.id[i]`; files list atoms in id order |
 //! | shear stress sigma | `-pxy` |
 //! | MD wall group 0 / 1 / 2 (mobile, bottom, top) | types 1-2 / 3-4 / 5-6 |
 
