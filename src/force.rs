@@ -144,25 +144,38 @@ impl Damping<'_> {
     }
 }
 
-/// Partial sums of one chunk of pairs: energy, W_xx, W_yy, W_xy, contacts.
+/// Lanes of the chunk sums: pair k of a chunk (counted from its first pair) is added to lane
+/// k mod `LANES`, and the lanes are added in a fixed tree at the chunk's end. Four chains of
+/// additions instead of one, which the batch loop runs side by side; the bits depend on the
+/// chunk alone, not on the thread count or the vector width.
+const LANES: usize = 4;
+
+/// Partial sums of one chunk of pairs, per lane: energy, W_xx, W_yy, W_xy; and contacts.
 #[derive(Clone, Copy, Default)]
 struct ChunkSums {
-    e: f64,
-    wxx: f64,
-    wyy: f64,
-    wxy: f64,
+    e: [f64; LANES],
+    wxx: [f64; LANES],
+    wyy: [f64; LANES],
+    wxy: [f64; LANES],
     contacts: usize,
 }
 
 impl ChunkSums {
-    /// Adds contact `c` with energy `de` and contact force `f` on j (the damped pass).
+    /// Adds contact `c`, the chunk's pair `k`, with energy `de` and contact force `f` on j.
     #[inline(always)]
-    fn add(&mut self, c: &Contact, de: f64, f: Vec2) {
-        self.e += de;
-        self.wxx += c.d.x * f.x;
-        self.wyy += c.d.y * f.y;
-        self.wxy += c.d.x * f.y;
+    fn add(&mut self, k: usize, c: &Contact, de: f64, f: Vec2) {
+        let l = k % LANES;
+        self.e[l] += de;
+        self.wxx[l] += c.d.x * f.x;
+        self.wyy[l] += c.d.y * f.y;
+        self.wxy[l] += c.d.x * f.y;
         self.contacts += 1;
+    }
+
+    /// The lanes' total, (l0 + l1) + (l2 + l3).
+    #[inline(always)]
+    fn total(v: &[f64; LANES]) -> f64 {
+        (v[0] + v[1]) + (v[2] + v[3])
     }
 }
 
@@ -176,10 +189,10 @@ struct Totals {
 
 impl Totals {
     fn add(&mut self, s: &ChunkSums) {
-        self.energy += s.e;
-        self.virial[0][0] += s.wxx;
-        self.virial[1][1] += s.wyy;
-        self.virial[0][1] += s.wxy;
+        self.energy += ChunkSums::total(&s.e);
+        self.virial[0][0] += ChunkSums::total(&s.wxx);
+        self.virial[1][1] += ChunkSums::total(&s.wyy);
+        self.virial[0][1] += ChunkSums::total(&s.wxy);
         self.contacts += s.contacts;
     }
 
@@ -297,10 +310,11 @@ pub fn evaluate_damped<P: PairPotential>(
     for w in layout.chunk_disc.windows(2) {
         let range =
             layout.row_start[w[0] as usize] as usize..layout.row_start[w[1] as usize] as usize;
+        let p0 = range.start;
         let mut s = ChunkSums::default();
         view.for_each_contact_in(range, |c| {
             let (de, f) = pair_force(potential, &c);
-            s.add(&c, de, f);
+            s.add(c.pair - p0, &c, de, f);
             forces[c.j] += f;
             forces[c.i] -= f;
             if let Some(fd) = damping.add(&c, f, &mut sums) {
@@ -411,7 +425,6 @@ impl<P: PairPotential> Kernel<'_, P> {
         let mut rc = [0.0f64; BATCH];
         let mut fx = [0.0f64; BATCH];
         let mut fy = [0.0f64; BATCH];
-        let mut en = [0.0f64; BATCH];
         let mut a = p0;
         while a < p1 {
             let m = BATCH.min(p1 - a);
@@ -423,28 +436,35 @@ impl<P: PairPotential> Kernel<'_, P> {
                 dy[k] = d.y;
                 rc[k] = self.radius[i] + self.radius[j];
             }
-            for k in 0..m {
-                let (x, y, c) = (dx[k], dy[k], rc[k]);
-                let r2 = x * x + y * y;
-                let inside = r2 < c * c && r2 > 0.0;
-                let r = r2.sqrt();
-                let g = self.potential.force(r, c) / r;
-                let e = self.potential.energy(r, c);
-                // a select, not a product: outside contact g and e may be NaN
-                fx[k] = if inside { x * g } else { 0.0 };
-                fy[k] = if inside { y * g } else { 0.0 };
-                en[k] = if inside { e } else { 0.0 };
-                s.contacts += usize::from(inside);
+            // pad to whole lanes with pairs at r = 0, which are out of contact
+            let m4 = m.div_ceil(LANES) * LANES;
+            dx[m..m4].fill(0.0);
+            dy[m..m4].fill(0.0);
+            rc[m..m4].fill(0.0);
+            for k in (0..m4).step_by(LANES) {
+                for l in 0..LANES {
+                    let (x, y, c) = (dx[k + l], dy[k + l], rc[k + l]);
+                    let r2 = x * x + y * y;
+                    let inside = r2 < c * c && r2 > 0.0;
+                    let r = r2.sqrt();
+                    let g = self.potential.force(r, c) / r;
+                    let e = self.potential.energy(r, c);
+                    // a select, not a product: outside contact g and e may be NaN
+                    let (gx, gy) = if inside { (x * g, y * g) } else { (0.0, 0.0) };
+                    fx[k + l] = gx;
+                    fy[k + l] = gy;
+                    // a pair out of contact adds zeros: the same bits as skipping it (no sum
+                    // here is ever -0)
+                    s.e[l] += if inside { e } else { 0.0 };
+                    s.wxx[l] += x * gx;
+                    s.wyy[l] += y * gy;
+                    s.wxy[l] += x * gy;
+                    s.contacts += usize::from(inside);
+                }
             }
-            // a pair out of contact adds zeros: the same bits as skipping it (no sum here
-            // is ever -0)
             for (k, &[i, j]) in pairs.iter().enumerate() {
                 let (i, j) = (i as usize, j as usize);
                 let f = Vec2::new(fx[k], fy[k]);
-                s.e += en[k];
-                s.wxx += dx[k] * f.x;
-                s.wyy += dy[k] * f.y;
-                s.wxy += dx[k] * f.y;
                 if !BOUNDED || j < end {
                     forces[j - base] += f;
                 }
@@ -504,9 +524,10 @@ mod tests {
         for w in l.chunk_disc.windows(2) {
             let mut s = ChunkSums::default();
             let range = l.row_start[w[0] as usize] as usize..l.row_start[w[1] as usize] as usize;
+            let p0 = range.start;
             view.for_each_contact_in(range, |c| {
                 let (de, f) = pair_force(pot, &c);
-                s.add(&c, de, f);
+                s.add(c.pair - p0, &c, de, f);
                 out.forces[c.j] += f;
                 out.forces[c.i] -= f;
             });
