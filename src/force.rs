@@ -553,7 +553,13 @@ mod tests {
                     nb
                 });
                 assert!(nb.pairs.len() >= PARALLEL_MIN_PAIRS);
-                assert_eq!(nb.layout.blocks.len(), build_threads, "{what}");
+                let want = if build_threads == 1 || what == "random order" {
+                    1
+                } else {
+                    (crate::neighbor::BLOCKS_PER_THREAD * build_threads)
+                        .min(nb.pairs.len() / (4 * CHUNK))
+                };
+                assert_eq!(nb.layout.blocks.len(), want, "{what}");
                 let hz = Hertzian::default();
                 let (want_h, want_z) =
                     (plain(&st, &nb, &Harmonic::default()), plain(&st, &nb, &hz));
@@ -594,9 +600,14 @@ mod tests {
     fn the_parallel_path_gives_the_bits_of_the_sequential_one() {
         let mut st = random_state(20_000, 0.9, 4).unwrap();
         st.cell.tilt = 0.37;
-        let mut nb = Neighbors::new(NeighborParams::default());
-        nb.build(&mut st);
+        st.permute(&crate::neighbor::hilbert_order(&st));
+        let nb = in_pool(2, || {
+            let mut nb = Neighbors::new(NeighborParams::default());
+            nb.build(&mut st);
+            nb
+        });
         assert!(nb.pairs.len() >= PARALLEL_MIN_PAIRS);
+        assert!(nb.layout.blocks.len() > 1);
         let pot = crate::potential::Harmonic::default();
         let (mut a, mut b) = (Evaluation::default(), Evaluation::default());
         rayon::ThreadPoolBuilder::new()

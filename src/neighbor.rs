@@ -105,6 +105,14 @@ pub const CHUNK: usize = 1024;
 /// Below this many pairs the force loop runs in one block (threads cost more than they save).
 pub const PARALLEL_MIN_PAIRS: usize = 16 * CHUNK;
 
+/// Blocks of the parallel force loop per thread: more than one, so that a thread that loses
+/// its core for a while (a shared machine) leaves its blocks to the others to steal.
+pub const BLOCKS_PER_THREAD: usize = 4;
+
+/// Largest share (as 1/x) of the pairs that may cross blocks: beyond it the list runs in one
+/// block (a random disc order, where about half of them cross).
+const MAX_CROSSING_SHARE: f64 = 8.0;
+
 /// The force kernel's layout of a list: the pairs grouped in rows by their first disc, each
 /// pair's image as a code into a small table, the chunks of the sums, and the blocks of
 /// chunks that threads evaluate. Derived from the pairs and images at each build.
@@ -118,8 +126,9 @@ pub struct PairLayout {
     pub row_start: Vec<u32>,
     /// First disc of each chunk of the sums, then N ([`CHUNK`]).
     pub chunk_disc: Vec<u32>,
-    /// Blocks of consecutive chunks, one per thread of the pool the list was built in (one
-    /// below [`PARALLEL_MIN_PAIRS`] pairs).
+    /// Blocks of consecutive chunks, [`BLOCKS_PER_THREAD`] per thread of the pool the list
+    /// was built in, of at least 4 [`CHUNK`]s each (one block below [`PARALLEL_MIN_PAIRS`]
+    /// pairs, in a one-thread pool, or when more than 1/8 of the pairs cross blocks).
     pub blocks: Vec<Block>,
 }
 
@@ -135,8 +144,8 @@ pub struct Block {
 }
 
 impl PairLayout {
-    /// The layout of `pairs` (sorted by i) with `images`, over `n` discs, with one block
-    /// per thread of the current rayon pool.
+    /// The layout of `pairs` (sorted by i) with `images`, over `n` discs, with blocks for
+    /// the threads of the current rayon pool.
     pub fn of(pairs: &[[u32; 2]], images: &[[i8; 2]], n: usize) -> PairLayout {
         let mut table: Vec<[i8; 2]> = images.to_vec();
         table.sort_unstable();
@@ -163,8 +172,8 @@ impl PairLayout {
         }
         chunk_disc.push(n as u32);
         let np = pairs.len();
-        let threads = if np >= PARALLEL_MIN_PAIRS {
-            rayon::current_num_threads()
+        let threads = if np >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
+            (BLOCKS_PER_THREAD * rayon::current_num_threads()).min(np / (4 * CHUNK))
         } else {
             1
         };
@@ -200,6 +209,15 @@ impl PairLayout {
                     blocks[bj as usize].cross_in.push(p as u32);
                 }
             }
+        }
+        // in random disc order most pairs cross blocks and would be computed twice: one
+        // block then (sort the discs to run in parallel)
+        let crossing: usize = blocks.iter().map(|b| b.cross_in.len()).sum();
+        if MAX_CROSSING_SHARE * crossing as f64 > np as f64 {
+            blocks = vec![Block {
+                chunks: 0..nc,
+                cross_in: Vec::new(),
+            }];
         }
         PairLayout {
             code,

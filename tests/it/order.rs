@@ -142,7 +142,7 @@ fn a_sorted_run_gives_the_same_bits_on_one_and_two_threads() {
             .install(|| {
                 // a loose ftol: the quench of 7000 discs to 1e-12 would take minutes
                 let mut aqs = start_at(7000, EVERY_THIRD, 1e-6);
-                assert!(aqs.sys.neighbors.layout.blocks.len() == threads);
+                assert_eq!(aqs.sys.neighbors.layout.blocks.len() > 1, threads > 1);
                 (run(&mut aqs, 3), aqs.sys.state)
             })
     };

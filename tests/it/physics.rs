@@ -1251,7 +1251,10 @@ fn the_parallel_force_loop_matches_the_sequential_one_bit_for_bit() {
     // bits at any thread count: compared exactly, for one evaluation and for 100 CG and 100
     // FIRE iterations. The parallel evaluation is also checked against the brute force
     // (tolerances of `same_config_tol`, as in the neighbor-list test).
-    let st = random_state(6000, 0.9, 61).unwrap();
+    // sorted along the Hilbert curve: in random order most pairs cross the list's blocks,
+    // and the list runs in one block
+    let mut st = random_state(6000, 0.9, 61).unwrap();
+    st.permute(&jamflow::neighbor::hilbert_order(&st));
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -1299,6 +1302,7 @@ fn the_parallel_force_loop_matches_the_sequential_one_bit_for_bit() {
         "{} pairs: the parallel path is not exercised",
         par.neighbors.pairs.len()
     );
+    assert!(par.neighbors.layout.blocks.len() > 1, "one block");
     assert_eq!(a[0], b[0], "one evaluation: 1 thread vs 2 threads");
     assert_eq!(a[1], b[1], "100 CG iterations: 1 thread vs 2 threads");
     assert_eq!(a[2], b[2], "100 FIRE iterations: 1 thread vs 2 threads");

@@ -59,15 +59,54 @@ fn eval_us(sys: &mut System<Harmonic>) -> f64 {
     median(&per)
 }
 
-/// The force kernel at each N: us per evaluation and ns per disc, 1 and 2 threads, and the
-/// 2-thread speed-up; `kernel.csv` in target/bench.
+/// The 2-thread speed-up of two independent arithmetic loops (no memory traffic): what the
+/// machine gives a second thread right now. On a shared VM it is often well below 2, and
+/// the kernel's own speed-up is to be read against it.
+fn machine_speedup() -> Result<f64> {
+    let spin = |threads: usize| -> Result<f64> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
+        let per: Vec<f64> = (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                let x: f64 = pool.install(|| {
+                    use rayon::prelude::*;
+                    (0..2u64)
+                        .into_par_iter()
+                        .map(|k| {
+                            let mut x = 1.0 + k as f64;
+                            for _ in 0..20_000_000 {
+                                x = (x * x + 1.0).sqrt();
+                            }
+                            x
+                        })
+                        .sum()
+                });
+                std::hint::black_box(x);
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        Ok(median(&per))
+    };
+    Ok(spin(1)? / spin(2)?)
+}
+
+/// The force kernel at each N, in random disc order (as a quench leaves it) and sorted along
+/// the Hilbert curve: us per evaluation and ns per disc, 1 and 2 threads, the 2-thread
+/// speed-up and the ideal one of the list's blocks; `kernel.csv` in target/bench.
 pub fn kernel(a: &BenchArgs) -> Result<()> {
-    let mut csv = String::from("n,order,pairs,contacts,threads,us_per_eval,ns_per_disc\n");
+    let mut csv =
+        String::from("n,order,pairs,contacts,threads,us_per_eval,ns_per_disc,ideal_speedup\n");
     println!(
         "# force evaluation (System::compute), phi = {}, median of 9 batches\n",
         a.phi
     );
-    println!("| N | disc order | pairs | contacts | threads | us/eval | ns/disc | speed-up |\n|---|---|---|---|---|---|---|---|");
+    println!(
+        "2-thread speed-up of two independent arithmetic loops on this machine now: {:.2}x\n",
+        machine_speedup()?
+    );
+    println!("| N | disc order | pairs | contacts | threads | us/eval | ns/disc | speed-up | ideal |\n|---|---|---|---|---|---|---|---|---|");
     for &n in &a.kernel_n {
         let random = jammed(n, a.phi)?;
         let mut sorted = random.clone();
@@ -78,24 +117,40 @@ pub fn kernel(a: &BenchArgs) -> Result<()> {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()?;
-                let (us, pairs, contacts) = pool.install(|| {
+                let (us, pairs, contacts, ideal) = pool.install(|| {
                     let mut sys = System::new(
                         state.clone(),
                         Harmonic::default(),
                         NeighborParams::default(),
                     );
                     let us = eval_us(&mut sys);
-                    (us, sys.neighbors.pairs.len(), sys.eval.contacts)
+                    // the block balance: all pairs over the largest block's (its cross-in pairs
+                    // are computed twice)
+                    let l = &sys.neighbors.layout;
+                    let most = l
+                        .blocks
+                        .iter()
+                        .map(|b| {
+                            let d = l.discs(b);
+                            (l.row_start[d.end] - l.row_start[d.start]) as usize + b.cross_in.len()
+                        })
+                        .max()
+                        .unwrap_or(1);
+                    let np = sys.neighbors.pairs.len();
+                    (us, np, sys.eval.contacts, np as f64 / most as f64)
                 });
                 if threads == 1 {
                     one = us;
                 }
                 let ns = 1e3 * us / n as f64;
                 println!(
-                "| {n} | {order} | {pairs} | {contacts} | {threads} | {us:.2} | {ns:.1} | {:.2}x |",
-                one / us
-            );
-                writeln!(csv, "{n},{order},{pairs},{contacts},{threads},{us},{ns}")?;
+                    "| {n} | {order} | {pairs} | {contacts} | {threads} | {us:.2} | {ns:.1} | {:.2}x | {ideal:.2}x |",
+                    one / us
+                );
+                writeln!(
+                    csv,
+                    "{n},{order},{pairs},{contacts},{threads},{us},{ns},{ideal}"
+                )?;
             }
         }
     }
