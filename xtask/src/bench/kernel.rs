@@ -94,7 +94,8 @@ fn machine_speedup() -> Result<f64> {
 
 /// The force kernel at each N, in random disc order (as a quench leaves it) and sorted along
 /// the Hilbert curve: us per evaluation and ns per disc, 1 and 2 threads, the 2-thread
-/// speed-up and the ideal one of the list's blocks; `kernel.csv` in target/bench.
+/// speed-up and the ideal one of the list's blocks (with the pairs that cross blocks counted
+/// twice); `kernel.csv` in target/bench.
 pub fn kernel(a: &BenchArgs) -> Result<()> {
     let mut csv =
         String::from("n,order,pairs,contacts,threads,us_per_eval,ns_per_disc,ideal_speedup\n");
@@ -124,20 +125,23 @@ pub fn kernel(a: &BenchArgs) -> Result<()> {
                         NeighborParams::default(),
                     );
                     let us = eval_us(&mut sys);
-                    // the block balance: all pairs over the largest block's (its cross-in pairs
-                    // are computed twice)
+                    // the ideal speed-up of the list's blocks: the threads share all pairs plus
+                    // the crossing ones (computed twice), and no thread does less than the
+                    // largest block
                     let l = &sys.neighbors.layout;
-                    let most = l
-                        .blocks
-                        .iter()
-                        .map(|b| {
-                            let d = l.discs(b);
-                            (l.row_start[d.end] - l.row_start[d.start]) as usize + b.cross_in.len()
-                        })
-                        .max()
-                        .unwrap_or(1);
+                    let (mut most, mut crossing) = (1usize, 0usize);
+                    for b in &l.blocks {
+                        let d = l.discs(b);
+                        let w =
+                            (l.row_start[d.end] - l.row_start[d.start]) as usize + b.cross_in.len();
+                        most = most.max(w);
+                        crossing += b.cross_in.len();
+                    }
                     let np = sys.neighbors.pairs.len();
-                    (us, np, sys.eval.contacts, np as f64 / most as f64)
+                    let ideal = (threads as f64 * np as f64 / (np + crossing) as f64)
+                        .min(np as f64 / most as f64)
+                        .min(l.blocks.len() as f64);
+                    (us, np, sys.eval.contacts, ideal)
                 });
                 if threads == 1 {
                     one = us;
