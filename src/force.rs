@@ -7,9 +7,7 @@ use crate::potential::PairPotential;
 use crate::vec2::Vec2;
 use serde::Serialize;
 
-/// Pairs summed into one partial energy/virial before it is added to the total. Fixed, so
-/// that a parallel evaluation over chunks gives the same bits as the sequential one.
-pub const CHUNK: usize = 4096;
+pub use crate::neighbor::{CHUNK, PARALLEL_MIN_PAIRS};
 
 /// The result of one force evaluation, reused across evaluations (the hot loop allocates
 /// nothing once `forces` has its length).
@@ -24,14 +22,11 @@ pub struct Evaluation {
     pub virial: [[f64; 2]; 2],
     /// Number of pairs in contact (r_ij < r_c,ij).
     pub contacts: usize,
-    /// Per-pair forces of the parallel path (scratch).
-    pair_forces: Vec<Vec2>,
+    /// Lattice shift of each image code of the list (scratch).
+    shifts: Vec<Vec2>,
     /// Damped contacts and their damping forces on j, of [`evaluate_damped`] (scratch).
     damped: Vec<(u32, Vec2)>,
 }
-
-/// Below this many pairs the force loop runs sequentially (threads cost more than they save).
-pub const PARALLEL_MIN_PAIRS: usize = 4 * CHUNK;
 
 /// Stress of a configuration, from its virial over the box area (2D: energy per area, in k).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -149,25 +144,38 @@ impl Damping<'_> {
     }
 }
 
-/// Partial sums of one chunk of pairs: energy, W_xx, W_yy, W_xy, contacts.
+/// Lanes of the chunk sums: pair k of a chunk (counted from its first pair) is added to lane
+/// k mod `LANES`, and the lanes are added in a fixed tree at the chunk's end. Four chains of
+/// additions instead of one, which the batch loop runs side by side; the bits depend on the
+/// chunk alone, not on the thread count or the vector width.
+const LANES: usize = 4;
+
+/// Partial sums of one chunk of pairs, per lane: energy, W_xx, W_yy, W_xy; and contacts.
 #[derive(Clone, Copy, Default)]
 struct ChunkSums {
-    e: f64,
-    wxx: f64,
-    wyy: f64,
-    wxy: f64,
+    e: [f64; LANES],
+    wxx: [f64; LANES],
+    wyy: [f64; LANES],
+    wxy: [f64; LANES],
     contacts: usize,
 }
 
 impl ChunkSums {
-    /// Adds contact `c` with energy `de` and contact force `f` on j.
+    /// Adds contact `c`, the chunk's pair `k`, with energy `de` and contact force `f` on j.
     #[inline(always)]
-    fn add(&mut self, c: &Contact, de: f64, f: Vec2) {
-        self.e += de;
-        self.wxx += c.d.x * f.x;
-        self.wyy += c.d.y * f.y;
-        self.wxy += c.d.x * f.y;
+    fn add(&mut self, k: usize, c: &Contact, de: f64, f: Vec2) {
+        let l = k % LANES;
+        self.e[l] += de;
+        self.wxx[l] += c.d.x * f.x;
+        self.wyy[l] += c.d.y * f.y;
+        self.wxy[l] += c.d.x * f.y;
         self.contacts += 1;
+    }
+
+    /// The lanes' total, (l0 + l1) + (l2 + l3).
+    #[inline(always)]
+    fn total(v: &[f64; LANES]) -> f64 {
+        (v[0] + v[1]) + (v[2] + v[3])
     }
 }
 
@@ -181,10 +189,10 @@ struct Totals {
 
 impl Totals {
     fn add(&mut self, s: &ChunkSums) {
-        self.energy += s.e;
-        self.virial[0][0] += s.wxx;
-        self.virial[1][1] += s.wyy;
-        self.virial[0][1] += s.wxy;
+        self.energy += ChunkSums::total(&s.e);
+        self.virial[0][0] += ChunkSums::total(&s.wxx);
+        self.virial[1][1] += ChunkSums::total(&s.wyy);
+        self.virial[0][1] += ChunkSums::total(&s.wxy);
         self.contacts += s.contacts;
     }
 
@@ -197,8 +205,12 @@ impl Totals {
 }
 
 /// Evaluates energy, forces, virial and contacts of the pairs of `neighbors` for positions
-/// `pos`, radii `radius` and box `cell`, into `out`: sequentially, or in parallel over fixed
-/// chunks with the same bits.
+/// `pos`, radii `radius` and box `cell`, into `out`: in one pass over the rows of the list,
+/// or in parallel over its blocks ([`crate::neighbor::PairLayout`]) with the same bits.
+///
+/// Each disc's force is summed in increasing pair index (in a block, the pairs that enter it
+/// from earlier blocks come first), and energy and virial in fixed chunks of whole rows
+/// added in chunk order, so the bits do not depend on the thread count.
 pub fn evaluate<P: PairPotential>(
     pos: &[Vec2],
     radius: &[f64],
@@ -207,24 +219,70 @@ pub fn evaluate<P: PairPotential>(
     potential: &P,
     out: &mut Evaluation,
 ) {
-    let view = PairView::new(pos, radius, cell, neighbors);
-    if view.len() >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
-        return evaluate_parallel(&view, potential, out);
-    }
+    let layout = &neighbors.layout;
+    assert_eq!(
+        layout.row_start.len(),
+        pos.len() + 1,
+        "a neighbor list built for these discs"
+    );
+    assert_eq!(pos.len(), radius.len(), "one radius per disc");
+    out.shifts.clear();
+    out.shifts
+        .extend(layout.images.iter().map(|&im| cell.lattice_shift(im)));
+    let k = Kernel {
+        pos,
+        radius,
+        pairs: &neighbors.pairs,
+        code: &layout.code,
+        shifts: &out.shifts,
+        row_start: &layout.row_start,
+        potential,
+    };
     out.forces.clear();
     out.forces.resize(pos.len(), Vec2::ZERO);
-    let forces = &mut out.forces;
+    let nc = layout.chunk_disc.len() - 1;
     let mut t = Totals::default();
-    let np = view.len();
-    for a in (0..np).step_by(CHUNK) {
-        let mut s = ChunkSums::default();
-        view.for_each_contact_in(a..(a + CHUNK).min(np), |c| {
-            let (de, f) = pair_force(potential, &c);
-            s.add(&c, de, f);
-            forces[c.j] += f;
-            forces[c.i] -= f;
-        });
-        t.add(&s);
+    if layout.blocks.len() > 1 && rayon::current_num_threads() > 1 {
+        use rayon::prelude::*;
+        let mut slices = Vec::with_capacity(layout.blocks.len());
+        let mut rest = &mut out.forces[..];
+        for b in &layout.blocks {
+            let (h, tail) = rest.split_at_mut(layout.discs(b).len());
+            slices.push(h);
+            rest = tail;
+        }
+        let sums: Vec<Vec<ChunkSums>> = layout
+            .blocks
+            .par_iter()
+            .zip(slices)
+            .map(|(b, forces)| {
+                let discs = layout.discs(b);
+                for &p in &b.cross_in {
+                    let [i, j] = k.pairs[p as usize];
+                    if let Some(f) = k.pair(p as usize, i as usize, j as usize) {
+                        forces[j as usize - discs.start] += f;
+                    }
+                }
+                b.chunks
+                    .clone()
+                    .map(|c| {
+                        k.dispatch::<true>(
+                            &layout.chunk_disc[c..c + 2],
+                            discs.start,
+                            discs.end,
+                            forces,
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        sums.iter().flatten().for_each(|s| t.add(s));
+    } else {
+        let n = pos.len();
+        for c in 0..nc {
+            let s = k.dispatch::<false>(&layout.chunk_disc[c..c + 2], 0, n, &mut out.forces);
+            t.add(&s);
+        }
     }
     t.store(out);
 }
@@ -248,12 +306,15 @@ pub fn evaluate_damped<P: PairPotential>(
     let (forces, damped) = (&mut out.forces, &mut out.damped);
     let mut t = Totals::default();
     let mut sums = PairSums::default();
-    let np = view.len();
-    for a in (0..np).step_by(CHUNK) {
+    let layout = &view.neighbors.layout;
+    for w in layout.chunk_disc.windows(2) {
+        let range =
+            layout.row_start[w[0] as usize] as usize..layout.row_start[w[1] as usize] as usize;
+        let p0 = range.start;
         let mut s = ChunkSums::default();
-        view.for_each_contact_in(a..(a + CHUNK).min(np), |c| {
+        view.for_each_contact_in(range, |c| {
             let (de, f) = pair_force(potential, &c);
-            s.add(&c, de, f);
+            s.add(c.pair - p0, &c, de, f);
             forces[c.j] += f;
             forces[c.i] -= f;
             if let Some(fd) = damping.add(&c, f, &mut sums) {
@@ -271,50 +332,148 @@ pub fn evaluate_damped<P: PairPotential>(
     sums
 }
 
-/// The same evaluation in two parallel passes with the same bits as the sequential loop:
-/// pair forces and chunk sums over fixed chunks, then a per-disc gather of the incident
-/// pair forces in pair order (`Neighbors::incident`), then the chunk sums added in order.
-fn evaluate_parallel<P: PairPotential>(view: &PairView, potential: &P, out: &mut Evaluation) {
-    use rayon::prelude::*;
-    let np = view.len();
-    out.pair_forces.resize(np, Vec2::ZERO);
-    let sums: Vec<ChunkSums> = out
-        .pair_forces
-        .par_chunks_mut(CHUNK)
-        .enumerate()
-        .map(|(ci, fs)| {
-            let a = ci * CHUNK;
-            fs.fill(Vec2::ZERO);
-            let mut s = ChunkSums::default();
-            view.for_each_contact_in(a..a + fs.len(), |c| {
-                let (de, f) = pair_force(potential, &c);
-                s.add(&c, de, f);
-                fs[c.pair - a] = f;
-            });
-            s
-        })
-        .collect();
-    let pf = &out.pair_forces;
-    let nb = view.neighbors;
-    let (start, inc) = (&nb.incident_start, &nb.incident);
-    out.forces.resize(view.pos.len(), Vec2::ZERO);
-    out.forces.par_iter_mut().enumerate().for_each(|(k, fk)| {
-        let mut acc = Vec2::ZERO;
-        for &e in &inc[start[k] as usize..start[k + 1] as usize] {
-            let f = pf[(e >> 1) as usize];
-            if f != Vec2::ZERO {
-                if e & 1 == 0 {
-                    acc += f;
-                } else {
-                    acc -= f;
+/// Pairs per batch of the force loop: their separations are gathered, then their forces
+/// computed in one vectorizable loop, then added to the discs in pair order.
+const BATCH: usize = 64;
+
+/// What the force loop reads: the configuration, the list's rows and the image shifts.
+struct Kernel<'a, P> {
+    pos: &'a [Vec2],
+    radius: &'a [f64],
+    pairs: &'a [[u32; 2]],
+    code: &'a [u8],
+    /// Lattice shift of each image code, m a + n b.
+    shifts: &'a [Vec2],
+    row_start: &'a [u32],
+    potential: &'a P,
+}
+
+impl<P: PairPotential> Kernel<'_, P> {
+    /// Separation r_ij = (r_j - r_i) + (m a + n b) of pair `p` with discs i, j: the bits of
+    /// [`Cell::separation`].
+    #[inline(always)]
+    fn separation(&self, p: usize, i: usize, j: usize) -> Vec2 {
+        (self.pos[j] - self.pos[i]) + self.shifts[self.code[p] as usize]
+    }
+
+    /// The force on j of pair `p` if it is in contact (the bits of [`pair_force`] on the
+    /// contact of [`PairView::contact`]).
+    #[inline(always)]
+    fn pair(&self, p: usize, i: usize, j: usize) -> Option<Vec2> {
+        let d = self.separation(p, i, j);
+        let rc = self.radius[i] + self.radius[j];
+        let r2 = d.norm2();
+        if r2 < rc * rc && r2 > 0.0 {
+            let r = r2.sqrt();
+            Some(d * (self.potential.force(r, rc) / r))
+        } else {
+            None
+        }
+    }
+
+    /// [`Kernel::chunk`], compiled for AVX2 where the CPU has it: the batch's force loop
+    /// runs 4 pairs wide instead of 2. The same bits: the same IEEE operations in the same
+    /// order (no fused multiply-adds; Rust never contracts a * b + c on its own).
+    #[inline(always)]
+    fn dispatch<const BOUNDED: bool>(
+        &self,
+        chunk: &[u32],
+        base: usize,
+        end: usize,
+        forces: &mut [Vec2],
+    ) -> ChunkSums {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the one requirement of `chunk_avx2`
+            return unsafe { self.chunk_avx2::<BOUNDED>(chunk, base, end, forces) };
+        }
+        self.chunk::<BOUNDED>(chunk, base, end, forces)
+    }
+
+    /// [`Kernel::chunk`] with AVX2 enabled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn chunk_avx2<const BOUNDED: bool>(
+        &self,
+        chunk: &[u32],
+        base: usize,
+        end: usize,
+        forces: &mut [Vec2],
+    ) -> ChunkSums {
+        self.chunk::<BOUNDED>(chunk, base, end, forces)
+    }
+
+    /// One chunk (discs `chunk[0]..chunk[1]`, whole rows): adds each pair's force to its
+    /// two discs in pair order and returns the chunk's sums. `forces` holds discs
+    /// `base..end`; with `BOUNDED`, a pair's end j >= `end` (another block's disc) is not
+    /// added to.
+    #[inline(always)]
+    fn chunk<const BOUNDED: bool>(
+        &self,
+        chunk: &[u32],
+        base: usize,
+        end: usize,
+        forces: &mut [Vec2],
+    ) -> ChunkSums {
+        let (p0, p1) = (
+            self.row_start[chunk[0] as usize] as usize,
+            self.row_start[chunk[1] as usize] as usize,
+        );
+        let mut s = ChunkSums::default();
+        let mut dx = [0.0f64; BATCH];
+        let mut dy = [0.0f64; BATCH];
+        let mut rc = [0.0f64; BATCH];
+        let mut fx = [0.0f64; BATCH];
+        let mut fy = [0.0f64; BATCH];
+        let mut a = p0;
+        while a < p1 {
+            let m = BATCH.min(p1 - a);
+            let pairs = &self.pairs[a..a + m];
+            for (k, &[i, j]) in pairs.iter().enumerate() {
+                let (i, j) = (i as usize, j as usize);
+                let d = self.separation(a + k, i, j);
+                dx[k] = d.x;
+                dy[k] = d.y;
+                rc[k] = self.radius[i] + self.radius[j];
+            }
+            // pad to whole lanes with pairs at r = 0, which are out of contact
+            let m4 = m.div_ceil(LANES) * LANES;
+            dx[m..m4].fill(0.0);
+            dy[m..m4].fill(0.0);
+            rc[m..m4].fill(0.0);
+            for k in (0..m4).step_by(LANES) {
+                for l in 0..LANES {
+                    let (x, y, c) = (dx[k + l], dy[k + l], rc[k + l]);
+                    let r2 = x * x + y * y;
+                    let inside = r2 < c * c && r2 > 0.0;
+                    let r = r2.sqrt();
+                    let g = self.potential.force(r, c) / r;
+                    let e = self.potential.energy(r, c);
+                    // a select, not a product: outside contact g and e may be NaN
+                    let (gx, gy) = if inside { (x * g, y * g) } else { (0.0, 0.0) };
+                    fx[k + l] = gx;
+                    fy[k + l] = gy;
+                    // a pair out of contact adds zeros: the same bits as skipping it (no sum
+                    // here is ever -0)
+                    s.e[l] += if inside { e } else { 0.0 };
+                    s.wxx[l] += x * gx;
+                    s.wyy[l] += y * gy;
+                    s.wxy[l] += x * gy;
+                    s.contacts += usize::from(inside);
                 }
             }
+            for (k, &[i, j]) in pairs.iter().enumerate() {
+                let (i, j) = (i as usize, j as usize);
+                let f = Vec2::new(fx[k], fy[k]);
+                if !BOUNDED || j < end {
+                    forces[j - base] += f;
+                }
+                forces[i - base] -= f;
+            }
+            a += m;
         }
-        *fk = acc;
-    });
-    let mut t = Totals::default();
-    sums.iter().for_each(|s| t.add(s));
-    t.store(out);
+        s
+    }
 }
 
 /// The contacts (i, j, r_ij < r_c) among the candidate pairs of `neighbors`, in list order.
@@ -333,13 +492,122 @@ mod tests {
     use crate::neighbor::NeighborParams;
     use crate::protocol::prepare::random_state;
 
+    fn same_bits(a: &Evaluation, b: &Evaluation) -> bool {
+        a.energy.to_bits() == b.energy.to_bits()
+            && a.virial == b.virial
+            && a.contacts == b.contacts
+            && a.forces.len() == b.forces.len()
+            && a.forces
+                .iter()
+                .zip(&b.forces)
+                .all(|(x, y)| x.x.to_bits() == y.x.to_bits() && x.y.to_bits() == y.y.to_bits())
+    }
+
+    fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+
+    /// The evaluation written plainly over the pair kernel's contacts: each force summed in
+    /// pair order, the sums over the layout's chunks.
+    fn plain<P: PairPotential>(st: &crate::state::State, nb: &Neighbors, pot: &P) -> Evaluation {
+        let view = PairView::of(st, nb);
+        let mut out = Evaluation {
+            forces: vec![Vec2::ZERO; st.len()],
+            ..Default::default()
+        };
+        let mut t = Totals::default();
+        let l = &nb.layout;
+        for w in l.chunk_disc.windows(2) {
+            let mut s = ChunkSums::default();
+            let range = l.row_start[w[0] as usize] as usize..l.row_start[w[1] as usize] as usize;
+            let p0 = range.start;
+            view.for_each_contact_in(range, |c| {
+                let (de, f) = pair_force(pot, &c);
+                s.add(c.pair - p0, &c, de, f);
+                out.forces[c.j] += f;
+                out.forces[c.i] -= f;
+            });
+            t.add(&s);
+        }
+        t.store(&mut out);
+        out
+    }
+
+    #[test]
+    fn the_kernel_gives_the_bits_of_the_plain_pair_loop_at_any_thread_count() {
+        use crate::potential::{Harmonic, Hertzian};
+        let mut st = random_state(24_000, 0.88, 7).unwrap();
+        st.cell.tilt = -0.41;
+        let mut sorted = st.clone();
+        sorted.permute(&crate::neighbor::hilbert_order(&st));
+        for (what, st) in [("random order", st), ("Hilbert order", sorted)] {
+            for build_threads in [1, 2, 3, 4] {
+                let mut st = st.clone();
+                let nb = in_pool(build_threads, || {
+                    let mut nb = Neighbors::new(NeighborParams::default());
+                    nb.build(&mut st);
+                    nb
+                });
+                assert!(nb.pairs.len() >= PARALLEL_MIN_PAIRS);
+                let want = if build_threads == 1 || what == "random order" {
+                    1
+                } else {
+                    (crate::neighbor::BLOCKS_PER_THREAD * build_threads)
+                        .min(nb.pairs.len() / (4 * CHUNK))
+                };
+                assert_eq!(nb.layout.blocks.len(), want, "{what}");
+                let hz = Hertzian::default();
+                let (want_h, want_z) =
+                    (plain(&st, &nb, &Harmonic::default()), plain(&st, &nb, &hz));
+                assert!(want_h.contacts > 1000 && want_h.energy > 0.0);
+                for threads in [1, 2, 3] {
+                    let (h, z) = in_pool(threads, || {
+                        let (mut h, mut z) = (Evaluation::default(), Evaluation::default());
+                        evaluate(
+                            &st.pos,
+                            &st.radius,
+                            &st.cell,
+                            &nb,
+                            &Harmonic::default(),
+                            &mut h,
+                        );
+                        evaluate(&st.pos, &st.radius, &st.cell, &nb, &hz, &mut z);
+                        (h, z)
+                    });
+                    let at = format!("{what}, {build_threads} blocks, {threads} threads");
+                    assert!(same_bits(&h, &want_h), "harmonic, {at}");
+                    assert!(same_bits(&z, &want_z), "hertzian, {at}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_deserialized_list_has_the_layout_of_the_built_one() {
+        let mut st = random_state(3000, 0.86, 2).unwrap();
+        let mut nb = Neighbors::new(NeighborParams::default());
+        nb.build(&mut st);
+        let back: Neighbors = postcard::from_bytes(&postcard::to_stdvec(&nb).unwrap()).unwrap();
+        assert_eq!(back.layout, nb.layout);
+        assert!(!nb.layout.row_start.is_empty());
+    }
+
     #[test]
     fn the_parallel_path_gives_the_bits_of_the_sequential_one() {
         let mut st = random_state(20_000, 0.9, 4).unwrap();
         st.cell.tilt = 0.37;
-        let mut nb = Neighbors::new(NeighborParams::default());
-        nb.build(&mut st);
+        st.permute(&crate::neighbor::hilbert_order(&st));
+        let nb = in_pool(2, || {
+            let mut nb = Neighbors::new(NeighborParams::default());
+            nb.build(&mut st);
+            nb
+        });
         assert!(nb.pairs.len() >= PARALLEL_MIN_PAIRS);
+        assert!(nb.layout.blocks.len() > 1);
         let pot = crate::potential::Harmonic::default();
         let (mut a, mut b) = (Evaluation::default(), Evaluation::default());
         rayon::ThreadPoolBuilder::new()
