@@ -54,6 +54,12 @@ impl<P: PairPotential> System<P> {
     /// Rebuilds the neighbor list if needed, then evaluates energy, forces and virial.
     pub fn compute(&mut self) {
         self.neighbors.update(&mut self.state);
+        self.evaluate_forces();
+        self.force_evals += 1;
+    }
+
+    /// Energy, forces and virial of the current list and positions into `eval` (uncounted).
+    fn evaluate_forces(&mut self) {
         evaluate(
             &self.state.pos,
             &self.state.radius,
@@ -62,7 +68,6 @@ impl<P: PairPotential> System<P> {
             &self.potential,
             &mut self.eval,
         );
-        self.force_evals += 1;
     }
 
     /// Sorts the discs along the Hilbert curve for locality ([`crate::neighbor::hilbert_order`];
@@ -74,14 +79,7 @@ impl<P: PairPotential> System<P> {
         let order = crate::neighbor::hilbert_order(&self.state);
         self.state.permute(&order);
         self.neighbors.build(&mut self.state);
-        evaluate(
-            &self.state.pos,
-            &self.state.radius,
-            &self.state.cell,
-            &self.neighbors,
-            &self.potential,
-            &mut self.eval,
-        );
+        self.evaluate_forces();
         order
     }
 
