@@ -45,6 +45,13 @@ pub const TRANSIENT_SHIFT: f64 = 1e-3;
 pub const TRANSIENT_BUDGET: u32 = 2;
 /// A fallback phase runs until |F| has fallen by this factor (or to ftol).
 pub const FALLBACK_REDUCTION: f64 = 1e-2;
+/// Consecutive iterations on fresh factors that cut |F| by less than 2x before the fallback
+/// takes over: refactorizing again would not help. It is how the minimizer leaves |F|'s
+/// rounding floor (positions of size L carry ulp(L), so |F| cannot fall below about
+/// k ulp(L) sqrt(N): 2.3e-12 at N = 10^4, phi = 0.86), where it otherwise refactorized at
+/// every iteration up to the iteration cap; there the fallback's line search stops the
+/// minimization.
+pub const STALL_LIMIT: u32 = 4;
 
 /// Newton-minimizer settings (`[minimize.newton]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -276,6 +283,7 @@ pub(super) fn minimize<P: PairPotential>(
         let mut fh = zf;
         let mut since_factor = 0u64;
         let mut failed_fresh = false;
+        let (mut fresh, mut stalled) = (false, 0u32);
         loop {
             iterations += 1;
             let hmax = s.h.iter().map(|x| x.max_abs()).fold(0.0, f64::max);
@@ -298,6 +306,14 @@ pub(super) fn minimize<P: PairPotential>(
             }
             since_factor += 1;
             let slow = f2_new > ratio2 * f2;
+            if fresh {
+                stalled = if f2_new > 0.25 * f2 { stalled + 1 } else { 0 };
+                if stalled >= STALL_LIMIT {
+                    usable = false;
+                    break;
+                }
+            }
+            fresh = false;
             f2 = f2_new;
             let mut restart = !ok;
             if slow || !ok || since_factor >= p.refactor_every {
@@ -313,6 +329,7 @@ pub(super) fn minimize<P: PairPotential>(
                 failed_fresh = !ok;
                 since_factor = 0;
                 restart = true;
+                fresh = true;
             }
             cache.solve_into(&sys.eval.forces, &mut s.z, &mut s.dofs);
             let zf_new = field_dot(&s.z, &sys.eval.forces);

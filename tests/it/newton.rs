@@ -393,3 +393,30 @@ fn the_default_path_follows_a_branch_to_its_end_where_cg_leaves_it_early() {
         "not together at step 237"
     );
 }
+
+/// Below |F|'s rounding floor (ftol 1e-20: positions of size L carry ulp(L), so |F| cannot
+/// fall below ~1e-14 here) the minimizer stops after a bounded number of factorizations,
+/// on its fallback's line search, instead of refactorizing at every iteration up to the
+/// iteration cap (which it did: at N = 10^4 and ftol 2e-12 a step ran for hours).
+#[test]
+fn the_minimizer_stops_at_the_rounding_floor() {
+    let st = random_state(256, 0.86, 4).unwrap();
+    let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
+    // the cap makes the old behaviour a failure (MaxIterations), not a hang
+    let mut m = Minimizer::new(MinimizeParams {
+        ftol: 1e-20,
+        max_iterations: 20_000,
+        ..Default::default()
+    });
+    let out = m.minimize(&mut sys);
+    let facts = m.newton_stats().factorizations;
+    eprintln!("{out:?}, {facts} factorizations");
+    assert!(!out.converged(), "1e-20 is below the floor: {out:?}");
+    assert_ne!(
+        out.stop,
+        jamflow::minimize::StopReason::MaxIterations,
+        "{out:?}"
+    );
+    assert!(out.residual < 1e-12, "it reached the floor first: {out:?}");
+    assert!(facts < 500, "{facts} factorizations");
+}
