@@ -194,6 +194,7 @@ fn assemble_with<P: PairPotential>(
         disc_of,
         contacts,
         network: None,
+        decoupled: Vec::new(),
         col_ptr,
         row_idx,
         values,

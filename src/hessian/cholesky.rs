@@ -96,6 +96,8 @@ pub struct FactorCache {
     /// Per-disc flag of the discs whose DOFs belong to the contact network (the rest are
     /// shifted rattler blocks, decoupled from it); all true for [`super::assemble`].
     pub(super) network: Vec<bool>,
+    /// Per disc: its DOF block is decoupled from every other ([`super::Hessian::decoupled`]).
+    pub(super) decoupled: Vec<bool>,
     /// The pinned disc of the factorized matrix.
     pub(super) pinned: Option<usize>,
     analyses: u64,
@@ -197,6 +199,7 @@ impl FactorCache {
         self.n = h.n;
         self.disc_of.clone_from(&h.disc_of);
         self.pinned = h.pinned;
+        self.decoupled.clone_from(&h.decoupled);
         match &h.network {
             Some(net) => self.network.clone_from(net),
             None => {

@@ -43,7 +43,7 @@ pub use eigen::{lowest_eigenvalue, lowest_nontrivial_eigenvalue};
 pub use moduli::{
     affine_force, born_modulus, shear_modulus, shear_response, Response, ShearModulus,
 };
-pub use shifted::assemble_shifted;
+pub use shifted::{assemble_shifted, solve_with_rattlers, RattlerScratch};
 
 use crate::vec2::Vec2;
 
@@ -71,6 +71,9 @@ pub struct Hessian {
     /// The contact-network discs when the matrix also holds decoupled rattler blocks
     /// ([`assemble_shifted`]); None: every DOF disc (and the pinned one) is in the network.
     pub network: Option<Vec<bool>>,
+    /// Per disc: its DOFs form a diagonal block of their own, coupled to no other disc (the
+    /// rattlers of [`assemble_shifted`]); empty where there are none.
+    pub decoupled: Vec<bool>,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,

@@ -17,16 +17,18 @@
 //!   semi-definite, K+ = V'' n n^T + |V'/r| (I - n n^T): a compressed contact of a rattler is
 //!   unstable sideways, which is the rattler sliding off, not a plastic instability, and
 //!   must not make the factorization fail.
+//! * Solving: [`solve_with_rattlers`] eliminates the decoupled rattler blocks at the current
+//!   configuration instead of solving them as they were factored.
 //! * Every DOF: + [`DISC_SHIFT`] on the diagonal (floppy modes the rattler rule misses).
 //! * Pattern: every listed pair of two DOF discs, explicit zeros where there is no network
 //!   contact, so faer's symbolic analysis survives contacts opening and closing and rattler
 //!   sets changing; it changes only when the list is rebuilt or the pinned disc changes.
 
 use super::assemble::block_columns;
-use super::{Hessian, NO_DOF};
+use super::{FactorCache, Hessian, NO_DOF};
 use crate::cell::Cell;
 use crate::neighbor::Neighbors;
-use crate::pair::{pair_block, PairView};
+use crate::pair::{pair_block, Contact, PairView};
 use crate::potential::PairPotential;
 use crate::vec2::Vec2;
 
@@ -135,13 +137,7 @@ pub fn assemble_shifted<P: PairPotential>(
                 let kb = if network {
                     kb
                 } else {
-                    let (nx, ny) = (c.d.x / c.r, c.d.y / c.r);
-                    let (s, t) = (potential.stiffness(c.r, c.rc), t);
-                    [
-                        s * nx * nx + t * (1.0 - nx * nx),
-                        (s - t) * nx * ny,
-                        s * ny * ny + t * (1.0 - ny * ny),
-                    ]
+                    psd_pair_block(potential, &c)
                 };
                 add(&mut diag[i], kb);
                 add(&mut diag[j], kb);
@@ -169,8 +165,7 @@ pub fn assemble_shifted<P: PairPotential>(
             let d = cell.separation(pos[i], pos[j], neighbors.images[k]);
             let r2 = d.norm2();
             if r2 > 0.0 {
-                let nrm = d * (1.0 / r2.sqrt());
-                let wall = [kc * nrm.x * nrm.x, kc * nrm.x * nrm.y, kc * nrm.y * nrm.y];
+                let wall = wall_block(kc, d * (1.0 / r2.sqrt()));
                 for e in [i, j] {
                     if degree[e] == 0 {
                         add(&mut diag[e], wall);
@@ -197,10 +192,161 @@ pub fn assemble_shifted<P: PairPotential>(
         disc_of,
         contacts,
         network: Some(rattler.iter().map(|&r| !r).collect()),
+        decoupled: (0..n)
+            .map(|i| rattler[i] && (!coupled || degree[i] == 0))
+            .collect(),
         col_ptr,
         row_idx,
         values,
     }
+}
+
+/// A rattler contact's pair block with its transverse term made positive,
+/// K+ = V'' n n^T + |V'/r| (I - n n^T), as (K_xx, K_xy, K_yy), in k.
+fn psd_pair_block<P: PairPotential>(potential: &P, c: &Contact) -> [f64; 3] {
+    let (nx, ny) = (c.d.x / c.r, c.d.y / c.r);
+    let s = potential.stiffness(c.r, c.rc);
+    let t = (potential.force(c.r, c.rc) / c.r).abs();
+    [
+        s * nx * nx + t * (1.0 - nx * nx),
+        (s - t) * nx * ny,
+        s * ny * ny + t * (1.0 - ny * ny),
+    ]
+}
+
+/// The one-sided wall of a contactless disc toward a listed neighbour along the unit vector
+/// `n`: k_c n n^T, as (K_xx, K_xy, K_yy), in k.
+fn wall_block(kc: f64, n: Vec2) -> [f64; 3] {
+    [kc * n.x * n.x, kc * n.x * n.y, kc * n.y * n.y]
+}
+
+/// Working memory of [`solve_with_rattlers`].
+#[derive(Debug, Default)]
+pub struct RattlerScratch {
+    rhs: Vec<Vec2>,
+    dofs: Vec<f64>,
+    degree: Vec<u32>,
+    block: Vec<[f64; 3]>,
+    touching: Vec<(usize, usize, [i8; 2], Option<Contact>)>,
+    coupling: Vec<(u32, u32, [f64; 3])>,
+}
+
+/// z = M^-1 F with the factor in `cache` and its decoupled rattler blocks eliminated at the
+/// current configuration: the preconditioner of the Newton minimizer.
+///
+/// The factor holds each rattler as a block of its own, so a plain solve lets a rattler's
+/// push move the network as if it were a load: the network cannot balance a net load, and
+/// its sum lands on the pinned disc (the largest residual after the predictor). Instead,
+/// with D_r the rattler's block at the current configuration (its contacts' K+, walls of
+/// k_c toward its listed neighbours if it has none, + [`RATTLER_SHIFT`]) and B_rm = -D_rm
+/// its coupling to network disc m, this applies the exact inverse of
+/// M = [[S + B D^-1 B^T, B], [B^T, D]] (S the factor's network block):
+/// S z_n = F_n - B D^-1 F_r, z_r = D^-1 (F_r - B^T z_n). M is positive definite for any
+/// positive definite S and D, so the direction is a descent direction. A rattler's push no
+/// longer loads the network, and a contactless rattler follows its cage (the
+/// stiffness-weighted mean of its neighbours' steps) instead of staying put to be run into.
+#[allow(clippy::too_many_arguments)]
+pub fn solve_with_rattlers<P: PairPotential>(
+    cache: &mut FactorCache,
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+    rhs: &[Vec2],
+    out: &mut Vec<Vec2>,
+    w: &mut RattlerScratch,
+) {
+    let dec = std::mem::take(&mut cache.decoupled);
+    if !dec.iter().any(|&d| d) {
+        cache.solve_into(rhs, out, &mut w.dofs);
+        cache.decoupled = dec;
+        return;
+    }
+    let t = std::time::Instant::now();
+    let n = pos.len();
+    let kc = potential.contact_stiffness();
+    let view = PairView::new(pos, radius, cell, neighbors);
+    w.degree.clear();
+    w.degree.resize(n, 0);
+    w.touching.clear();
+    for k in 0..view.len() {
+        let (i, j) = view.ends(k);
+        if i != j && (dec[i] || dec[j]) {
+            let c = view.contact(k);
+            if c.is_some() {
+                w.degree[i] += 1;
+                w.degree[j] += 1;
+            }
+            w.touching.push((i, j, neighbors.images[k], c));
+        }
+    }
+    w.block.clear();
+    w.block.resize(n, [0.0; 3]);
+    w.coupling.clear();
+    for &(i, j, image, c) in &w.touching {
+        for (e, o) in [(i, j), (j, i)] {
+            if !dec[e] {
+                continue;
+            }
+            let k = match &c {
+                Some(c) => psd_pair_block(potential, c),
+                None if w.degree[e] == 0 => {
+                    let d = cell.separation(pos[i], pos[j], image);
+                    let r2 = d.norm2();
+                    if r2 == 0.0 {
+                        continue;
+                    }
+                    wall_block(kc, d * (1.0 / r2.sqrt()))
+                }
+                None => continue,
+            };
+            let b = &mut w.block[e];
+            b[0] += k[0];
+            b[1] += k[1];
+            b[2] += k[2];
+            if !dec[o] {
+                w.coupling.push((e as u32, o as u32, k));
+            }
+        }
+    }
+    let shift = RATTLER_SHIFT + DISC_SHIFT;
+    let inv = |b: [f64; 3], v: Vec2| {
+        let (a, c) = (b[0] + shift, b[2] + shift);
+        let det = a * c - b[1] * b[1];
+        Vec2::new((c * v.x - b[1] * v.y) / det, (a * v.y - b[1] * v.x) / det)
+    };
+    let mul = |k: [f64; 3], v: Vec2| Vec2::new(k[0] * v.x + k[1] * v.y, k[1] * v.x + k[2] * v.y);
+    w.rhs.clear();
+    w.rhs.extend_from_slice(rhs);
+    for (e, f) in w.rhs.iter_mut().enumerate() {
+        if dec[e] {
+            *f = Vec2::ZERO;
+        }
+    }
+    for &(e, o, k) in &w.coupling {
+        let y = inv(w.block[e as usize], rhs[e as usize]);
+        w.rhs[o as usize] += mul(k, y);
+    }
+    cache.profile.assembly += t.elapsed().as_secs_f64();
+    cache.solve_into(&w.rhs, out, &mut w.dofs);
+    let t = std::time::Instant::now();
+    // z_r = D^-1 (F_r + sum_m K z_m), accumulated in the rhs slots of the rattlers
+    for (e, f) in w.rhs.iter_mut().enumerate() {
+        if dec[e] {
+            *f = rhs[e];
+        }
+    }
+    for &(e, o, k) in &w.coupling {
+        w.rhs[e as usize] += mul(k, out[o as usize]);
+    }
+    for e in 0..n {
+        if dec[e] {
+            out[e] = inv(w.block[e], w.rhs[e]);
+        }
+    }
+    cache.profile.assembly += t.elapsed().as_secs_f64();
+    cache.decoupled = dec;
 }
 
 impl Hessian {
@@ -280,5 +426,75 @@ mod tests {
                 assert!(d < 1e-9, "disc {i}: residual {d:e}");
             }
         }
+    }
+
+    /// The predictor step dgamma H^-1 Xi, taken as a solve of the force after an affine
+    /// shift: with the rattlers eliminated, the pinned disc carries no residual of the
+    /// rattlers' pushes (a plain solve leaves their sum there), and the whole residual falls.
+    /// The shift 1e-4 is the benchmark's strain step's scale; 0.1 leaves room for the
+    /// second-order residual, which is the same in both.
+    #[test]
+    fn eliminating_rattlers_leaves_the_pinned_disc_without_their_pushes() {
+        let st = random_state(400, 0.86, 5).unwrap();
+        let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
+        let p = MinimizeParams::default();
+        assert!(Minimizer::new(p).minimize(&mut sys).converged());
+        let rattler = rattlers(sys.state.len(), &sys.contacts());
+        let s = &sys.state;
+        let m = assemble_shifted(
+            &s.pos,
+            &s.radius,
+            &s.cell,
+            &sys.neighbors,
+            &sys.potential,
+            &rattler,
+            false,
+        );
+        let pinned = m.pinned.unwrap();
+        let mut cache = FactorCache::new();
+        cache.factorize(&m).unwrap();
+        sys.state.shear_affine(1e-4);
+        sys.compute();
+        let f0 = sys.eval.forces.clone();
+        let mut residual = |eliminate: bool| {
+            let mut t = System::new(
+                sys.state.clone(),
+                Harmonic::default(),
+                NeighborParams::default(),
+            );
+            let mut z = Vec::new();
+            if eliminate {
+                let st = &t.state;
+                let mut w = RattlerScratch::default();
+                solve_with_rattlers(
+                    &mut cache,
+                    &st.pos,
+                    &st.radius,
+                    &st.cell,
+                    &t.neighbors,
+                    &t.potential,
+                    &f0,
+                    &mut z,
+                    &mut w,
+                );
+            } else {
+                cache.solve_into(&f0, &mut z, &mut Vec::new());
+            }
+            t.displace(&z, 1.0);
+            t.compute();
+            let f2 = crate::vec2::field_dot(&t.eval.forces, &t.eval.forces);
+            (t.eval.forces[pinned].max_abs(), f2.sqrt())
+        };
+        let (plain_pin, plain) = residual(false);
+        let (pin, all) = residual(true);
+        assert!(
+            plain_pin > 1e-7,
+            "the plain solve should load the pinned disc: {plain_pin:e}"
+        );
+        assert!(
+            pin < 0.1 * plain_pin,
+            "pinned disc {pin:e} against {plain_pin:e}"
+        );
+        assert!(all < plain, "|F| {all:e} against {plain:e}");
     }
 }
