@@ -58,16 +58,21 @@ pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
             add(64, 0.9, steps, dg, Group::Convergence);
         }
     } else if full {
-        // strain 1.0 at 5e-5 per run; phi 0.847 for figure 1
+        // strain 1.0 at 5e-5 per run; phi 0.847 for figure 1. The sweeps run in this order,
+        // so the scaling set of every N comes first.
         for n in [900, 1600, 2500] {
             for phi in [0.846, 0.848, 0.85, 0.86, 0.9] {
                 add(n, phi, 20_000, 5e-5, Group::Main);
             }
-            for phi in [0.838, 0.84, 0.842, 0.844] {
-                add(n, phi, 20_000, 5e-5, Group::NearPhiC);
-            }
         }
         add(900, 0.847, 20_000, 5e-5, Group::Main);
+        // strain 0.25 near phi_c: unjammed steps minimize a floppy landscape to |F| = 1e-12,
+        // thousands of evaluations each (about 0.3 s a step at N = 900, phi = 0.838)
+        for n in [900, 1600, 2500] {
+            for phi in [0.838, 0.84, 0.842, 0.844] {
+                add(n, phi, 5_000, 5e-5, Group::NearPhiC);
+            }
+        }
         // the strain-step study: the same strain 0.5 at N = 900, phi = 0.86
         for (dg, steps) in [(2.5e-5, 20_000), (5e-5, 10_000), (1e-4, 5_000)] {
             add(900, 0.86, steps, dg, Group::Convergence);
