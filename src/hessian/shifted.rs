@@ -435,11 +435,22 @@ mod tests {
     /// second-order residual, which is the same in both.
     #[test]
     fn eliminating_rattlers_leaves_the_pinned_disc_without_their_pushes() {
-        let st = random_state(400, 0.86, 5).unwrap();
-        let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
-        let p = MinimizeParams::default();
-        assert!(Minimizer::new(p).minimize(&mut sys).converged());
-        let rattler = rattlers(sys.state.len(), &sys.contacts());
+        // the first seed whose minimum has a rattler touching the network
+        let (mut sys, rattler) = (1..=20)
+            .find_map(|seed| {
+                let st = random_state(400, 0.86, seed).unwrap();
+                let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
+                let p = MinimizeParams {
+                    minimizer: MinimizerKind::Cg,
+                    ..Default::default()
+                };
+                assert!(Minimizer::new(p).minimize(&mut sys).converged());
+                let contacts = sys.contacts();
+                let rattler = rattlers(sys.state.len(), &contacts);
+                let touching = |&[i, j]: &[u32; 2]| rattler[i as usize] != rattler[j as usize];
+                contacts.iter().any(touching).then_some((sys, rattler))
+            })
+            .expect("no seed with a rattler touching the network");
         let s = &sys.state;
         let m = assemble_shifted(
             &s.pos,
