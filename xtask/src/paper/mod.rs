@@ -43,6 +43,14 @@ pub struct PaperArgs {
     /// set through the sweep machinery as --full does.
     #[arg(long, hide = true)]
     tiny: bool,
+    /// With --full: copy the compact results of every finished AQS run of the sweeps under
+    /// --dir (its analysis.json, chi4.json, events.csv, run.toml and done.json) to
+    /// --export-dir, one directory per run, then stop. Runs already exported are skipped.
+    #[arg(long, requires = "full")]
+    export: bool,
+    /// Where --export writes.
+    #[arg(long, default_value = "reference/paper/full")]
+    export_dir: PathBuf,
 }
 
 fn jamflow_bin() -> Result<PathBuf> {
@@ -136,7 +144,7 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
     std::fs::create_dir_all(base)?;
     let mut found: Vec<(usize, u64, f64, f64, PathBuf)> = Vec::new();
     for (n, steps, dgamma, phis) in &groups {
-        let name = format!("N{n}_dg{dgamma:e}_steps{steps}");
+        let name = workspace_name(*n, *steps, *dgamma);
         let ws = base.join(&name);
         let spec = base.join(format!("{name}.toml"));
         let phi_list = phis
@@ -189,6 +197,86 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
         .collect()
 }
 
+/// The sweep workspace of the runs sharing N, steps and dgamma.
+fn workspace_name(n: usize, steps: u64, dgamma: f64) -> String {
+    format!("N{n}_dg{dgamma:e}_steps{steps}")
+}
+
+/// `--export`: for each run of `runs` whose sweep job under `base` has finished (its
+/// done.json), `jamflow analyze` it alone, `jamflow chi4` it over its steady state (the
+/// scaling set only, as the report does), and copy the compact results to `out/<name>`
+/// (written beside it, then renamed, so an export is whole or absent). A run whose export
+/// holds the job's done.json already is skipped. Returns how many runs were exported.
+fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Result<usize> {
+    let mut exported = 0;
+    for r in runs {
+        let ws = base.join(workspace_name(r.n, r.steps, r.dgamma));
+        if !ws.exists() {
+            continue;
+        }
+        let Some(job) = jamflow::sweep::workspace::jobs(&ws)?
+            .into_iter()
+            .find(|j| j.point.n == r.n && j.point.phi == r.phi && j.point.seed == r.seed)
+        else {
+            continue;
+        };
+        let done = job.dir.join("done.json");
+        let Ok(done_text) = std::fs::read_to_string(&done) else {
+            continue; // not finished
+        };
+        let dst = out.join(r.name());
+        if std::fs::read_to_string(dst.join("done.json")).is_ok_and(|t| t == done_text) {
+            continue;
+        }
+        let tmp = out.join(format!(".{}.partial", r.name()));
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp)?; // our own leftover from a killed export
+        }
+        std::fs::create_dir_all(&tmp)?;
+        let an = tmp.join("analyze");
+        run_cmd(
+            Command::new(bin)
+                .arg("analyze")
+                .arg(&job.dir)
+                .arg("--out")
+                .arg(&an),
+            &format!("jamflow analyze {}", job.dir.display()),
+        )?;
+        let analysis = an.join(&job.id).join("analysis.json");
+        std::fs::copy(&analysis, tmp.join("analysis.json"))
+            .with_context(|| format!("copy {}", analysis.display()))?;
+        if r.group == Group::Main {
+            let a = jamflow::analysis::summary::read_analysis(&analysis)?;
+            let transient = a.steady.transient_strain;
+            anyhow::ensure!(
+                transient.is_finite(),
+                "{}: no steady window for chi4 (steady.transient_strain = {transient})",
+                job.dir.display()
+            );
+            run_cmd(
+                Command::new(bin)
+                    .arg("chi4")
+                    .arg(&job.dir)
+                    .args(["--transient", &transient.to_string()]),
+                &format!("jamflow chi4 {}", job.dir.display()),
+            )?;
+            std::fs::copy(job.dir.join("chi4.json"), tmp.join("chi4.json"))?;
+        }
+        std::fs::remove_dir_all(&an)?;
+        for f in ["events.csv", "run.toml", "done.json"] {
+            std::fs::copy(job.dir.join(f), tmp.join(f))
+                .with_context(|| format!("copy {}", job.dir.join(f).display()))?;
+        }
+        if dst.exists() {
+            std::fs::remove_dir_all(&dst)?; // an export of an older state of this run
+        }
+        std::fs::rename(&tmp, &dst)?;
+        eprintln!("paper: exported {} to {}", r.name(), dst.display());
+        exported += 1;
+    }
+    Ok(exported)
+}
+
 /// Runs (or resumes, or leaves alone when complete) one MD run from its spec file.
 fn md_one(bin: &Path, dir: &Path, r: &MdRun) -> Result<()> {
     let what = format!("jamflow md {}", dir.display());
@@ -230,7 +318,7 @@ fn md_all(bin: &Path, base: &Path, runs: &[MdRun], jobs: usize) -> Result<Vec<Pa
                 .arg(&dir)
                 .args(["--source", "snapshots"])
                 .args(["--transient", &transient.to_string()])
-                .args(["--gamma-min", &(2.0 * r.snap_strain()).to_string()])
+                .args(["--gamma-min", &(2.0 * r.snap_strain).to_string()])
                 .args(["--gamma-max", &((r.strain - transient) / 3.0).to_string()])
                 .args(["--ngamma", "20"]),
             &format!("jamflow chi4 {}", dir.display()),
@@ -260,6 +348,13 @@ pub fn run(a: PaperArgs) -> Result<()> {
     std::fs::create_dir_all(&runs_dir)?;
     let bin = jamflow_bin()?;
     let runs = plan(a.full, a.tiny);
+    if a.export {
+        let out = root().join(&a.export_dir);
+        std::fs::create_dir_all(&out)?;
+        let k = export_finished(&bin, &base.join("sweeps"), &runs, &out)?;
+        eprintln!("paper: {k} run(s) exported to {}", out.display());
+        return Ok(());
+    }
     // --quick keeps its named run directories (runs/<name>); --full goes through the sweep
     // machinery (one workspace per N, steps and dgamma under sweeps/, jobs as signac dirs)
     let run_dirs: Vec<PathBuf> = if a.full {

@@ -97,6 +97,20 @@ pub struct MdRun {
     pub strain: f64,
     /// Wall gap and thickness in d (None: the paper's 52.8 and 4.2).
     pub walls: Option<(f64, f64)>,
+    /// Strain between snapshots (and samples).
+    pub snap_strain: f64,
+}
+
+/// The mean disc area of the 50:50 mixture of radii 0.5 and 0.7, pi (0.5^2 + 0.7^2) / 2, in d^2.
+const MEAN_DISC_AREA: f64 = std::f64::consts::PI * 0.37;
+
+/// The wall gap, in d, that makes the whole walled box square (L_x = gap + 2 thickness, the
+/// paper's 61 x 61 d) for `n_mobile` discs at packing fraction phi: L_x = N a / (phi gap)
+/// ([`jamflow::protocol::walls::WallParams::box_length_x`]), so
+/// gap = -t + sqrt(t^2 + N a / phi). At N = 2500, phi = 0.9 and t = 4.2 it is the paper's
+/// 52.8.
+pub fn square_gap(n_mobile: usize, phi: f64, thickness: f64) -> f64 {
+    -thickness + (thickness * thickness + n_mobile as f64 * MEAN_DISC_AREA / phi).sqrt()
 }
 
 /// The default MD timestep t_c / 50 = (pi/2) sqrt(m/k) / 50 at m = k = 1 (README).
@@ -112,20 +126,12 @@ impl MdRun {
     }
     /// Steps between snapshots (and samples).
     pub fn snapshot_every(&self) -> u64 {
-        ((self.snap_strain() / (self.rate * MD_DT)).round() as u64).max(1)
+        ((self.snap_strain / (self.rate * MD_DT)).round() as u64).max(1)
     }
     /// About a tenth of the run, at least 1000 steps, a multiple of the sample interval.
     pub fn checkpoint_every(&self) -> u64 {
         let k = self.snapshot_every();
         ((self.steps() / 10).max(1000)).div_ceil(k) * k
-    }
-    /// Strain between snapshots: [`MD_SNAP_STRAIN`], coarser for the tiny walled runs.
-    pub fn snap_strain(&self) -> f64 {
-        if self.walls.is_some() {
-            5e-3
-        } else {
-            MD_SNAP_STRAIN
-        }
     }
     /// The run directory's name.
     pub fn name(&self) -> String {
@@ -164,23 +170,30 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         rate,
         strain,
         walls: None,
+        snap_strain: MD_SNAP_STRAIN,
     };
     if tiny {
         let t = |phi, rate| MdRun {
             walls: Some((10.0, 2.0)),
+            snap_strain: 5e-3,
             ..run(64, phi, rate, 0.5)
         };
         vec![t(0.9, 1e-2), t(0.9, 3e-3), t(0.85, 1e-2)]
     } else if full {
+        // the paper's square box at every N and phi (N = 2500, phi = 0.9: its 52.8 d gap);
+        // a step costs ~140 us at N = 2500, so strain 1 at 1e-5 is ~7.5 min
+        let square = |n, phi, rate, strain| MdRun {
+            walls: Some((square_gap(n, phi, 4.2), 4.2)),
+            ..run(n, phi, rate, strain)
+        };
         let mut v = Vec::new();
-        for n in [400, 900, 1600] {
+        for n in [900, 1600, 2500] {
             for rate in [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5] {
-                // strain 1 (0.5 below 1e-4: 1.6M steps at 1e-5 already)
-                v.push(run(n, 0.9, rate, if rate < 1e-4 { 0.5 } else { 1.0 }));
+                v.push(square(n, 0.9, rate, 1.0));
             }
         }
         for phi in [0.85, 0.87, 0.95, 1.0] {
-            v.push(run(900, phi, 1e-4, 1.0));
+            v.push(square(2500, phi, 1e-4, 1.0));
         }
         v
     } else {
@@ -192,5 +205,35 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
             run(400, 0.9, 1e-4, 1.0),
             run(400, 0.85, 1e-3, 2.0),
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use jamflow::protocol::walls::WallParams;
+
+    /// The paper's geometry: N = 2500 mobile discs at phi = 0.9 between walls 4.2 d thick
+    /// fill a square box of 61.2 d with a gap of 52.8 d (to the paper's one decimal).
+    #[test]
+    fn the_square_gap_is_the_papers_at_its_size() {
+        let gap = square_gap(2500, 0.9, 4.2);
+        assert!((gap - 52.8).abs() < 0.05, "gap {gap}");
+        let w = WallParams {
+            gap,
+            thickness: 4.2,
+        };
+        for (n, phi) in [(900, 0.9), (2500, 0.85), (1600, 1.0)] {
+            let w = WallParams {
+                gap: square_gap(n, phi, 4.2),
+                ..w
+            };
+            let (lx, h) = (w.box_length_x(n, phi), w.height());
+            // total_discs rounds N h / gap to an even count: L_x is square to that rounding
+            assert!(
+                (lx / h - 1.0).abs() < 2e-3,
+                "N = {n}, phi = {phi}: {lx} x {h}"
+            );
+        }
     }
 }
