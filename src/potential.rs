@@ -233,9 +233,20 @@ impl PotentialSpec {
                 "the potential's prefactor must be positive",
             ));
         }
+        if k > MAX_PREFACTOR {
+            return Err(crate::Error::invalid(
+                &format!("{prefix}k"),
+                format!("{k:e}"),
+                "must be at most 1e150: beyond it |F|^2 = sum (k overlap)^2 overflows and no minimizer can converge (k only sets the energy unit; results scale with it)",
+            ));
+        }
         Ok(())
     }
 }
+
+/// The largest prefactor k accepted, in energy units: |F|^2 sums N terms of up to
+/// (k r_c)^2, so k = 1e150 leaves a margin of 1e6 discs below f64's 1.8e308.
+pub const MAX_PREFACTOR: f64 = 1e150;
 
 /// Runs `body` with `p` bound to the concrete potential of a [`PotentialSpec`]: the one
 /// dispatch from the spec's enum to the static generic code (each arm is monomorphized, so

@@ -426,3 +426,48 @@ impl<P: PairPotential> AqsRun<P> {
         Ok(frame)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::potential::{PotentialKind, PotentialSpec};
+
+    /// The guard behind the spec's cap on k: a start whose virial overflows (k = 1.6e307,
+    /// which the spec refuses, set here past its validation) stops at step 0 with
+    /// `Error::Diverged` and no checkpoint, and writes no row of infinities.
+    #[test]
+    fn a_start_whose_stress_overflows_diverges_at_step_0_and_writes_no_row() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = d.path().join("a");
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut spec = AqsSpec {
+            potential: PotentialSpec::new(PotentialKind::Harmonic, 1.6e307),
+            ..Default::default()
+        };
+        spec.system.n = 32;
+        spec.system.phi = 0.9;
+        spec.aqs.steps = 5;
+        assert!(spec.validate().is_err(), "the spec refuses this k");
+        let state = random_state(32, 0.9, 1).unwrap();
+        let lock = super::super::RunLock::take(&dir).unwrap();
+        let r = start_in(
+            &spec,
+            state,
+            &dir,
+            &lock,
+            super::super::Replaced::none(),
+            &mut crate::run::progress::Quiet,
+        );
+        match r {
+            Err(Error::Diverged {
+                step: 0,
+                checkpoint: None,
+                ..
+            }) => {}
+            other => panic!("expected a divergence at step 0: {other:?}"),
+        }
+        let rows = std::fs::read_to_string(dir.join("observables.csv")).unwrap();
+        assert_eq!(rows.lines().count(), 1, "only the header: {rows}");
+        assert!(!dir.join("checkpoint.bin").exists());
+    }
+}

@@ -687,49 +687,42 @@ fn a_sweep_rerun_waits_for_jobs_another_process_holds() {
     }
 }
 
-/// A run whose stress overflows (a potential stiff enough that the virial sum leaves f64,
-/// which the input checks accept) stops with exit 1 at the step it diverges, step 0
-/// included, names what and where, and writes no row of infinities. (No accepted input
-/// diverges after step 0; the message naming the kept checkpoint is tested in `error`.)
+/// A prefactor whose forces overflow |F|^2 (k = 1.6e307: the starting state's virial is
+/// inf) is refused at input, exit 2 naming the key, the file and its line, and nothing is
+/// created; it used to run and stop diverged (the run layer's guard for that is tested in
+/// `run::aqs`). Between 1e154 and that it ran without ever converging.
 #[test]
-fn a_diverging_run_stops_with_exit_1_and_writes_no_infinite_row() {
+fn a_prefactor_that_overflows_the_forces_is_refused() {
     let d = tmp();
     let p = d.path();
+    for k in ["1.6e307", "1e160"] {
+        fs::write(
+            p.join("stiff.toml"),
+            format!("[system]\nn = 32\nphi = 0.9\n[aqs]\nsteps = 20\n[potential]\nkind = \"harmonic\"\nk = {k}\n"),
+        )
+        .unwrap();
+        let out = crate::util::jamflow(p)
+            .args(["aqs", "--spec", "stiff.toml", "--quiet", "--out", "a"])
+            .output()
+            .unwrap();
+        let err = crate::util::stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "k = {k}: {err}");
+        assert!(
+            err.contains("`potential.k`") && err.contains("stiff.toml:8:"),
+            "k = {k}: {err}"
+        );
+        assert!(!p.join("a").exists(), "k = {k}: nothing is created");
+    }
     fs::write(
-        p.join("stiff.toml"),
-        "[system]\nn = 32\nphi = 0.9\n[aqs]\nsteps = 20\n[potential]\nkind = \"harmonic\"\nk = 1.6e307\n[output]\ncheckpoint_every = 1\n",
+        p.join("ok.toml"),
+        "[system]\nn = 32\nphi = 0.9\n[aqs]\nsteps = 2\n[potential]\nkind = \"harmonic\"\nk = 1e150\n",
     )
     .unwrap();
     let out = crate::util::jamflow(p)
-        .args(["aqs", "--spec", "stiff.toml", "--quiet", "--out", "a"])
+        .args(["aqs", "--spec", "ok.toml", "--quiet", "--out", "b"])
         .output()
         .unwrap();
-    let err = crate::util::stderr(&out);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    // k d^2 = 1.6e307 overflows the virial of the starting state: step 0 is checked too,
-    // so no row of infinities is written and no checkpoint exists yet
-    assert!(
-        err.contains("diverged")
-            && err.contains("= inf at step 0")
-            && err.contains("before any checkpoint"),
-        "{err}"
-    );
-    assert!(!err.contains("panicked"), "{err}");
-    let rows = fs::read_to_string(p.join("a/observables.csv")).unwrap();
-    assert_eq!(rows.lines().count(), 1, "only the header: {rows}");
-    assert!(!p.join("a/checkpoint.bin").exists());
-    assert!(
-        !p.join("a/final.data").exists(),
-        "a diverged run has no final state"
-    );
-    let out = crate::util::jamflow(p)
-        .args(["aqs", "--resume", "a", "--quiet"])
-        .output()
-        .unwrap();
-    let err = crate::util::stderr(&out);
-    assert_ne!(out.status.code(), Some(0), "{err}");
-    assert!(err.contains("checkpoint"), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{}", crate::util::stderr(&out));
 }
 
 /// Spec errors name the user's own input: a box too small for N names `system.n`, not a key
