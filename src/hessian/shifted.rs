@@ -238,8 +238,9 @@ pub struct RattlerScratch {
 /// push move the network as if it were a load: the network cannot balance a net load, and
 /// its sum lands on the pinned disc (the largest residual after the predictor). Instead,
 /// with D_r the rattler's block at the current configuration (its contacts' K+, walls of
-/// k_c toward its listed neighbours if it has none, + [`RATTLER_SHIFT`]) and B_rm = -D_rm
-/// its coupling to network disc m, this applies the exact inverse of
+/// k_c toward its listed neighbours if it has none, + [`RATTLER_SHIFT`]) and B_mr = -K_rm
+/// its coupling to network disc m (K_rm that pair's block in D_r), this applies the exact
+/// inverse of
 /// M = [[S + B D^-1 B^T, B], [B^T, D]] (S the factor's network block):
 /// S z_n = F_n - B D^-1 F_r, z_r = D^-1 (F_r - B^T z_n). M is positive definite for any
 /// positive definite S and D, so the direction is a descent direction. A rattler's push no
