@@ -117,7 +117,7 @@ pub fn run(a: AqsArgs) -> anyhow::Result<()> {
     });
     spec.check(a.spec.as_deref())?;
     let bytes = spec.output_bytes();
-    super::before_run("aqs", &dir, a.spec.is_none(), a.quiet, bytes);
+    super::before_run("aqs", &dir, a.spec.as_deref(), a.quiet, bytes);
     if !a.quiet && !spec.aqs.eigenvalue {
         eprintln!(
             "observables.csv: lowest_eigenvalue is NaN: aqs.eigenvalue is off by default (its \

@@ -126,7 +126,7 @@ pub fn run(a: MdArgs) -> anyhow::Result<()> {
     });
     spec.check(a.spec.as_deref())?;
     let bytes = spec.output_bytes();
-    super::before_run("md", &dir, a.spec.is_none(), a.quiet, bytes);
+    super::before_run("md", &dir, a.spec.as_deref(), a.quiet, bytes);
     let s = jamflow::run::md::run(&spec, &dir, a.force, &mut *observer(a.quiet))?;
     report(&dir, &s);
     Ok(())

@@ -137,15 +137,38 @@ pub fn set_config(config: &mut Option<PathBuf>, flag: Option<PathBuf>) {
 }
 
 /// What a fresh run of `jamflow CMD` into `dir` says first: that it runs on the built-in
-/// defaults (`defaults`, unless `quiet`), and a warning when its estimated output, `bytes`,
-/// exceeds the free disk space there.
-pub fn before_run(cmd: &str, dir: &std::path::Path, defaults: bool, quiet: bool, bytes: f64) {
-    if defaults && !quiet {
-        eprintln!("{}", defaults_notice(cmd, dir));
+/// defaults (no `spec`, or a spec file that sets no key; unless `quiet`), and a warning when
+/// its estimated output, `bytes`, exceeds the free disk space there.
+pub fn before_run(
+    cmd: &str,
+    dir: &std::path::Path,
+    spec: Option<&std::path::Path>,
+    quiet: bool,
+    bytes: f64,
+) {
+    if !quiet {
+        match spec {
+            None => eprintln!("{}", defaults_notice(cmd, dir)),
+            Some(p) if sets_no_key(p) => eprintln!(
+                "{} sets no key: every value no flag sets is jamflow's built-in default (listed \
+                 by `jamflow {cmd} --help`); {} will hold every value used",
+                p.display(),
+                dir.join(jamflow::run::layout::SPEC).display()
+            ),
+            Some(_) => {}
+        }
     }
     if let Some(w) = jamflow::run::disk_warning(dir, bytes) {
         eprintln!("warning: {w}");
     }
+}
+
+/// True if the TOML file at `path` parses and holds no key at all (an empty spec).
+fn sets_no_key(path: &std::path::Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.is_empty())
 }
 
 /// The first line of a run of `jamflow CMD` without `--spec`: which values it runs with, and

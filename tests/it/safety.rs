@@ -844,7 +844,8 @@ fn run_lengths_beyond_precision_are_refused() {
     assert!(!p.join("r").exists());
 }
 
-/// A run without --spec says first that it runs on built-in defaults, and where to see them.
+/// A run without --spec, or with a spec that sets no key (an empty file), says first that it
+/// runs on built-in defaults, and where to see them.
 #[test]
 fn a_run_on_defaults_says_so_first() {
     let d = tmp();
@@ -856,6 +857,29 @@ fn a_run_on_defaults_says_so_first() {
         first.contains("built-in defaults")
             && first.contains("jamflow aqs --help")
             && first.contains("r/run.toml"),
+        "{err}"
+    );
+    fs::write(p.join("empty.toml"), "# nothing set\n").unwrap();
+    let out = ok(
+        p,
+        &[
+            "aqs",
+            "--spec",
+            "empty.toml",
+            "--n",
+            "64",
+            "--steps",
+            "2",
+            "--out",
+            "e",
+        ],
+    );
+    let err = crate::util::stderr(&out);
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.contains("empty.toml sets no key")
+            && first.contains("built-in default")
+            && first.contains("e/run.toml"),
         "{err}"
     );
     fs::write(p.join("s.toml"), "[system]\nn = 64\n[aqs]\nsteps = 2\n").unwrap();
