@@ -246,13 +246,9 @@ pub struct RattlerScratch {
 /// positive definite S and D, so the direction is a descent direction. A rattler's push no
 /// longer loads the network, and a contactless rattler follows its cage (the
 /// stiffness-weighted mean of its neighbours' steps) instead of staying put to be run into.
-#[allow(clippy::too_many_arguments)]
 pub fn solve_with_rattlers<P: PairPotential>(
     cache: &mut FactorCache,
-    pos: &[Vec2],
-    radius: &[f64],
-    cell: &Cell,
-    neighbors: &Neighbors,
+    view: &PairView,
     potential: &P,
     rhs: &[Vec2],
     out: &mut Vec<Vec2>,
@@ -265,9 +261,8 @@ pub fn solve_with_rattlers<P: PairPotential>(
         return;
     }
     let t = std::time::Instant::now();
-    let n = pos.len();
+    let (n, pos, cell) = (view.pos.len(), view.pos, view.cell);
     let kc = potential.contact_stiffness();
-    let view = PairView::new(pos, radius, cell, neighbors);
     w.degree.clear();
     w.degree.resize(n, 0);
     w.touching.clear();
@@ -279,7 +274,7 @@ pub fn solve_with_rattlers<P: PairPotential>(
                 w.degree[i] += 1;
                 w.degree[j] += 1;
             }
-            w.touching.push((i, j, neighbors.images[k], c));
+            w.touching.push((i, j, view.neighbors.images[k], c));
         }
     }
     w.block.clear();
@@ -476,19 +471,9 @@ mod tests {
             );
             let mut z = Vec::new();
             if eliminate {
-                let st = &t.state;
+                let view = PairView::of(&t.state, &t.neighbors);
                 let mut w = RattlerScratch::default();
-                solve_with_rattlers(
-                    &mut cache,
-                    &st.pos,
-                    &st.radius,
-                    &st.cell,
-                    &t.neighbors,
-                    &t.potential,
-                    &f0,
-                    &mut z,
-                    &mut w,
-                );
+                solve_with_rattlers(&mut cache, &view, &t.potential, &f0, &mut z, &mut w);
             } else {
                 cache.solve_into(&f0, &mut z, &mut Vec::new());
             }

@@ -36,6 +36,7 @@ use crate::contacts::rattlers;
 use crate::hessian::{
     assemble_shifted, solve_with_rattlers, FactorCache, Factorization, Ordering, RattlerScratch,
 };
+use crate::pair::PairView;
 use crate::potential::PairPotential;
 use crate::system::System;
 use crate::vec2::{field_dot, Vec2};
@@ -217,19 +218,8 @@ fn precondition<P: PairPotential>(
     z: &mut Vec<Vec2>,
     w: &mut RattlerScratch,
 ) {
-    let st = &sys.state;
-    let (pos, rad, cell, nb) = (&st.pos, &st.radius, &st.cell, &sys.neighbors);
-    solve_with_rattlers(
-        cache,
-        pos,
-        rad,
-        cell,
-        nb,
-        &sys.potential,
-        &sys.eval.forces,
-        z,
-        w,
-    );
+    let view = PairView::of(&sys.state, &sys.neighbors);
+    solve_with_rattlers(cache, &view, &sys.potential, &sys.eval.forces, z, w);
 }
 
 /// Minimizes by Newton-preconditioned CG (module docs), starting from the factor in `cache`

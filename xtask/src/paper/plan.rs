@@ -101,16 +101,14 @@ pub struct MdRun {
     pub snap_strain: f64,
 }
 
-/// The mean disc area of the 50:50 mixture of radii 0.5 and 0.7, pi (0.5^2 + 0.7^2) / 2, in d^2.
-const MEAN_DISC_AREA: f64 = std::f64::consts::PI * 0.37;
-
 /// The wall gap, in d, that makes the whole walled box square (L_x = gap + 2 thickness, the
 /// paper's 61 x 61 d) for `n_mobile` discs at packing fraction phi: L_x = N a / (phi gap)
 /// ([`jamflow::protocol::walls::WallParams::box_length_x`]), so
 /// gap = -t + sqrt(t^2 + N a / phi). At N = 2500, phi = 0.9 and t = 4.2 it is the paper's
 /// 52.8.
 pub fn square_gap(n_mobile: usize, phi: f64, thickness: f64) -> f64 {
-    -thickness + (thickness * thickness + n_mobile as f64 * MEAN_DISC_AREA / phi).sqrt()
+    -thickness
+        + (thickness * thickness + n_mobile as f64 * jamflow::state::MEAN_DISC_AREA / phi).sqrt()
 }
 
 /// The default MD timestep t_c / 50 = (pi/2) sqrt(m/k) / 50 at m = k = 1 (README).
