@@ -537,6 +537,12 @@ mod tests {
         out
     }
 
+    /// A threshold of the parallel path low enough for N = 2*10^4 (the default needs ~5*10^4).
+    const LOW_THRESHOLD: NeighborParams = NeighborParams {
+        skin: 0.3,
+        parallel_min_pairs: 16 * CHUNK,
+    };
+
     #[test]
     fn the_kernel_gives_the_bits_of_the_plain_pair_loop_at_any_thread_count() {
         use crate::potential::{Harmonic, Hertzian};
@@ -548,11 +554,11 @@ mod tests {
             for build_threads in [1, 2, 3, 4] {
                 let mut st = st.clone();
                 let nb = in_pool(build_threads, || {
-                    let mut nb = Neighbors::new(NeighborParams::default());
+                    let mut nb = Neighbors::new(LOW_THRESHOLD);
                     nb.build(&mut st);
                     nb
                 });
-                assert!(nb.pairs.len() >= PARALLEL_MIN_PAIRS);
+                assert!(nb.pairs.len() >= LOW_THRESHOLD.parallel_min_pairs);
                 let want = if build_threads == 1 || what == "random order" {
                     1
                 } else {
@@ -602,11 +608,11 @@ mod tests {
         st.cell.tilt = 0.37;
         st.permute(&crate::neighbor::hilbert_order(&st));
         let nb = in_pool(2, || {
-            let mut nb = Neighbors::new(NeighborParams::default());
+            let mut nb = Neighbors::new(LOW_THRESHOLD);
             nb.build(&mut st);
             nb
         });
-        assert!(nb.pairs.len() >= PARALLEL_MIN_PAIRS);
+        assert!(nb.pairs.len() >= LOW_THRESHOLD.parallel_min_pairs);
         assert!(nb.layout.blocks.len() > 1);
         let pot = crate::potential::Harmonic::default();
         let (mut a, mut b) = (Evaluation::default(), Evaluation::default());

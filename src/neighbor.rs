@@ -21,11 +21,23 @@ use serde::{Deserialize, Serialize};
 pub struct NeighborParams {
     /// Skin distance beyond the contact distance, in d (LAMMPS `neighbor 0.3 bin` in lj units).
     pub skin: f64,
+    /// Lists of fewer pairs run the force loop in one block ([`PARALLEL_MIN_PAIRS`] by
+    /// default). Not a spec key: it changes no bit, only where threads start to pay, and
+    /// tests lower it to reach the parallel path at a small N.
+    #[serde(skip, default = "parallel_min_pairs")]
+    pub parallel_min_pairs: usize,
+}
+
+fn parallel_min_pairs() -> usize {
+    PARALLEL_MIN_PAIRS
 }
 
 impl Default for NeighborParams {
     fn default() -> Self {
-        NeighborParams { skin: 0.3 }
+        NeighborParams {
+            skin: 0.3,
+            parallel_min_pairs: PARALLEL_MIN_PAIRS,
+        }
     }
 }
 
@@ -55,6 +67,9 @@ pub struct Neighbors {
     reference_flips: i64,
     /// Number of builds so far.
     pub builds: u64,
+    /// [`NeighborParams::parallel_min_pairs`] (a list read from a checkpoint has the default).
+    #[serde(skip)]
+    parallel_min_pairs: usize,
     /// The force kernel's layout of the pairs (derived from `pairs` and `images`).
     #[serde(skip)]
     pub layout: PairLayout,
@@ -79,7 +94,7 @@ struct Stored {
 
 impl From<Stored> for Neighbors {
     fn from(s: Stored) -> Neighbors {
-        let layout = PairLayout::of(&s.pairs, &s.images, s.reference.len());
+        let layout = PairLayout::of(&s.pairs, &s.images, s.reference.len(), PARALLEL_MIN_PAIRS);
         Neighbors {
             pairs: s.pairs,
             images: s.images,
@@ -90,6 +105,7 @@ impl From<Stored> for Neighbors {
             reference_strain: s.reference_strain,
             reference_flips: s.reference_flips,
             builds: s.builds,
+            parallel_min_pairs: PARALLEL_MIN_PAIRS,
             layout,
             scratch: Scratch::default(),
         }
@@ -102,8 +118,11 @@ impl From<Stored> for Neighbors {
 /// blocks of chunks gives the bits of the sequential one.
 pub const CHUNK: usize = 1024;
 
-/// Below this many pairs the force loop runs in one block (threads cost more than they save).
-pub const PARALLEL_MIN_PAIRS: usize = 16 * CHUNK;
+/// Below this many pairs (about N = 4.7*10^4 at phi = 0.86) the force loop runs in one
+/// block: a parallel region pays a wake-up of the sleeping thread, and on a VM whose idle
+/// vCPU halts at once that is tens to over a hundred us (`cargo xtask bench --kernel`
+/// measures it), so smaller evaluations ran slower on two threads than on one.
+pub const PARALLEL_MIN_PAIRS: usize = 128 * CHUNK;
 
 /// Blocks of the parallel force loop per thread: more than one, so that a thread that loses
 /// its core for a while (a shared machine) leaves its blocks to the others to steal.
@@ -127,7 +146,8 @@ pub struct PairLayout {
     /// First disc of each chunk of the sums, then N ([`CHUNK`]).
     pub chunk_disc: Vec<u32>,
     /// Blocks of consecutive chunks, [`BLOCKS_PER_THREAD`] per thread of the pool the list
-    /// was built in, of at least 4 [`CHUNK`]s each (one block below [`PARALLEL_MIN_PAIRS`]
+    /// was built in, of at least 4 [`CHUNK`]s each (one block below
+    /// [`NeighborParams::parallel_min_pairs`]
     /// pairs, in a one-thread pool, or when more than 1/8 of the pairs cross blocks).
     pub blocks: Vec<Block>,
 }
@@ -145,8 +165,8 @@ pub struct Block {
 
 impl PairLayout {
     /// The layout of `pairs` (sorted by i) with `images`, over `n` discs, with blocks for
-    /// the threads of the current rayon pool.
-    pub fn of(pairs: &[[u32; 2]], images: &[[i8; 2]], n: usize) -> PairLayout {
+    /// the threads of the current rayon pool if there are at least `min_pairs` pairs.
+    pub fn of(pairs: &[[u32; 2]], images: &[[i8; 2]], n: usize, min_pairs: usize) -> PairLayout {
         let mut table: Vec<[i8; 2]> = images.to_vec();
         table.sort_unstable();
         table.dedup();
@@ -172,7 +192,7 @@ impl PairLayout {
         }
         chunk_disc.push(n as u32);
         let np = pairs.len();
-        let threads = if np >= PARALLEL_MIN_PAIRS && rayon::current_num_threads() > 1 {
+        let threads = if np >= min_pairs && rayon::current_num_threads() > 1 {
             (BLOCKS_PER_THREAD * rayon::current_num_threads()).min(np / (4 * CHUNK))
         } else {
             1
@@ -248,6 +268,7 @@ impl Neighbors {
     pub fn new(params: NeighborParams) -> Neighbors {
         Neighbors {
             skin: params.skin,
+            parallel_min_pairs: params.parallel_min_pairs,
             ..Default::default()
         }
     }
@@ -390,7 +411,7 @@ impl Neighbors {
                 fill[k as usize] += 1;
             }
         }
-        self.layout = PairLayout::of(&self.pairs, &self.images, n);
+        self.layout = PairLayout::of(&self.pairs, &self.images, n, self.parallel_min_pairs);
     }
 }
 

@@ -1,10 +1,11 @@
 //! The locality sort of the discs: at its safe points it changes no physics, every output
 //! stays in atom-id order, and a resumed run and any thread count give the same bits.
 
+use crate::util::parallel_at_small_n;
 use jamflow::contacts::rattlers;
 use jamflow::io::lammps::{data_file_text, read_data};
 use jamflow::minimize::{MinimizeParams, Minimizer};
-use jamflow::neighbor::{NeighborParams, Neighbors, SortSchedule};
+use jamflow::neighbor::{Neighbors, SortSchedule};
 use jamflow::potential::Harmonic;
 use jamflow::protocol::aqs::{Aqs, AqsParams, Sample};
 use jamflow::protocol::prepare::prepare;
@@ -22,7 +23,8 @@ fn start_at(n: usize, sort: SortSchedule, ftol: f64) -> Aqs<Harmonic> {
         ..Default::default()
     };
     let (state, _) = prepare(n, 0.86, 3, params).unwrap();
-    let sys = System::new(state, Harmonic::default(), NeighborParams::default());
+    // the parallel force loop from N ~ 6000 (the sorted-run test runs at 7000)
+    let sys = System::new(state, Harmonic::default(), parallel_at_small_n());
     Aqs::start(
         sys,
         Minimizer::new(params),

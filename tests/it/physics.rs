@@ -8,6 +8,7 @@
 //! equivalent configuration), and every tolerance is derived in a comment from a rounding or
 //! truncation estimate. Unit roundoff: EPS = 2^-52 ~ 2.2e-16.
 
+use crate::util::parallel_at_small_n;
 use jamflow::cell::Cell;
 use jamflow::contacts::contact_stats;
 use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
@@ -1246,7 +1247,7 @@ fn repeated_runs_give_identical_bits_whatever_the_thread_count() {
 
 #[test]
 fn the_parallel_force_loop_matches_the_sequential_one_bit_for_bit() {
-    // Large enough for the parallel path (>= force::PARALLEL_MIN_PAIRS candidate pairs), which
+    // Large enough for the parallel path (with `parallel_at_small_n`'s threshold), which
     // only runs when the rayon pool has more than one thread. The engine promises the same
     // bits at any thread count: compared exactly, for one evaluation and for 100 CG and 100
     // FIRE iterations. The parallel evaluation is also checked against the brute force
@@ -1264,7 +1265,7 @@ fn the_parallel_force_loop_matches_the_sequential_one_bit_for_bit() {
         .build()
         .unwrap();
     let evaluate = |st: State| {
-        let sys = system(st);
+        let sys = System::new(st, Harmonic::default(), parallel_at_small_n());
         let bits = |v: &[Vec2]| -> Vec<u64> {
             v.iter()
                 .flat_map(|p| [p.x.to_bits(), p.y.to_bits()])
@@ -1298,7 +1299,7 @@ fn the_parallel_force_loop_matches_the_sequential_one_bit_for_bit() {
     let (_, a) = one.install(|| evaluate(st.clone()));
     let (par, b) = two.install(|| evaluate(st.clone()));
     assert!(
-        par.neighbors.pairs.len() >= jamflow::force::PARALLEL_MIN_PAIRS,
+        par.neighbors.pairs.len() >= parallel_at_small_n().parallel_min_pairs,
         "{} pairs: the parallel path is not exercised",
         par.neighbors.pairs.len()
     );

@@ -220,3 +220,12 @@ pub fn start_and_kill(dir: &Path, args: &[&str], watch: &Path, lines: usize) -> 
     cmd.args(args).current_dir(dir);
     kill_when(cmd, Kill::Process, || count_lines(watch) > lines)
 }
+
+/// Neighbor settings whose force loop runs in parallel blocks from 16384 pairs (N ~ 6000):
+/// the default threshold needs ~5*10^4 discs, too many for a test.
+pub fn parallel_at_small_n() -> jamflow::neighbor::NeighborParams {
+    jamflow::neighbor::NeighborParams {
+        parallel_min_pairs: 16 * jamflow::force::CHUNK,
+        ..Default::default()
+    }
+}

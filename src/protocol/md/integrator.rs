@@ -87,7 +87,10 @@ impl<P: PairPotential> Md<P> {
                 }
             })
             .collect();
-        let mut neighbors = Neighbors::new(crate::neighbor::NeighborParams { skin });
+        let mut neighbors = Neighbors::new(crate::neighbor::NeighborParams {
+            skin,
+            ..Default::default()
+        });
         neighbors.build(&mut state);
         let wall_x0 = state.unwrapped()[n_mobile + n_bottom..]
             .iter()
@@ -125,7 +128,10 @@ impl<P: PairPotential> Md<P> {
             .iter()
             .map(|p| Vec2::new(params.strain_rate * (p.y - 0.5 * ly), 0.0))
             .collect();
-        let mut neighbors = Neighbors::new(crate::neighbor::NeighborParams { skin });
+        let mut neighbors = Neighbors::new(crate::neighbor::NeighborParams {
+            skin,
+            ..Default::default()
+        });
         neighbors.build(&mut state);
         let n = state.len();
         let mut md = Md {

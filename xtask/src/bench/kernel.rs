@@ -92,6 +92,33 @@ fn machine_speedup() -> Result<f64> {
     Ok(spin(1)? / spin(2)?)
 }
 
+/// What a parallel region of two jobs of `work` us costs over `work` when the second thread
+/// has idled for 200 us before it (as between two force evaluations): median over 200
+/// regions, in us. On a VM whose idle vCPU halts at once this is the wake-up of the sleeping
+/// thread, and it sets the grain below which threads do not pay
+/// ([`jamflow::force::PARALLEL_MIN_PAIRS`]).
+fn wake_us(work: f64) -> Result<f64> {
+    use std::time::Duration;
+    let spin = |us: f64| {
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs_f64(us * 1e-6) {
+            std::hint::spin_loop();
+        }
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build()?;
+    let per: Vec<f64> = pool.install(|| {
+        (0..200)
+            .map(|_| {
+                spin(200.0);
+                let t = Instant::now();
+                rayon::join(|| spin(work), || spin(work));
+                t.elapsed().as_secs_f64() * 1e6 - work
+            })
+            .collect()
+    });
+    Ok(median(&per))
+}
+
 /// The force kernel at each N, in random disc order (as a quench leaves it) and sorted along
 /// the Hilbert curve: us per evaluation and ns per disc, 1 and 2 threads, the 2-thread
 /// speed-up and the ideal one of the list's blocks (with the pairs that cross blocks counted
@@ -106,6 +133,12 @@ pub fn kernel(a: &BenchArgs) -> Result<()> {
     println!(
         "2-thread speed-up of two independent arithmetic loops on this machine now: {:.2}x\n",
         machine_speedup()?
+    );
+    println!(
+        "cost of a two-job parallel region after the second thread idled 200 us: {:.0} us \
+         (jobs of 50 us), {:.0} us (jobs of 500 us)\n",
+        wake_us(50.0)?,
+        wake_us(500.0)?
     );
     println!("| N | disc order | pairs | contacts | threads | us/eval | ns/disc | speed-up | ideal |\n|---|---|---|---|---|---|---|---|---|");
     for &n in &a.kernel_n {
