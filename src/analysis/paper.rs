@@ -140,6 +140,86 @@ pub const PAPER: &[PaperValue] = &[
         citation: "sec. 3.2 and fig. 8: h/N independent of N, xi^2 ~ h, so xi ≈ 0.3 L",
     },
     PaperValue {
+        key: "flow_strain_vs_dphi",
+        stated: Stated::Is(0.5),
+        what: "σy / g ∝ δφ^x",
+        remark: "",
+        citation: "sec. 3.1.2, on Maloney and Lemaitre: the yield stress vanishes faster than \
+                   the modulus, sigma_y / g ~ dphi^1/2",
+    },
+    PaperValue {
+        key: "relative_drop_vs_p",
+        stated: Stated::Range(-0.15, -0.05),
+        what: "Δσ_avg / σy ∝ p^x",
+        remark: "(0.8–0.9 against 0.95: enhanced at small p)",
+        citation: "sec. 3.1.2, footnote: drops grow with exponents 0.8-0.9, the yield stress \
+                   with 0.95, so dsigma_avg / sigma_y is slightly enhanced close to phi_c",
+    },
+    PaperValue {
+        key: "relative_stress_std_vs_p",
+        stated: Stated::Below(0.0),
+        what: "√⟨(σ-⟨σ⟩)²⟩ / σy ∝ p^x",
+        remark: "(the same trend)",
+        citation: "sec. 3.1.2: the same trend in the total stress fluctuations \
+                   <(sigma - <sigma>)^2>",
+    },
+    PaperValue {
+        key: "drop_branch_over_g",
+        stated: Stated::About(1.0),
+        what: "(Δσ_avg / Δγ_avg) / g_avg",
+        remark: "",
+        citation:
+            "sec. 3.1.2, fig. 6 caption: the ratio dsigma_avg / dgamma_avg is consistent with the \
+                   scaling of g in fig. 2",
+    },
+    PaperValue {
+        key: "mean_drop_vs_n",
+        stated: Stated::Range(-0.5, 0.0),
+        what: "Δσ_avg ∝ N^x (per φ)",
+        remark: "(weaker than N^-1/2, stronger at high p)",
+        citation: "sec. 3.1.2, last paragraph: a weaker dependence than N^-1/2, with an \
+                   effective exponent that increases with pressure; -1/2 the high-pressure limit",
+    },
+    PaperValue {
+        key: "mean_branch_vs_n",
+        stated: Stated::Below(0.0),
+        what: "Δγ_avg ∝ N^x (per φ)",
+        remark: "(decreases with N)",
+        citation: "sec. 3.1.2, last paragraph: the scale of dsigma_avg and dgamma_avg \
+                   decreases with system size",
+    },
+    PaperValue {
+        key: "g_tail_vs_p",
+        stated: Stated::Below(0.0),
+        what: "std g / Δg ∝ p^x (tails beside the core)",
+        remark: "(non-Gaussian tails near φc)",
+        citation: "sec. 3.1.1, on fig. 3: a slight trend towards non-Gaussian tails close to \
+                   phi_c; a well developed Gaussian core throughout",
+    },
+    PaperValue {
+        key: "g_small_tail",
+        stated: Stated::Below(1.0),
+        what: "small-g tail without the states before events / with them",
+        remark: "(reduced)",
+        citation: "sec. 3.1.1, on fig. 3: suppressing states close to plastic events reduces \
+                   the weight in the small-g tail",
+    },
+    PaperValue {
+        key: "h_over_n",
+        stated: Stated::About(0.09),
+        what: "h / N at the χ4 peak",
+        remark: "(N-independent; 0.3^2)",
+        citation: "sec. 3.2 and fig. 8: h(gamma) = N h~(gamma / dgamma_avg), xi ≈ 0.3 L",
+    },
+    PaperValue {
+        key: "q_at_a_star",
+        stated: Stated::Range(0.2, 0.8),
+        what: "⟨Q(γ, a*(γ))⟩ over the χ4 windows",
+        remark: "(a* parallels the decay of ⟨Q⟩: mid-decay, our reading)",
+        citation: "sec. 3.2 and fig. 7: for each gamma chi4 peaks at a*(gamma), which \
+                   parallels the decay of the overlap function <Q>",
+    },
+    PaperValue {
         key: "phi_c",
         stated: Stated::Is(0.8433),
         what: "φc",
@@ -148,6 +228,57 @@ pub const PAPER: &[PaperValue] = &[
                    L = infinity",
     },
 ];
+
+/// How an estimate compares with a stated number, at two standard errors.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Within two standard errors of the stated value (of a range; below a bound); an
+    /// approximate value "≈ x" also allows 20% of x.
+    Agrees,
+    /// Outside by more than that.
+    Disagrees,
+    /// Outside, but the error is unknown or only a lower bound (unconverged blocking of a
+    /// single run): agreement cannot be judged.
+    Unsure,
+    /// No estimate.
+    Missing,
+}
+
+impl Stated {
+    /// The verdict on `value` with standard error `stderr` (`converged` false: a lower bound).
+    pub fn verdict(self, value: f64, stderr: f64, converged: bool) -> Verdict {
+        if !value.is_finite() {
+            return Verdict::Missing;
+        }
+        let e = if stderr.is_finite() {
+            2.0 * stderr
+        } else {
+            0.0
+        };
+        let inside = match self {
+            Stated::Is(v) => (value - v).abs() <= e,
+            Stated::About(v) => (value - v).abs() <= e + 0.2 * v.abs(),
+            Stated::Range(lo, hi) => value + e >= lo && value - e <= hi,
+            Stated::Below(b) => value - e < b,
+        };
+        match (inside, converged && stderr.is_finite()) {
+            (true, _) => Verdict::Agrees,
+            (false, true) => Verdict::Disagrees,
+            (false, false) => Verdict::Unsure,
+        }
+    }
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Verdict::Agrees => "agrees",
+            Verdict::Disagrees => "disagrees",
+            Verdict::Unsure => "undecided (no error, or only a lower bound)",
+            Verdict::Missing => "not measured",
+        })
+    }
+}
 
 /// The paper's value of `key`, if it has one.
 pub fn lookup(key: &str) -> Option<&'static PaperValue> {
@@ -204,6 +335,27 @@ mod tests {
     fn numbers_read_as_the_paper_states_them() {
         assert_eq!(get("phi_c").shown(), "0.8433");
         assert_eq!(get("phi_c").stated.value(), 0.8433);
+        // two standard errors, and 20% of an approximate value
+        assert_eq!(Stated::Is(1.1).verdict(1.0, 0.051, true), Verdict::Agrees);
+        assert_eq!(Stated::Is(1.1).verdict(1.0, 0.04, true), Verdict::Disagrees);
+        assert_eq!(Stated::Is(1.1).verdict(1.0, 0.04, false), Verdict::Unsure);
+        assert_eq!(Stated::About(5.0).verdict(4.1, 0.0, true), Verdict::Agrees);
+        assert_eq!(
+            Stated::About(5.0).verdict(3.9, 0.0, true),
+            Verdict::Disagrees
+        );
+        assert_eq!(
+            Stated::Range(0.8, 0.9).verdict(0.95, 0.03, true),
+            Verdict::Agrees
+        );
+        assert_eq!(
+            Stated::Below(0.0).verdict(0.1, 0.01, true),
+            Verdict::Disagrees
+        );
+        assert_eq!(
+            Stated::Below(0.0).verdict(f64::NAN, 0.01, true),
+            Verdict::Missing
+        );
         assert_eq!(get("beta_z").shown(), "-0.35");
         assert_eq!(get("mean_drop_vs_p").shown(), "0.8–0.9");
         assert!((get("mean_drop_vs_p").stated.value() - 0.85).abs() < 1e-15);

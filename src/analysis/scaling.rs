@@ -62,6 +62,22 @@ pub struct StatePoint {
     pub branch_cv: f64,
     /// sigma_L / dsigma_avg.
     pub sigma_l_over_mean_drop: Option<Estimate>,
+    /// (dsigma_avg / dgamma_avg) / g_avg (fig. 6 caption: about 1).
+    pub drop_branch_over_g: Estimate,
+    /// The same with every event's stress change, rising ones negative
+    /// ([`crate::analysis::summary::Plasticity::consistency_ratio`]).
+    pub consistency_ratio: Estimate,
+    /// std g / Delta g: 1 for a Gaussian P(g), larger with tails beside the core (mean
+    /// over the runs).
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub g_tail: f64,
+    /// The small-g tail's weight ([`crate::analysis::summary::SmallGTail`]), all elastic
+    /// states (mean over the runs).
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub small_g_weight: f64,
+    /// The same without the states close to events.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub small_g_weight_away: f64,
     /// Jamming events per unit strain.
     #[serde(with = "crate::analysis::distribution::nullable")]
     pub jamming_rate: f64,
@@ -89,7 +105,7 @@ pub struct PhiCOfL {
 /// Everything `jamflow scaling` reports (`scaling.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scaling {
-    /// "jamflow-scaling/1".
+    /// "jamflow-scaling/2" (2: the flow strain, relative fluctuations, drop / branch over g, the tails of P(g)).
     pub schema: String,
     /// The state points, by N then phi.
     pub points: Vec<StatePoint>,
@@ -119,6 +135,21 @@ pub struct Scaling {
     pub yield_over_p: Option<Estimate>,
     /// sigma_L / dsigma_avg over all points (the paper: about 5).
     pub sigma_l_over_mean_drop: Option<Estimate>,
+    /// sigma_y / g_avg = c delta phi^b, the "flow strain" (the paper: b = 1/2).
+    pub flow_strain_vs_dphi: Option<PowerLawFit>,
+    /// dsigma_avg / sigma_y = c p^b (the paper: b < 0, from 0.8-0.9 against 0.95).
+    pub relative_drop_vs_p: Option<PowerLawFit>,
+    /// `<(sigma - <sigma>)^2>^1/2 / sigma_y` = c p^b (the paper: the same trend, b < 0).
+    pub relative_stress_std_vs_p: Option<PowerLawFit>,
+    /// (dsigma_avg / dgamma_avg) / g_avg over all points (the paper: about 1).
+    pub drop_branch_over_g: Option<Estimate>,
+    /// The consistency ratio over all points (1 for straight branches, every event resolved).
+    pub consistency_ratio: Option<Estimate>,
+    /// std g / Delta g = c p^b, unweighted (the paper: tails grow near phi_c, b < 0).
+    pub g_tail_vs_p: Option<PowerLawFit>,
+    /// Small-g tail weight without the states close to events over that with them, mean and
+    /// standard error over the points whose tail is not empty (the paper: below 1).
+    pub small_g_tail_ratio: Option<Estimate>,
     /// dsigma_avg = c p^b for each N (the paper: b = 0.8-0.9).
     pub mean_drop_vs_p: BTreeMap<usize, PowerLawFit>,
     /// dgamma_avg = c p^b for each N.
@@ -243,6 +274,11 @@ pub fn state_points(analyses: &[(PathBuf, Analysis)]) -> Vec<StatePoint> {
                     a.plasticity.branch_length.std.value / a.plasticity.branch_length.mean.value
                 }),
                 sigma_l_over_mean_drop: (!ratios.is_empty()).then(|| combine(&ratios)),
+                drop_branch_over_g: c(&|a| a.plasticity.mean_drop_over_mean_branch.ratio(a.g.mean)),
+                consistency_ratio: c(&|a| a.plasticity.consistency_ratio),
+                g_tail: mean(&|a| a.g.std.value / a.g_core.width.value),
+                small_g_weight: mean(&|a| a.g_small_tail.weight),
+                small_g_weight_away: mean(&|a| a.g_small_tail.weight_away),
                 jamming_rate: mean(&|a| a.jamming.rate),
                 unjammed_fraction: mean(&|a| a.jamming.unjammed_fraction),
                 sources: g.iter().map(|a| a.0.clone()).collect(),
@@ -512,7 +548,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         );
     }
     Scaling {
-        schema: "jamflow-scaling/1".into(),
+        schema: "jamflow-scaling/2".into(),
         pressure_vs_dphi: power(&jammed, dphi, |p| p.pressure),
         z_vs_sqrt_p: line(&|p| p.z),
         z_nr_vs_sqrt_p: line(&|p| p.z_nr),
@@ -531,6 +567,39 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         yield_vs_p: power(&jammed, |p| p.pressure.value, |p| p.yield_stress),
         yield_over_p: ratio(&|p| Some(p.yield_stress.ratio(p.pressure))),
         sigma_l_over_mean_drop: ratio(&|p| p.sigma_l_over_mean_drop),
+        flow_strain_vs_dphi: power(&jammed, dphi, |p| p.yield_stress.ratio(p.g)),
+        relative_drop_vs_p: power(
+            &jammed,
+            |p| p.pressure.value,
+            |p| p.mean_drop.ratio(p.yield_stress),
+        ),
+        relative_stress_std_vs_p: power(
+            &jammed,
+            |p| p.pressure.value,
+            |p| {
+                let v = p.stress_variance;
+                Estimate::new(v.value.sqrt(), 0.5 * v.stderr / v.value.sqrt()).ratio(p.yield_stress)
+            },
+        ),
+        drop_branch_over_g: ratio(&|p| Some(p.drop_branch_over_g)),
+        consistency_ratio: ratio(&|p| Some(p.consistency_ratio)),
+        g_tail_vs_p: fit_power_law(
+            &jammed.iter().map(|p| p.pressure.value).collect::<Vec<_>>(),
+            &jammed.iter().map(|p| p.g_tail).collect::<Vec<_>>(),
+            None,
+        ),
+        small_g_tail_ratio: {
+            let r: Vec<f64> = jammed
+                .iter()
+                .filter(|p| p.small_g_weight > 0.0)
+                .map(|p| p.small_g_weight_away / p.small_g_weight)
+                .collect();
+            (r.len() >= 2).then(|| {
+                let m = r.iter().sum::<f64>() / r.len() as f64;
+                let var = r.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (r.len() - 1) as f64;
+                Estimate::new(m, (var / r.len() as f64).sqrt())
+            })
+        },
         mean_drop_vs_p,
         mean_branch_vs_p,
         mean_drop_vs_n,
@@ -614,7 +683,8 @@ mod tests {
     fn point(n: usize, phi: f64, rate: f64) -> StatePoint {
         let e = |v: f64| Estimate::new(v, 0.01 * v.abs().max(1e-12));
         // a jammed point built on the paper's laws: p = 0.1 dphi^1.1, z = 3.8 + 2 sqrt(p),
-        // g = 0.5 sqrt(p), Delta g = 0.3 p^0.25 / sqrt(N), Delta z = 0.2 p^-0.35 / sqrt(N)
+        // g = 0.5 sqrt(p), Delta g = 0.3 p^0.25 / sqrt(N), Delta z = 0.2 p^-0.35 / sqrt(N);
+        // sigma_y = 0.1 p, the stress std 0.2 sigma_y p^-0.05, std g / Delta g = 1.5 p^-0.1
         let p = 0.1 * (phi - PAPER_PHI_C).powf(1.1);
         let rn = (n as f64).sqrt();
         StatePoint {
@@ -626,7 +696,7 @@ mod tests {
             pressure: e(p),
             yield_stress: e(0.1 * p),
             stress: e(0.09 * p),
-            stress_variance: e(1e-8),
+            stress_variance: e((0.2 * 0.1 * p * p.powf(-0.05)).powi(2)),
             z: e(3.8 + 2.0 * p.sqrt()),
             z_nr: e(4.0 + 2.0 * p.sqrt()),
             delta_z: e(0.2 * p.powf(-0.35) / rn),
@@ -638,6 +708,11 @@ mod tests {
             drop_cv: 1.2,
             branch_cv: 0.9,
             sigma_l_over_mean_drop: Some(e(5.0)),
+            drop_branch_over_g: e(1.0),
+            consistency_ratio: e(1.0),
+            g_tail: 1.5 * p.powf(-0.1),
+            small_g_weight: 0.02,
+            small_g_weight_away: 0.01 + 0.001 * phi,
             jamming_rate: rate,
             unjammed_fraction: 0.0,
             sources: Vec::new(),
@@ -691,6 +766,14 @@ mod tests {
         assert!((s.yield_over_p.unwrap().value - 0.1).abs() < 1e-9);
         assert!((s.mean_drop_vs_p[&900].exponent.value - 0.85).abs() < 1e-9);
         assert!((s.mean_drop_vs_n["0.9000"].exponent.value + 0.4).abs() < 1e-9);
+        // sigma_y / g = 0.2 p^1/2 ~ dphi^0.55; dsigma_avg / sigma_y ~ p^-0.15
+        assert!((s.flow_strain_vs_dphi.unwrap().exponent.value - 0.55).abs() < 1e-9);
+        assert!((s.relative_drop_vs_p.unwrap().exponent.value + 0.15).abs() < 1e-9);
+        assert!((s.relative_stress_std_vs_p.unwrap().exponent.value + 0.05).abs() < 1e-9);
+        assert!((s.g_tail_vs_p.unwrap().exponent.value + 0.1).abs() < 1e-9);
+        assert!((s.drop_branch_over_g.unwrap().value - 1.0).abs() < 1e-12);
+        let r = s.small_g_tail_ratio.unwrap();
+        assert!(r.value > 0.5 && r.value < 0.55 && r.stderr > 0.0, "{r:?}");
         // the paper's rescaling collapses these widths exactly
         assert!(s.collapses["g"].spread < 1e-9 && s.collapses["z"].spread < 1e-9);
         assert!(s.phi_c.is_none() && s.notes.iter().any(|n| n.starts_with("phi_c")));

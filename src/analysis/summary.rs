@@ -18,7 +18,8 @@ use std::path::{Path, PathBuf};
 /// 2: events by the dissipation rule (D > eps_D, stress-raising events included, drops only in
 /// the Delta sigma statistics), `g_core` (Delta g = IQR / 1.349, the collapse centred on the
 /// median), `plasticity.dissipation`, `max_nonaffine`, `smallest_drop`, `jamming.intermittent`.
-pub const SCHEMA: &str = "jamflow-analysis/2";
+/// 3: `g_small_tail`.
+pub const SCHEMA: &str = "jamflow-analysis/3";
 
 /// The paper's rescaling of the width of P(g): Delta g ~ p^0.25 N^-1/2 (fig. 3).
 pub const PAPER_BETA_G: f64 = crate::analysis::paper::get("beta_g").stated.value();
@@ -163,6 +164,65 @@ pub struct Plasticity {
     pub consistency_ratio: Estimate,
 }
 
+/// Share of a branch, counted back from its event, whose states [`SmallGTail`] leaves out as
+/// "close to a plastic event": a saddle-node instability softens the modulus as
+/// (gamma_c - gamma)^1/2, so the softening is felt over a fraction of the branch, not a
+/// fixed number of steps.
+pub const NEAR_EVENT_SHARE: f64 = 0.2;
+
+/// The small-g tail of P(g) (sec. 3.1.1 on fig. 3): the weight of the elastic steps whose
+/// slope g lies below `threshold` = centre - 3 Delta g (0.13% for a Gaussian), over all of
+/// them and over those more than `excluded_steps` steps before the next event (the paper:
+/// suppressing the states close to plastic events reduces the small-g tail).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SmallGTail {
+    /// centre - 3 width of [`Core`], in k.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub threshold: f64,
+    /// Steps before each event left out: [`NEAR_EVENT_SHARE`] of the mean branch, at least 1.
+    pub excluded_steps: usize,
+    /// Fraction of all elastic slopes below the threshold.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub weight: f64,
+    /// The same over the slopes kept.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub weight_away: f64,
+    /// Slopes kept.
+    pub kept: usize,
+}
+
+impl SmallGTail {
+    /// From the slopes `g[i]` of elastic steps `step[i]`, the event indices `events`
+    /// (ascending), the core of P(g) and the mean branch length in steps.
+    pub fn of(g: &[f64], step: &[usize], events: &[usize], core: &Core, branch_steps: f64) -> Self {
+        let threshold = core.centre.value - 3.0 * core.width.value;
+        let excluded_steps = if branch_steps.is_finite() {
+            ((NEAR_EVENT_SHARE * branch_steps).round() as usize).max(1)
+        } else {
+            1
+        };
+        let near = |k: usize| {
+            let next = events.partition_point(|&e| e <= k);
+            events.get(next).is_some_and(|&e| e - k <= excluded_steps)
+        };
+        let below =
+            |v: &[f64]| v.iter().filter(|&&x| x < threshold).count() as f64 / v.len() as f64;
+        let away: Vec<f64> = g
+            .iter()
+            .zip(step)
+            .filter(|(_, &k)| !near(k))
+            .map(|(&x, _)| x)
+            .collect();
+        SmallGTail {
+            threshold,
+            excluded_steps,
+            weight: below(g),
+            weight_away: below(&away),
+            kept: away.len(),
+        }
+    }
+}
+
 /// Intermittency: passages between freely flowing (p <= threshold) and jammed minima.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Jamming {
@@ -212,6 +272,8 @@ pub struct Analysis {
     /// The Gaussian core of P(g): the paper's Delta g = IQR / 1.349 (`width`), centred on the
     /// median, in k.
     pub g_core: Core,
+    /// The small-g tail of P(g), with and without the states close to events.
+    pub g_small_tail: SmallGTail,
     /// The analytic shear modulus G of each steady minimum, when observables.csv has a
     /// `shear_modulus` column, in k.
     pub g_analytic: Option<Moments>,
@@ -357,9 +419,13 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     // and branches of an intermittent run keep the jammed stretches only
     let jammed = |k: usize| data.pressure[k] > params.zero_pressure;
     let steps = seg.elastic_steps(nmin, from_ev);
-    let slopes: Vec<f64> = steps
+    let slope_steps: Vec<usize> = steps
         .iter()
-        .filter(|&&k| jammed(k - 1) && jammed(k))
+        .copied()
+        .filter(|&k| jammed(k - 1) && jammed(k))
+        .collect();
+    let slopes: Vec<f64> = slope_steps
+        .iter()
         .map(|&k| (data.stress[k] - data.stress[k - 1]) / (data.strain[k] - data.strain[k - 1]))
         .collect();
     let all_branches = seg.branches(from_ev);
@@ -413,6 +479,13 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     let z_nr = Moments::of(&win(&data.z_nr));
     let g = Moments::of(&slopes);
     let g_core = Core::of(&slopes);
+    let g_small_tail = SmallGTail::of(
+        &slopes,
+        &slope_steps,
+        &seg.events,
+        &g_core,
+        Moments::of(&branches).mean.value / data.dgamma,
+    );
     let g_analytic = data.shear_modulus.as_ref().map(|gm| Moments::of(&win(gm)));
     let branch_length = Moments::of(&branches);
     let stress_drop = Moments::of(&drops);
@@ -578,6 +651,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
         z_nr,
         g,
         g_core,
+        g_small_tail,
         g_analytic,
         plasticity,
         jamming: Jamming {
@@ -648,6 +722,37 @@ pub fn analyze_run(dir: &Path, out: Option<&Path>, params: &AnalysisParams) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_small_g_tail_is_the_soft_steps_before_events() {
+        // branches of 100 steps with a core spread uniformly over [0.99, 1.01]; the last 5
+        // steps before each event are soft (g = 0.5): 5% of the slopes lie in the tail, none
+        // of those more than 20 steps (NEAR_EVENT_SHARE of a branch) before an event
+        let (mut g, mut step, mut events) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..1000usize {
+            if k % 100 == 99 {
+                events.push(k);
+                continue;
+            }
+            let to_event = 99 - k % 100;
+            step.push(k);
+            g.push(if to_event <= 5 {
+                0.5
+            } else {
+                0.99 + 0.02 * ((k * 37) % 101) as f64 / 100.0
+            });
+        }
+        let core = Core::of(&g);
+        let t = SmallGTail::of(&g, &step, &events, &core, 100.0);
+        assert_eq!(t.excluded_steps, 20);
+        assert!(
+            (t.threshold - (1.0 - 3.0 * 0.02 / 2.0 / 1.349)).abs() < 2e-3,
+            "{t:?}"
+        );
+        assert!((t.weight - 50.0 / 990.0).abs() < 1e-12, "{t:?}");
+        assert_eq!(t.weight_away, 0.0);
+        assert_eq!(t.kept, 10 * (99 - 20));
+    }
 
     /// A sawtooth: teeth of slope g0 with `k` elastic steps each, then a drop to 0; the energy
     /// rises on elastic steps and falls at events, as it does for a real run.

@@ -134,9 +134,8 @@ pub fn draw_all_with_md(d: &FigureData, out: &Path, md_dirs: &[PathBuf]) -> Resu
     )?);
     // figures 7 and 8 from the runs that have a chi4.json (`jamflow chi4`)
     let mut with_chi4 = Vec::new();
-    for (_, a) in &d.runs {
-        let p = a.run.dir.join("chi4.json");
-        if p.exists() {
+    for (dir, a) in &d.runs {
+        if let Some(p) = chi4_of(dir, a) {
             // the packing fraction of the box, to the digits of a state point
             let label = format!("φ = {}", (a.run.phi * 1e4).round() / 1e4);
             with_chi4.push((label, crate::run::chi4::read(&p)?));
@@ -149,16 +148,23 @@ pub fn draw_all_with_md(d: &FigureData, out: &Path, md_dirs: &[PathBuf]) -> Resu
         let aqs: Vec<(String, crate::observables::chi4::Chi4Result)> = d
             .runs
             .iter()
-            .filter_map(|(_, a)| {
-                let p = a.run.dir.join("chi4.json");
+            .filter_map(|(dir, a)| {
                 let phi = (a.run.phi * 1e4).round() / 1e4;
-                p.exists()
-                    .then(|| crate::run::chi4::read(&p).map(|r| (format!("φ = {phi}"), r)))
+                chi4_of(dir, a)
+                    .map(|p| crate::run::chi4::read(&p).map(|r| (format!("φ = {phi}"), r)))
             })
             .collect::<Result<_>>()?;
         files.extend(md::draw_md(out, &points, &aqs_groups(&aqs)?)?);
     }
     Ok(files)
+}
+
+/// The chi4.json of the run analysed in `dir`: beside its analysis.json (compact results,
+/// `cargo xtask paper --full --export`), else in the run directory.
+fn chi4_of(dir: &Path, a: &crate::analysis::summary::Analysis) -> Option<PathBuf> {
+    [dir.join("chi4.json"), a.run.dir.join("chi4.json")]
+        .into_iter()
+        .find(|p| p.exists())
 }
 
 /// The AQS chi4 results merged per (label, N), sorted by N then label (figure 9's right

@@ -51,6 +51,12 @@ pub struct PaperArgs {
     /// Where --export writes.
     #[arg(long, default_value = "reference/paper/full")]
     export_dir: PathBuf,
+    /// With --full: build the report from the compact results under this directory (one
+    /// directory per run, as --export writes) instead of running anything: the runs of the
+    /// plan not found there are listed as pending, and figure 1, which needs the per-step
+    /// data, is drawn only from runs whose own directories are still on this machine.
+    #[arg(long, requires = "full", conflicts_with = "export")]
+    from: Option<PathBuf>,
 }
 
 fn jamflow_bin() -> Result<PathBuf> {
@@ -225,7 +231,7 @@ fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Resu
             continue; // not finished
         };
         let dst = out.join(r.name());
-        if std::fs::read_to_string(dst.join("done.json")).is_ok_and(|t| t == done_text) {
+        if export_is_current(&dst, &done_text) {
             continue;
         }
         let tmp = out.join(format!(".{}.partial", r.name()));
@@ -242,9 +248,13 @@ fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Resu
                 .arg(&an),
             &format!("jamflow analyze {}", job.dir.display()),
         )?;
-        let analysis = an.join(&job.id).join("analysis.json");
-        std::fs::copy(&analysis, tmp.join("analysis.json"))
-            .with_context(|| format!("copy {}", analysis.display()))?;
+        // analysis.json and its histogram tables (figures 3-6 read them)
+        for f in std::fs::read_dir(an.join(&job.id))? {
+            let f = f?.path();
+            std::fs::copy(&f, tmp.join(f.file_name().expect("a file")))
+                .with_context(|| format!("copy {}", f.display()))?;
+        }
+        let analysis = tmp.join("analysis.json");
         if r.group == Group::Main {
             let a = jamflow::analysis::summary::read_analysis(&analysis)?;
             let transient = a.steady.transient_strain;
@@ -275,6 +285,20 @@ fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Resu
         exported += 1;
     }
     Ok(exported)
+}
+
+/// True when `dst` holds the export of the finished job whose done.json is `done`, analysed
+/// by this jamflow (its analysis.json reads, and every table it names is there).
+fn export_is_current(dst: &Path, done: &str) -> bool {
+    if std::fs::read_to_string(dst.join("done.json"))
+        .ok()
+        .as_deref()
+        != Some(done)
+    {
+        return false;
+    }
+    jamflow::analysis::summary::read_analysis(&dst.join("analysis.json"))
+        .is_ok_and(|a| a.tables.values().all(|t| dst.join(t).exists()))
 }
 
 /// Runs (or resumes, or leaves alone when complete) one MD run from its spec file.
@@ -355,6 +379,10 @@ pub fn run(a: PaperArgs) -> Result<()> {
         eprintln!("paper: {k} run(s) exported to {}", out.display());
         return Ok(());
     }
+    if let Some(from) = &a.from {
+        let mode = format!("--full --from {}", from.display());
+        return from_compact(&a, &bin, &base, &root().join(from), &runs, &mode, t0);
+    }
     // --quick keeps its named run directories (runs/<name>); --full goes through the sweep
     // machinery (one workspace per N, steps and dgamma under sweeps/, jobs as signac dirs)
     let run_dirs: Vec<PathBuf> = if a.full {
@@ -420,7 +448,6 @@ pub fn run(a: PaperArgs) -> Result<()> {
             &format!("jamflow chi4 {} --transient {transient}", d.display()),
         )?;
     }
-    let xi = report::xi_over_l(&main_runs)?;
     let an_dirs: Vec<PathBuf> = scaled
         .iter()
         .map(|d| analysis.join(d.file_name().unwrap()))
@@ -446,11 +473,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
             .args(&md_dirs),
         "jamflow figures",
     )?;
-    let report = if a.report.is_absolute() {
-        a.report.clone()
-    } else {
-        root().join(&a.report)
-    };
+    let report = report_path(&a);
     report::Report {
         mode,
         quick: !a.full,
@@ -458,12 +481,94 @@ pub fn run(a: PaperArgs) -> Result<()> {
         run_dirs: &run_dirs,
         main_runs: &main_runs,
         md_dirs: &md_dirs,
-        xi: &xi,
         scaling: &sc_dir,
         analysis: &analysis,
         figures: &figs,
+        pending: &[],
         started: t0,
     }
     .write(&report)?;
     Ok(())
+}
+
+fn report_path(a: &PaperArgs) -> PathBuf {
+    if a.report.is_absolute() {
+        a.report.clone()
+    } else {
+        root().join(&a.report)
+    }
+}
+
+/// `--full --from DIR`: the report of the runs whose compact results are under `from`
+/// (`from/<run name>/analysis.json`, and chi4.json for the scaling set), scaling and figures
+/// made under `base`; nothing is run.
+fn from_compact(
+    a: &PaperArgs,
+    bin: &Path,
+    base: &Path,
+    from: &Path,
+    plan: &[AqsRun],
+    mode: &str,
+    t0: std::time::Instant,
+) -> Result<()> {
+    let (runs, pending): (Vec<AqsRun>, Vec<AqsRun>) = plan
+        .iter()
+        .cloned()
+        .partition(|r| from.join(r.name()).join("analysis.json").exists());
+    anyhow::ensure!(
+        !runs.is_empty(),
+        "{}: no run of the --full plan there (expected <run name>/analysis.json, as --export \
+         writes)",
+        from.display()
+    );
+    let run_dirs: Vec<PathBuf> = runs.iter().map(|r| from.join(r.name())).collect();
+    let of = |g: Group| -> Vec<PathBuf> {
+        runs.iter()
+            .zip(&run_dirs)
+            .filter(|(r, _)| r.group == g)
+            .map(|(_, d)| d.clone())
+            .collect()
+    };
+    let main_runs = of(Group::Main);
+    let mut scaled = main_runs.clone();
+    scaled.extend(of(Group::NearPhiC));
+    let sc_dir = base.join("scaling");
+    run_cmd(
+        Command::new(bin)
+            .arg("scaling")
+            .args(&scaled)
+            .arg("--out")
+            .arg(&sc_dir),
+        "jamflow scaling",
+    )?;
+    let figs = base.join("figures");
+    run_cmd(
+        Command::new(bin)
+            .arg("figures")
+            .arg("--analysis")
+            .args(&scaled)
+            .arg("--out")
+            .arg(&figs),
+        "jamflow figures",
+    )?;
+    // the strain-step study reads the per-step data, which compact results do not hold
+    let (runs, run_dirs): (Vec<AqsRun>, Vec<PathBuf>) = runs
+        .into_iter()
+        .zip(run_dirs)
+        .filter(|(r, _)| r.group != Group::Convergence)
+        .unzip();
+    report::Report {
+        mode,
+        quick: false,
+        runs: &runs,
+        run_dirs: &run_dirs,
+        main_runs: &main_runs,
+        md_dirs: &[],
+        scaling: &sc_dir,
+        analysis: from,
+        figures: &figs,
+        pending: &pending,
+        started: t0,
+    }
+    .write(&report_path(a))
 }

@@ -117,40 +117,125 @@ fn est(e: Option<Estimate>) -> String {
     }
 }
 
-/// xi / L = sqrt(h_max / N) of each main run's chi4.json, as "min-max (N = .., phi = ..)".
-pub fn xi_over_l(runs: &[PathBuf]) -> Result<String> {
-    let mut best: Option<(f64, String)> = None;
-    let mut all = Vec::new();
-    for d in runs {
-        let r = jamflow::run::chi4::read(&d.join("chi4.json"))?;
-        if let Some(x) = r
-            .peak
-            .as_ref()
-            .map(|p| p.xi_over_l)
-            .filter(|x| x.is_finite())
-        {
-            all.push(x);
-            let name = d.file_name().unwrap().to_string_lossy().into_owned();
-            if best.as_ref().is_none_or(|b| x > b.0) {
-                best = Some((x, name));
-            }
-        }
-    }
-    Ok(match best {
-        None => "not estimated (no chi4 peak)".into(),
-        Some((x, name)) => {
-            let lo = all.iter().copied().fold(f64::INFINITY, f64::min);
-            format!(
-                "{lo:.2} to {x:.2} over {} runs (largest: {name})",
-                all.len()
-            )
-        }
-    })
+/// What the main runs' chi4.json files say about the paper's claims of sec. 3.2.
+#[derive(Default)]
+pub struct Chi4Readings {
+    /// xi / L = sqrt(h_max / N) per run (run name, value).
+    pub xi_over_l: Vec<(String, f64)>,
+    /// h_max / N per run, grouped by N: the paper finds it N-independent.
+    pub h_over_n: std::collections::BTreeMap<usize, Vec<f64>>,
+    /// Per run: the lowest and highest <Q(gamma, a*(gamma))> over its windows whose a* is
+    /// inside the grid, and the share of consecutive windows where a* does not fall.
+    pub q_at_a_star: Vec<(String, f64, f64, f64)>,
 }
 
-/// The paper's numbers (from [`paper::PAPER`]) beside jamflow's estimates, then the
-/// strain-step study `conv`.
-fn table(s: &Scaling, quick: bool, conv: &str, xi: &str) -> String {
+impl Chi4Readings {
+    /// Reads `chi4.json` of each run directory.
+    pub fn of(runs: &[PathBuf]) -> Result<Chi4Readings> {
+        let mut c = Chi4Readings::default();
+        for d in runs {
+            let r = jamflow::run::chi4::read(&d.join("chi4.json"))?;
+            let name = d.file_name().unwrap().to_string_lossy().into_owned();
+            if let Some(p) = r.peak.as_ref().filter(|p| p.xi_over_l.is_finite()) {
+                c.xi_over_l.push((name.clone(), p.xi_over_l));
+                c.h_over_n.entry(r.sums.n).or_default().push(p.h_over_n);
+            }
+            let inside: Vec<&jamflow::observables::chi4::Chi4Window> =
+                r.windows.iter().filter(|w| !w.peak_at_edge).collect();
+            let q: Vec<f64> = inside
+                .iter()
+                .filter_map(|w| {
+                    let k = r.sums.a.iter().position(|&a| a == w.a_star)?;
+                    w.q_mean.get(k).copied()
+                })
+                .collect();
+            if !q.is_empty() {
+                let rising = inside
+                    .windows(2)
+                    .filter(|p| p[1].a_star >= p[0].a_star)
+                    .count();
+                c.q_at_a_star.push((
+                    name,
+                    q.iter().copied().fold(f64::INFINITY, f64::min),
+                    q.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                    rising as f64 / (inside.len() - 1).max(1) as f64,
+                ));
+            }
+        }
+        Ok(c)
+    }
+}
+
+/// One line of the paper table: jamflow's estimates (one, or one per N, phi or run) and
+/// what a quick set cannot support.
+struct Line {
+    key: &'static str,
+    ours: Vec<(String, Estimate)>,
+    extra: String,
+    note: String,
+    /// Show the estimates as their range ("lo to hi over n"), each still judged.
+    range: bool,
+}
+
+impl Line {
+    fn one(key: &'static str, e: Option<Estimate>, note: String) -> Line {
+        Line {
+            key,
+            ours: e.map(|e| vec![(String::new(), e)]).unwrap_or_default(),
+            extra: String::new(),
+            note,
+            range: false,
+        }
+    }
+
+    fn shown(&self) -> String {
+        if self.ours.is_empty() {
+            return format!("n/a{}", self.extra);
+        }
+        if self.range {
+            let v = self.ours.iter().map(|(_, e)| e.value);
+            let lo = v.clone().fold(f64::INFINITY, f64::min);
+            let hi = v.fold(f64::NEG_INFINITY, f64::max);
+            return format!("{lo:.3} to {hi:.3}{}", self.extra);
+        }
+        let v: Vec<String> = self
+            .ours
+            .iter()
+            .map(|(label, e)| {
+                let x = est(Some(*e));
+                if label.is_empty() {
+                    x
+                } else {
+                    format!("{label}: {x}")
+                }
+            })
+            .collect();
+        format!("{}{}", v.join("; "), self.extra)
+    }
+
+    /// The verdict of each estimate against the paper's number, summed up.
+    fn verdict(&self) -> String {
+        use paper::Verdict;
+        let stated = paper::get(self.key).stated;
+        let v: Vec<Verdict> = self
+            .ours
+            .iter()
+            .map(|(_, e)| stated.verdict(e.value, e.stderr, e.converged))
+            .collect();
+        if v.is_empty() {
+            return Verdict::Missing.to_string();
+        }
+        if v.iter().all(|x| *x == v[0]) {
+            return v[0].to_string();
+        }
+        let agree = v.iter().filter(|x| **x == Verdict::Agrees).count();
+        format!("{agree} of {} agree", v.len())
+    }
+}
+
+/// The paper's numbers (from [`paper::PAPER`]) beside jamflow's estimates, with a verdict
+/// each, then the strain-step study `conv`.
+fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
     let q = |why: &str| {
         if quick {
             format!(" — quick: {why}")
@@ -163,58 +248,193 @@ fn table(s: &Scaling, quick: bool, conv: &str, xi: &str) -> String {
     } else {
         ""
     };
-    let exp = |f: Option<jamflow::analysis::fit::PowerLawFit>| est(f.map(|f| f.exponent));
-    let mut drop_exps: Vec<String> = s
+    let exp = |f: Option<jamflow::analysis::fit::PowerLawFit>| f.map(|f| f.exponent);
+    let per = |m: &std::collections::BTreeMap<String, jamflow::analysis::fit::PowerLawFit>,
+               what: &str| {
+        m.iter()
+            .map(|(k, f)| (format!("{what}={k}"), f.exponent))
+            .collect::<Vec<_>>()
+    };
+    let drop_vs_p: Vec<(String, Estimate)> = s
         .mean_drop_vs_p
         .iter()
-        .map(|(n, f)| format!("N={n}: {}", est(Some(f.exponent))))
+        .map(|(n, f)| (format!("N={n}"), f.exponent))
         .collect();
-    if drop_exps.is_empty() {
-        drop_exps.push("n/a".into());
-    }
-    let z0 = s.z_vs_sqrt_p.map(|f| f.intercept);
-    // (key of the paper's value, jamflow's estimate, what a quick run cannot support)
-    let rows = [
-        (
-            "pressure_vs_dphi",
-            format!("{}{dphi_note}", exp(s.pressure_vs_dphi)),
-            q("δφ needs φc, which needs runs near φc"),
-        ),
-        ("g_vs_p", exp(s.g_vs_p), String::new()),
-        (
+    let no_error = |v: f64| Estimate::new(v, f64::NAN);
+    let mut lines = vec![
+        Line {
+            extra: dphi_note.into(),
+            ..Line::one(
+                "pressure_vs_dphi",
+                exp(s.pressure_vs_dphi),
+                q("δφ needs φc, which needs runs near φc"),
+            )
+        },
+        Line::one("g_vs_p", exp(s.g_vs_p), String::new()),
+        Line::one(
             "beta_g",
             exp(s.delta_g_vs_p),
             q("two sizes and short runs: widths are rough"),
         ),
-        (
+        Line::one(
             "beta_z",
             exp(s.delta_z_vs_p),
             q("two sizes and short runs: widths are rough"),
         ),
-        ("yield_vs_p", exp(s.yield_vs_p), String::new()),
-        ("mean_drop_vs_p", drop_exps.join("; "), String::new()),
-        ("yield_over_p", est(s.yield_over_p), String::new()),
-        (
+        Line::one("yield_vs_p", exp(s.yield_vs_p), String::new()),
+        Line {
+            key: "mean_drop_vs_p",
+            ours: drop_vs_p,
+            extra: String::new(),
+            note: String::new(),
+            range: false,
+        },
+        Line::one("yield_over_p", s.yield_over_p, String::new()),
+        Line::one(
+            "flow_strain_vs_dphi",
+            exp(s.flow_strain_vs_dphi),
+            q("δφ from the paper's φc"),
+        ),
+        Line::one(
+            "relative_drop_vs_p",
+            exp(s.relative_drop_vs_p),
+            String::new(),
+        ),
+        Line::one(
+            "relative_stress_std_vs_p",
+            exp(s.relative_stress_std_vs_p),
+            String::new(),
+        ),
+        Line::one(
             "sigma_l_over_mean_drop",
-            est(s.sigma_l_over_mean_drop),
+            s.sigma_l_over_mean_drop,
             q("tens of events per run: large errors"),
         ),
-        ("z0", est(z0), String::new()),
-        (
-            "xi_over_l",
-            xi.into(),
-            q("windows start at 10 steps (snapshots every 10 steps)"),
+        Line::one(
+            "drop_branch_over_g",
+            s.drop_branch_over_g,
+            s.consistency_ratio.map_or(String::new(), |c| {
+                format!(
+                    "Δγ_avg counts the branches that stress-raising events end, Δσ_avg only \
+                     the drops; with every event's stress change (rising ones negative) the \
+                     ratio is {}",
+                    est(Some(c))
+                )
+            }),
         ),
-        (
+        Line {
+            key: "mean_drop_vs_n",
+            ours: per(&s.mean_drop_vs_n, "φ"),
+            extra: String::new(),
+            note: q("two sizes"),
+            range: false,
+        },
+        Line {
+            key: "mean_branch_vs_n",
+            ours: per(&s.mean_branch_vs_n, "φ"),
+            extra: String::new(),
+            note: q("two sizes"),
+            range: false,
+        },
+        Line::one("z0", s.z_vs_sqrt_p.map(|f| f.intercept), String::new()),
+        Line::one(
+            "g_tail_vs_p",
+            exp(s.g_tail_vs_p),
+            "unweighted fit: the error is the scatter about the line".into(),
+        ),
+        Line::one(
+            "g_small_tail",
+            s.small_g_tail_ratio,
+            format!(
+            "tail: g below median - 3 Δg; states within {:.0}% of a branch before an event removed",
+            100.0 * jamflow::analysis::summary::NEAR_EVENT_SHARE
+        ),
+        ),
+        Line {
+            key: "xi_over_l",
+            ours: chi4
+                .xi_over_l
+                .iter()
+                .map(|(n, x)| (n.clone(), no_error(*x)))
+                .collect(),
+            extra: format!(" over {} runs", chi4.xi_over_l.len()),
+            note: q("windows start at 10 steps (snapshots every 10 steps)"),
+            range: true,
+        },
+        Line {
+            key: "h_over_n",
+            ours: chi4
+                .h_over_n
+                .iter()
+                .map(|(n, h)| {
+                    let m = h.iter().sum::<f64>() / h.len() as f64;
+                    let sd = (h.iter().map(|x| (x - m).powi(2)).sum::<f64>()
+                        / (h.len().max(2) - 1) as f64)
+                        .sqrt();
+                    // one phi: no spread to take an error from
+                    let se = if h.len() > 1 {
+                        sd / (h.len() as f64).sqrt()
+                    } else {
+                        f64::NAN
+                    };
+                    (format!("N={n} ({} φ)", h.len()), Estimate::new(m, se))
+                })
+                .collect(),
+            extra: String::new(),
+            note: "mean over φ of each N, error the spread over φ / √(count)".into(),
+            range: false,
+        },
+        Line {
+            key: "q_at_a_star",
+            ours: chi4
+                .q_at_a_star
+                .iter()
+                .flat_map(|(n, lo, hi, _)| {
+                    [
+                        (format!("{n} lowest"), no_error(*lo)),
+                        (format!("{n} highest"), no_error(*hi)),
+                    ]
+                })
+                .collect(),
+            extra: {
+                let m: Vec<String> = chi4
+                    .q_at_a_star
+                    .iter()
+                    .map(|(_, _, _, r)| format!("{:.0}%", 100.0 * r))
+                    .collect();
+                format!(
+                    ", the lowest and highest of each of {} runs (a* does not fall between \
+                     windows: {})",
+                    m.len(),
+                    m.join(", ")
+                )
+            },
+            note: String::new(),
+            range: true,
+        },
+        Line::one(
             "phi_c",
-            est(s.phi_c),
+            s.phi_c,
             q("cannot estimate: needs runs in the intermittent regime at several sizes"),
         ),
     ];
-    let mut t = String::from("| quantity | paper | jamflow | note |\n| --- | --- | --- | --- |\n");
-    for (key, ours, note) in rows {
-        let p = paper::get(key);
-        let _ = writeln!(t, "| {} | {} | {ours} | {note} |", p.what, p.shown());
+    if chi4.q_at_a_star.is_empty() {
+        lines.retain(|l| l.key != "q_at_a_star");
+    }
+    let mut t = String::from(
+        "| quantity | paper | jamflow | verdict | note |\n| --- | --- | --- | --- | --- |\n",
+    );
+    for l in &lines {
+        let p = paper::get(l.key);
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {} | {} |",
+            p.what,
+            p.shown(),
+            l.shown(),
+            l.verdict(),
+            l.note
+        );
     }
     t.push_str(conv);
     t
@@ -263,14 +483,20 @@ pub fn events_section(analysis: &Path) -> Result<String> {
 
 /// The strain-step study: dsigma_avg, dgamma_avg and the KS test of P(dsigma) against the
 /// dgamma = 5e-5 run.
-pub fn convergence(run_dirs: &[PathBuf], runs: &[AqsRun]) -> Result<String> {
+pub fn convergence(run_dirs: &[PathBuf], runs: &[AqsRun], quick: bool) -> Result<String> {
     let (conv, conv_dirs): (Vec<&AqsRun>, Vec<&PathBuf>) = runs
         .iter()
         .zip(run_dirs)
         .filter(|(r, _)| r.group == Group::Convergence)
         .unzip();
     if conv.is_empty() {
-        return Ok("\nStrain-step study: not part of `--quick` (it runs in `--full`).\n".into());
+        return Ok(if quick {
+            "\nStrain-step study: not part of `--quick` (it runs in `--full`).\n".into()
+        } else {
+            "\nStrain-step study: not in these results (its runs are pending, or only compact \
+             results are at hand: the study reads the per-step data).\n"
+                .into()
+        });
     }
     let mut rows = Vec::new();
     for (r, dir) in conv.iter().zip(&conv_dirs) {
@@ -325,14 +551,14 @@ pub struct Report<'a> {
     pub main_runs: &'a [PathBuf],
     /// The MD run directories.
     pub md_dirs: &'a [PathBuf],
-    /// xi / L over the main runs ([`xi_over_l`]).
-    pub xi: &'a str,
     /// The directory of `scaling.json`.
     pub scaling: &'a Path,
     /// The directory `jamflow analyze` wrote (one `<run name>/analysis.json` each).
     pub analysis: &'a Path,
     /// The directory `jamflow figures` wrote.
     pub figures: &'a Path,
+    /// Runs of the plan without results yet (`--from`).
+    pub pending: &'a [AqsRun],
     /// When this invocation started.
     pub started: Instant,
 }
@@ -360,7 +586,7 @@ impl Report<'_> {
                 let _ = writeln!(figure_md, "![{n}](figures/{n})\n");
             }
         }
-        let conv = convergence(self.run_dirs, self.runs)?;
+        let conv = convergence(self.run_dirs, self.runs, self.quick)?;
         let mut md = String::new();
         let _ = writeln!(
             md,
@@ -384,6 +610,15 @@ impl Report<'_> {
                 r.n, r.phi, r.dgamma, r.steps, r.group
             );
         }
+        if !self.pending.is_empty() {
+            let names: Vec<String> = self.pending.iter().map(|r| r.name()).collect();
+            let _ = writeln!(
+                md,
+                "\nNot run yet ({} of the plan's runs): {}.",
+                self.pending.len(),
+                names.join(", ")
+            );
+        }
         let _ = writeln!(
             md,
             "\n## The paper's numbers beside jamflow's\n\nErrors are one standard error: blocked \
@@ -391,8 +626,11 @@ impl Report<'_> {
              point (sd / sqrt(seeds)); a single run whose blocking did not converge is marked \
              as a lower bound. Fit errors are scaled by sqrt(chi2_red) when it exceeds 1. Delta g \
              is the core width IQR / 1.349 of P(g); xi / L = sqrt(h / N); events are steps that \
-             dissipate D > eps_D.\n\n{}",
-            table(&s, self.quick, &conv, self.xi)
+             dissipate D > eps_D. Verdict: agrees when within two standard errors of the \
+             paper's value (of its range; below its bound; \"≈ x\" also allows 20% of x), \
+             disagrees beyond that, undecided when the error is unknown or only a lower \
+             bound; a line of several estimates counts those that agree.\n\n{}",
+            table(&s, self.quick, &conv, &Chi4Readings::of(self.main_runs)?)
         );
         md.push_str(&events_section(self.analysis)?);
         if !s.notes.is_empty() {
