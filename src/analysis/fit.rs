@@ -130,6 +130,132 @@ pub fn fit_cutoff_power_law(x: &[f64], x_min: f64) -> Option<CutoffPowerLawFit> 
     })
 }
 
+/// The maximum-likelihood fit of P(x) ~ x^-tau exp(-x / s) on x >= x_min with the exponent
+/// free: the test of the paper's intermediate power law P ~ dsigma^-1 (fig. 5).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FreeCutoffPowerLawFit {
+    /// The lower cut-off x_min.
+    pub x_min: f64,
+    /// Samples at or above x_min.
+    pub n: usize,
+    /// The exponent tau (the paper: 1), its error from the observed Fisher information.
+    pub exponent: Estimate,
+    /// The cut-off scale s, in the unit of x.
+    pub scale: Estimate,
+}
+
+/// ln of int_1^inf y^-tau e^(-y / sigma) dy (the normalization in units of x_min), by
+/// Simpson's rule in t = ln y up to where e^(-y / sigma) < e^-60.
+fn ln_norm(tau: f64, sigma: f64) -> f64 {
+    const M: usize = 1600;
+    let t_max = (60.0 * sigma).ln().max(1e-3);
+    let h = t_max / M as f64;
+    let f = |t: f64| (1.0 - tau) * t - t.exp() / sigma;
+    let peak = (0..=M)
+        .map(|i| f(i as f64 * h))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let sum: f64 = (0..=M)
+        .map(|i| {
+            let w = if i == 0 || i == M {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            w * (f(i as f64 * h) - peak).exp()
+        })
+        .sum();
+    peak + (sum * h / 3.0).ln()
+}
+
+/// Fits x^-tau exp(-x/s) to the samples >= `x_min` by maximum likelihood, tau free. For each
+/// tau the likelihood equation in s is mean(x) = the model's mean, which grows monotonically
+/// in s (bisection); the profile likelihood is then maximized over tau in [-1, 3] on a grid
+/// of 0.05 and refined by golden sections. Errors from the numerical Hessian of ln L in
+/// (tau, ln s). None below 10 samples, or if the maximum sits at the edge of the tau range.
+pub fn fit_free_cutoff_power_law(x: &[f64], x_min: f64) -> Option<FreeCutoffPowerLawFit> {
+    let ys: Vec<f64> = x
+        .iter()
+        .filter(|&&v| v >= x_min)
+        .map(|v| v / x_min)
+        .collect();
+    let n = ys.len();
+    if n < 10 || !(x_min > 0.0) {
+        return None;
+    }
+    let nf = n as f64;
+    let (sum_ln, sum_y) = (
+        ys.iter().map(|y| y.ln()).sum::<f64>(),
+        ys.iter().sum::<f64>(),
+    );
+    let log_l = |tau: f64, sigma: f64| -tau * sum_ln - sum_y / sigma - nf * ln_norm(tau, sigma);
+    // the s of the likelihood equation at this tau (None: the data's mean is beyond the
+    // model's at any s)
+    let sigma_of = |tau: f64| -> Option<f64> {
+        let mean = |sg: f64| (ln_norm(tau - 1.0, sg) - ln_norm(tau, sg)).exp();
+        let target = sum_y / nf;
+        let (mut lo, mut hi) = (1e-3f64, 1e12f64);
+        if !(mean(lo) < target && mean(hi) > target) {
+            return None;
+        }
+        for _ in 0..200 {
+            let mid = (lo * hi).sqrt();
+            if mean(mid) < target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+            if hi / lo - 1.0 < 1e-12 {
+                break;
+            }
+        }
+        Some((lo * hi).sqrt())
+    };
+    let profile = |tau: f64| sigma_of(tau).map_or(f64::NEG_INFINITY, |sg| log_l(tau, sg));
+    let (t_lo, t_hi, step) = (-1.0f64, 3.0f64, 0.05f64);
+    let grid: Vec<f64> = (0..=((t_hi - t_lo) / step).round() as usize)
+        .map(|i| t_lo + i as f64 * step)
+        .collect();
+    let on_grid: Vec<f64> = grid.iter().map(|&t| profile(t)).collect();
+    let best = (0..grid.len()).max_by(|&a, &b| on_grid[a].total_cmp(&on_grid[b]))?;
+    if best == 0 || best == grid.len() - 1 || !on_grid[best].is_finite() {
+        return None;
+    }
+    let (mut a, mut b) = (grid[best - 1], grid[best + 1]);
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..60 {
+        let (c, d) = (b - g * (b - a), a + g * (b - a));
+        if profile(c) > profile(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    let tau = 0.5 * (a + b);
+    let sigma = sigma_of(tau)?;
+    // observed information in (tau, ln sigma)
+    let f = |t: f64, l: f64| log_l(t, l.exp());
+    let (l0, h) = (sigma.ln(), 1e-3);
+    let f00 = f(tau, l0);
+    let htt = (f(tau + h, l0) - 2.0 * f00 + f(tau - h, l0)) / (h * h);
+    let hll = (f(tau, l0 + h) - 2.0 * f00 + f(tau, l0 - h)) / (h * h);
+    let htl = (f(tau + h, l0 + h) - f(tau + h, l0 - h) - f(tau - h, l0 + h) + f(tau - h, l0 - h))
+        / (4.0 * h * h);
+    let det = htt * hll - htl * htl;
+    let (var_t, var_l) = if det > 0.0 && htt < 0.0 {
+        (-hll / det, -htt / det)
+    } else {
+        (f64::NAN, f64::NAN)
+    };
+    Some(FreeCutoffPowerLawFit {
+        x_min,
+        n,
+        exponent: Estimate::new(tau, var_t.sqrt()),
+        scale: Estimate::new(sigma * x_min, sigma * x_min * var_l.sqrt()),
+    })
+}
+
 /// A straight-line fit y = a + b x by weighted least squares.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LineFit {
@@ -283,6 +409,49 @@ mod tests {
             }
         }
         out
+    }
+
+    /// Draws from x^-tau exp(-x/s) on [x_min, inf), tau >= 0: propose x_min + Exp(s), accept
+    /// with (x_min / x)^tau.
+    fn sample_tau(n: usize, tau: f64, s: f64, x_min: f64, seed: u64) -> Vec<f64> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut out = Vec::with_capacity(n);
+        while out.len() < n {
+            let u: f64 = rng.random::<f64>();
+            let x = x_min - s * (1.0 - u).ln();
+            if rng.random::<f64>() < (x_min / x).powf(tau) {
+                out.push(x);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_free_fit_recovers_the_exponent_and_the_cut_off() {
+        // 2000 samples at s / x_min = 100 for tau = 1 (the paper's form) and tau = 0.7: the
+        // MLE lands within 3 of its own standard errors of both, and on tau = 1 it agrees with
+        // the fixed-exponent fit's sigma_L to within their errors
+        for (tau, seed) in [(1.0, 1u64), (1.0, 2), (0.7, 3), (0.7, 4)] {
+            let (s, x_min) = (1e-3, 1e-5);
+            let x = sample_tau(2000, tau, s, x_min, seed);
+            let f = fit_free_cutoff_power_law(&x, x_min).unwrap();
+            assert!(
+                (f.exponent.value - tau).abs() < 3.0 * f.exponent.stderr,
+                "{tau}: {f:?}"
+            );
+            assert!(
+                f.exponent.stderr > 0.005 && f.exponent.stderr < 0.05,
+                "{f:?}"
+            );
+            assert!(
+                (f.scale.value - s).abs() < 3.0 * f.scale.stderr,
+                "{tau}: {f:?}"
+            );
+            if tau == 1.0 {
+                let fixed = fit_cutoff_power_law(&x, x_min).unwrap();
+                assert!((fixed.scale.value - f.scale.value).abs() < 3.0 * f.scale.stderr);
+            }
+        }
     }
 
     #[test]

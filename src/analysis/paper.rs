@@ -164,6 +164,14 @@ pub const PAPER: &[PaperValue] = &[
                    <(sigma - <sigma>)^2>",
     },
     PaperValue {
+        key: "drop_exponent",
+        stated: Stated::Is(1.0),
+        what: "P(Δσ) ∝ Δσ^-τ exp(-Δσ/σL), τ free (per N)",
+        remark: "",
+        citation: "sec. 3.1.2 and fig. 5: an intermediate power law P ~ dsigma^-1, the only \
+                   scale the exponential cut-off",
+    },
+    PaperValue {
         key: "drop_branch_over_g",
         stated: Stated::About(1.0),
         what: "(Δσ_avg / Δγ_avg) / g_avg",

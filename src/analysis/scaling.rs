@@ -62,6 +62,9 @@ pub struct StatePoint {
     pub branch_cv: f64,
     /// sigma_L / dsigma_avg.
     pub sigma_l_over_mean_drop: Option<Estimate>,
+    /// tau of the free fit P(dsigma) ~ dsigma^-tau exp(-dsigma / s) (the paper: 1), runs
+    /// combined; None when a run has no fit.
+    pub drop_exponent: Option<Estimate>,
     /// (dsigma_avg / dgamma_avg) / g_avg (fig. 6 caption: about 1).
     pub drop_branch_over_g: Estimate,
     /// The same with every event's stress change, rising ones negative
@@ -141,6 +144,8 @@ pub struct Scaling {
     pub relative_drop_vs_p: Option<PowerLawFit>,
     /// `<(sigma - <sigma>)^2>^1/2 / sigma_y` = c p^b (the paper: the same trend, b < 0).
     pub relative_stress_std_vs_p: Option<PowerLawFit>,
+    /// tau of the free stress-drop fit per N (jammed points), inverse-variance combined.
+    pub drop_exponent: BTreeMap<usize, Estimate>,
     /// (dsigma_avg / dgamma_avg) / g_avg over all points (the paper: about 1).
     pub drop_branch_over_g: Option<Estimate>,
     /// The consistency ratio over all points (1 for straight branches, every event resolved).
@@ -274,6 +279,13 @@ pub fn state_points(analyses: &[(PathBuf, Analysis)]) -> Vec<StatePoint> {
                     a.plasticity.branch_length.std.value / a.plasticity.branch_length.mean.value
                 }),
                 sigma_l_over_mean_drop: (!ratios.is_empty()).then(|| combine(&ratios)),
+                drop_exponent: {
+                    let v: Vec<Estimate> = g
+                        .iter()
+                        .filter_map(|a| a.1.plasticity.drop_fit_free.map(|f| f.exponent))
+                        .collect();
+                    (v.len() == g.len()).then(|| combine(&v))
+                },
                 drop_branch_over_g: c(&|a| a.plasticity.mean_drop_over_mean_branch.ratio(a.g.mean)),
                 consistency_ratio: c(&|a| a.plasticity.consistency_ratio),
                 g_tail: mean(&|a| a.g.std.value / a.g_core.width.value),
@@ -581,6 +593,17 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
                 Estimate::new(v.value.sqrt(), 0.5 * v.stderr / v.value.sqrt()).ratio(p.yield_stress)
             },
         ),
+        drop_exponent: ns
+            .iter()
+            .filter_map(|&n| {
+                let v: Vec<Estimate> = jammed
+                    .iter()
+                    .filter(|p| p.n == n)
+                    .filter_map(|p| p.drop_exponent)
+                    .collect();
+                (!v.is_empty()).then(|| (n, combine(&v)))
+            })
+            .collect(),
         drop_branch_over_g: ratio(&|p| Some(p.drop_branch_over_g)),
         consistency_ratio: ratio(&|p| Some(p.consistency_ratio)),
         g_tail_vs_p: fit_power_law(
@@ -708,6 +731,7 @@ mod tests {
             drop_cv: 1.2,
             branch_cv: 0.9,
             sigma_l_over_mean_drop: Some(e(5.0)),
+            drop_exponent: Some(e(1.0)),
             drop_branch_over_g: e(1.0),
             consistency_ratio: e(1.0),
             g_tail: 1.5 * p.powf(-0.1),

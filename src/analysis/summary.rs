@@ -3,7 +3,9 @@
 //! `analysis.json` plus histogram tables.
 
 use crate::analysis::distribution::{Binning, Core, Estimate, Histogram, Moments};
-use crate::analysis::fit::{fit_cutoff_power_law, CutoffPowerLawFit};
+use crate::analysis::fit::{
+    fit_cutoff_power_law, fit_free_cutoff_power_law, CutoffPowerLawFit, FreeCutoffPowerLawFit,
+};
 use crate::analysis::rundata::RunData;
 use crate::analysis::steady::{steady_window, SteadyWindow, Transient};
 use crate::error::{Error, Result};
@@ -18,8 +20,8 @@ use std::path::{Path, PathBuf};
 /// 2: events by the dissipation rule (D > eps_D, stress-raising events included, drops only in
 /// the Delta sigma statistics), `g_core` (Delta g = IQR / 1.349, the collapse centred on the
 /// median), `plasticity.dissipation`, `max_nonaffine`, `smallest_drop`, `jamming.intermittent`.
-/// 3: `g_small_tail`.
-pub const SCHEMA: &str = "jamflow-analysis/3";
+/// 3: `g_small_tail`. 4: `plasticity.drop_fit_free`.
+pub const SCHEMA: &str = "jamflow-analysis/4";
 
 /// The paper's rescaling of the width of P(g): Delta g ~ p^0.25 N^-1/2 (fig. 3).
 pub const PAPER_BETA_G: f64 = crate::analysis::paper::get("beta_g").stated.value();
@@ -149,6 +151,9 @@ pub struct Plasticity {
     /// The fit P(dsigma) ~ dsigma^-1 exp(-dsigma / sigma_L) (fig. 5), when there are enough
     /// drops.
     pub drop_fit: Option<CutoffPowerLawFit>,
+    /// The same fit with the exponent free, P ~ dsigma^-tau exp(-dsigma / s), from the same
+    /// x_min: the paper's tau = 1 tested.
+    pub drop_fit_free: Option<FreeCutoffPowerLawFit>,
     /// sigma_L / dsigma_avg (the paper: about 5).
     pub sigma_l_over_mean_drop: Option<Estimate>,
     /// What the fitted form predicts for sigma_L / dsigma_avg from the resolution alone:
@@ -491,6 +496,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     let stress_drop = Moments::of(&drops);
     let x_min = params.fit_x_min.or_else(|| choose_x_min(&drops));
     let drop_fit = x_min.and_then(|x| fit_cutoff_power_law(&drops, x));
+    let drop_fit_free = x_min.and_then(|x| fit_free_cutoff_power_law(&drops, x));
     if drop_fit.is_none() {
         warnings.push("too few stress drops for the fit of P(dsigma)".into());
     }
@@ -528,6 +534,7 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
             .ratio(g.mean),
         mean_drop_over_mean_branch,
         drop_fit,
+        drop_fit_free,
         branch_length,
         flowing_branches,
         stress_drop,

@@ -290,11 +290,21 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             range: false,
         },
         Line::one("yield_over_p", s.yield_over_p, String::new()),
-        Line::one(
-            "flow_strain_vs_dphi",
-            exp(s.flow_strain_vs_dphi),
-            q("δφ from the paper's φc"),
-        ),
+        Line::one("flow_strain_vs_dphi", exp(s.flow_strain_vs_dphi), {
+            // the exponent the three fits above imply: sigma_y / g ~ p^(x_y - x_g), p ~ dphi^x_p
+            let implied = match (s.pressure_vs_dphi, s.yield_vs_p, s.g_vs_p) {
+                (Some(p), Some(y), Some(g)) => format!(
+                    "the fits above imply x_p (x_σy - x_g) = {:.3} × ({:.3} - {:.3}) = {:.3}; \
+                     the paper's own 1.1 × (0.95 - 0.5) = 0.495",
+                    p.exponent.value,
+                    y.exponent.value,
+                    g.exponent.value,
+                    p.exponent.value * (y.exponent.value - g.exponent.value)
+                ),
+                _ => String::new(),
+            };
+            format!("{implied}{}", q("δφ from the paper's φc"))
+        }),
         Line::one(
             "relative_drop_vs_p",
             exp(s.relative_drop_vs_p),
@@ -310,6 +320,17 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             s.sigma_l_over_mean_drop,
             q("tens of events per run: large errors"),
         ),
+        Line {
+            key: "drop_exponent",
+            ours: s
+                .drop_exponent
+                .iter()
+                .map(|(n, e)| (format!("N={n}"), *e))
+                .collect(),
+            extra: String::new(),
+            note: "maximum likelihood above the x_min of the σL fit".into(),
+            range: false,
+        },
         Line::one(
             "drop_branch_over_g",
             s.drop_branch_over_g,
