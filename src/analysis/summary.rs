@@ -2,7 +2,7 @@
 //! "Quasistatic simulations", figs. 1-6), every mean with a blocked standard error, written as
 //! `analysis.json` plus histogram tables.
 
-use crate::analysis::distribution::{Binning, Core, Estimate, Histogram, Moments};
+use crate::analysis::distribution::{quantile_sorted, Binning, Core, Estimate, Histogram, Moments};
 use crate::analysis::fit::{
     fit_cutoff_power_law, fit_free_cutoff_power_law, CutoffPowerLawFit, FreeCutoffPowerLawFit,
 };
@@ -20,8 +20,9 @@ use std::path::{Path, PathBuf};
 /// 2: events by the dissipation rule (D > eps_D, stress-raising events included, drops only in
 /// the Delta sigma statistics), `g_core` (Delta g = IQR / 1.349, the collapse centred on the
 /// median), `plasticity.dissipation`, `max_nonaffine`, `smallest_drop`, `jamming.intermittent`.
-/// 3: `g_small_tail`. 4: `plasticity.drop_fit_free`.
-pub const SCHEMA: &str = "jamflow-analysis/4";
+/// 3: `g_small_tail`. 4: `plasticity.drop_fit_free`. 5: `run.mirror_events`,
+/// `run.elastic_tail`.
+pub const SCHEMA: &str = "jamflow-analysis/5";
 
 /// The paper's rescaling of the width of P(g): Delta g ~ p^0.25 N^-1/2 (fig. 3).
 pub const PAPER_BETA_G: f64 = crate::analysis::paper::get("beta_g").stated.value();
@@ -113,6 +114,15 @@ pub struct RunInfo {
     pub events: usize,
     /// Of those, the stress-raising ones (no drop; they end a branch).
     pub stress_raising_events: usize,
+    /// Steady steps with D < -eps_D. No rearrangement gives D < 0, so these are elastic
+    /// steps whose trapezoid error -A Delta gamma^3 sigma'' / 12 exceeds eps_D; that error
+    /// takes both signs, so about as many elastic steps lie above eps_D and are counted as
+    /// events: the mirror estimate of the false events.
+    pub mirror_events: usize,
+    /// The 99.9% quantile of -D over the steady steps with D < 0, in k d^2: the scale of the
+    /// elastic tail that eps_D has to clear.
+    #[serde(with = "crate::analysis::distribution::nullable")]
+    pub elastic_tail: f64,
     /// Whether events.csv gave each event's largest non-affine displacement (false for an
     /// older run or a LAMMPS import: `plasticity.max_nonaffine` is then undefined).
     pub max_nonaffine_known: bool,
@@ -473,6 +483,21 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
             events.len()
         ));
     }
+    // -D of the steady steps that dissipate less than nothing (elastic by energy balance)
+    let mut negative_d: Vec<f64> = (from_ev..nmin)
+        .map(|k| {
+            -crate::observables::events::dissipation(
+                data.area,
+                data.strain[k] - data.strain[k - 1],
+                data.stress[k - 1],
+                data.energy[k - 1],
+                data.stress[k],
+                data.energy[k],
+            )
+        })
+        .filter(|&d| d > 0.0)
+        .collect();
+    negative_d.sort_by(f64::total_cmp);
     let win = |v: &[f64]| v[from..].to_vec();
     let stress = Moments::of(&win(&data.stress));
     let pressure = Moments::of(&win(&data.pressure));
@@ -646,6 +671,8 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
             dissipation_threshold: rule.threshold,
             events: events.len(),
             stress_raising_events: rising,
+            mirror_events: negative_d.iter().filter(|&&d| d > rule.threshold).count(),
+            elastic_tail: quantile_sorted(&negative_d, 0.999),
             max_nonaffine_known: data.max_nonaffine.is_some(),
             events_csv: data.events_csv,
         },
@@ -793,6 +820,32 @@ mod tests {
     }
 
     #[test]
+    fn an_elastic_step_storing_more_than_its_work_is_a_mirror_event() {
+        // one elastic step of a sawtooth stores 3 eps_D more than the work done on it (D < 0,
+        // which no rearrangement gives): it stays elastic and is counted as a mirror event
+        let (teeth, k, g0, dg) = (40, 19, 0.5, 1e-4);
+        let mut d = sawtooth(teeth, k, g0, dg);
+        let eps = d.rule().threshold;
+        for e in &mut d.energy[105..] {
+            *e += 3.0 * eps;
+        }
+        let p = AnalysisParams {
+            transient: Transient::Strain(0.0),
+            ..Default::default()
+        };
+        let (a, _) = analyze(&d, &p).unwrap();
+        assert_eq!(a.run.events, teeth);
+        assert_eq!(a.run.mirror_events, 1);
+        // the 99.9% quantile of a few hundred rounding-sized -D and the one 3 eps_D falls
+        // between its two largest values
+        assert!(
+            a.run.elastic_tail > eps && a.run.elastic_tail <= 3.0 * eps,
+            "{} against eps_D {eps}",
+            a.run.elastic_tail
+        );
+    }
+
+    #[test]
     fn a_sawtooth_gives_its_branches_drops_slopes_and_yield_stress() {
         let (teeth, k, g0, dg) = (40, 19, 0.5, 1e-4);
         let d = sawtooth(teeth, k, g0, dg);
@@ -802,6 +855,13 @@ mod tests {
         };
         let (a, t) = analyze(&d, &p).unwrap();
         assert_eq!(a.run.events, teeth);
+        // straight branches: D = 0 to rounding on every elastic step, so no mirror events
+        assert_eq!(a.run.mirror_events, 0);
+        assert!(
+            a.run.elastic_tail < 1e-12 * d.area,
+            "{}",
+            a.run.elastic_tail
+        );
         let pl = &a.plasticity;
         // every tooth climbs k steps of g0 dg: drop = k g0 dg, branch = k dg of elastic
         // strain from the minimum after one drop to the one before the next

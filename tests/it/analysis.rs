@@ -60,7 +60,7 @@ fn analyze_scaling_and_figures_on_real_runs() {
     assert!(out.status.success(), "{}", stderr(&out));
     for name in ["r086", "r090"] {
         let a = json(&an.join(name).join("analysis.json"));
-        assert_eq!(a["schema"], "jamflow-analysis/4");
+        assert_eq!(a["schema"], "jamflow-analysis/5");
         assert_eq!(a["run"]["n"], 64);
         let first = a["steady"]["first"].as_u64().unwrap();
         // 0.02 / 2e-4 = 100 steps discarded (to rounding of the cumulative strain)

@@ -476,20 +476,25 @@ pub fn events_section(analysis: &Path) -> Result<String> {
         "\n## Events, resolution and widths per run\n\nEvents: steps that dissipate \
          D = A (sigma_{k-1} + sigma_k) dgamma / 2 - dE > eps_D (steady window); the stress drops \
          are the events that lower the stress. sigma_L / dsigma_avg from the fit, and what the fitted \
-         form predicts from the smallest drop resolved alone, ln(sigma_L / dsigma_min) - 0.58.\n\n\
-         | run | events | raising sigma | eps_D | smallest drop | sigma_L / dsigma_avg | ln(sigma_L / dsigma_min) - 0.58 | Delta g (IQR/1.349) | std g | intermittent |\n\
-         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+         form predicts from the smallest drop resolved alone, ln(sigma_L / dsigma_min) - 0.58. \
+         The elastic trapezoid error of D takes both signs and no rearrangement gives D < 0, so \
+         the steps with D < -eps_D mirror the elastic steps counted as events (false events), \
+         and the 99.9% quantile of -D over D < 0 is the elastic tail eps_D has to clear.\n\n\
+         | run | events | raising sigma | eps_D | false events (mirror) | elastic tail | smallest drop | sigma_L / dsigma_avg | ln(sigma_L / dsigma_min) - 0.58 | Delta g (IQR/1.349) | std g | intermittent |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for d in dirs {
         let a = jamflow::analysis::summary::read_analysis(&d.join("analysis.json"))?;
         let pl = &a.plasticity;
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.1e} | {:.2e} | {} | {} | {} | {:.3e} | {} |",
+            "| {} | {} | {} | {:.1e} | {} | {:.1e} | {:.2e} | {} | {} | {} | {:.3e} | {} |",
             d.file_name().unwrap().to_string_lossy(),
             a.run.events,
             a.run.stress_raising_events,
             a.run.dissipation_threshold,
+            a.run.mirror_events,
+            a.run.elastic_tail,
             pl.smallest_drop,
             est(pl.sigma_l_over_mean_drop),
             pl.sigma_l_over_mean_drop_predicted
