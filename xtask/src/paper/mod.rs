@@ -399,13 +399,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
         md_runs.len(),
         t_md.elapsed().as_secs_f64()
     );
-    let dirs = |g: Group| -> Vec<PathBuf> {
-        runs.iter()
-            .zip(&run_dirs)
-            .filter(|(r, _)| r.group == g)
-            .map(|(_, d)| d.clone())
-            .collect()
-    };
+    let dirs = |g: Group| group_dirs(&runs, &run_dirs, g);
     let analysis = base.join("analysis");
     let mut scaled: Vec<PathBuf> = dirs(Group::Main);
     scaled.extend(dirs(Group::NearPhiC));
@@ -452,27 +446,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
         .iter()
         .map(|d| analysis.join(d.file_name().unwrap()))
         .collect();
-    let sc_dir = base.join("scaling");
-    run_cmd(
-        Command::new(&bin)
-            .arg("scaling")
-            .args(&an_dirs)
-            .arg("--out")
-            .arg(&sc_dir),
-        "jamflow scaling",
-    )?;
-    let figs = base.join("figures");
-    run_cmd(
-        Command::new(&bin)
-            .arg("figures")
-            .arg("--analysis")
-            .arg(&analysis)
-            .arg("--out")
-            .arg(&figs)
-            .arg("--md")
-            .args(&md_dirs),
-        "jamflow figures",
-    )?;
+    let (sc_dir, figs) = scaling_and_figures(&bin, &base, &an_dirs, &md_dirs)?;
     let report = report_path(&a);
     report::Report {
         mode,
@@ -489,6 +463,46 @@ pub fn run(a: PaperArgs) -> Result<()> {
     }
     .write(&report)?;
     Ok(())
+}
+
+/// The directories (in `dirs`, parallel to `runs`) of the runs of group `g`.
+fn group_dirs(runs: &[AqsRun], dirs: &[PathBuf], g: Group) -> Vec<PathBuf> {
+    runs.iter()
+        .zip(dirs)
+        .filter(|(r, _)| r.group == g)
+        .map(|(_, d)| d.clone())
+        .collect()
+}
+
+/// `jamflow scaling` of `analyses` into `base/scaling` and `jamflow figures` of the same
+/// analyses (and the MD runs `md_dirs`) into `base/figures`; returns the two directories.
+fn scaling_and_figures(
+    bin: &Path,
+    base: &Path,
+    analyses: &[PathBuf],
+    md_dirs: &[PathBuf],
+) -> Result<(PathBuf, PathBuf)> {
+    let sc_dir = base.join("scaling");
+    run_cmd(
+        Command::new(bin)
+            .arg("scaling")
+            .args(analyses)
+            .arg("--out")
+            .arg(&sc_dir),
+        "jamflow scaling",
+    )?;
+    let figs = base.join("figures");
+    let mut c = Command::new(bin);
+    c.arg("figures")
+        .arg("--analysis")
+        .args(analyses)
+        .arg("--out")
+        .arg(&figs);
+    if !md_dirs.is_empty() {
+        c.arg("--md").args(md_dirs);
+    }
+    run_cmd(&mut c, "jamflow figures")?;
+    Ok((sc_dir, figs))
 }
 
 fn report_path(a: &PaperArgs) -> PathBuf {
@@ -522,35 +536,11 @@ fn from_compact(
         from.display()
     );
     let run_dirs: Vec<PathBuf> = runs.iter().map(|r| from.join(r.name())).collect();
-    let of = |g: Group| -> Vec<PathBuf> {
-        runs.iter()
-            .zip(&run_dirs)
-            .filter(|(r, _)| r.group == g)
-            .map(|(_, d)| d.clone())
-            .collect()
-    };
+    let of = |g: Group| group_dirs(&runs, &run_dirs, g);
     let main_runs = of(Group::Main);
     let mut scaled = main_runs.clone();
     scaled.extend(of(Group::NearPhiC));
-    let sc_dir = base.join("scaling");
-    run_cmd(
-        Command::new(bin)
-            .arg("scaling")
-            .args(&scaled)
-            .arg("--out")
-            .arg(&sc_dir),
-        "jamflow scaling",
-    )?;
-    let figs = base.join("figures");
-    run_cmd(
-        Command::new(bin)
-            .arg("figures")
-            .arg("--analysis")
-            .args(&scaled)
-            .arg("--out")
-            .arg(&figs),
-        "jamflow figures",
-    )?;
+    let (sc_dir, figs) = scaling_and_figures(bin, base, &scaled, &[])?;
     // the strain-step study reads the per-step data, which compact results do not hold
     let (runs, run_dirs): (Vec<AqsRun>, Vec<PathBuf>) = runs
         .into_iter()
