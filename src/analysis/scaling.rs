@@ -163,6 +163,10 @@ pub struct Scaling {
     pub mean_drop_vs_n: BTreeMap<String, PowerLawFit>,
     /// dgamma_avg = c N^b at each phi.
     pub mean_branch_vs_n: BTreeMap<String, PowerLawFit>,
+    /// dsigma_avg / p^x = c N^b at each phi, x the mean over N of the exponents of
+    /// `mean_drop_vs_p`: at fixed phi the pressure changes with N too (phi_c(L) shifts), and
+    /// this takes that part out of the N dependence.
+    pub mean_drop_vs_n_fixed_p: BTreeMap<String, PowerLawFit>,
     /// Collapse readings: name -> (the rescaled widths of each point, their relative spread).
     pub collapses: BTreeMap<String, Collapse>,
     /// What the runs cannot support.
@@ -495,6 +499,28 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
             mean_branch_vs_n.insert(k.clone(), f);
         }
     }
+    let mut mean_drop_vs_n_fixed_p = BTreeMap::new();
+    if !mean_drop_vs_p.is_empty() {
+        let x = mean_drop_vs_p
+            .values()
+            .map(|f: &PowerLawFit| f.exponent.value)
+            .sum::<f64>()
+            / mean_drop_vs_p.len() as f64;
+        for k in &phis {
+            let pts: Vec<&StatePoint> = jammed
+                .iter()
+                .copied()
+                .filter(|p| &key(p.phi) == k)
+                .collect();
+            let at_p = |p: &StatePoint| {
+                let f = p.pressure.value.powf(-x);
+                Estimate::new(p.mean_drop.value * f, p.mean_drop.stderr * f)
+            };
+            if let Some(f) = power(&pts, |p| p.n as f64, at_p) {
+                mean_drop_vs_n_fixed_p.insert(k.clone(), f);
+            }
+        }
+    }
     if ns.len() < 2 {
         notes.push("one system size: no N dependence of dsigma_avg, dgamma_avg".into());
     }
@@ -627,6 +653,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         mean_branch_vs_p,
         mean_drop_vs_n,
         mean_branch_vs_n,
+        mean_drop_vs_n_fixed_p,
         collapses,
         phi_c_of_l: pcl,
         phi_c,
@@ -790,6 +817,8 @@ mod tests {
         assert!((s.yield_over_p.unwrap().value - 0.1).abs() < 1e-9);
         assert!((s.mean_drop_vs_p[&900].exponent.value - 0.85).abs() < 1e-9);
         assert!((s.mean_drop_vs_n["0.9000"].exponent.value + 0.4).abs() < 1e-9);
+        // the points' pressure does not depend on N, so dividing out p^0.85 leaves N^-0.4
+        assert!((s.mean_drop_vs_n_fixed_p["0.9000"].exponent.value + 0.4).abs() < 1e-9);
         // sigma_y / g = 0.2 p^1/2 ~ dphi^0.55; dsigma_avg / sigma_y ~ p^-0.15
         assert!((s.flow_strain_vs_dphi.unwrap().exponent.value - 0.55).abs() < 1e-9);
         assert!((s.relative_drop_vs_p.unwrap().exponent.value + 0.15).abs() < 1e-9);

@@ -270,7 +270,23 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                 q("δφ needs φc, which needs runs near φc"),
             )
         },
-        Line::one("g_vs_p", exp(s.g_vs_p), String::new()),
+        Line::one("g_vs_p", exp(s.g_vs_p), {
+            // g / sqrt(p) per point: flat where g ~ p^1/2 holds
+            let r: Vec<String> = s
+                .points
+                .iter()
+                .filter(|p| p.unjammed_fraction == 0.0 && p.pressure.value > 0.0)
+                .map(|p| {
+                    format!(
+                        "{:.3} (N={}, φ={:.3})",
+                        p.g.value / p.pressure.value.sqrt(),
+                        p.n,
+                        p.phi
+                    )
+                })
+                .collect();
+            format!("g_avg / √p per point: {}", r.join(", "))
+        }),
         Line::one(
             "beta_g",
             exp(s.delta_g_vs_p),
@@ -347,7 +363,23 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             key: "mean_drop_vs_n",
             ours: per(&s.mean_drop_vs_n, "φ"),
             extra: String::new(),
-            note: q("two sizes"),
+            note: {
+                let fixed: Vec<String> = s
+                    .mean_drop_vs_n_fixed_p
+                    .iter()
+                    .map(|(k, f)| format!("φ={k}: {}", est(Some(f.exponent))))
+                    .collect();
+                let why = if fixed.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        "at fixed φ the pressure falls with N too (φc(L) shifts); with \
+                         Δσ_avg / p^x (x from the line Δσ_avg ∝ p^x) the N exponent is {}",
+                        fixed.join("; ")
+                    )
+                };
+                format!("{why}{}", q("two sizes"))
+            },
             range: false,
         },
         Line {
