@@ -509,15 +509,15 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
     let z_nr = Moments::of(&win(&data.z_nr));
     let g = Moments::of(&slopes);
     let g_core = Core::of(&slopes);
+    let branch_length = Moments::of(&branches);
     let g_small_tail = SmallGTail::of(
         &slopes,
         &slope_steps,
         &seg.events,
         &g_core,
-        Moments::of(&branches).mean.value / data.dgamma,
+        branch_length.mean.value / data.dgamma,
     );
     let g_analytic = data.shear_modulus.as_ref().map(|gm| Moments::of(&win(gm)));
-    let branch_length = Moments::of(&branches);
     let stress_drop = Moments::of(&drops);
     let x_min = params.fit_x_min.or_else(|| choose_x_min(&drops));
     let drop_fit = x_min.and_then(|x| fit_cutoff_power_law(&drops, x));

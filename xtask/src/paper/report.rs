@@ -709,3 +709,37 @@ impl Report<'_> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_judges_each_estimate_and_counts_the_agreeing_ones() {
+        let e = |v: f64, se: f64| Estimate::new(v, se);
+        // the paper's g ~ p^0.5: 0.52 +- 0.02 agrees, 0.6 +- 0.02 does not
+        let mut l = Line {
+            key: "g_vs_p",
+            ours: vec![
+                ("N=900".into(), e(0.52, 0.02)),
+                ("N=1600".into(), e(0.6, 0.02)),
+            ],
+            extra: String::new(),
+            note: String::new(),
+            range: false,
+        };
+        assert_eq!(l.verdict(), "1 of 2 agree");
+        assert_eq!(l.shown(), "N=900: 0.520 ± 0.020; N=1600: 0.600 ± 0.020");
+        l.ours.truncate(1);
+        assert_eq!(l.verdict(), "agrees");
+        l.range = true;
+        l.extra = " over 1 run".into();
+        assert_eq!(l.shown(), "0.520 to 0.520 over 1 run");
+        l.ours.clear();
+        assert_eq!(l.verdict(), "not measured");
+        assert_eq!(l.shown(), "n/a over 1 run");
+        // a value outside whose error is unknown cannot be judged
+        let l = Line::one("g_vs_p", Some(e(0.7, f64::NAN)), String::new());
+        assert_eq!(l.verdict(), "undecided (no error, or only a lower bound)");
+    }
+}
