@@ -484,8 +484,17 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
             mean_branch_vs_p.insert(n, f);
         }
     }
+    // the exponent of dsigma_avg ~ p^x, averaged over N, for the N dependence at fixed p
+    let x_drop = (!mean_drop_vs_p.is_empty()).then(|| {
+        mean_drop_vs_p
+            .values()
+            .map(|f: &PowerLawFit| f.exponent.value)
+            .sum::<f64>()
+            / mean_drop_vs_p.len() as f64
+    });
     let mut mean_drop_vs_n = BTreeMap::new();
     let mut mean_branch_vs_n = BTreeMap::new();
+    let mut mean_drop_vs_n_fixed_p = BTreeMap::new();
     for k in &phis {
         let pts: Vec<&StatePoint> = jammed
             .iter()
@@ -498,20 +507,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         if let Some(f) = power(&pts, |p| p.n as f64, |p| p.mean_branch) {
             mean_branch_vs_n.insert(k.clone(), f);
         }
-    }
-    let mut mean_drop_vs_n_fixed_p = BTreeMap::new();
-    if !mean_drop_vs_p.is_empty() {
-        let x = mean_drop_vs_p
-            .values()
-            .map(|f: &PowerLawFit| f.exponent.value)
-            .sum::<f64>()
-            / mean_drop_vs_p.len() as f64;
-        for k in &phis {
-            let pts: Vec<&StatePoint> = jammed
-                .iter()
-                .copied()
-                .filter(|p| &key(p.phi) == k)
-                .collect();
+        if let Some(x) = x_drop {
             let at_p = |p: &StatePoint| {
                 let f = p.pressure.value.powf(-x);
                 Estimate::new(p.mean_drop.value * f, p.mean_drop.stderr * f)
