@@ -50,6 +50,33 @@ fn e1_scaled(u: f64) -> f64 {
     }
 }
 
+/// The s in [lo, hi] with f(s) = target for f increasing in s (the likelihood equations of
+/// the cut-off fits: the model's mean grows with its scale), by bisection in ln s until
+/// hi / lo - 1 < `rel_tol`; None if the target is not bracketed.
+fn solve_increasing(
+    f: impl Fn(f64) -> f64,
+    target: f64,
+    mut lo: f64,
+    mut hi: f64,
+    rel_tol: f64,
+) -> Option<f64> {
+    if !(f(lo) < target && f(hi) > target) {
+        return None;
+    }
+    for _ in 0..200 {
+        let mid = (lo * hi).sqrt();
+        if f(mid) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi / lo - 1.0 < rel_tol {
+            break;
+        }
+    }
+    Some((lo * hi).sqrt())
+}
+
 /// The maximum-likelihood fit of P(x) = x^-1 exp(-x / s) / E1(x_min / s) on x >= x_min
 /// (the paper's form for the stress drops, fig. 5, with s = sigma_L).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -79,22 +106,7 @@ pub fn fit_cutoff_power_law(x: &[f64], x_min: f64) -> Option<CutoffPowerLawFit> 
     let mean = xs.iter().sum::<f64>() / n as f64;
     // model mean at scale s
     let m = |s: f64| s / e1_scaled(x_min / s);
-    let (mut lo, mut hi) = (x_min * 1e-3, x_min * 1e12);
-    if !(m(lo) < mean && m(hi) > mean) {
-        return None;
-    }
-    for _ in 0..200 {
-        let mid = (lo * hi).sqrt();
-        if m(mid) < mean {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-        if hi / lo - 1.0 < 1e-14 {
-            break;
-        }
-    }
-    let s = (lo * hi).sqrt();
+    let s = solve_increasing(m, mean, x_min * 1e-3, x_min * 1e12, 1e-14)?;
     let sum_x: f64 = xs.iter().sum();
     let log_l = |s: f64| {
         let u = x_min / s;
@@ -195,22 +207,7 @@ pub fn fit_free_cutoff_power_law(x: &[f64], x_min: f64) -> Option<FreeCutoffPowe
     let sigma_of = |tau: f64| -> Option<f64> {
         let mean = |sg: f64| (ln_norm(tau - 1.0, sg) - ln_norm(tau, sg)).exp();
         let target = sum_y / nf;
-        let (mut lo, mut hi) = (1e-3f64, 1e12f64);
-        if !(mean(lo) < target && mean(hi) > target) {
-            return None;
-        }
-        for _ in 0..200 {
-            let mid = (lo * hi).sqrt();
-            if mean(mid) < target {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-            if hi / lo - 1.0 < 1e-12 {
-                break;
-            }
-        }
-        Some((lo * hi).sqrt())
+        solve_increasing(mean, target, 1e-3, 1e12, 1e-12)
     };
     let profile = |tau: f64| sigma_of(tau).map_or(f64::NEG_INFINITY, |sg| log_l(tau, sg));
     let (t_lo, t_hi, step) = (-1.0f64, 3.0f64, 0.05f64);
