@@ -174,3 +174,172 @@ pub fn analyze_runs(dirs: &[PathBuf], opts: &Chi4Options) -> Result<Chi4Result> 
         .collect::<Result<Vec<_>>>()?;
     Chi4Result::merge(&rs)
 }
+
+/// chi_m = max over gamma of chi4(gamma, a) with its standard error by the delete-one-block
+/// jackknife. `cumulative` are chi4 results of one run on one window grid whose window
+/// origins start at increasing strains t_0 < t_1 < ... < t_(B-1) (`jamflow chi4 --transient
+/// t_k`; any order, sorted here by transient). Block k, the windows whose origin lies in
+/// `[t_k, t_(k+1))`, then has the sums `cumulative[k] - cumulative[k+1]` (the last block
+/// `cumulative[B-1]`). With theta_k the chi_m of the sums of all blocks but k, the error is
+/// sqrt((B - 1) / B sum_k (theta_k - mean theta)^2); the value is chi_m of all blocks
+/// (`cumulative[0]`). The blocks count as independent when each is much longer in strain than
+/// gamma_m and than the strain over which Q decorrelates. None with fewer than two blocks or a
+/// replicate without a finite peak; an error when the results do not share N, a and windows.
+pub fn chi_m_jackknife(
+    cumulative: &[Chi4Result],
+    a: f64,
+) -> Result<Option<crate::analysis::distribution::Estimate>> {
+    use crate::observables::chi4::chi4_from_sums;
+    let mut runs: Vec<&Chi4Result> = cumulative.iter().collect();
+    runs.sort_by(|x, y| x.sums.transient.total_cmp(&y.sums.transient));
+    let Some(first) = runs.first() else {
+        return Ok(None);
+    };
+    let (n, lags): (usize, Vec<usize>) = (
+        first.sums.n,
+        first.sums.windows.iter().map(|w| w.lag).collect(),
+    );
+    // per origin-from: per window (samples, sum gamma, sum Q, sum Q^2) at a
+    let mut at_a: Vec<Vec<[f64; 4]>> = Vec::new();
+    for r in &runs {
+        let k = r.nearest_a(a);
+        let same = r.sums.n == n
+            && r.sums
+                .windows
+                .iter()
+                .map(|w| w.lag)
+                .eq(lags.iter().copied())
+            && (r.sums.a[k] / first.sums.a[first.nearest_a(a)] - 1.0).abs() < 1e-12;
+        if !same {
+            return Err(Error::invalid(
+                "chi4 blocks",
+                format!("transient {}", r.sums.transient),
+                "the blocks of one jackknife need one N, a and window grid",
+            ));
+        }
+        at_a.push(
+            r.sums
+                .windows
+                .iter()
+                .map(|w| [w.samples as f64, w.sum_gamma, w.sum_q[k], w.sum_q2[k]])
+                .collect(),
+        );
+    }
+    let b = at_a.len();
+    if b < 2 {
+        return Ok(None);
+    }
+    // the peak over windows of sums `s` (windows without samples skipped)
+    let chi_m = |s: &[[f64; 4]]| -> f64 {
+        s.iter()
+            .filter(|w| w[0] > 0.5)
+            .map(|w| chi4_from_sums(n, w[0].round() as u64, w[2], w[3]))
+            .filter(|c| c.is_finite())
+            .fold(f64::NAN, f64::max)
+    };
+    let total = &at_a[0];
+    let mut theta = Vec::with_capacity(b);
+    for k in 0..b {
+        let rest: Vec<[f64; 4]> = (0..lags.len())
+            .map(|w| {
+                let next = at_a.get(k + 1).map_or([0.0; 4], |c| c[w]);
+                std::array::from_fn(|j| total[w][j] - (at_a[k][w][j] - next[j]))
+            })
+            .collect();
+        let t = chi_m(&rest);
+        if !t.is_finite() {
+            return Ok(None);
+        }
+        theta.push(t);
+    }
+    let mean = theta.iter().sum::<f64>() / b as f64;
+    let var = theta.iter().map(|t| (t - mean).powi(2)).sum::<f64>() * (b - 1) as f64 / b as f64;
+    Ok(Some(crate::analysis::distribution::Estimate::new(
+        chi_m(total),
+        var.sqrt(),
+    )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observables::chi4::Chi4Params;
+    use rand::{RngExt, SeedableRng};
+
+    /// `blocks` cumulative results of one stream of `frames` frames (t = 0, 1, ...) in which all
+    /// `n` discs move by 1 together with probability p per frame: the window of one frame has
+    /// Q = 0 or 1 (a = 0.01), so chi4 = N var(Q) = N p (1 - p) in expectation.
+    fn bernoulli_blocks(n: usize, frames: u64, p: f64, blocks: u64, seed: u64) -> Vec<Chi4Result> {
+        let params = Chi4Params {
+            a_min: 0.01,
+            a_max: 0.01,
+            na: 1,
+            gamma_min: 1.0,
+            gamma_max: 1.0,
+            ngamma: 1,
+            ..Default::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let moves: Vec<bool> = (0..frames).map(|_| rng.random_bool(p)).collect();
+        (0..blocks)
+            .map(|k| {
+                let transient = (k * frames / blocks) as f64;
+                let mut acc = Chi4Accumulator::new(
+                    n,
+                    &Chi4Params {
+                        transient,
+                        ..params
+                    },
+                    1.0,
+                )
+                .unwrap();
+                let mut y = vec![0.0; n];
+                for t in 0..=frames {
+                    if t > 0 && moves[t as usize - 1] {
+                        y.iter_mut().for_each(|v| *v += 1.0);
+                    }
+                    acc.push(t, t as f64, &y).unwrap();
+                }
+                acc.result(Chi4Source::Snapshots, vec![], None, None)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_jackknife_error_of_chi_m_is_that_of_a_sample_variance() {
+        // Q is Bernoulli(p): chi4 = N s^2 with s^2 the sample variance of m = 4000 windows,
+        // whose standard error is sqrt((mu4 - sigma^4) / m), mu4 = p(1-p)(1 - 3p + 3p^2).
+        // 40 blocks: the jackknife error itself scatters by ~1 / sqrt(2 x 39) = 11%, so a
+        // 35% band is three of its standard deviations.
+        let (n, m, p) = (100, 4000, 0.3);
+        let cum = bernoulli_blocks(n, m, p, 40, 11);
+        let e = chi_m_jackknife(&cum, 0.01).unwrap().unwrap();
+        let s2 = p * (1.0 - p);
+        let mu4 = s2 * (1.0 - 3.0 * p + 3.0 * p * p);
+        let want = n as f64 * ((mu4 - s2 * s2) / m as f64).sqrt();
+        assert!(
+            (e.stderr / want - 1.0).abs() < 0.35,
+            "jackknife {} vs {want}",
+            e.stderr
+        );
+        // the value is chi_m of the whole stream, and within 4 errors of N p (1 - p)
+        assert_eq!(Some(e.value), cum[0].chi_m_at_a(0.01).map(|c| c.1));
+        assert!((e.value - n as f64 * s2).abs() < 4.0 * want, "{}", e.value);
+        // the order of the results does not matter; one block has no jackknife
+        let mut rev = cum.clone();
+        rev.reverse();
+        assert_eq!(chi_m_jackknife(&rev, 0.01).unwrap(), Some(e));
+        assert_eq!(chi_m_jackknife(&cum[..1], 0.01).unwrap(), None);
+    }
+
+    #[test]
+    fn identical_blocks_have_no_jackknife_error_and_mixed_grids_are_refused() {
+        // every frame moves: Q = 0 in every window of every block, chi4 = 0 in each replicate
+        let cum = bernoulli_blocks(50, 400, 1.0, 8, 1);
+        let e = chi_m_jackknife(&cum, 0.01).unwrap().unwrap();
+        assert_eq!((e.value, e.stderr), (0.0, 0.0));
+        let other = bernoulli_blocks(60, 400, 0.5, 2, 1);
+        let mixed = [cum[0].clone(), other[1].clone()];
+        assert!(chi_m_jackknife(&mixed, 0.01).is_err());
+    }
+}

@@ -304,6 +304,24 @@ pub mod nullable {
     }
 }
 
+/// Serde for a list of f64 that may hold NaN, each written as null ([`nullable`]).
+pub mod nullable_vec {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Writes NaN and infinities as null.
+    pub fn serialize<S: Serializer>(x: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(x.iter().map(|v| v.is_finite().then_some(*v)))
+    }
+
+    /// Reads null as NaN.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Ok(Vec::<Option<f64>>::deserialize(d)?
+            .into_iter()
+            .map(|v| v.unwrap_or(f64::NAN))
+            .collect())
+    }
+}
+
 /// A number with its standard error.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {

@@ -5,6 +5,8 @@
 pub mod chi4;
 pub mod distribution;
 pub mod fit;
+pub mod located;
+pub mod md;
 pub mod paper;
 pub mod rundata;
 pub mod scaling;

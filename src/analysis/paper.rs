@@ -253,23 +253,34 @@ pub enum Verdict {
 }
 
 impl Stated {
+    /// How far `value` lies outside what the paper states (its value, its range, below its
+    /// bound; "≈ x" widened by 20% of x), in standard errors `stderr` (0 inside; infinite
+    /// outside when the error is unknown or zero).
+    pub fn deviation(self, value: f64, stderr: f64) -> f64 {
+        let outside = match self {
+            Stated::Is(v) => (value - v).abs(),
+            Stated::About(v) => ((value - v).abs() - 0.2 * v.abs()).max(0.0),
+            Stated::Range(lo, hi) => (lo - value).max(value - hi).max(0.0),
+            Stated::Below(b) => (value - b).max(0.0),
+        };
+        if outside == 0.0 {
+            0.0
+        } else if stderr.is_finite() && stderr > 0.0 {
+            outside / stderr
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// The verdict on `value` with standard error `stderr` (`converged` false: a lower bound).
     pub fn verdict(self, value: f64, stderr: f64, converged: bool) -> Verdict {
         if !value.is_finite() {
             return Verdict::Missing;
         }
-        let e = if stderr.is_finite() {
-            2.0 * stderr
-        } else {
-            0.0
-        };
-        let inside = match self {
-            Stated::Is(v) => (value - v).abs() <= e,
-            Stated::About(v) => (value - v).abs() <= e + 0.2 * v.abs(),
-            Stated::Range(lo, hi) => value + e >= lo && value - e <= hi,
-            Stated::Below(b) => value - e < b,
-        };
-        match (inside, converged && stderr.is_finite()) {
+        match (
+            self.deviation(value, stderr) <= 2.0,
+            converged && stderr.is_finite(),
+        ) {
             (true, _) => Verdict::Agrees,
             (false, true) => Verdict::Disagrees,
             (false, false) => Verdict::Unsure,
@@ -364,6 +375,10 @@ mod tests {
             Stated::Below(0.0).verdict(f64::NAN, 0.01, true),
             Verdict::Missing
         );
+        assert_eq!(Stated::Is(1.1).deviation(1.0, 0.04), 2.500000000000002);
+        assert_eq!(Stated::About(5.0).deviation(3.5, 0.25), 2.0);
+        assert_eq!(Stated::Range(0.8, 0.9).deviation(0.85, 0.0), 0.0);
+        assert_eq!(Stated::Below(0.0).deviation(0.1, f64::NAN), f64::INFINITY);
         assert_eq!(get("beta_z").shown(), "-0.35");
         assert_eq!(get("mean_drop_vs_p").shown(), "0.8–0.9");
         assert!((get("mean_drop_vs_p").stated.value() - 0.85).abs() < 1e-15);

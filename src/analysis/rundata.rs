@@ -1,9 +1,11 @@
 //! Reading an AQS run directory back: `observables.csv` by column name (so added columns,
 //! such as the analytic `shear_modulus`, are picked up when present and ignored otherwise),
 //! `events.csv` (only for what `observables.csv` cannot give: each event's largest non-affine
-//! displacement), `run.toml` and the starting minimum for N, phi, L and the area.
+//! displacement), `instabilities.csv` when the run located its events, `run.toml` and the
+//! starting minimum for N, phi, L and the area.
 
 use crate::error::{Error, Result};
+use crate::observables::events::{Instability, Point};
 use crate::run::layout as files;
 use crate::run::spec::AqsSpec;
 use crate::run::table::Table;
@@ -51,6 +53,9 @@ pub struct RunData {
     /// (step, max_nonaffine in d) of each row of events.csv, when it has that column (None:
     /// an older run, or a LAMMPS import, whose displacements are unknown).
     pub max_nonaffine: Option<Vec<(u64, f64)>>,
+    /// The events located below the strain step (`instabilities.csv`, with
+    /// `aqs.locate_events`), in step order; None without the table.
+    pub instabilities: Option<Vec<Instability>>,
 }
 
 fn parse_err(path: &Path, line: usize, msg: String) -> Error {
@@ -121,6 +126,12 @@ impl RunData {
             }
             Err(_) => (0, None),
         };
+        let inst = dir.join(files::INSTABILITIES);
+        let instabilities = if inst.exists() {
+            Some(read_instabilities(&Table::read(&inst)?)?)
+        } else {
+            None
+        };
         // N, phi, L and A from the starting minimum (right also for runs started from a
         // file), or a LAMMPS job's starting configuration
         let (n, phi, box_length, area) =
@@ -153,8 +164,49 @@ impl RunData {
             steps,
             events_csv,
             max_nonaffine,
+            instabilities,
         })
     }
+}
+
+/// The rows of `instabilities.csv` ([`crate::run::columns::INSTABILITIES`]).
+fn read_instabilities(t: &Table) -> Result<Vec<Instability>> {
+    let col = |name: &str| t.column::<f64>(name);
+    let point = |a: &[f64], b: &[f64], c: &[f64], k: usize| Point {
+        strain: a[k],
+        stress: b[k],
+        energy: c[k],
+    };
+    let (step, located): (Vec<u64>, Vec<u8>) = (t.column("step")?, t.column("located")?);
+    let (sb, tb, eb) = (
+        col("strain_before")?,
+        col("stress_before")?,
+        col("energy_before")?,
+    );
+    let (sa, ta, ea) = (
+        col("strain_after")?,
+        col("stress_after")?,
+        col("energy_after")?,
+    );
+    let (d, l0, l1) = (
+        col("dissipation")?,
+        col("eigenvalue_start")?,
+        col("eigenvalue_before")?,
+    );
+    let (trials, evals): (Vec<u64>, Vec<u64>) = (t.column("trials")?, t.column("force_evals")?);
+    Ok((0..t.len())
+        .map(|k| Instability {
+            step: step[k],
+            located: located[k] != 0,
+            before: point(&sb, &tb, &eb, k),
+            after: point(&sa, &ta, &ea, k),
+            dissipation: d[k],
+            eigenvalue_start: l0[k],
+            eigenvalue_before: l1[k],
+            trials: trials[k],
+            force_evals: evals[k],
+        })
+        .collect())
 }
 
 #[cfg(test)]

@@ -108,7 +108,8 @@ pub struct PhiCOfL {
 /// Everything `jamflow scaling` reports (`scaling.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scaling {
-    /// "jamflow-scaling/2" (2: the flow strain, relative fluctuations, drop / branch over g, the tails of P(g)).
+    /// "jamflow-scaling/3" (2: the flow strain, relative fluctuations, drop / branch over g, the
+    /// tails of P(g); 3: the fits across p per N).
     pub schema: String,
     /// The state points, by N then phi.
     pub points: Vec<StatePoint>,
@@ -155,6 +156,9 @@ pub struct Scaling {
     /// Small-g tail weight without the states close to events over that with them, mean and
     /// standard error over the points whose tail is not empty (the paper: below 1).
     pub small_g_tail_ratio: Option<Estimate>,
+    /// `g_vs_p`, `delta_g_vs_p` and `yield_vs_p` for each N: the fits over all points mix
+    /// sizes, and a finite-size correction shows as exponents that differ between N.
+    pub by_n: BTreeMap<usize, ExponentsOfN>,
     /// dsigma_avg = c p^b for each N (the paper: b = 0.8-0.9).
     pub mean_drop_vs_p: BTreeMap<usize, PowerLawFit>,
     /// dgamma_avg = c p^b for each N.
@@ -171,6 +175,17 @@ pub struct Scaling {
     pub collapses: BTreeMap<String, Collapse>,
     /// What the runs cannot support.
     pub notes: Vec<String>,
+}
+
+/// The fits across pressure of one system size.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExponentsOfN {
+    /// g_avg = c p^b.
+    pub g_vs_p: Option<PowerLawFit>,
+    /// Delta g N^1/2 = c p^beta.
+    pub delta_g_vs_p: Option<PowerLawFit>,
+    /// sigma_y = c p^b.
+    pub yield_vs_p: Option<PowerLawFit>,
 }
 
 /// How well one family of distributions collapses: after the paper's rescaling each
@@ -475,8 +490,18 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
     };
     let mut mean_drop_vs_p = BTreeMap::new();
     let mut mean_branch_vs_p = BTreeMap::new();
+    let mut by_n = BTreeMap::new();
     for &n in &ns {
         let pts: Vec<&StatePoint> = jammed.iter().copied().filter(|p| p.n == n).collect();
+        let pressure = |p: &StatePoint| p.pressure.value;
+        by_n.insert(
+            n,
+            ExponentsOfN {
+                g_vs_p: power(&pts, pressure, |p| p.g),
+                delta_g_vs_p: power(&pts, pressure, |p| scaled(p.delta_g, root_n(p))),
+                yield_vs_p: power(&pts, pressure, |p| p.yield_stress),
+            },
+        );
         if let Some(f) = power(&pts, |p| p.pressure.value, |p| p.mean_drop) {
             mean_drop_vs_p.insert(n, f);
         }
@@ -582,7 +607,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         );
     }
     Scaling {
-        schema: "jamflow-scaling/2".into(),
+        schema: "jamflow-scaling/3".into(),
         pressure_vs_dphi: power(&jammed, dphi, |p| p.pressure),
         z_vs_sqrt_p: line(&|p| p.z),
         z_nr_vs_sqrt_p: line(&|p| p.z_nr),
@@ -645,6 +670,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
                 Estimate::new(m, (var / r.len() as f64).sqrt())
             })
         },
+        by_n,
         mean_drop_vs_p,
         mean_branch_vs_p,
         mean_drop_vs_n,
@@ -812,6 +838,13 @@ mod tests {
         assert!((s.pressure_vs_dphi.unwrap().exponent.value - 1.1).abs() < 1e-9);
         assert!((s.yield_over_p.unwrap().value - 0.1).abs() < 1e-9);
         assert!((s.mean_drop_vs_p[&900].exponent.value - 0.85).abs() < 1e-9);
+        for n in [400, 900] {
+            let e = &s.by_n[&n];
+            assert!((e.g_vs_p.unwrap().exponent.value - 0.5).abs() < 1e-9);
+            assert!((e.delta_g_vs_p.unwrap().exponent.value - 0.25).abs() < 1e-9);
+            // the points have sigma_y = 0.1 p
+            assert!((e.yield_vs_p.unwrap().exponent.value - 1.0).abs() < 1e-9);
+        }
         assert!((s.mean_drop_vs_n["0.9000"].exponent.value + 0.4).abs() < 1e-9);
         // the points' pressure does not depend on N, so dividing out p^0.85 leaves N^-0.4
         assert!((s.mean_drop_vs_n_fixed_p["0.9000"].exponent.value + 0.4).abs() < 1e-9);

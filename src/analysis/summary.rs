@@ -6,6 +6,7 @@ use crate::analysis::distribution::{quantile_sorted, Binning, Core, Estimate, Hi
 use crate::analysis::fit::{
     fit_cutoff_power_law, fit_free_cutoff_power_law, CutoffPowerLawFit, FreeCutoffPowerLawFit,
 };
+use crate::analysis::located::Located;
 use crate::analysis::rundata::RunData;
 use crate::analysis::steady::{steady_window, SteadyWindow, Transient};
 use crate::error::{Error, Result};
@@ -296,6 +297,10 @@ pub struct Analysis {
     pub plasticity: Plasticity,
     /// Intermittency near phi_c.
     pub jamming: Jamming,
+    /// The events located below the strain step, when the run located them
+    /// (`aqs.locate_events`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub located: Option<Located>,
     /// Table name -> file name of the histograms written beside analysis.json.
     pub tables: BTreeMap<String, String>,
     /// Things the reader should know (too few events, no steady state, ...).
@@ -699,6 +704,18 @@ pub fn analyze(data: &RunData, params: &AnalysisParams) -> Result<(Analysis, Tab
             },
             intermittent: free > 0,
         },
+        located: data.instabilities.as_ref().map(|rows| {
+            Located::of(
+                rows,
+                &data.steps,
+                &data.stress,
+                &data.energy,
+                data.n,
+                from_ev,
+                g.mean.value,
+                data.dgamma,
+            )
+        }),
         tables,
         warnings,
     };

@@ -53,7 +53,7 @@ pub struct AqsArgs {
     #[arg(long, help = help::unset("Run spec (TOML); the flags below override its keys", "the defaults shown"))]
     pub spec: Option<PathBuf>,
     /// Continue the killed or finished run in this directory (takes no other flags).
-    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "potential", "steps", "dgamma", "ftol", "minimizer", "checkpoint_every", "dump_every", "snapshot_every", "force"])]
+    #[arg(long, conflicts_with_all = ["spec", "config", "out", "n", "phi", "seed", "potential", "steps", "dgamma", "ftol", "minimizer", "checkpoint_every", "dump_every", "snapshot_every", "locate_events", "force"])]
     pub resume: Option<PathBuf>,
     #[command(flatten)]
     pub system: SystemFlags,
@@ -71,6 +71,8 @@ pub struct AqsArgs {
     pub dump_every: Option<u64>,
     #[arg(long, help = help::opt("Steps between snapshots/pos_<step>.npy (output.snapshot_every; 0: never)", "steps", ">= 0", d().output.snapshot_every))]
     pub snapshot_every: Option<u64>,
+    #[arg(long, help = help::unset("Locate each plastic event below the strain step, to 1e-3 dgamma, into instabilities.csv (aqs.locate_events; about ten minimizations per event; off when unset)", "unset"))]
+    pub locate_events: bool,
     #[arg(long, help = help::unset("Run directory", "runs/aqs_N<n>_phi<phi>_seed<seed>, or runs/aqs_<data file stem>"))]
     pub out: Option<PathBuf>,
     /// Overwrite an existing run directory.
@@ -102,6 +104,7 @@ pub fn run(a: AqsArgs) -> anyhow::Result<()> {
     a.dump_every.inspect(|&v| spec.output.dump_every = v);
     a.snapshot_every
         .inspect(|&v| spec.output.snapshot_every = v);
+    spec.aqs.locate_events |= a.locate_events;
     let dir = a.out.unwrap_or_else(|| {
         let name = match &spec.config {
             Some(c) => format!(

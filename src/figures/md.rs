@@ -8,6 +8,7 @@ use super::panel::{color, draw, DrawResult, Legend, Panel, Series, Style};
 use super::{save, WIDE};
 use crate::error::{Error, Result};
 use crate::observables::chi4::Chi4Result;
+use crate::protocol::md::Boundary;
 use crate::run::chi4::md_spec_of_run;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -19,7 +20,7 @@ pub const A_MD: f64 = 0.01;
 /// The strain rate figure 10 (right) prefers, in 1/time (the paper's phi scan).
 pub const PHI_SCAN_RATE: f64 = 1e-4;
 
-/// The chi4 result of one MD state point (N, phi, gamma_dot), its runs merged.
+/// The chi4 result of one MD state point (N, phi, gamma_dot, boundaries), its runs merged.
 #[derive(Clone, Debug)]
 pub struct MdPoint {
     /// Mobile discs N.
@@ -28,6 +29,8 @@ pub struct MdPoint {
     pub phi: f64,
     /// Strain rate gamma_dot, in 1/time (time unit d sqrt(m/k)).
     pub rate: f64,
+    /// Walls or Lees-Edwards: runs of the two are never merged.
+    pub boundary: Boundary,
     /// The runs' directories.
     pub dirs: Vec<PathBuf>,
     /// chi4 of the runs, merged ([`Chi4Result::merge`]).
@@ -64,7 +67,8 @@ pub fn find_md_runs(dirs: &[PathBuf]) -> Vec<PathBuf> {
 }
 
 /// Reads the MD runs under `dirs` ([`find_md_runs`]) and merges those of one (N, phi,
-/// gamma_dot); sorted by N, phi, rate. An error names a dir without any MD chi4 result.
+/// gamma_dot, boundary); sorted by boundary (walls first), N, phi, rate. An error names a
+/// dir without any MD chi4 result.
 pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
     let found = find_md_runs(dirs);
     if found.is_empty() && !dirs.is_empty() {
@@ -77,42 +81,60 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
             "no MD run (run.toml with [md] and chi4.json) there or one level below: run `jamflow md` and `jamflow chi4` first",
         ));
     }
-    // (N, phi, rate, run dirs, their results)
-    type Group = (usize, f64, f64, Vec<PathBuf>, Vec<Chi4Result>);
+    // (N, phi, rate, boundary, run dirs, their results)
+    type Group = (usize, f64, f64, Boundary, Vec<PathBuf>, Vec<Chi4Result>);
     let mut groups: Vec<Group> = Vec::new();
     for d in found {
         let spec = md_spec_of_run(&d).expect("found runs have an MD spec");
         let r = crate::run::chi4::read(&d.join(crate::run::layout::CHI4_JSON))?;
-        let (n, phi, rate) = (r.sums.n, spec.system.phi, spec.md.strain_rate);
-        match groups
-            .iter_mut()
-            .find(|g| g.0 == n && g.1 == phi && g.2 == rate)
-        {
+        let key = (
+            r.sums.n,
+            spec.system.phi,
+            spec.md.strain_rate,
+            spec.md.boundary,
+        );
+        match groups.iter_mut().find(|g| (g.0, g.1, g.2, g.3) == key) {
             Some(g) => {
-                g.3.push(d);
-                g.4.push(r);
+                g.4.push(d);
+                g.5.push(r);
             }
-            None => groups.push((n, phi, rate, vec![d], vec![r])),
+            None => groups.push((key.0, key.1, key.2, key.3, vec![d], vec![r])),
         }
     }
     let mut pts = groups
         .into_iter()
-        .map(|(n, phi, rate, dirs, rs)| {
+        .map(|(n, phi, rate, boundary, dirs, rs)| {
             Ok(MdPoint {
                 n,
                 phi,
                 rate,
+                boundary,
                 dirs,
                 result: Chi4Result::merge(&rs)?,
             })
         })
         .collect::<Result<Vec<_>>>()?;
+    let walls_first = |b: Boundary| (b != Boundary::Walls) as u8;
     pts.sort_by(|a, b| {
-        (a.n, a.phi, a.rate)
-            .partial_cmp(&(b.n, b.phi, b.rate))
+        (walls_first(a.boundary), a.n, a.phi, a.rate)
+            .partial_cmp(&(walls_first(b.boundary), b.n, b.phi, b.rate))
             .unwrap_or(std::cmp::Ordering::Equal)
     });
     Ok(pts)
+}
+
+/// The points of the paper's boundaries: the walled ones, or all when there are none.
+fn walled(md: &[MdPoint]) -> Vec<MdPoint> {
+    let w: Vec<MdPoint> = md
+        .iter()
+        .filter(|p| p.boundary == Boundary::Walls)
+        .cloned()
+        .collect();
+    if w.is_empty() {
+        md.to_vec()
+    } else {
+        w
+    }
 }
 
 /// The (N, phi) with the most strain rates (ties: the larger N, then phi nearest 0.9).
@@ -211,8 +233,9 @@ fn distinct<T: PartialEq + Copy>(v: impl Iterator<Item = T>) -> Vec<T> {
     out
 }
 
-/// Fig. 9: chi4(gamma) at a = 0.01 of the rate scan (left: MD, one curve per rate) and of the
-/// quasistatic runs `aqs` (right: one curve per label, e.g. phi), log gamma.
+/// Fig. 9: chi4(gamma) at a = 0.01 of the rate scan (left: walled MD as the paper's, one
+/// curve per rate) and of the quasistatic runs `aqs` (right: one curve per label, e.g. phi),
+/// log gamma.
 pub fn fig9<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     md: &[MdPoint],
@@ -226,6 +249,7 @@ where
     let (left, right) = root.split_horizontally(w / 2);
     let mut s = Vec::new();
     let mut title = "MD: χ4(γ) at a = 0.01".to_string();
+    let md = &walled(md);
     if let Some((n, phi)) = rate_scan(md) {
         title = format!("MD, N = {n}, φ = {phi}: χ4(γ) at a = 0.01");
         for (k, p) in md
@@ -281,10 +305,10 @@ where
     Ok(())
 }
 
-/// Fig. 10: chi_m against the strain rate for each N at the main phi (left, log rate; the
-/// AQS chi_m of the same N and phi (label `φ = <phi>`), when given, as a dashed line: the
-/// quasistatic limit), and chi_m
-/// against phi at one rate (right, one curve per N).
+/// Fig. 10: chi_m against the strain rate for each N and boundaries at the main phi (left,
+/// log rate; the AQS chi_m of the same N and phi (label `φ = <phi>`), when given, as a
+/// dashed line: the quasistatic limit), and chi_m of the walled runs against phi at one
+/// rate (right, one curve per N).
 pub fn fig10<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     md: &[MdPoint],
@@ -296,17 +320,28 @@ where
     root.fill(&WHITE)?;
     let (w, _) = root.dim_in_pixel();
     let (left, right) = root.split_horizontally(w / 2);
-    let phi = main_phi(md);
+    let phi = main_phi(&walled(md));
     let mut s = Vec::new();
     let at_phi: Vec<&MdPoint> = md.iter().filter(|p| Some(p.phi) == phi).collect();
     let rates: Vec<f64> = at_phi.iter().map(|p| p.rate).collect();
-    for (k, n) in distinct(at_phi.iter().map(|p| p.n)).into_iter().enumerate() {
-        let pts: Vec<(f64, f64)> = at_phi
-            .iter()
-            .filter(|p| p.n == n)
-            .filter_map(|p| p.chi_m().map(|c| (p.rate, c.1)))
-            .collect();
-        s.extend(joined(format!("MD N = {n}"), pts, k));
+    let sizes = distinct(at_phi.iter().map(|p| p.n));
+    for (k, n) in sizes.iter().copied().enumerate() {
+        for (j, b) in distinct(at_phi.iter().map(|p| p.boundary))
+            .into_iter()
+            .enumerate()
+        {
+            let pts: Vec<(f64, f64)> = at_phi
+                .iter()
+                .filter(|p| p.n == n && p.boundary == b)
+                .filter_map(|p| p.chi_m().map(|c| (p.rate, c.1)))
+                .collect();
+            let label = match b {
+                Boundary::Walls => format!("MD walls N = {n}"),
+                Boundary::LeesEdwards => format!("MD Lees-Edwards N = {n}"),
+            };
+            // the walled curve takes N's colour (the AQS line's), other boundaries the next
+            s.extend(joined(label, pts, k + j * sizes.len()));
+        }
         // the quasistatic limit: AQS chi_m of the same N, across the rates drawn
         let q: Vec<f64> = aqs
             .iter()
@@ -342,6 +377,7 @@ where
         },
         &s,
     )?;
+    let md = &walled(md);
     let rate = phi_scan_rate(md);
     let at_rate: Vec<&MdPoint> = md.iter().filter(|p| Some(p.rate) == rate).collect();
     let s: Vec<Series> = distinct(at_rate.iter().map(|p| p.n))
@@ -353,7 +389,7 @@ where
                 .filter(|p| p.n == n)
                 .filter_map(|p| p.chi_m().map(|c| (p.phi, c.1)))
                 .collect();
-            joined(format!("MD N = {n}"), pts, k)
+            joined(format!("MD walls N = {n}"), pts, k)
         })
         .collect();
     draw(

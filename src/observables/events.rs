@@ -110,6 +110,61 @@ impl EventRule {
     }
 }
 
+/// A minimum: its strain, shear stress (k) and energy (k d^2).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// Cumulative strain.
+    pub strain: f64,
+    /// Shear stress sigma, in k.
+    pub stress: f64,
+    /// Total energy E, in k d^2.
+    pub energy: f64,
+}
+
+/// One event step, located: a row of `instabilities.csv`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Instability {
+    /// The event's step.
+    pub step: u64,
+    /// The step crossed an instability (false: its branch held to gamma_k).
+    pub located: bool,
+    /// The last stable minimum, at gamma_- (just before the instability; where the branch
+    /// held, the last bisection point).
+    pub before: Point,
+    /// The avalanche's end at gamma_+ = gamma_- + at most
+    /// [`crate::protocol::instability::RESOLUTION`] Delta gamma; where the branch held, the
+    /// branch's own minimum at gamma_k. Its energy against the run's minimum at gamma_k tells
+    /// the rule's false events (the same minimum) from rearrangements the finite step induced
+    /// (a lower one: [`induced_dissipation`]).
+    pub after: Point,
+    /// D of the substep gamma_- -> gamma_+ (where the branch held, of the last substep), in
+    /// k d^2: the event's dissipation at its strain.
+    pub dissipation: f64,
+    /// Lowest non-trivial Hessian eigenvalue (rattler-free, in k) at the step's start.
+    pub eigenvalue_start: f64,
+    /// The same at gamma_-: near zero at a saddle-node, about sqrt(1e-3 Delta gamma /
+    /// (gamma* - gamma_{k-1})) times `eigenvalue_start`.
+    pub eigenvalue_before: f64,
+    /// Minimizations the location took.
+    pub trials: u64,
+    /// Force evaluations the location took.
+    pub force_evals: u64,
+}
+
+/// The energy a held event step released against the branch it started from, in k d^2:
+/// E(branch at gamma_k) - E_k, with `e_run` the run's minimum at gamma_k. About zero (within
+/// [`THRESHOLD_FLOOR_PER_DISC`] N) when the run's step ended on the branch, so the rule
+/// counted an elastic step (a false event); positive when the step's affine jump carried the
+/// discs out of the branch's basin into a lower minimum (a rearrangement that smaller steps
+/// would not have made). NaN for a located event.
+pub fn induced_dissipation(i: &Instability, e_run: f64) -> f64 {
+    if i.located {
+        f64::NAN
+    } else {
+        i.after.energy - e_run
+    }
+}
+
 /// The elastic branches and plastic events of a recorded curve.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Segmentation {

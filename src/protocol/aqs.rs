@@ -8,8 +8,9 @@ use crate::force::Stress;
 use crate::hessian::{FactorCache, Response};
 use crate::minimize::{MinimizeParams, Minimizer, MinimizerKind, Outcome};
 use crate::neighbor::SortSchedule;
-use crate::observables::events::EventRule;
+use crate::observables::events::{EventRule, Instability};
 use crate::potential::PairPotential;
+use crate::protocol::instability::locate;
 use crate::system::System;
 use crate::vec2::Vec2;
 use serde::{Deserialize, Serialize};
@@ -57,6 +58,13 @@ pub struct AqsParams {
     /// the force evaluations (contacts that open and close within a step limit it), about
     /// what the per-step factorization costs.
     pub predictor: bool,
+    /// Locate each plastic event below the strain step: bisect its step on the branch it
+    /// started from until the instability strain is known to 1e-3 dgamma
+    /// ([`crate::protocol::instability`]), one row of `instabilities.csv` per event. The run's
+    /// trajectory is the same bits either way; it costs about ten minimizations per event, half
+    /// of them avalanches, so it is off by default.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub locate_events: bool,
     /// When the discs are sorted for locality (not a spec key).
     #[serde(skip)]
     pub sort: SortSchedule,
@@ -73,6 +81,7 @@ impl Default for AqsParams {
             modulus: true,
             eigenvalue: false,
             predictor: false,
+            locate_events: false,
             sort: SortSchedule::default(),
         }
     }
@@ -280,6 +289,9 @@ pub struct Aqs<P: PairPotential> {
     cache: FactorCache,
     /// Non-affine velocity H^+ Xi at `last` (empty: no prediction).
     velocity: Vec<Vec2>,
+    /// The latest step's event located below the strain step (`locate_events`; None on
+    /// elastic steps).
+    pub located: Option<Instability>,
 }
 
 impl<P: PairPotential> Aqs<P> {
@@ -301,6 +313,7 @@ impl<P: PairPotential> Aqs<P> {
             before: Vec::new(),
             cache,
             velocity,
+            located: None,
         }
     }
 
@@ -329,12 +342,14 @@ impl<P: PairPotential> Aqs<P> {
             before: Vec::new(),
             cache,
             velocity,
+            located: None,
         }
     }
 
     /// One strain step: affine shear by dgamma, minimize, sample, detect an event.
     pub fn advance(&mut self) -> (Sample, Option<Event>) {
         let dg = self.params.dgamma;
+        let start = self.params.locate_events.then(|| self.sys.clone());
         self.before = self.sys.state.unwrapped();
         self.sys.state.shear_affine(dg);
         if self.params.predictor && self.velocity.len() == self.sys.state.len() {
@@ -372,6 +387,16 @@ impl<P: PairPotential> Aqs<P> {
                 ..e
             }
         });
+        self.located = match (&event, start) {
+            (Some(e), Some(start)) => Some(locate(
+                &start,
+                e.step,
+                dg,
+                self.minimizer.params,
+                &self.rule,
+            )),
+            _ => None,
+        };
         self.last = s;
         (s, event)
     }

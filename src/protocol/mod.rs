@@ -2,6 +2,7 @@
 //! shear.
 
 pub mod aqs;
+pub mod instability;
 pub mod md;
 pub mod prepare;
 pub mod walls;

@@ -1,7 +1,7 @@
 //! An AQS run directory: the [`Aqs`] stepper driven by [`super::driver`], with its tables
 //! (observables, events, snapshots, dumps) and the in-run chi4 sums.
 
-use super::columns::{SnapshotRow, EVENTS, OBSERVABLES, SNAPSHOT_INDEX};
+use super::columns::{SnapshotRow, EVENTS, INSTABILITIES, OBSERVABLES, SNAPSHOT_INDEX};
 use super::driver::{self, Protocol, TableFile, Tables};
 use super::layout;
 use super::progress::Observer;
@@ -150,7 +150,13 @@ const TABLE_OBSERVABLES: usize = 0;
 const TABLE_EVENTS: usize = 1;
 const TABLE_INDEX: usize = 2;
 const TABLE_DUMP: usize = 3;
+/// The optional tables follow, in this order, when the spec asks for them.
 const TABLE_EVENT_DUMP: usize = 4;
+
+/// The index of `instabilities.csv` (after the event dump when there is one).
+fn table_instabilities(spec: &AqsSpec) -> usize {
+    TABLE_EVENT_DUMP + usize::from(spec.event_dump.enabled)
+}
 
 /// An AQS run in a run directory.
 struct AqsRun<P: PairPotential> {
@@ -215,6 +221,12 @@ impl<P: PairPotential> Protocol for AqsRun<P> {
             t.push(TableFile {
                 path: layout::EVENT_DUMP,
                 header: None,
+            });
+        }
+        if spec.aqs.locate_events {
+            t.push(TableFile {
+                path: layout::INSTABILITIES,
+                header: Some(INSTABILITIES.header()),
             });
         }
         t
@@ -341,6 +353,11 @@ impl<P: PairPotential> AqsRun<P> {
                 f.write(&frame)?;
                 f.flush()?;
             }
+        }
+        if let Some(i) = &self.aqs.located {
+            let t = tables.get(table_instabilities(&self.spec));
+            t.write_line(&INSTABILITIES.row(i))?;
+            t.flush()?;
         }
         if let Some(acc) = &mut self.chi4 {
             let st = &self.aqs.sys.state;

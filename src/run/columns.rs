@@ -3,6 +3,7 @@
 
 use super::table::{Schema, Value};
 use crate::column;
+use crate::observables::events::Instability;
 use crate::protocol::aqs::{Event, Sample};
 use crate::protocol::md::{MdSample, ProfileBin};
 
@@ -47,6 +48,28 @@ pub static EVENTS: Schema<Event> = Schema {
         column!("raises_stress", |e| Value::Flag(e.raises_stress)),
         column!("max_nonaffine", |e| Value::Real(e.max_nonaffine)),
         column!("moved", |e| Value::MaybeInt(e.moved.map(|m| m as u64))),
+    ],
+};
+
+/// `instabilities.csv` of an AQS run with `aqs.locate_events`: one row per event of
+/// `events.csv` (the same `step`), its instability bracketed to 1e-3 dgamma
+/// ([`crate::protocol::instability`]). A table of its own, so that `events.csv` keeps one
+/// header (and the checkpoints of runs without location keep resuming).
+pub static INSTABILITIES: Schema<Instability> = Schema {
+    columns: &[
+        column!("step", |i| Value::Int(i.step)),
+        column!("located", |i| Value::Flag(i.located)),
+        column!("strain_before", |i| Value::Real(i.before.strain)),
+        column!("stress_before", |i| Value::Real(i.before.stress)),
+        column!("energy_before", |i| Value::Real(i.before.energy)),
+        column!("strain_after", |i| Value::Real(i.after.strain)),
+        column!("stress_after", |i| Value::Real(i.after.stress)),
+        column!("energy_after", |i| Value::Real(i.after.energy)),
+        column!("dissipation", |i| Value::Real(i.dissipation)),
+        column!("eigenvalue_start", |i| Value::Real(i.eigenvalue_start)),
+        column!("eigenvalue_before", |i| Value::Real(i.eigenvalue_before)),
+        column!("trials", |i| Value::Int(i.trials)),
+        column!("force_evals", |i| Value::Int(i.force_evals)),
     ],
 };
 

@@ -10,6 +10,8 @@ pub const SPEC: &str = "run.toml";
 pub const OBSERVABLES: &str = "observables.csv";
 /// One row per plastic event (AQS).
 pub const EVENTS: &str = "events.csv";
+/// One row per plastic event located below the strain step (AQS with `aqs.locate_events`).
+pub const INSTABILITIES: &str = "instabilities.csv";
 /// The folder of position snapshots `pos_<step>.npy`.
 pub const SNAPSHOTS: &str = "snapshots";
 /// Snapshot index (step, strain, file), inside [`SNAPSHOTS`].
@@ -79,6 +81,7 @@ pub const RUN_FILES: &[&str] = &[
     SPEC,
     OBSERVABLES,
     EVENTS,
+    INSTABILITIES,
     SNAPSHOTS,
     DUMP,
     EVENT_DUMP,

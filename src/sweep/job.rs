@@ -108,7 +108,15 @@ fn run_locked(dir: &Path, lock: &JobLock, observer: &mut dyn Observer) -> Result
 /// Removes what a run killed before its first checkpoint left, so a fresh start is clean.
 fn clear_run_files(dir: &Path) -> Result<()> {
     use crate::run::layout::*;
-    for f in [OBSERVABLES, EVENTS, DUMP, INITIAL, FINAL] {
+    for f in [
+        OBSERVABLES,
+        EVENTS,
+        INSTABILITIES,
+        DUMP,
+        EVENT_DUMP,
+        INITIAL,
+        FINAL,
+    ] {
         let p = dir.join(f);
         if p.exists() {
             std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;

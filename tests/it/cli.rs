@@ -1085,6 +1085,55 @@ fn sigkill_and_resume_is_bit_identical() {
     assert_eq!(tree(&p.join("B")), before);
 }
 
+#[test]
+fn located_events_change_no_bit_of_the_run_and_resume_to_the_same_bits() {
+    let d = tmp();
+    let p = d.path();
+    let args = |out: &'static str, locate: bool| {
+        let mut a: Vec<&str> = [KILL_ARGS, &[out]].concat();
+        if locate {
+            a.push("--locate-events");
+        }
+        a
+    };
+    ok(p, &args("plain", false));
+    ok(p, &args("A", true));
+    for f in ["observables.csv", "events.csv", "final.data"] {
+        assert!(
+            fs::read(p.join("plain").join(f)).unwrap() == fs::read(p.join("A").join(f)).unwrap(),
+            "{f}: location changed the run"
+        );
+    }
+    assert!(!p.join("plain/instabilities.csv").exists());
+    let (_, events) = csv_rows(&p.join("A/events.csv"));
+    let (head, rows) = csv_rows(&p.join("A/instabilities.csv"));
+    assert!(
+        head.starts_with("step,located,strain_before,stress_before"),
+        "{head}"
+    );
+    assert!(!events.is_empty(), "the run crosses events");
+    let steps = |r: &[Vec<String>]| r.iter().map(|r| r[0].clone()).collect::<Vec<_>>();
+    assert_eq!(steps(&rows), steps(&events), "one row per event, by step");
+    assert!(rows.iter().any(|r| r[1] == "1"), "some events located");
+
+    // killed mid-run and resumed: the same table, bit for bit
+    let obs = p.join("B/observables.csv");
+    let killed = start_and_kill(p, &args("B", true), &obs, 101);
+    assert!(killed, "the kill should land before the run ends");
+    ok(p, &["aqs", "--resume", "B", "--quiet"]);
+    for f in [
+        "observables.csv",
+        "events.csv",
+        "instabilities.csv",
+        "checkpoint.bin",
+    ] {
+        assert!(
+            fs::read(p.join("A").join(f)).unwrap() == fs::read(p.join("B").join(f)).unwrap(),
+            "{f} differs after the resume"
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 5. determinism
 

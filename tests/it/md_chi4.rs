@@ -102,3 +102,30 @@ fn chi4_of_a_walled_md_run() {
     }
     assert!(load_md(&[figs]).is_err());
 }
+
+/// A Lees-Edwards twin of the walled run (same N, phi, rate and steps): chi4 counts all its
+/// discs, takes L = sqrt(area) of its box, and figures keep the two boundaries apart.
+#[test]
+fn a_lees_edwards_md_run_is_not_merged_with_its_walled_twin() {
+    let d = tmp();
+    let le = SPEC.replace("[md]\n", "[md]\nboundary = \"lees-edwards\"\n");
+    fs::write(d.path().join("walls.toml"), SPEC).unwrap();
+    fs::write(d.path().join("le.toml"), le).unwrap();
+    for (spec, out) in [("walls.toml", "walls"), ("le.toml", "le")] {
+        ok(d.path(), &["md", "--spec", spec, "--out", out, "--quiet"]);
+        ok(
+            d.path(),
+            &["chi4", out, "--gamma-min", "0.0157", "--ngamma", "4"],
+        );
+    }
+    let r = jamflow::run::chi4::read(&d.path().join("le/chi4.json")).unwrap();
+    assert_eq!(r.sums.n, 100, "every disc of a Lees-Edwards box is mobile");
+    let data = jamflow::io::lammps::read_any_data(&d.path().join("le/initial.data")).unwrap();
+    let l = data.cell.area().sqrt();
+    assert!((r.sums.box_length.unwrap() - l).abs() < 1e-12 * l);
+    use jamflow::figures::md::load_md;
+    use jamflow::protocol::md::Boundary;
+    let pts = load_md(&[d.path().join("le"), d.path().join("walls")]).unwrap();
+    let got: Vec<(Boundary, usize)> = pts.iter().map(|p| (p.boundary, p.dirs.len())).collect();
+    assert_eq!(got, [(Boundary::Walls, 1), (Boundary::LeesEdwards, 1)]);
+}

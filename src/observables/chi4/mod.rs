@@ -29,7 +29,9 @@ mod estimator;
 mod result;
 
 pub use estimator::{Chi4Accumulator, WindowSums};
-pub use result::{xi_over_l, Chi4Peak, Chi4Result, Chi4Source, Chi4Sums, Chi4Window, FORMAT};
+pub use result::{
+    xi_over_l, Chi4Peak, Chi4Result, Chi4Source, Chi4Sums, Chi4Window, SlicePeak, FORMAT,
+};
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -422,6 +424,9 @@ mod tests {
         assert!((s[0].1 - 4.0).abs() < 1e-9 && s[1].1.abs() < 1e-9, "{s:?}");
         let (g, c) = r.chi_m_at_a(0.01).unwrap();
         assert!((g - 1.0).abs() < 1e-12 && (c - 4.0).abs() < 1e-9);
+        // the peak at the first window of the grid: chi_m only bounds the true peak
+        let peak = r.slice_peak_at_a(0.01).unwrap();
+        assert_eq!((peak.window, peak.at_edge), (0, true));
         // the plateau: (1 - e)^2 = 1 to rounding for every a <= 0.05 (e <= exp(-200))
         for (k, &a) in r.sums.a.iter().enumerate().filter(|p| *p.1 <= 0.05) {
             assert!((r.windows[0].chi4[k] - 4.0).abs() < 1e-9, "a = {a}");

@@ -61,6 +61,20 @@ pub struct Chi4Window {
     pub peak_at_edge: bool,
 }
 
+/// The peak over gamma of chi4(gamma) at one a: the paper's chi_m = chi4(gamma_m).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlicePeak {
+    /// gamma_m, the window's mean strain.
+    pub gamma: f64,
+    /// chi_m = chi4(gamma_m, a).
+    pub chi4: f64,
+    /// The index of gamma_m among the windows with a finite chi4 at this a.
+    pub window: usize,
+    /// True when gamma_m is the first or last of those windows: the slice may peak outside
+    /// the grid, so chi_m is then only a lower bound.
+    pub at_edge: bool,
+}
+
 /// The absolute maximum of chi4 over a and gamma.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Chi4Peak {
@@ -173,10 +187,27 @@ impl Chi4Result {
 
     /// The peak of the slice at `a`: (gamma_m, chi_m = chi4(gamma_m)) (the paper's figure 10).
     pub fn chi_m_at_a(&self, a: f64) -> Option<(f64, f64)> {
-        self.slice_at_a(a)
+        self.slice_peak_at_a(a).map(|p| (p.gamma, p.chi4))
+    }
+
+    /// The peak of the slice at `a` with where it lies on the window grid (see
+    /// [`SlicePeak::at_edge`]).
+    pub fn slice_peak_at_a(&self, a: f64) -> Option<SlicePeak> {
+        let finite: Vec<(f64, f64)> = self
+            .slice_at_a(a)
             .into_iter()
             .filter(|p| p.1.is_finite())
-            .max_by(|x, y| x.1.total_cmp(&y.1))
+            .collect();
+        let (window, &(gamma, chi4)) = finite
+            .iter()
+            .enumerate()
+            .max_by(|x, y| x.1 .1.total_cmp(&y.1 .1))?;
+        Some(SlicePeak {
+            gamma,
+            chi4,
+            window,
+            at_edge: window == 0 || window + 1 == finite.len(),
+        })
     }
 
     /// The merged result of several runs' results (their sums are added; see
@@ -246,6 +277,49 @@ fn argmax(v: &[f64]) -> (usize, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Windows of two origins whose overlaps differ by `dq`: chi4 = N dq^2 / 4 at the one a.
+    fn two_origin_windows(n: usize, dq: &[f64]) -> Chi4Result {
+        let windows = dq
+            .iter()
+            .enumerate()
+            .map(|(k, &d)| {
+                let (q1, q2) = (0.5 + d / 2.0, 0.5 - d / 2.0);
+                super::super::WindowSums {
+                    lag: k + 1,
+                    samples: 2,
+                    sum_gamma: 2.0 * (k + 1) as f64,
+                    sum_q: vec![q1 + q2],
+                    sum_q2: vec![q1 * q1 + q2 * q2],
+                }
+            })
+            .collect();
+        Chi4Result::from_sums(Chi4Sums {
+            source: Chi4Source::Snapshots,
+            runs: vec![],
+            n,
+            box_length: None,
+            transient: 0.0,
+            frame_dgamma: 1.0,
+            dgamma_avg: None,
+            a: vec![0.01],
+            windows,
+        })
+    }
+
+    #[test]
+    fn the_slice_peak_knows_whether_it_lies_inside_the_window_grid() {
+        // chi4 = 100 dq^2 / 4 = 0.25, 2.25, 1.0: the peak at the middle window, inside
+        let r = two_origin_windows(100, &[0.1, 0.3, 0.2]);
+        let p = r.slice_peak_at_a(0.01).unwrap();
+        assert_eq!((p.window, p.at_edge, p.gamma), (1, false, 2.0));
+        assert!((p.chi4 - 2.25).abs() < 1e-12, "{}", p.chi4);
+        // rising to the last window: a bound
+        let p = two_origin_windows(100, &[0.1, 0.2, 0.3])
+            .slice_peak_at_a(0.01)
+            .unwrap();
+        assert_eq!((p.window, p.at_edge), (2, true));
+    }
 
     #[test]
     fn xi_over_l_counts_correlated_discs_against_the_n_in_the_box() {
