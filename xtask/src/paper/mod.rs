@@ -10,13 +10,15 @@
 //! N = 400, 4 of 3000 at N = 900), 8-12 minutes on two free cores; on a machine shared with
 //! other jobs it takes several times longer (seen: 0.2 s per step at N = 400, phi = 0.846).
 
+mod md;
+mod md_report;
 mod plan;
 mod report;
 
 use crate::lammps_env::root;
 use crate::pool;
 use anyhow::{bail, Context, Result};
-use plan::{md_plan, plan, AqsRun, Group, MdRun};
+use plan::{md_plan, plan, AqsRun, Group};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -45,7 +47,9 @@ pub struct PaperArgs {
     tiny: bool,
     /// With --full: copy the compact results of every finished AQS run of the sweeps under
     /// --dir (its analysis.json, chi4.json, events.csv, run.toml and done.json) to
-    /// --export-dir, one directory per run, then stop. Runs already exported are skipped.
+    /// --export-dir, one directory per run, and of every finished MD run under --dir/md
+    /// (run.toml, chi4.json and its jackknife blocks, the profile in blocks) to
+    /// --export-dir/md, then stop. Runs already exported are skipped.
     #[arg(long, requires = "full")]
     export: bool,
     /// Where --export writes.
@@ -57,6 +61,11 @@ pub struct PaperArgs {
     /// data, is drawn only from runs whose own directories are still on this machine.
     #[arg(long, requires = "full", conflicts_with = "export")]
     from: Option<PathBuf>,
+    /// Run (or resume) only the MD set and its chi4, under --dir/md, then stop: no AQS runs,
+    /// no report. Kill and re-run at will (each run resumes from its checkpoint, finished
+    /// ones are skipped), so the MD set can run in pieces beside the AQS sweep.
+    #[arg(long, conflicts_with_all = ["export", "from"])]
+    md_only: bool,
 }
 
 fn jamflow_bin() -> Result<PathBuf> {
@@ -106,6 +115,7 @@ fn aqs(bin: &Path, dir: &Path, r: &AqsRun) -> Result<()> {
             .args(["--dgamma", &r.dgamma.to_string()])
             // every 10 steps: windows of 5e-4 and up for chi4 from snapshots
             .args(["--snapshot-every", "10"])
+            .args(r.locate().then_some("--locate-events"))
             .arg("--out")
             .arg(dir),
         &what,
@@ -133,24 +143,25 @@ fn run_all(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<()> 
 /// snapshots every 10 steps, a dump every 1000, as the named runs of `--quick`). A re-run
 /// resumes the pending jobs. Returns each run's job directory, in the order of `runs`.
 fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<Vec<PathBuf>> {
-    let mut groups: Vec<(usize, u64, f64, Vec<f64>)> = Vec::new();
+    let mut groups: Vec<(&AqsRun, Vec<f64>)> = Vec::new();
     for r in runs {
         match groups
             .iter_mut()
-            .find(|g| g.0 == r.n && g.1 == r.steps && g.2 == r.dgamma)
+            .find(|g| workspace_name(g.0) == workspace_name(r))
         {
             Some(g) => {
-                if !g.3.contains(&r.phi) {
-                    g.3.push(r.phi)
+                if !g.1.contains(&r.phi) {
+                    g.1.push(r.phi)
                 }
             }
-            None => groups.push((r.n, r.steps, r.dgamma, vec![r.phi])),
+            None => groups.push((r, vec![r.phi])),
         }
     }
     std::fs::create_dir_all(base)?;
     let mut found: Vec<(usize, u64, f64, f64, PathBuf)> = Vec::new();
-    for (n, steps, dgamma, phis) in &groups {
-        let name = workspace_name(*n, *steps, *dgamma);
+    for (first, phis) in &groups {
+        let (n, steps, dgamma) = (first.n, first.steps, first.dgamma);
+        let name = workspace_name(first);
         let ws = base.join(&name);
         let spec = base.join(format!("{name}.toml"));
         let phi_list = phis
@@ -162,8 +173,13 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
             &spec,
             format!(
                 "[grid]\nprotocol = \"aqs\"\nn = {n}\nphi = [{phi_list}]\nseed = 1\n\
-                 [base.aqs]\nsteps = {steps}\ndgamma = {dgamma}\n\
-                 [base.output]\ndump_every = 1000\nsnapshot_every = 10\n"
+                 [base.aqs]\nsteps = {steps}\ndgamma = {dgamma}\n{}\
+                 [base.output]\ndump_every = 1000\nsnapshot_every = 10\n",
+                if first.locate() {
+                    "locate_events = true\n"
+                } else {
+                    ""
+                }
             ),
         )?;
         run_cmd(
@@ -189,7 +205,7 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
             t.elapsed().as_secs_f64()
         );
         for j in jamflow::sweep::workspace::jobs(&ws)? {
-            found.push((j.point.n, *steps, *dgamma, j.point.phi, j.dir));
+            found.push((j.point.n, steps, dgamma, j.point.phi, j.dir));
         }
     }
     runs.iter()
@@ -203,9 +219,15 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
         .collect()
 }
 
-/// The sweep workspace of the runs sharing N, steps and dgamma.
-fn workspace_name(n: usize, steps: u64, dgamma: f64) -> String {
-    format!("N{n}_dg{dgamma:e}_steps{steps}")
+/// The sweep workspace of the runs sharing N, steps, dgamma and event location.
+fn workspace_name(r: &AqsRun) -> String {
+    format!(
+        "N{}_dg{:e}_steps{}{}",
+        r.n,
+        r.dgamma,
+        r.steps,
+        if r.locate() { "_located" } else { "" }
+    )
 }
 
 /// `--export`: for each run of `runs` whose sweep job under `base` has finished (its
@@ -216,7 +238,7 @@ fn workspace_name(n: usize, steps: u64, dgamma: f64) -> String {
 fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Result<usize> {
     let mut exported = 0;
     for r in runs {
-        let ws = base.join(workspace_name(r.n, r.steps, r.dgamma));
+        let ws = base.join(workspace_name(r));
         if !ws.exists() {
             continue;
         }
@@ -231,65 +253,70 @@ fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Resu
             continue; // not finished
         };
         let dst = out.join(r.name());
-        if export_is_current(&dst, &done_text) {
+        if export_is_current(&dst, &done_text, r.group == Group::Main) {
             continue;
         }
-        let tmp = out.join(format!(".{}.partial", r.name()));
-        if tmp.exists() {
-            std::fs::remove_dir_all(&tmp)?; // our own leftover from a killed export
-        }
-        std::fs::create_dir_all(&tmp)?;
-        let an = tmp.join("analyze");
-        run_cmd(
-            Command::new(bin)
-                .arg("analyze")
-                .arg(&job.dir)
-                .arg("--out")
-                .arg(&an),
-            &format!("jamflow analyze {}", job.dir.display()),
-        )?;
-        // analysis.json and its histogram tables (figures 3-6 read them)
-        for f in std::fs::read_dir(an.join(&job.id))? {
-            let f = f?.path();
-            std::fs::copy(&f, tmp.join(f.file_name().expect("a file")))
-                .with_context(|| format!("copy {}", f.display()))?;
-        }
-        let analysis = tmp.join("analysis.json");
-        if r.group == Group::Main {
-            let a = jamflow::analysis::summary::read_analysis(&analysis)?;
-            let transient = a.steady.transient_strain;
-            anyhow::ensure!(
-                transient.is_finite(),
-                "{}: no steady window for chi4 (steady.transient_strain = {transient})",
-                job.dir.display()
-            );
+        write_export(out, &r.name(), |tmp| {
+            let an = tmp.join("analyze");
             run_cmd(
                 Command::new(bin)
-                    .arg("chi4")
+                    .arg("analyze")
                     .arg(&job.dir)
-                    .args(["--transient", &transient.to_string()]),
-                &format!("jamflow chi4 {}", job.dir.display()),
+                    .arg("--out")
+                    .arg(&an),
+                &format!("jamflow analyze {}", job.dir.display()),
             )?;
-            std::fs::copy(job.dir.join("chi4.json"), tmp.join("chi4.json"))?;
-        }
-        std::fs::remove_dir_all(&an)?;
-        for f in ["events.csv", "run.toml", "done.json"] {
-            std::fs::copy(job.dir.join(f), tmp.join(f))
-                .with_context(|| format!("copy {}", job.dir.join(f).display()))?;
-        }
-        if dst.exists() {
-            std::fs::remove_dir_all(&dst)?; // an export of an older state of this run
-        }
-        std::fs::rename(&tmp, &dst)?;
-        eprintln!("paper: exported {} to {}", r.name(), dst.display());
+            // analysis.json and its histogram tables (figures 3-6 read them)
+            for f in std::fs::read_dir(an.join(&job.id))? {
+                let f = f?.path();
+                std::fs::copy(&f, tmp.join(f.file_name().expect("a file")))
+                    .with_context(|| format!("copy {}", f.display()))?;
+            }
+            let analysis = tmp.join("analysis.json");
+            if r.group == Group::Main {
+                aqs_chi4(bin, &job.dir, &analysis)?;
+                copy_chi4(&job.dir, tmp)?;
+            }
+            std::fs::remove_dir_all(&an)?;
+            for f in ["events.csv", "instabilities.csv", "run.toml", "done.json"] {
+                if f == "instabilities.csv" && !job.dir.join(f).exists() {
+                    continue; // a run that did not locate its events
+                }
+                std::fs::copy(job.dir.join(f), tmp.join(f))
+                    .with_context(|| format!("copy {}", job.dir.join(f).display()))?;
+            }
+            Ok(())
+        })?;
         exported += 1;
     }
     Ok(exported)
 }
 
+/// Writes the compact results `fill` puts into a fresh directory beside `out/<name>`, then
+/// puts it in place of `out/<name>`: an export is whole or absent.
+fn write_export(out: &Path, name: &str, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let tmp = out.join(format!(".{name}.partial"));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp)?; // our own leftover from a killed export
+    }
+    std::fs::create_dir_all(&tmp)?;
+    fill(&tmp)?;
+    let dst = out.join(name);
+    if dst.exists() {
+        std::fs::remove_dir_all(&dst)?; // an export of an older state of this run
+    }
+    std::fs::rename(&tmp, &dst)?;
+    eprintln!("paper: exported {name} to {}", dst.display());
+    Ok(())
+}
+
 /// True when `dst` holds the export of the finished job whose done.json is `done`, analysed
-/// by this jamflow (its analysis.json reads, and every table it names is there).
-fn export_is_current(dst: &Path, done: &str) -> bool {
+/// by this jamflow (its analysis.json reads, and every table it names is there), with the
+/// jackknife blocks of its chi4 when it has one (`chi4`: the scaling set).
+fn export_is_current(dst: &Path, done: &str, chi4: bool) -> bool {
+    if chi4 && md_report::read_chi4_blocks(dst).map_or(true, |b| b.len() != CHI4_BLOCKS) {
+        return false;
+    }
     if std::fs::read_to_string(dst.join("done.json"))
         .ok()
         .as_deref()
@@ -301,61 +328,108 @@ fn export_is_current(dst: &Path, done: &str) -> bool {
         .is_ok_and(|a| a.tables.values().all(|t| dst.join(t).exists()))
 }
 
-/// Runs (or resumes, or leaves alone when complete) one MD run from its spec file.
-fn md_one(bin: &Path, dir: &Path, r: &MdRun) -> Result<()> {
-    let what = format!("jamflow md {}", dir.display());
-    if dir.join("checkpoint.bin").exists() {
-        return run_cmd(
-            Command::new(bin)
-                .args(["md", "--quiet", "--resume"])
-                .arg(dir),
-            &what,
-        );
-    }
-    // beside the run (not with_extension: the name holds dots)
-    let parent = dir.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent)?;
-    let spec = parent.join(format!("{}.toml", r.name()));
-    std::fs::write(&spec, r.spec())?;
-    run_cmd(
-        Command::new(bin)
-            .args(["md", "--quiet", "--force", "--spec"])
-            .arg(&spec)
-            .arg("--out")
-            .arg(dir),
-        &what,
-    )
+/// `jamflow chi4` of the AQS run in `dir` over its steady state: window origins from the end
+/// of the transient its `analysis` (analysis.json) found, with the jackknife blocks
+/// ([`chi4_with_blocks`]) on the default window grid.
+fn aqs_chi4(bin: &Path, dir: &Path, analysis: &Path) -> Result<()> {
+    let a = jamflow::analysis::summary::read_analysis(analysis)?;
+    let transient = a.steady.transient_strain;
+    anyhow::ensure!(
+        transient.is_finite(),
+        "{}: no steady window for chi4 (analysis.json steady.transient_strain = {transient})",
+        dir.display()
+    );
+    chi4_with_blocks(bin, dir, transient, &[])
 }
 
-/// Runs the MD set with `jobs` workers, then `jamflow chi4` on each run (strain windows from
-/// two snapshots to a third of the run, origins after strain 0.2 of start-up).
-fn md_all(bin: &Path, base: &Path, runs: &[MdRun], jobs: usize) -> Result<Vec<PathBuf>> {
-    let t0 = std::time::Instant::now();
-    pool::run(runs.iter().cloned(), jobs, "MD run", |r| {
-        let dir = base.join(r.name());
-        let t = std::time::Instant::now();
-        md_one(bin, &dir, &r)?;
-        let transient = (0.2 * r.strain).min(0.2);
+/// `jamflow chi4` of the run in `dir` from its snapshots, window origins after `transient`,
+/// on the window grid of the flags `grid` (dir/chi4.json), then again at a = A_MD alone for
+/// the jackknife error of chi_m ([`jamflow::analysis::chi4::chi_m_jackknife`]): once per
+/// block k of [`CHI4_BLOCKS`], origins from t_k = transient + k (end - transient) / B with
+/// `end` the last snapshot's strain, into `dir/chi4_blocks/<k>/`. The passes at one a cost a
+/// thirtieth of the full grid's each. Skipped when chi4_blocks/done.txt records the same
+/// passes of the same snapshots (written last, so a killed pass is redone).
+fn chi4_with_blocks(bin: &Path, dir: &Path, transient: f64, grid: &[String]) -> Result<()> {
+    let index = jamflow::run::chi4::read_snapshot_index(dir)?;
+    let end = index.last().map_or(0.0, |s| s.1);
+    anyhow::ensure!(
+        end > transient,
+        "{}: no snapshot after the transient {transient}",
+        dir.display()
+    );
+    let blocks = dir.join(md_report::CHI4_BLOCKS_DIR);
+    let a = jamflow::figures::md::A_MD.to_string();
+    let pass = |from: f64| -> Vec<String> {
+        let mut v: Vec<String> = ["--source", "snapshots", "--transient"]
+            .map(String::from)
+            .into();
+        v.push(from.to_string());
+        v.extend(grid.iter().cloned());
+        v
+    };
+    let mut passes = vec![(pass(transient), None)];
+    for k in 0..CHI4_BLOCKS {
+        let from = transient + k as f64 * (end - transient) / CHI4_BLOCKS as f64;
+        let mut v = pass(from);
+        v.extend(["--a-min", &a, "--a-max", &a, "--na", "1"].map(String::from));
+        passes.push((v, Some(blocks.join(k.to_string()))));
+    }
+    let record = format!(
+        "{} snapshots to step {}\n{}\n",
+        index.len(),
+        index.last().map_or(0, |s| s.0),
+        passes
+            .iter()
+            .map(|(v, _)| v.join(" "))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    let done = blocks.join("done.txt");
+    if std::fs::read_to_string(&done).ok().as_deref() == Some(record.as_str())
+        && dir.join("chi4.json").exists()
+    {
+        return Ok(());
+    }
+    if blocks.exists() {
+        std::fs::remove_dir_all(&blocks)?; // blocks of other passes
+    }
+    for (args, out) in &passes {
+        let mut c = Command::new(bin);
+        c.arg("chi4").arg(dir).args(args);
+        if let Some(o) = out {
+            c.arg("--out").arg(o);
+        }
         run_cmd(
-            Command::new(bin)
-                .arg("chi4")
-                .arg(&dir)
-                .args(["--source", "snapshots"])
-                .args(["--transient", &transient.to_string()])
-                .args(["--gamma-min", &(2.0 * r.snap_strain).to_string()])
-                .args(["--gamma-max", &((r.strain - transient) / 3.0).to_string()])
-                .args(["--ngamma", "20"]),
-            &format!("jamflow chi4 {}", dir.display()),
+            &mut c,
+            &format!("jamflow chi4 {} {}", dir.display(), args.join(" ")),
         )?;
-        eprintln!(
-            "paper: {} done in {:.0} s (MD total {:.0} s)",
-            r.name(),
-            t.elapsed().as_secs_f64(),
-            t0.elapsed().as_secs_f64()
-        );
-        Ok(())
-    })?;
-    Ok(runs.iter().map(|r| base.join(r.name())).collect())
+    }
+    std::fs::write(&done, record)?;
+    Ok(())
+}
+
+/// Blocks of window origins of chi_m's jackknife error: ten leave nine degrees of freedom,
+/// so the error itself is known to ~1 / sqrt(2 x 9) = 24%; each block (strain 0.08 of an MD
+/// run of strain 1) stays far longer than gamma_m (1e-3 to 1e-2).
+pub const CHI4_BLOCKS: usize = 10;
+
+/// Copies chi4.json of `run` and of its jackknife blocks, with the blocks' done.txt, into
+/// `dst` (the compact results).
+fn copy_chi4(run: &Path, dst: &Path) -> Result<()> {
+    std::fs::copy(run.join("chi4.json"), dst.join("chi4.json"))?;
+    let (from, to) = (
+        run.join(md_report::CHI4_BLOCKS_DIR),
+        dst.join(md_report::CHI4_BLOCKS_DIR),
+    );
+    std::fs::create_dir_all(&to)?;
+    std::fs::copy(from.join("done.txt"), to.join("done.txt"))?;
+    for k in 0..CHI4_BLOCKS {
+        let d = to.join(k.to_string());
+        std::fs::create_dir_all(&d)?;
+        let f = from.join(k.to_string()).join("chi4.json");
+        std::fs::copy(&f, d.join("chi4.json")).with_context(|| format!("copy {}", f.display()))?;
+    }
+    Ok(())
 }
 
 /// `cargo xtask paper`.
@@ -376,12 +450,20 @@ pub fn run(a: PaperArgs) -> Result<()> {
         let out = root().join(&a.export_dir);
         std::fs::create_dir_all(&out)?;
         let k = export_finished(&bin, &base.join("sweeps"), &runs, &out)?;
-        eprintln!("paper: {k} run(s) exported to {}", out.display());
+        let m = md::export_finished(&base.join("md"), &md_plan(true, a.tiny), &out.join("md"))?;
+        eprintln!(
+            "paper: {k} AQS and {m} MD run(s) exported to {}",
+            out.display()
+        );
         return Ok(());
     }
     if let Some(from) = &a.from {
         let mode = format!("--full --from {}", from.display());
         return from_compact(&a, &bin, &base, &root().join(from), &runs, &mode, t0);
+    }
+    if a.md_only {
+        md_part(&a, &bin, &base)?;
+        return Ok(());
     }
     // --quick keeps its named run directories (runs/<name>); --full goes through the sweep
     // machinery (one workspace per N, steps and dgamma under sweeps/, jobs as signac dirs)
@@ -391,14 +473,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
         run_all(&bin, &runs_dir, &runs, a.jobs)?;
         runs.iter().map(|r| runs_dir.join(r.name())).collect()
     };
-    let t_md = std::time::Instant::now();
-    let md_runs = md_plan(a.full, a.tiny);
-    let md_dirs = md_all(&bin, &base.join("md"), &md_runs, a.jobs)?;
-    eprintln!(
-        "paper: MD part ({} runs) took {:.0} s",
-        md_runs.len(),
-        t_md.elapsed().as_secs_f64()
-    );
+    let md_dirs = md_part(&a, &bin, &base)?;
     let dirs = |g: Group| group_dirs(&runs, &run_dirs, g);
     let analysis = base.join("analysis");
     let mut scaled: Vec<PathBuf> = dirs(Group::Main);
@@ -411,36 +486,30 @@ pub fn run(a: PaperArgs) -> Result<()> {
             .arg(&analysis),
         "jamflow analyze",
     )?;
-    if !dirs(Group::Convergence).is_empty() {
+    // the runs that locate their events one at a time, each under its own name: sweep jobs
+    // of the same state point share a job id, which names analyze's output
+    let mut located_analyses = Vec::new();
+    for (r, d) in runs.iter().zip(&run_dirs) {
+        if !r.locate() {
+            continue;
+        }
+        let out = base.join("located").join(r.name());
         run_cmd(
             Command::new(&bin)
                 .arg("analyze")
-                .args(dirs(Group::Convergence))
+                .arg(d)
                 .arg("--out")
-                .arg(base.join("convergence")),
-            "jamflow analyze (strain-step study)",
+                .arg(&out),
+            &format!("jamflow analyze {}", d.display()),
         )?;
+        located_analyses.push(out.join(d.file_name().unwrap()).join("analysis.json"));
     }
     // chi4 from each main run's snapshots (one chi4.json per run, read by `figures`), over
     // the run's steady state: window origins from the end of the transient `analyze` found
     let main_runs = dirs(Group::Main);
     for d in &main_runs {
-        let a = jamflow::analysis::summary::read_analysis(
-            &analysis.join(d.file_name().unwrap()).join("analysis.json"),
-        )?;
-        let transient = a.steady.transient_strain;
-        anyhow::ensure!(
-            transient.is_finite(),
-            "{}: no steady window for chi4 (analysis.json steady.transient_strain = {transient})",
-            d.display()
-        );
-        run_cmd(
-            Command::new(&bin)
-                .arg("chi4")
-                .arg(d)
-                .args(["--transient", &transient.to_string()]),
-            &format!("jamflow chi4 {} --transient {transient}", d.display()),
-        )?;
+        let an = analysis.join(d.file_name().unwrap()).join("analysis.json");
+        aqs_chi4(&bin, d, &an)?;
     }
     let an_dirs: Vec<PathBuf> = scaled
         .iter()
@@ -455,7 +524,9 @@ pub fn run(a: PaperArgs) -> Result<()> {
         run_dirs: &run_dirs,
         main_runs: &main_runs,
         md_dirs: &md_dirs,
+        md_pending: &[],
         scaling: &sc_dir,
+        located_analyses: &located_analyses,
         analysis: &analysis,
         figures: &figs,
         pending: &[],
@@ -463,6 +534,20 @@ pub fn run(a: PaperArgs) -> Result<()> {
     }
     .write(&report)?;
     Ok(())
+}
+
+/// Runs (or resumes) the MD set of the mode under `base/md` with its chi4; returns the run
+/// directories.
+fn md_part(a: &PaperArgs, bin: &Path, base: &Path) -> Result<Vec<PathBuf>> {
+    let t = std::time::Instant::now();
+    let runs = md_plan(a.full, a.tiny);
+    let dirs = md::run_all(bin, &base.join("md"), &runs, a.jobs)?;
+    eprintln!(
+        "paper: MD part ({} runs) took {:.0} s",
+        runs.len(),
+        t.elapsed().as_secs_f64()
+    );
+    Ok(dirs)
 }
 
 /// The directories (in `dirs`, parallel to `runs`) of the runs of group `g`.
@@ -514,8 +599,8 @@ fn report_path(a: &PaperArgs) -> PathBuf {
 }
 
 /// `--full --from DIR`: the report of the runs whose compact results are under `from`
-/// (`from/<run name>/analysis.json`, and chi4.json for the scaling set), scaling and figures
-/// made under `base`; nothing is run.
+/// (`from/<run name>/analysis.json`, and chi4.json for the scaling set; the MD runs'
+/// under `from/md/<run name>`), scaling and figures made under `base`; nothing is run.
 fn from_compact(
     a: &PaperArgs,
     bin: &Path,
@@ -540,21 +625,33 @@ fn from_compact(
     let main_runs = of(Group::Main);
     let mut scaled = main_runs.clone();
     scaled.extend(of(Group::NearPhiC));
-    let (sc_dir, figs) = scaling_and_figures(bin, base, &scaled, &[])?;
-    // the strain-step study reads the per-step data, which compact results do not hold
-    let (runs, run_dirs): (Vec<AqsRun>, Vec<PathBuf>) = runs
-        .into_iter()
-        .zip(run_dirs)
-        .filter(|(r, _)| r.group != Group::Convergence)
-        .unzip();
+    // the MD runs' compact results under from/md (as --export writes them)
+    let (md_dirs, md_pending): (Vec<PathBuf>, Vec<String>) = {
+        let (done, pending): (Vec<_>, Vec<_>) = md_plan(true, a.tiny)
+            .into_iter()
+            .map(|r| (from.join("md").join(r.name()), r.name()))
+            .partition(|(d, _)| d.join("chi4.json").exists());
+        (
+            done.into_iter().map(|x| x.0).collect(),
+            pending.into_iter().map(|x| x.1).collect(),
+        )
+    };
+    let (sc_dir, figs) = scaling_and_figures(bin, base, &scaled, &md_dirs)?;
     report::Report {
         mode,
         quick: false,
         runs: &runs,
         run_dirs: &run_dirs,
         main_runs: &main_runs,
-        md_dirs: &[],
+        md_dirs: &md_dirs,
+        md_pending: &md_pending,
         scaling: &sc_dir,
+        located_analyses: &runs
+            .iter()
+            .zip(&run_dirs)
+            .filter(|(r, _)| r.locate())
+            .map(|(_, d)| d.join("analysis.json"))
+            .collect::<Vec<_>>(),
         analysis: from,
         figures: &figs,
         pending: &pending,

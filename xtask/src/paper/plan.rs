@@ -1,5 +1,6 @@
 //! What `cargo xtask paper` runs: the AQS set (the scaling runs, the runs near phi_c, the
-//! strain-step study) and the walled MD set, for `--quick`, `--full` and the hidden `--tiny`.
+//! strain-step study, the event-rule audit) and the MD set (walls and Lees-Edwards), for
+//! `--quick`, `--full` and the hidden `--tiny`.
 
 use std::fmt::Write as _;
 
@@ -12,6 +13,9 @@ pub enum Group {
     NearPhiC,
     /// The strain-step study (same N, phi and strain, three dgamma).
     Convergence,
+    /// Scaling-set state points rerun with their events located (the same trajectory, bit
+    /// for bit): the rule's false events counted directly, as steps whose branch held.
+    Audit,
 }
 
 /// One AQS run of the paper set: `jamflow aqs` at N discs, packing fraction phi and seed, for
@@ -27,11 +31,22 @@ pub struct AqsRun {
 }
 
 impl AqsRun {
+    /// Whether the run locates its events below the strain step (`--locate-events`): the
+    /// strain-step study does, to show what the step does to the statistics, and the audit.
+    pub fn locate(&self) -> bool {
+        matches!(self.group, Group::Convergence | Group::Audit)
+    }
+
     /// The run directory's name.
     pub fn name(&self) -> String {
         format!(
-            "N{}_phi{}_dg{:e}_steps{}_seed{}",
-            self.n, self.phi, self.dgamma, self.steps, self.seed
+            "N{}_phi{}_dg{:e}_steps{}_seed{}{}",
+            self.n,
+            self.phi,
+            self.dgamma,
+            self.steps,
+            self.seed,
+            if self.locate() { "_located" } else { "" }
         )
     }
 }
@@ -57,6 +72,7 @@ pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
         for (dg, steps) in [(1e-4, 600), (2e-4, 300), (4e-4, 150)] {
             add(64, 0.9, steps, dg, Group::Convergence);
         }
+        add(64, 0.86, 500, 2e-4, Group::Audit);
     } else if full {
         // strain 1.0 at 5e-5 per run; phi 0.847 for figure 1. The sweeps run in this order,
         // so the scaling set of every N comes first.
@@ -66,6 +82,15 @@ pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
             }
         }
         add(900, 0.847, 20_000, 5e-5, Group::Main);
+        // the strain-step study: the same strain 0.5 at N = 900, phi = 0.86, events located
+        // (minutes: before the runs near phi_c, which take hours)
+        for (dg, steps) in [(2.5e-5, 20_000), (5e-5, 10_000), (1e-4, 5_000)] {
+            add(900, 0.86, steps, dg, Group::Convergence);
+        }
+        // with the study's phi = 0.86: the rule's false events at both ends of the set
+        for phi in [0.846, 0.9] {
+            add(900, phi, 10_000, 5e-5, Group::Audit);
+        }
         // strain 0.25 near phi_c: unjammed steps minimize a floppy landscape to |F| = 1e-12,
         // thousands of evaluations each (about 0.3 s a step at N = 900, phi = 0.838)
         for n in [900, 1600, 2500] {
@@ -73,21 +98,57 @@ pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
                 add(n, phi, 5_000, 5e-5, Group::NearPhiC);
             }
         }
-        // the strain-step study: the same strain 0.5 at N = 900, phi = 0.86
-        for (dg, steps) in [(2.5e-5, 20_000), (5e-5, 10_000), (1e-4, 5_000)] {
-            add(900, 0.86, steps, dg, Group::Convergence);
-        }
     } else {
         for phi in [0.846, 0.85, 0.86, 0.9] {
             add(400, phi, 4000, 5e-5, Group::Main);
             add(900, phi, 3000, 5e-5, Group::Main);
         }
         add(400, 0.843, 4000, 5e-5, Group::NearPhiC);
+        // the strain-step study: the same strain 0.2 at N = 400, phi = 0.86, events located
+        for (dg, steps) in [(2.5e-5, 8000), (5e-5, 4000), (1e-4, 2000)] {
+            add(400, 0.86, steps, dg, Group::Convergence);
+        }
+        for phi in [0.846, 0.9] {
+            add(400, phi, 4000, 5e-5, Group::Audit);
+        }
     }
     v
 }
 
-/// One walled MD run of the MD part (figures 9 and 10).
+/// The boundaries of an MD run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MdBoundary {
+    /// Rough walls of frozen discs `gap` d apart, each `thickness` d thick, periodic in x
+    /// (the paper's MD).
+    Walls { gap: f64, thickness: f64 },
+    /// A square Lees-Edwards box of the same N and phi (the AQS boundaries): every disc is
+    /// mobile.
+    LeesEdwards,
+}
+
+/// The paper's wall thickness, in d.
+pub const WALL_THICKNESS: f64 = 4.2;
+
+impl MdBoundary {
+    /// Walls of the paper's thickness whose gap makes the whole box square for `n` mobile
+    /// discs at phi ([`square_gap`]): the paper's 61 x 61 d at N = 2500, phi = 0.9.
+    pub fn square_walls(n: usize, phi: f64) -> MdBoundary {
+        MdBoundary::Walls {
+            gap: square_gap(n, phi, WALL_THICKNESS),
+            thickness: WALL_THICKNESS,
+        }
+    }
+
+    /// The run name's tag: `walls52.8` (the gap to 0.1 d) or `le`.
+    fn tag(&self) -> String {
+        match self {
+            MdBoundary::Walls { gap, .. } => format!("walls{gap:.1}"),
+            MdBoundary::LeesEdwards => "le".into(),
+        }
+    }
+}
+
+/// One MD run of the MD part (figures 9 and 10, and the walls against Lees-Edwards test).
 #[derive(Clone, Debug)]
 pub struct MdRun {
     pub n: usize,
@@ -95,8 +156,7 @@ pub struct MdRun {
     pub rate: f64,
     /// Total strain gamma_dot t.
     pub strain: f64,
-    /// Wall gap and thickness in d (None: the paper's 52.8 and 4.2).
-    pub walls: Option<(f64, f64)>,
+    pub boundary: MdBoundary,
     /// Strain between snapshots (and samples).
     pub snap_strain: f64,
 }
@@ -114,8 +174,12 @@ pub fn square_gap(n_mobile: usize, phi: f64, thickness: f64) -> f64 {
 /// The default MD timestep t_c / 50 = (pi/2) sqrt(m/k) / 50 at m = k = 1 (README).
 const MD_DT: f64 = std::f64::consts::PI / 100.0;
 
-/// Snapshot spacing of MD runs in strain: windows from 2e-3 up (chi4 grid below).
-pub const MD_SNAP_STRAIN: f64 = 1e-3;
+/// Snapshot spacing of MD runs in strain: the AQS runs' frame spacing (10 steps of 5e-5), so
+/// chi4 windows start at one snapshot and, at low rates, fall on the AQS grid, whose peak at
+/// a = 0.01 lies at gamma = 1.5-2e-3 (N = 1600, 900): the third and fourth window. At 1e-3 with
+/// windows from two snapshots the peak sat at the first window. N = 2500 snapshots are
+/// 40 KB, 80 MB a run of strain 1.
+pub const MD_SNAP_STRAIN: f64 = 5e-4;
 
 impl MdRun {
     /// MD steps for the strain at the default timestep.
@@ -126,83 +190,120 @@ impl MdRun {
     pub fn snapshot_every(&self) -> u64 {
         ((self.snap_strain / (self.rate * MD_DT)).round() as u64).max(1)
     }
+    /// The strain between snapshots: [`MdRun::snapshot_every`] steps at the rate.
+    pub fn frame_strain(&self) -> f64 {
+        self.snapshot_every() as f64 * self.rate * MD_DT
+    }
     /// About a tenth of the run, at least 1000 steps, a multiple of the sample interval.
     pub fn checkpoint_every(&self) -> u64 {
         let k = self.snapshot_every();
         ((self.steps() / 10).max(1000)).div_ceil(k) * k
     }
-    /// The run directory's name.
+    /// Bins of the velocity profile: 2.2 d wide across the gap (walls) or the box
+    /// (Lees-Edwards), the width of jamflow's default 24 across the paper's 52.8 d gap; finer
+    /// bins resolve the discs' layers rather than the flow.
+    pub fn profile_bins(&self) -> usize {
+        let span = match self.boundary {
+            MdBoundary::Walls { gap, .. } => gap,
+            MdBoundary::LeesEdwards => {
+                (self.n as f64 * jamflow::state::MEAN_DISC_AREA / self.phi).sqrt()
+            }
+        };
+        ((span / 2.2).round() as usize).max(4)
+    }
+    /// The run directory's name (the boundary included: walls and Lees-Edwards runs share
+    /// N, phi, rate and strain).
     pub fn name(&self) -> String {
         format!(
-            "md_N{}_phi{}_rate{:e}_strain{}",
-            self.n, self.phi, self.rate, self.strain
+            "md_N{}_phi{}_rate{:e}_strain{}_{}",
+            self.n,
+            self.phi,
+            self.rate,
+            self.strain,
+            self.boundary.tag()
         )
     }
-    /// The spec `jamflow md --spec` reads (seed 1; samples every ~strain 1e-3).
+    /// The spec `jamflow md --spec` reads (seed 1; a sample with every snapshot).
     pub fn spec(&self) -> String {
+        let boundary = match self.boundary {
+            MdBoundary::Walls { .. } => "walls",
+            MdBoundary::LeesEdwards => "lees-edwards",
+        };
         let mut s = format!(
-            "[system]\nn = {}\nphi = {}\nseed = 1\n[md]\nboundary = \"walls\"\nstrain_rate = {}\nsteps = {}\n\
-             [output]\nsample_every = {}\nsnapshot_every = {}\ncheckpoint_every = {}\n",
+            "[system]\nn = {}\nphi = {}\nseed = 1\n[md]\nboundary = \"{boundary}\"\nstrain_rate = {}\nsteps = {}\n\
+             [output]\nsample_every = {}\nsnapshot_every = {}\ncheckpoint_every = {}\n\
+             profile_bins = {}\n",
             self.n,
             self.phi,
             self.rate,
             self.steps(),
             self.snapshot_every(),
             self.snapshot_every(),
-            self.checkpoint_every()
+            self.checkpoint_every(),
+            self.profile_bins()
         );
-        if let Some((gap, th)) = self.walls {
-            let _ = write!(s, "[walls]\ngap = {gap}\nthickness = {th}\n");
+        if let MdBoundary::Walls { gap, thickness } = self.boundary {
+            let _ = write!(s, "[walls]\ngap = {gap}\nthickness = {thickness}\n");
         }
         s
     }
 }
 
-/// The MD set. Sizing, measured on the loaded 2-core machine: a walled step at N = 400
-/// (phi = 0.9, L_x ~ 10) costs ~35 us, so `--quick` (four runs, 455k steps) costs about 20 s
-/// of MD plus chi4, well under its 4 min budget.
+/// The MD set: walled runs in square boxes (the paper's geometry at N = 2500) and
+/// Lees-Edwards runs of the same N, phi, rates and strains. Sizing, measured on the loaded
+/// 2-core machine: `--quick` (seven runs at N = 400) took 173 s of MD and chi4 with one job,
+/// the runs at 1e-2 40 s each (a snapshot every two steps), those at 1e-4 15 s; 230 MB.
 pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
-    let run = |n, phi, rate, strain| MdRun {
+    let run = |n, phi, rate, strain, boundary| MdRun {
         n,
         phi,
         rate,
         strain,
-        walls: None,
+        boundary,
         snap_strain: MD_SNAP_STRAIN,
     };
+    let walls = |n, phi, rate, strain| run(n, phi, rate, strain, MdBoundary::square_walls(n, phi));
+    let le = |n, phi, rate, strain| run(n, phi, rate, strain, MdBoundary::LeesEdwards);
     if tiny {
-        let t = |phi, rate| MdRun {
-            walls: Some((10.0, 2.0)),
+        let t = |phi, rate, boundary| MdRun {
             snap_strain: 5e-3,
-            ..run(64, phi, rate, 0.5)
+            ..run(64, phi, rate, 0.5, boundary)
         };
-        vec![t(0.9, 1e-2), t(0.9, 3e-3), t(0.85, 1e-2)]
+        let w = MdBoundary::Walls {
+            gap: 10.0,
+            thickness: 2.0,
+        };
+        vec![
+            t(0.9, 1e-2, w),
+            t(0.9, 3e-3, w),
+            t(0.85, 1e-2, w),
+            t(0.9, 1e-2, MdBoundary::LeesEdwards),
+        ]
     } else if full {
-        // the paper's square box at every N and phi (N = 2500, phi = 0.9: its 52.8 d gap);
-        // a step costs ~140 us at N = 2500, so strain 1 at 1e-5 is ~7.5 min
-        let square = |n, phi, rate, strain| MdRun {
-            walls: Some((square_gap(n, phi, 4.2), 4.2)),
-            ..run(n, phi, rate, strain)
-        };
+        // measured on the loaded machine at N = 2500: 132 us a walled step, 125 us a
+        // Lees-Edwards one, so strain 1 at 1e-5 (3.18M steps) is ~7 min; its 2001 snapshots
+        // take 80 MB. The whole set: ~2.6 GB, about an hour with one job
         let mut v = Vec::new();
         for n in [900, 1600, 2500] {
             for rate in [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5] {
-                v.push(square(n, 0.9, rate, 1.0));
+                v.push(walls(n, 0.9, rate, 1.0));
+                v.push(le(n, 0.9, rate, 1.0));
             }
         }
         for phi in [0.85, 0.87, 0.95, 1.0] {
-            v.push(square(2500, phi, 1e-4, 1.0));
+            v.push(walls(2500, phi, 1e-4, 1.0));
         }
         v
     } else {
         // 1e-4 too: a step costs ~35 us at N = 400, so a third rate for the saturation
         // question adds ~12 s
-        vec![
-            run(400, 0.9, 1e-2, 3.0),
-            run(400, 0.9, 1e-3, 2.0),
-            run(400, 0.9, 1e-4, 1.0),
-            run(400, 0.85, 1e-3, 2.0),
-        ]
+        let mut v = Vec::new();
+        for (rate, strain) in [(1e-2, 3.0), (1e-3, 2.0), (1e-4, 1.0)] {
+            v.push(walls(400, 0.9, rate, strain));
+            v.push(le(400, 0.9, rate, strain));
+        }
+        v.push(walls(400, 0.85, 1e-3, 2.0));
+        v
     }
 }
 
@@ -232,6 +333,56 @@ mod tests {
                 (lx / h - 1.0).abs() < 2e-3,
                 "N = {n}, phi = {phi}: {lx} x {h}"
             );
+        }
+    }
+
+    /// Walled and Lees-Edwards runs share N, phi, rate and strain, so names carry the
+    /// boundary; every Lees-Edwards run has its walled twin; every spec is one jamflow md
+    /// accepts, with its boundary.
+    #[test]
+    fn md_runs_are_named_apart_and_each_lees_edwards_run_has_a_walled_twin() {
+        use jamflow::protocol::md::Boundary;
+        use jamflow::run::spec::MdSpec;
+        for (full, tiny) in [(false, false), (true, false), (false, true), (true, true)] {
+            let v = md_plan(full, tiny);
+            let names: std::collections::HashSet<String> = v.iter().map(|r| r.name()).collect();
+            assert_eq!(names.len(), v.len(), "full {full}, tiny {tiny}");
+            let le: Vec<&MdRun> = v
+                .iter()
+                .filter(|r| r.boundary == MdBoundary::LeesEdwards)
+                .collect();
+            assert!(
+                !le.is_empty(),
+                "full {full}, tiny {tiny}: no Lees-Edwards run"
+            );
+            for r in le {
+                assert!(
+                    v.iter()
+                        .any(|w| matches!(w.boundary, MdBoundary::Walls { .. })
+                            && (w.n, w.phi, w.rate, w.strain) == (r.n, r.phi, r.rate, r.strain)),
+                    "{} has no walled twin",
+                    r.name()
+                );
+            }
+            for r in &v {
+                let s = MdSpec::parse(std::path::Path::new("plan"), &r.spec()).unwrap();
+                s.validate().unwrap();
+                let want = match r.boundary {
+                    MdBoundary::Walls { .. } => Boundary::Walls,
+                    MdBoundary::LeesEdwards => Boundary::LeesEdwards,
+                };
+                assert_eq!((s.md.boundary, s.system.n), (want, r.n), "{}", r.name());
+            }
+        }
+        // the full plan's test of the conjecture: both boundaries at N = 900, 1600, 2500,
+        // phi = 0.9, at the seven rates
+        let full = md_plan(true, false);
+        for n in [900, 1600, 2500] {
+            let le = full
+                .iter()
+                .filter(|r| r.n == n && r.phi == 0.9 && r.boundary == MdBoundary::LeesEdwards)
+                .count();
+            assert_eq!(le, 7, "N = {n}");
         }
     }
 }

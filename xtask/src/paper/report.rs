@@ -2,101 +2,15 @@
 //! `jamflow::analysis::paper`) beside jamflow's, the strain-step study, the MD section and
 //! the figures.
 
-use super::plan::{AqsRun, Group, MD_SNAP_STRAIN};
+use super::plan::{AqsRun, Group};
 use anyhow::Result;
 use jamflow::analysis::distribution::Estimate;
 use jamflow::analysis::paper;
-use jamflow::analysis::rundata::RunData;
 use jamflow::analysis::scaling::Scaling;
 use jamflow::analysis::stats::ks_two_sample;
-use jamflow::analysis::steady::{steady_window, Transient};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// The report's MD section: chi_m per (N, phi, rate) and whether chi_m grows as the rate
-/// falls and levels off (the paper: it grows towards the quasistatic value).
-pub fn md_section(md_dirs: &[PathBuf], aqs_runs: &[PathBuf]) -> Result<String> {
-    use jamflow::figures::md::{load_md, A_MD};
-    let pts = load_md(md_dirs)?;
-    let mut t = format!(
-        "\n## MD (figures 9 and 10)\n\nWalled dissipative MD, chi4 from snapshots every \
-         strain {MD_SNAP_STRAIN:e} (the tiny mode: 5e-3), chi_m = max over gamma of chi4(gamma, a = {A_MD}).\n\n\
-         | N | phi | strain rate | gamma_m | chi_m |\n| --- | --- | --- | --- | --- |\n"
-    );
-    for p in &pts {
-        let (g, c) = p.chi_m().unwrap_or((f64::NAN, f64::NAN));
-        let _ = writeln!(
-            t,
-            "| {} | {} | {:e} | {g:.3e} | {c:.3} |",
-            p.n, p.phi, p.rate
-        );
-    }
-    // the AQS chi_m of the same N and phi: the quasistatic limit
-    let aqs_chi = |n: usize, phi: f64| -> Option<f64> {
-        aqs_runs.iter().find_map(|d| {
-            let spec = jamflow::run::spec::AqsSpec::read(&d.join("run.toml")).ok()?;
-            let r = jamflow::run::chi4::read(&d.join("chi4.json")).ok()?;
-            (r.sums.n == n && spec.system.phi == phi)
-                .then(|| r.chi_m_at_a(A_MD).map(|c| c.1))
-                .flatten()
-        })
-    };
-    let mut scans: Vec<(usize, f64)> = Vec::new();
-    for p in &pts {
-        if !scans.contains(&(p.n, p.phi)) {
-            scans.push((p.n, p.phi));
-        }
-    }
-    t.push('\n');
-    for (n, phi) in scans {
-        // highest rate first
-        let mut s: Vec<(f64, f64)> = pts
-            .iter()
-            .filter(|p| p.n == n && p.phi == phi)
-            .filter_map(|p| p.chi_m().map(|c| (p.rate, c.1)))
-            .collect();
-        if s.len() < 2 {
-            continue;
-        }
-        s.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let grows = s.windows(2).all(|w| w[1].1 >= w[0].1);
-        let net = s[s.len() - 1].1 > s[0].1;
-        let growth = if grows {
-            "grows monotonically as the rate falls"
-        } else if net {
-            "grows overall as the rate falls (not monotonically)"
-        } else {
-            "does not grow as the rate falls"
-        };
-        let sat = if s.len() < 3 {
-            "saturation cannot be judged from two rates".to_string()
-        } else {
-            let (a, b) = (s[s.len() - 2].1, s[s.len() - 1].1);
-            let rel = (b - a).abs() / a.abs().max(1e-300);
-            if rel < 0.25 {
-                format!(
-                    "it levels off at the lowest rates (last step {:.0}%)",
-                    100.0 * rel
-                )
-            } else {
-                format!("no plateau yet (last step {:.0}%)", 100.0 * rel)
-            }
-        };
-        let q = match aqs_chi(n, phi) {
-            Some(c) => format!("; AQS chi_m at this N and phi = {c:.3}"),
-            None => String::new(),
-        };
-        let _ = writeln!(
-            t,
-            "- N = {n}, phi = {phi}: chi_m {growth} ({} rates, {:e} to {:e}); {sat}{q}.",
-            s.len(),
-            s[0].0,
-            s[s.len() - 1].0
-        );
-    }
-    Ok(t)
-}
 
 fn est(e: Option<Estimate>) -> String {
     match e {
@@ -213,6 +127,17 @@ impl Line {
         format!("{}{}", v.join("; "), self.extra)
     }
 
+    /// The deviations (in standard errors) of the estimates that can be judged: a converged
+    /// error, as the verdict requires.
+    fn deviations(&self) -> Vec<f64> {
+        let stated = paper::get(self.key).stated;
+        self.ours
+            .iter()
+            .filter(|(_, e)| e.value.is_finite() && e.converged && e.stderr.is_finite())
+            .map(|(_, e)| stated.deviation(e.value, e.stderr))
+            .collect()
+    }
+
     /// The verdict of each estimate against the paper's number, summed up.
     fn verdict(&self) -> String {
         use paper::Verdict;
@@ -224,6 +149,10 @@ impl Line {
             .collect();
         if v.is_empty() {
             return Verdict::Missing.to_string();
+        }
+        if v.len() == 1 && v[0] == Verdict::Disagrees {
+            let (_, e) = &self.ours[0];
+            return format!("disagrees ({:.1} σ)", stated.deviation(e.value, e.stderr));
         }
         if v.iter().all(|x| *x == v[0]) {
             return v[0].to_string();
@@ -260,6 +189,22 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         .iter()
         .map(|(n, f)| (format!("N={n}"), f.exponent))
         .collect();
+    // one exponent of every N, as a note: a finite-size correction shows as exponents that
+    // differ between sizes
+    let by_n = |f: &dyn Fn(
+        &jamflow::analysis::scaling::ExponentsOfN,
+    ) -> Option<jamflow::analysis::fit::PowerLawFit>| {
+        let v: Vec<String> = s
+            .by_n
+            .iter()
+            .filter_map(|(n, e)| f(e).map(|f| format!("N={n}: {}", est(Some(f.exponent)))))
+            .collect();
+        if v.len() < 2 {
+            String::new()
+        } else {
+            format!("per N: {}", v.join("; "))
+        }
+    };
     let no_error = |v: f64| Estimate::new(v, f64::NAN);
     let mut lines = vec![
         Line {
@@ -285,19 +230,27 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     )
                 })
                 .collect();
-            format!("g_avg / √p per point: {}", r.join(", "))
+            let per_point = format!("g_avg / √p per point: {}", r.join(", "));
+            match by_n(&|e| e.g_vs_p) {
+                n if n.is_empty() => per_point,
+                n => format!("{n}; {per_point}"),
+            }
         }),
         Line::one(
             "beta_g",
             exp(s.delta_g_vs_p),
-            q("two sizes and short runs: widths are rough"),
+            format!(
+                "{}{}",
+                by_n(&|e| e.delta_g_vs_p),
+                q("two sizes and short runs: widths are rough")
+            ),
         ),
         Line::one(
             "beta_z",
             exp(s.delta_z_vs_p),
             q("two sizes and short runs: widths are rough"),
         ),
-        Line::one("yield_vs_p", exp(s.yield_vs_p), String::new()),
+        Line::one("yield_vs_p", exp(s.yield_vs_p), by_n(&|e| e.yield_vs_p)),
         Line {
             key: "mean_drop_vs_p",
             ours: drop_vs_p,
@@ -489,6 +442,22 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             l.note
         );
     }
+    // the look-elsewhere count: if jamflow agreed with the paper everywhere, each judged
+    // estimate would still fall beyond two standard errors 4.55% of the time (Gaussian errors)
+    let dev: Vec<f64> = lines.iter().flat_map(|l| l.deviations()).collect();
+    let beyond = |z: f64| dev.iter().filter(|&&d| d > z).count();
+    let _ = writeln!(
+        t,
+        "\nOf {} estimates with a standard error, {} lie beyond 2 σ of the paper ({} beyond 3 σ). \
+         Were every one consistent with the paper, noise alone would put about {:.1} beyond 2 σ \
+         and {:.2} beyond 3 σ (Gaussian errors, independent estimates); the errors of the \
+         paper's own numbers, which it does not state, are not in σ.",
+        dev.len(),
+        beyond(2.0),
+        beyond(3.0),
+        0.0455 * dev.len() as f64,
+        0.0027 * dev.len() as f64
+    );
     t.push_str(conv);
     t
 }
@@ -497,12 +466,25 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
 /// resolves (sigma_L / dsigma_avg = ln(sigma_L / dsigma_min) - 0.58 for the fitted form, so the
 /// ratio measures the resolution too), Delta g (core width) beside the plain std, and whether
 /// it is intermittent (marked in figures 3-6, left out of the fits).
-pub fn events_section(analysis: &Path) -> Result<String> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(analysis)?
+/// `located` names the analyses of the runs that locate their events when they lie outside
+/// `analysis`: their held steps count the rule's false events directly.
+pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<String> {
+    let mut dirs: Vec<(String, PathBuf)> = std::fs::read_dir(analysis)?
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.join("analysis.json").exists())
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                p.join("analysis.json"),
+            )
+        })
+        .filter(|(_, p)| p.exists())
         .collect();
+    for (name, an) in located {
+        if !dirs.iter().any(|(_, p)| p == an) {
+            dirs.push((name.clone(), an.clone()));
+        }
+    }
     dirs.sort();
     let mut t = String::from(
         "\n## Events, resolution and widths per run\n\nEvents: steps that dissipate \
@@ -511,21 +493,29 @@ pub fn events_section(analysis: &Path) -> Result<String> {
          form predicts from the smallest drop resolved alone, ln(sigma_L / dsigma_min) - 0.58. \
          The elastic trapezoid error of D takes both signs and no rearrangement gives D < 0, so \
          the steps with D < -eps_D mirror the elastic steps counted as events (false events), \
-         and the 99.9% quantile of -D over D < 0 is the elastic tail eps_D has to clear.\n\n\
-         | run | events | raising sigma | eps_D | false events (mirror) | elastic tail | smallest drop | sigma_L / dsigma_avg | ln(sigma_L / dsigma_min) - 0.58 | Delta g (IQR/1.349) | std g | intermittent |\n\
-         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+         and the 99.9% quantile of -D over D < 0 is the elastic tail eps_D has to clear. Runs \
+         that locate their events count them directly: an event step whose branch held to the \
+         end of the step crossed no instability. Written a + b: a held steps that ended on the \
+         branch (the run's minimum has the branch's energy: elastic steps counted, false \
+         events), b that ended in a lower minimum (rearrangements the finite step induced: its \
+         affine jump left a basin that still exists).\n\n\
+         | run | events | raising sigma | eps_D | false events (mirror) | held steps (located): false + step-induced | elastic tail | smallest drop | sigma_L / dsigma_avg | ln(sigma_L / dsigma_min) - 0.58 | Delta g (IQR/1.349) | std g | intermittent |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
-    for d in dirs {
-        let a = jamflow::analysis::summary::read_analysis(&d.join("analysis.json"))?;
+    for (name, an) in dirs {
+        let a = jamflow::analysis::summary::read_analysis(&an)?;
         let pl = &a.plasticity;
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.1e} | {} | {:.1e} | {:.2e} | {} | {} | {} | {:.3e} | {} |",
-            d.file_name().unwrap().to_string_lossy(),
+            "| {} | {} | {} | {:.1e} | {} | {} | {:.1e} | {:.2e} | {} | {} | {} | {:.3e} | {} |",
+            name,
             a.run.events,
             a.run.stress_raising_events,
             a.run.dissipation_threshold,
             a.run.mirror_events,
+            a.located
+                .as_ref()
+                .map_or("n/a".into(), |l| format!("{} of {}", held(l), l.events)),
             a.run.elastic_tail,
             pl.smallest_drop,
             est(pl.sigma_l_over_mean_drop),
@@ -539,57 +529,119 @@ pub fn events_section(analysis: &Path) -> Result<String> {
     Ok(t)
 }
 
-/// The strain-step study: dsigma_avg, dgamma_avg and the KS test of P(dsigma) against the
-/// dgamma = 5e-5 run.
-pub fn convergence(run_dirs: &[PathBuf], runs: &[AqsRun], quick: bool) -> Result<String> {
-    let (conv, conv_dirs): (Vec<&AqsRun>, Vec<&PathBuf>) = runs
+/// The held steps of a run that located its events: "a + b", a that ended on the branch and
+/// b in a lower minimum (false events, and rearrangements the finite step induced).
+fn held(l: &jamflow::analysis::located::Located) -> String {
+    match l.held_rearranged {
+        Some(r) => format!("{} + {r}", l.held - r),
+        None => format!("{} (split unknown: an older table)", l.held),
+    }
+}
+
+/// The strain-step study: per dgamma, the drop, branch and yield statistics stepped and
+/// located below the step (the runs locate their events), and the KS test of P(dsigma)
+/// against the dgamma = 5e-5 run. Reads each run's `analysis.json` (`located`, parallel to
+/// the runs that locate their events, in plan order) and its `events.csv`, which the compact
+/// results hold too.
+pub fn convergence(
+    located: &[PathBuf],
+    run_dirs: &[PathBuf],
+    runs: &[AqsRun],
+    pending: &[AqsRun],
+) -> Result<String> {
+    let with_location: Vec<(&AqsRun, &PathBuf)> = runs
         .iter()
         .zip(run_dirs)
-        .filter(|(r, _)| r.group == Group::Convergence)
-        .unzip();
+        .filter(|(r, _)| r.locate())
+        .collect();
+    anyhow::ensure!(
+        located.len() == with_location.len(),
+        "{} analyses for {} runs that locate their events",
+        located.len(),
+        with_location.len()
+    );
+    let study: Vec<((&AqsRun, &PathBuf), &PathBuf)> = with_location
+        .into_iter()
+        .zip(located)
+        .filter(|((r, _), _)| r.group == Group::Convergence)
+        .collect();
+    let conv: Vec<&AqsRun> = study.iter().map(|((r, _), _)| *r).collect();
     if conv.is_empty() {
-        return Ok(if quick {
-            "\nStrain-step study: not part of `--quick` (it runs in `--full`).\n".into()
-        } else {
-            "\nStrain-step study: not in these results (its runs are pending, or only compact \
-             results are at hand: the study reads the per-step data).\n"
-                .into()
-        });
+        let waiting = pending.iter().any(|r| r.group == Group::Convergence);
+        return Ok(format!(
+            "\nStrain-step study: not in these results{}.\n",
+            if waiting {
+                " (its runs are pending)"
+            } else {
+                ""
+            }
+        ));
     }
     let mut rows = Vec::new();
-    for (r, dir) in conv.iter().zip(&conv_dirs) {
-        let d = RunData::read(dir)?;
-        let w = steady_window(&d.strain, &d.stress, Transient::Auto);
-        let seg = d.segmentation();
-        let drops = seg.stress_drops(&d.stress, w.first + 1);
-        let br = seg.branch_lengths(&d.strain, w.first + 1);
-        rows.push((r.dgamma, drops, br));
+    for ((r, dir), an) in &study {
+        let a = jamflow::analysis::summary::read_analysis(an)?;
+        // the steady window's stress drops, from events.csv (index = step in these runs)
+        let ev = jamflow::run::table::Table::read(&dir.join("events.csv"))?;
+        let (step, drop, rising): (Vec<u64>, Vec<f64>, Vec<u8>) = (
+            ev.column("step")?,
+            ev.column("stress_drop")?,
+            ev.column("raises_stress")?,
+        );
+        let first = a.steady.first as u64;
+        let drops: Vec<f64> = (0..step.len())
+            .filter(|&k| step[k] > first && rising[k] == 0)
+            .map(|k| drop[k])
+            .collect();
+        rows.push((r.dgamma, a, drops));
     }
     let reference = rows
         .iter()
         .find(|r| (r.0 - 5e-5).abs() < 1e-12)
         .or(rows.get(rows.len() / 2))
-        .map(|r| r.1.clone())
+        .map(|r| r.2.clone())
         .unwrap_or_default();
     let mut t = format!(
-        "\nStrain-step study (N = {}, phi = {}, the same strain; KS p-value of P(dsigma) \
-         against dgamma = 5e-5, or the middle step):\n\n| dgamma | events | dsigma_avg | \
-         dgamma_avg | KS p of P(dsigma) |\n| --- | --- | --- | --- | --- |\n",
+        "\nStrain-step study (N = {}, phi = {}, the same strain, every event located below the \
+         step to 1e-3 dgamma, `aqs.locate_events`): stepped statistics use the minima of the \
+         steps; located ones the bracket [gamma_-, gamma_+] of each instability. Held: event \
+         steps whose branch held to the end of the step, a + b: a ended on the branch (elastic \
+         steps counted), b in a lower minimum (rearrangements the finite step induced). \
+         Drop shift: the median of located minus stepped drop, in units of g_avg dgamma (1 on \
+         straight branches). Lift: the median of sigma(gamma_-) - sigma_(k-1), the top of a \
+         branch above its last stepped minimum, in units of g_avg dgamma (1/2 on straight \
+         branches). KS p of P(dsigma) against dgamma = 5e-5 (or the middle step).\n\n\
+         | dgamma | events | held | dsigma_avg stepped | dsigma_avg located | smallest drop stepped / located | drop shift / (g dgamma) | dgamma_avg stepped | dgamma_avg located | sigma_y (branch tops) | lift / (g dgamma) | softened branches | KS p |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
         conv[0].n, conv[0].phi
     );
-    for (dg, drops, br) in rows {
-        let m = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let e = |x: Estimate| format!("{:.3e} ± {:.1e}", x.value, x.stderr);
+    for (dg, a, drops) in &rows {
+        let pl = &a.plasticity;
         let ks = if reference.is_empty() || drops.is_empty() {
             f64::NAN
         } else {
-            ks_two_sample(&drops, &reference).1
+            ks_two_sample(drops, &reference).1
+        };
+        let located = a.located.as_ref();
+        let gdg = a.g.mean.value * dg;
+        let l = |f: &dyn Fn(&jamflow::analysis::located::Located) -> String| {
+            located.map_or("n/a".to_string(), f)
         };
         let _ = writeln!(
             t,
-            "| {dg:e} | {} | {:.3e} | {:.3e} | {ks:.3} |",
-            drops.len(),
-            m(&drops),
-            m(&br)
+            "| {dg:e} | {} | {} | {} | {} | {:.1e} / {} | {} | {} | {} | {} | {} | {} | {ks:.3} |",
+            a.run.events,
+            l(&held),
+            e(pl.stress_drop.mean),
+            l(&|x| e(x.stress_drop.mean)),
+            pl.smallest_drop,
+            l(&|x| format!("{:.1e}", x.smallest_drop)),
+            l(&|x| format!("{:.2}", x.drop_shift_median / gdg)),
+            e(pl.branch_length.mean),
+            l(&|x| e(x.branch_length.mean)),
+            e(pl.yield_stress.mean),
+            l(&|x| format!("{:.2}", x.yield_shift_median / gdg)),
+            l(&|x| format!("{:.0}%", 100.0 * x.softened_fraction)),
         );
     }
     Ok(t)
@@ -609,8 +661,13 @@ pub struct Report<'a> {
     pub main_runs: &'a [PathBuf],
     /// The MD run directories.
     pub md_dirs: &'a [PathBuf],
+    /// The MD runs of the plan without results yet (`--from`), by name.
+    pub md_pending: &'a [String],
     /// The directory of `scaling.json`.
     pub scaling: &'a Path,
+    /// The `analysis.json` of each run that locates its events (the strain-step study and
+    /// the audit), in plan order.
+    pub located_analyses: &'a [PathBuf],
     /// The directory `jamflow analyze` wrote (one `<run name>/analysis.json` each).
     pub analysis: &'a Path,
     /// The directory `jamflow figures` wrote.
@@ -644,7 +701,12 @@ impl Report<'_> {
                 let _ = writeln!(figure_md, "![{n}](figures/{n})\n");
             }
         }
-        let conv = convergence(self.run_dirs, self.runs, self.quick)?;
+        let conv = convergence(
+            self.located_analyses,
+            self.run_dirs,
+            self.runs,
+            self.pending,
+        )?;
         let mut md = String::new();
         let _ = writeln!(
             md,
@@ -690,14 +752,25 @@ impl Report<'_> {
              bound; a line of several estimates counts those that agree.\n\n{}",
             table(&s, self.quick, &conv, &Chi4Readings::of(self.main_runs)?)
         );
-        md.push_str(&events_section(self.analysis)?);
+        let located: Vec<(String, PathBuf)> = self
+            .runs
+            .iter()
+            .filter(|r| r.locate())
+            .map(|r| r.name())
+            .zip(self.located_analyses.iter().cloned())
+            .collect();
+        md.push_str(&events_section(self.analysis, &located)?);
         if !s.notes.is_empty() {
             let _ = writeln!(md, "\nWhat these runs cannot support:\n");
             for n in &s.notes {
                 let _ = writeln!(md, "- {n}");
             }
         }
-        md.push_str(&md_section(self.md_dirs, self.main_runs)?);
+        md.push_str(&super::md_report::md_section(
+            self.md_dirs,
+            self.main_runs,
+            self.md_pending,
+        )?);
         let _ = writeln!(md, "\n## Figures\n\n{figure_md}");
         jamflow::io::write_atomic(report, md.as_bytes())?;
         eprintln!(
@@ -741,5 +814,9 @@ mod tests {
         // a value outside whose error is unknown cannot be judged
         let l = Line::one("g_vs_p", Some(e(0.7, f64::NAN)), String::new());
         assert_eq!(l.verdict(), "undecided (no error, or only a lower bound)");
+        assert!(l.deviations().is_empty(), "no error: not judged");
+        // one estimate outside: how far, in standard errors
+        let l = Line::one("g_vs_p", Some(e(0.55, 0.02)), String::new());
+        assert_eq!(l.verdict(), "disagrees (2.5 σ)");
     }
 }

@@ -1,0 +1,1104 @@
+//! The report's MD section (figures 9 and 10, and a test of the paper's conjecture): chi_m per
+//! run with its jackknife error, the plateau and crossover rate of each rate scan, how they
+//! scale with N, chi_m(phi), walls against Lees-Edwards against AQS, shear localisation from
+//! the velocity profiles, and Ono et al.'s correlation length.
+
+use super::plan::MD_SNAP_STRAIN;
+use anyhow::Result;
+use jamflow::analysis::distribution::Estimate;
+use jamflow::analysis::fit::{fit_line, fit_power_law, PowerLawFit};
+use jamflow::analysis::md::{
+    agree, crossover_rate, plateau, Plateau, ProfileBlocks, RatePoint, SLOW_FRACTION,
+};
+use jamflow::figures::md::{load_md, MdPoint, A_MD};
+use jamflow::observables::chi4::Chi4Result;
+use jamflow::protocol::md::Boundary;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Where `cargo xtask paper` puts the passes of chi4 for the jackknife error of chi_m, inside
+/// a run directory (and its compact results): `<k>/chi4.json`, window origins from the start
+/// of block k on.
+pub const CHI4_BLOCKS_DIR: &str = "chi4_blocks";
+
+/// The MD run's velocity profile in blocks of strain ([`ProfileBlocks`]), beside its
+/// profile.csv (and in its compact results, instead of it).
+pub const PROFILE_BLOCKS: &str = "profile_blocks.json";
+
+/// A time-averaged profile whose slow share ([`jamflow::analysis::md::BlockProfile::slow_share`])
+/// reaches this is called localised: a quarter of the gap or more sheared at less than half
+/// the mean rate, as a band no wider than three quarters of the gap leaves it. A linear
+/// profile gives 0; one slow bin gap in seven (the N = 400 boxes' resolution) stays below.
+pub const LOCALISED_SHARE: f64 = 0.25;
+
+/// The rate of the paper's phi scan and of Ono et al.'s lowest rate, in 1/time.
+const RATE_1E4: f64 = 1e-4;
+
+/// Ono et al.'s correlation length at their lowest rate 1e-4 ("on the order of 3"), in d.
+const ONO_XI: f64 = 3.0;
+
+/// The chi4 results of the jackknife blocks of the run (or compact results) in `dir`, in
+/// block order; empty when it has none.
+pub fn read_chi4_blocks(dir: &Path) -> Result<Vec<Chi4Result>> {
+    let d = dir.join(CHI4_BLOCKS_DIR);
+    let mut v = Vec::new();
+    for k in 0.. {
+        let f = d.join(k.to_string()).join("chi4.json");
+        if !f.exists() {
+            break;
+        }
+        v.push(jamflow::run::chi4::read(&f)?);
+    }
+    Ok(v)
+}
+
+/// chi_m = chi4(gamma_m, a = A_MD) of one run with its jackknife error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChiM {
+    /// gamma_m.
+    pub gamma: f64,
+    /// chi_m, and its standard error (NaN without blocks, or for merged runs).
+    pub value: Estimate,
+    /// gamma_m at the first or last window: chi_m is then a lower bound.
+    pub bound: bool,
+}
+
+impl ChiM {
+    /// chi_m of `result` (the chi4 of the runs in `dirs`): the error from the blocks when
+    /// there is one run and it has them. The blocks' own chi_m (one a, the same windows)
+    /// must be `result`'s to 1e-9 relative: the grids differ only by the rounding of a.
+    pub fn of(result: &Chi4Result, dirs: &[PathBuf]) -> Result<Option<ChiM>> {
+        let Some(p) = result.slice_peak_at_a(A_MD) else {
+            return Ok(None);
+        };
+        let jk = match dirs {
+            [d] => jamflow::analysis::chi4::chi_m_jackknife(&read_chi4_blocks(d)?, A_MD)?,
+            _ => None,
+        };
+        if let Some(e) = jk {
+            anyhow::ensure!(
+                (e.value - p.chi4).abs() <= 1e-9 * p.chi4.abs(),
+                "{}: chi_m of its chi4 blocks {} is not that of chi4.json {}: remake them",
+                dirs[0].display(),
+                e.value,
+                p.chi4
+            );
+        }
+        Ok(Some(ChiM {
+            gamma: p.gamma,
+            value: Estimate::new(p.chi4, jk.map_or(f64::NAN, |e| e.stderr)),
+            bound: p.at_edge,
+        }))
+    }
+
+    /// `12.3 ± 0.4`, `≥ 12.3` for a bound, `12.3 (no error)`.
+    pub fn shown(&self) -> String {
+        let (v, e) = (self.value.value, self.value.stderr);
+        if self.bound {
+            format!("≥ {v:.3}")
+        } else if e.is_finite() {
+            format!("{v:.3} ± {e:.3}")
+        } else {
+            format!("{v:.3} (no error)")
+        }
+    }
+
+    /// The value when it is one (not a bound) with a finite error.
+    fn estimate(&self) -> Option<Estimate> {
+        (!self.bound && self.value.stderr.is_finite()).then_some(self.value)
+    }
+}
+
+/// What the report calls MD boundaries.
+pub fn boundary_label(b: Boundary) -> &'static str {
+    match b {
+        Boundary::Walls => "walls",
+        Boundary::LeesEdwards => "Lees-Edwards",
+    }
+}
+
+/// `0.12`, or `n/a` for NaN.
+fn f2(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.2}")
+    } else {
+        "n/a".into()
+    }
+}
+
+/// `1.234 ± 0.056`, `1.234 (no error)`, or `n/a`.
+fn pm(e: Estimate) -> String {
+    if !e.value.is_finite() {
+        "n/a".into()
+    } else if e.stderr.is_finite() {
+        format!("{:.3} ± {:.3}", e.value, e.stderr)
+    } else {
+        format!("{:.3} (no error)", e.value)
+    }
+}
+
+/// Whether `e` agrees with `want` (within two standard errors), as a phrase.
+fn judged(e: Estimate, want: f64) -> &'static str {
+    if !e.stderr.is_finite() {
+        "undecided (no error)"
+    } else if (e.value - want).abs() < 2.0 * e.stderr {
+        "agrees"
+    } else {
+        "disagrees"
+    }
+}
+
+/// One MD run as the section reads it.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub n: usize,
+    pub phi: f64,
+    pub boundary: Boundary,
+    pub rate: f64,
+    /// chi_m at a = A_MD.
+    pub chi: Option<ChiM>,
+    /// xi = sqrt(h) at the absolute maximum of chi4 over a and gamma (NaN without one).
+    pub xi_peak: f64,
+    /// The slow share of the steady time-averaged velocity profile (NaN without profile).
+    pub slow_whole: f64,
+    /// The mean slow share of the block profiles, with its standard error over the blocks.
+    pub slow_blocks: Estimate,
+}
+
+impl Row {
+    /// The row of a state point; its profile and blocks are read from its one run
+    /// directory (none for merged runs).
+    fn of_point(p: &MdPoint) -> Result<Row> {
+        let prof = match p.dirs.as_slice() {
+            [d] if d.join(PROFILE_BLOCKS).exists() => Some(serde_json::from_str::<ProfileBlocks>(
+                &std::fs::read_to_string(d.join(PROFILE_BLOCKS))?,
+            )?),
+            _ => None,
+        };
+        let (slow_whole, slow_blocks) = match &prof {
+            Some(b) => {
+                let s: Vec<f64> = b
+                    .blocks
+                    .iter()
+                    .map(|x| x.slow_share(SLOW_FRACTION))
+                    .filter(|x| x.is_finite())
+                    .collect();
+                let m = s.iter().sum::<f64>() / s.len() as f64;
+                let sd = (s.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (s.len() as f64 - 1.0))
+                    .sqrt();
+                (
+                    b.whole().map_or(f64::NAN, |w| w.slow_share(SLOW_FRACTION)),
+                    Estimate::new(m, sd / (s.len() as f64).sqrt()),
+                )
+            }
+            None => (f64::NAN, Estimate::new(f64::NAN, f64::NAN)),
+        };
+        Ok(Row {
+            n: p.n,
+            phi: p.phi,
+            boundary: p.boundary,
+            rate: p.rate,
+            chi: ChiM::of(&p.result, &p.dirs)?,
+            xi_peak: p.result.peak.as_ref().map_or(f64::NAN, |k| k.xi),
+            slow_whole,
+            slow_blocks,
+        })
+    }
+
+    /// The run's point of its rate scan: chi_m with an error, gamma_m inside the grid.
+    fn rate_point(&self) -> Option<RatePoint> {
+        Some(RatePoint {
+            rate: self.rate,
+            chi_m: self.chi?.estimate()?,
+        })
+    }
+}
+
+/// A rate scan: the runs of one N, phi and boundary, their plateau and crossover rate.
+#[derive(Clone, Debug)]
+pub struct Scan {
+    pub n: usize,
+    pub phi: f64,
+    pub boundary: Boundary,
+    /// The runs with a chi_m value and error, lowest rate first.
+    pub points: Vec<RatePoint>,
+    pub plateau: Option<Plateau>,
+    /// gamma_dot_qs: where chi_m falls to half the plateau.
+    pub qs: Option<Estimate>,
+}
+
+impl Scan {
+    /// The scans of `rows`, in order of first appearance.
+    pub fn all(rows: &[Row]) -> Vec<Scan> {
+        let mut keys: Vec<(usize, f64, Boundary)> = Vec::new();
+        for r in rows {
+            if !keys.contains(&(r.n, r.phi, r.boundary)) {
+                keys.push((r.n, r.phi, r.boundary));
+            }
+        }
+        keys.into_iter()
+            .map(|(n, phi, boundary)| {
+                let mut points: Vec<RatePoint> = rows
+                    .iter()
+                    .filter(|r| (r.n, r.phi, r.boundary) == (n, phi, boundary))
+                    .filter_map(Row::rate_point)
+                    .collect();
+                points.sort_by(|a, b| a.rate.total_cmp(&b.rate));
+                let plateau = plateau(&points);
+                let qs = plateau.as_ref().and_then(|p| crossover_rate(&points, p));
+                Scan {
+                    n,
+                    phi,
+                    boundary,
+                    points,
+                    plateau,
+                    qs,
+                }
+            })
+            .collect()
+    }
+
+    /// chi_m at low rate: the plateau, else the lowest rate's (with whether it is a plateau).
+    fn low_rate(&self) -> Option<(Estimate, bool)> {
+        match &self.plateau {
+            Some(p) => Some((p.value, true)),
+            None => self.points.first().map(|p| (p.chi_m, false)),
+        }
+    }
+}
+
+/// How the scans of one boundary at one phi scale with N.
+#[derive(Clone, Debug, Default)]
+pub struct NScaling {
+    /// plateau(N) = c N^x (the paper: chi_m ~ N in the quasistatic regime, x = 1).
+    pub plateau: Option<PowerLawFit>,
+    /// chi_m(N) = c N^x at each rate run at two N or more, highest rate first (the paper:
+    /// no significant N dependence at high rates, x = 0).
+    pub per_rate: Vec<(f64, PowerLawFit)>,
+    /// gamma_dot_qs(N) = c N^x (Lemaitre & Caroli, Picard et al.: 1/N, x = -1).
+    pub qs: Option<PowerLawFit>,
+}
+
+impl NScaling {
+    /// The fits over the scans of `boundary` at `phi`, weighted by the errors.
+    pub fn of(scans: &[Scan], boundary: Boundary, phi: f64) -> NScaling {
+        let s: Vec<&Scan> = scans
+            .iter()
+            .filter(|s| s.boundary == boundary && s.phi == phi)
+            .collect();
+        let fit = |v: Vec<(usize, Estimate)>| -> Option<PowerLawFit> {
+            let x: Vec<f64> = v.iter().map(|p| p.0 as f64).collect();
+            let y: Vec<f64> = v.iter().map(|p| p.1.value).collect();
+            let e: Vec<f64> = v.iter().map(|p| p.1.stderr).collect();
+            (v.len() >= 2)
+                .then(|| fit_power_law(&x, &y, Some(&e)))
+                .flatten()
+        };
+        let mut rates: Vec<f64> = s
+            .iter()
+            .flat_map(|x| x.points.iter().map(|p| p.rate))
+            .collect();
+        rates.sort_by(|a, b| b.total_cmp(a));
+        rates.dedup();
+        NScaling {
+            plateau: fit(s
+                .iter()
+                .filter_map(|x| Some((x.n, x.plateau.as_ref()?.value)))
+                .collect()),
+            per_rate: rates
+                .into_iter()
+                .filter_map(|r| {
+                    let v = s
+                        .iter()
+                        .filter_map(|x| Some((x.n, x.points.iter().find(|p| p.rate == r)?.chi_m)))
+                        .collect();
+                    Some((r, fit(v)?))
+                })
+                .collect(),
+            qs: fit(s.iter().filter_map(|x| Some((x.n, x.qs?))).collect()),
+        }
+    }
+}
+
+/// The answer to the paper's conjecture at one N: are the rough walls why MD's chi_m stays
+/// below the AQS value?
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Answer {
+    /// Walled MD does not lie below AQS: there is no reduction to explain.
+    NoReduction,
+    /// Lees-Edwards MD lies above walled MD and agrees with AQS: the walls explain it.
+    Walls,
+    /// Lees-Edwards MD lies above walled MD but still below AQS: the walls explain this share
+    /// of the gap (L - W) / (A - W).
+    Partly(Estimate),
+    /// Lees-Edwards MD lies as far below AQS as walled MD: the walls are not the cause.
+    NotWalls,
+    /// Lees-Edwards MD lies above AQS.
+    AboveAqs,
+    /// The errors do not separate the cases.
+    Undecided,
+}
+
+impl Answer {
+    /// The answer from the walled and Lees-Edwards chi_m at low rate and the AQS chi_m (all at
+    /// one N and phi); differences count when they exceed two combined standard errors.
+    pub fn of(walls: Estimate, le: Estimate, aqs: Estimate) -> Answer {
+        if [walls, le, aqs].iter().any(|e| !e.stderr.is_finite()) {
+            return Answer::Undecided;
+        }
+        let below = |a: Estimate, b: Estimate| a.value < b.value && !agree(a, b);
+        if !below(walls, aqs) {
+            return Answer::NoReduction;
+        }
+        if below(aqs, le) {
+            return Answer::AboveAqs;
+        }
+        match (agree(le, aqs), below(walls, le)) {
+            (true, true) => Answer::Walls,
+            (false, true) => {
+                // share of the gap: f = (L - W) / (A - W), errors propagated, independent
+                let (gap, up) = (aqs.value - walls.value, le.value - walls.value);
+                let f = up / gap;
+                let df_dl = 1.0 / gap;
+                let df_da = -up / (gap * gap);
+                let df_dw = (up - gap) / (gap * gap);
+                let e = ((df_dl * le.stderr).powi(2)
+                    + (df_da * aqs.stderr).powi(2)
+                    + (df_dw * walls.stderr).powi(2))
+                .sqrt();
+                Answer::Partly(Estimate::new(f, e))
+            }
+            (false, false) => Answer::NotWalls,
+            (true, false) => Answer::Undecided,
+        }
+    }
+
+    fn sentence(&self) -> String {
+        match self {
+            Answer::NoReduction => {
+                "walled MD is not below AQS here: no reduction to explain".into()
+            }
+            Answer::Walls => "yes: Lees-Edwards MD lies above walled MD and agrees with AQS, \
+                 so the rough walls account for the reduction"
+                .into(),
+            Answer::Partly(f) => format!(
+                "partly: Lees-Edwards MD lies above walled MD but still below AQS; the walls \
+                 account for a share {} of the gap to AQS",
+                pm(*f)
+            ),
+            Answer::NotWalls => "no: Lees-Edwards MD lies as far below AQS as walled MD (the \
+                 two agree), so the walls are not why MD's chi_m stays below AQS"
+                .into(),
+            Answer::AboveAqs => "Lees-Edwards MD lies above AQS".into(),
+            Answer::Undecided => "undecided: the errors do not separate walls, Lees-Edwards \
+                 and AQS"
+                .into(),
+        }
+    }
+}
+
+/// The rows of the MD runs under `md_dirs` (one per state point, walls first).
+pub fn rows(md_dirs: &[PathBuf]) -> Result<Vec<Row>> {
+    load_md(md_dirs)?.iter().map(Row::of_point).collect()
+}
+
+/// The AQS chi_m of each (N, phi) of the runs `aqs_runs` (run or compact-results directories
+/// with run.toml and chi4.json).
+fn aqs_chi_m(aqs_runs: &[PathBuf]) -> Result<Vec<(usize, f64, ChiM)>> {
+    let mut v = Vec::new();
+    for d in aqs_runs {
+        let spec = jamflow::run::spec::AqsSpec::read(&d.join("run.toml"))?;
+        let r = jamflow::run::chi4::read(&d.join("chi4.json"))?;
+        if let Some(c) = ChiM::of(&r, std::slice::from_ref(d))? {
+            v.push((r.sums.n, spec.system.phi, c));
+        }
+    }
+    Ok(v)
+}
+
+/// The report's MD section from the MD runs under `md_dirs` and the AQS scaling runs
+/// `aqs_runs` (for the quasistatic chi_m at the same N and phi); `pending` names the MD
+/// runs of the plan without results yet.
+pub fn md_section(md_dirs: &[PathBuf], aqs_runs: &[PathBuf], pending: &[String]) -> Result<String> {
+    let rows = rows(md_dirs)?;
+    let mut t = section(&rows, &aqs_chi_m(aqs_runs)?);
+    if !pending.is_empty() {
+        let _ = writeln!(
+            t,
+            "\nMD runs not in these results yet ({}): {}.",
+            pending.len(),
+            pending.join(", ")
+        );
+    }
+    Ok(t)
+}
+
+/// The section's text from its rows and the AQS chi_m per (N, phi).
+fn section(rows: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
+    let mut t = format!(
+        "\n## MD (figures 9 and 10)\n\nDissipative MD between rough walls (the paper's, in a \
+         square box: L_x = gap + 2 x 4.2 d) and in a square Lees-Edwards box of the same N and \
+         phi. chi4 from snapshots every strain {MD_SNAP_STRAIN:e} (the AQS frames' spacing; \
+         the tiny mode: 5e-3), windows from one snapshot to a third of the run (30, \
+         log-spaced), origins after strain 0.2; chi_m = max over gamma of chi4(gamma, a = \
+         {A_MD}) at gamma_m. Errors: one standard error by the delete-one-block jackknife over \
+         {} blocks of window origins (chi4 of all blocks but one, its peak over gamma, the \
+         spread of those peaks); with nine degrees of freedom an error is itself uncertain \
+         by about a quarter. A gamma_m at the first or last window of its grid leaves the \
+         peak outside the grid: that chi_m is a lower bound (≥) and is left out of every fit \
+         and comparison below. xi = sqrt(chi_m) as the paper relates chi4 to a length \
+         (xi^2 = h, in units of the disc spacing); xi_peak = sqrt(h) at the absolute \
+         maximum over a and gamma. Slow share: the share of the profile's span sheared at \
+         less than {SLOW_FRACTION} of the span's mean rate (bins 2.2 d wide; see \
+         Localisation).\n\n\
+         | N | phi | boundary | strain rate | gamma_m | chi_m | xi | xi_peak | slow share (time average) | slow share (blocks of strain) |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        super::CHI4_BLOCKS
+    );
+    for r in rows {
+        let (g, c, xi) = match r.chi {
+            Some(k) => (
+                format!(
+                    "{:.3e}{}",
+                    k.gamma,
+                    if k.bound { " (grid edge)" } else { "" }
+                ),
+                k.shown(),
+                xi_of(k),
+            ),
+            None => ("n/a".into(), "n/a".into(), "n/a".into()),
+        };
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {:e} | {g} | {c} | {xi} | {} | {} | {} |",
+            r.n,
+            r.phi,
+            boundary_label(r.boundary),
+            r.rate,
+            f2(r.xi_peak),
+            f2(r.slow_whole),
+            pm(r.slow_blocks)
+        );
+    }
+    let scans = Scan::all(rows);
+    t.push_str(&plateaus(&scans));
+    t.push_str(&n_dependence(&scans));
+    t.push_str(&phi_dependence(rows));
+    t.push_str(&conjecture(&scans, aqs));
+    t.push_str(&localisation(rows));
+    t.push_str(&ono(rows));
+    t
+}
+
+/// `xi = sqrt(chi_m)` with its error, or a bound.
+fn xi_of(k: ChiM) -> String {
+    let x = k.value.value.max(0.0).sqrt();
+    if k.bound {
+        format!("≥ {x:.2}")
+    } else if k.value.stderr.is_finite() {
+        format!("{x:.2} ± {:.2}", k.value.stderr / (2.0 * x))
+    } else {
+        format!("{x:.2}")
+    }
+}
+
+/// The plateau and gamma_dot_qs of every scan.
+fn plateaus(scans: &[Scan]) -> String {
+    let mut t = String::from(
+        "\n### Plateau and crossover\n\nThe plateau: from the lowest rate up, each next rate \
+         joins while its chi_m agrees (within two combined standard errors) with the \
+         error-weighted mean of those below; the plateau is that mean (none unless the two \
+         lowest rates agree). gamma_dot_qs: the rate above the plateau where chi_m falls below \
+         half the plateau, interpolated linearly in (ln rate, ln chi_m) between the two rates \
+         that bracket it, its error propagated from the plateau's and the two points'.\n\n",
+    );
+    for s in scans {
+        let head = format!(
+            "- N = {}, phi = {}, {}",
+            s.n,
+            s.phi,
+            boundary_label(s.boundary)
+        );
+        let Some(low) = s.points.first() else {
+            let _ = writeln!(t, "{head}: no chi_m with an error.");
+            continue;
+        };
+        let _ = match (&s.plateau, s.qs) {
+            (Some(p), qs) => writeln!(
+                t,
+                "{head}: plateau {} over {} rates ({:e} to {:e}); gamma_dot_qs {}.",
+                pm(p.value),
+                p.rates.len(),
+                p.rates[0],
+                p.rates[p.rates.len() - 1],
+                match qs {
+                    Some(q) => format!("= {:.2e} ± {:.1e}", q.value, q.stderr),
+                    None => format!(
+                        "above the highest rate {:e} (chi_m never falls to half the plateau)",
+                        s.points[s.points.len() - 1].rate
+                    ),
+                }
+            ),
+            (None, _) if s.points.len() < 2 => writeln!(
+                t,
+                "{head}: one rate with an error ({:e}: chi_m = {}), no plateau to judge.",
+                low.rate,
+                pm(low.chi_m)
+            ),
+            (None, _) => writeln!(
+                t,
+                "{head}: no plateau: chi_m still changes between the two lowest rates; at the \
+                 lowest, {:e}, chi_m = {} (the plateau, if any, lies beyond).",
+                low.rate,
+                pm(low.chi_m)
+            ),
+        };
+    }
+    t
+}
+
+/// The phi of the rate scans (the one with the most scans, ties: nearest 0.9).
+fn scan_phi(scans: &[Scan]) -> Option<f64> {
+    let mut best: Option<(f64, usize)> = None;
+    for s in scans {
+        let k = scans.iter().filter(|x| x.phi == s.phi).count();
+        let better = match best {
+            None => true,
+            Some((phi, c)) => k > c || (k == c && (s.phi - 0.9).abs() < (phi - 0.9).abs()),
+        };
+        if better {
+            best = Some((s.phi, k));
+        }
+    }
+    best.map(|b| b.0)
+}
+
+fn boundaries(scans: &[Scan]) -> Vec<Boundary> {
+    let mut b: Vec<Boundary> = Vec::new();
+    for s in scans {
+        if !b.contains(&s.boundary) {
+            b.push(s.boundary);
+        }
+    }
+    b
+}
+
+/// The N exponents of the plateau, of chi_m at each rate, and of gamma_dot_qs.
+fn n_dependence(scans: &[Scan]) -> String {
+    let mut t = String::from(
+        "\n### Scaling with N\n\nPower laws c N^x fitted to the values of each N, weighted \
+         by their errors (fit errors scaled by sqrt(chi2_red) when it exceeds 1; two sizes \
+         leave no scatter to judge). Agrees: within two standard errors.\n\n",
+    );
+    let Some(phi) = scan_phi(scans) else {
+        return t;
+    };
+    for b in boundaries(scans) {
+        let f = NScaling::of(scans, b, phi);
+        let head = format!("- {}, phi = {phi}", boundary_label(b));
+        if f.per_rate.is_empty() {
+            let _ = writeln!(t, "{head}: one N only, no fit.");
+            continue;
+        }
+        let x = |f: &PowerLawFit| pm(f.exponent);
+        let _ = match &f.plateau {
+            Some(p) => writeln!(
+                t,
+                "{head}: plateau ∝ N^x with x = {} ({} with the paper's chi_m ~ N, x = 1).",
+                x(p),
+                judged(p.exponent, 1.0)
+            ),
+            None => writeln!(t, "{head}: fewer than two N with a plateau, no fit."),
+        };
+        let per: Vec<String> = f
+            .per_rate
+            .iter()
+            .map(|(r, p)| {
+                format!(
+                    "{r:e}: {} ({} N, {} with x = 0)",
+                    x(p),
+                    p.n,
+                    judged(p.exponent, 0.0)
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            t,
+            "  chi_m ∝ N^x at each rate (the paper: no significant N dependence at high \
+             rates, x = 0): {}.",
+            per.join("; ")
+        );
+        let _ = match &f.qs {
+            Some(q) => writeln!(
+                t,
+                "  gamma_dot_qs ∝ N^x with x = {} ({} with 1/N, x = -1).",
+                x(q),
+                judged(q.exponent, -1.0)
+            ),
+            None => writeln!(t, "  fewer than two N with a gamma_dot_qs, no fit."),
+        };
+    }
+    t
+}
+
+/// chi_m against phi for the walled runs at the rate of the phi scan (the rate, nearest 1e-4
+/// in log, with the most phi at the largest N).
+fn phi_dependence(rows: &[Row]) -> String {
+    let walled: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.boundary == Boundary::Walls)
+        .collect();
+    let Some(n) = walled.iter().map(|r| r.n).max() else {
+        return String::new();
+    };
+    let at_n: Vec<&&Row> = walled.iter().filter(|r| r.n == n).collect();
+    let count = |rate: f64| at_n.iter().filter(|r| r.rate == rate).count();
+    let Some(rate) = at_n.iter().map(|r| r.rate).max_by(|a, b| {
+        let d = |r: f64| -(r.ln() - RATE_1E4.ln()).abs();
+        (count(*a), d(*a)).partial_cmp(&(count(*b), d(*b))).unwrap()
+    }) else {
+        return String::new();
+    };
+    let mut pts: Vec<(f64, ChiM)> = at_n
+        .iter()
+        .filter(|r| r.rate == rate)
+        .filter_map(|r| Some((r.phi, r.chi?)))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut t = format!(
+        "\n### chi_m(phi) (figure 10, right)\n\nWalls, N = {n}, rate {rate:e}: {}.",
+        pts.iter()
+            .map(|(phi, c)| format!("phi = {phi}: {}", c.shown()))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    let ok: Vec<(f64, Estimate)> = pts
+        .iter()
+        .filter_map(|(phi, c)| Some((*phi, c.estimate()?)))
+        .collect();
+    let x: Vec<f64> = ok.iter().map(|p| p.0).collect();
+    let y: Vec<f64> = ok.iter().map(|p| p.1.value).collect();
+    let e: Vec<f64> = ok.iter().map(|p| p.1.stderr).collect();
+    match fit_line(&x, &y, Some(&e)) {
+        Some(f) => {
+            let s = f.slope;
+            let trend = if s.value > 2.0 * s.stderr {
+                "chi_m rises with phi"
+            } else if s.value < -2.0 * s.stderr {
+                "chi_m falls with phi"
+            } else {
+                "no significant trend"
+            };
+            let _ = writeln!(
+                t,
+                " Line chi_m = a + b phi: b = {} ({trend}; the paper: a mild increase with phi).",
+                pm(s)
+            );
+        }
+        None => t.push_str(" Fewer than two values: no trend.\n"),
+    }
+    t
+}
+
+/// Walls against Lees-Edwards against AQS at each N of the scan phi, and the answer.
+fn conjecture(scans: &[Scan], aqs: &[(usize, f64, ChiM)]) -> String {
+    let mut t = String::from(
+        "\n### The paper's conjecture: walls, Lees-Edwards and AQS\n\nThe paper finds chi_m \
+         of walled MD below the AQS value and blames the rough walls. Here both boundaries \
+         at the same N and phi, and AQS (Lees-Edwards, quasistatic) at that N and phi (a \
+         walled box's phi counts its wall discs, as the paper's does). At low \
+         rate: the plateau of the scan, else its lowest rate (marked). Two values differ \
+         when they lie more than two combined standard errors apart.\n\n",
+    );
+    let Some(phi) = scan_phi(scans) else {
+        return t;
+    };
+    let mut ns: Vec<usize> = scans.iter().filter(|s| s.phi == phi).map(|s| s.n).collect();
+    ns.sort();
+    ns.dedup();
+    let mut answers = Vec::new();
+    for n in ns {
+        let of = |b: Boundary| {
+            scans
+                .iter()
+                .find(|s| s.n == n && s.phi == phi && s.boundary == b)
+        };
+        let (w, l) = (of(Boundary::Walls), of(Boundary::LeesEdwards));
+        // per rate, both boundaries
+        if let (Some(w), Some(l)) = (w, l) {
+            let _ = writeln!(
+                t,
+                "N = {n}, phi = {phi}:\n\n| strain rate | walls | Lees-Edwards | Lees-Edwards - walls |\n| --- | --- | --- | --- |"
+            );
+            for p in &w.points {
+                let Some(q) = l.points.iter().find(|q| q.rate == p.rate) else {
+                    continue;
+                };
+                let d = Estimate::new(
+                    q.chi_m.value - p.chi_m.value,
+                    q.chi_m.stderr.hypot(p.chi_m.stderr),
+                );
+                let _ = writeln!(
+                    t,
+                    "| {:e} | {} | {} | {} ({:.1} σ) |",
+                    p.rate,
+                    pm(p.chi_m),
+                    pm(q.chi_m),
+                    pm(d),
+                    d.value / d.stderr
+                );
+            }
+            t.push('\n');
+        }
+        let a = aqs
+            .iter()
+            .find(|x| x.0 == n && x.1 == phi)
+            .and_then(|x| x.2.estimate());
+        let low = |s: Option<&Scan>| {
+            s.and_then(Scan::low_rate).map(|(e, plateau)| {
+                (
+                    e,
+                    format!(
+                        "{}{}",
+                        pm(e),
+                        if plateau {
+                            ""
+                        } else {
+                            " (lowest rate, no plateau)"
+                        }
+                    ),
+                )
+            })
+        };
+        let (lw, ll) = (low(w), low(l));
+        // a lowest-rate value is not yet the plateau: chi_m may still rise below it
+        let provisional = [w, l]
+            .iter()
+            .any(|s| s.is_some_and(|s| s.plateau.is_none()));
+        let shown =
+            |x: &Option<(Estimate, String)>| x.as_ref().map_or("n/a".to_string(), |x| x.1.clone());
+        let answer = match (lw.as_ref(), ll.as_ref(), a) {
+            (Some(w), Some(l), Some(a)) => Answer::of(w.0, l.0, a),
+            _ => Answer::Undecided,
+        };
+        let _ = writeln!(
+            t,
+            "- N = {n}: walls {}, Lees-Edwards {}, AQS {}: {}.\n",
+            shown(&lw),
+            shown(&ll),
+            a.map_or(
+                "n/a (no AQS run at this N and phi with an error)".into(),
+                pm
+            ),
+            if lw.is_some() && ll.is_some() && a.is_some() {
+                sentence(answer, provisional)
+            } else {
+                "not every value is there: no answer".into()
+            }
+        );
+        if lw.is_some() && ll.is_some() && a.is_some() {
+            answers.push((n, answer, provisional));
+        }
+    }
+    let _ = match answers.as_slice() {
+        [] => writeln!(t, "**Answer**: not measured (no N with all three values)."),
+        [(_, first, p), ..] if answers.iter().all(|x| (x.1, x.2) == (*first, *p)) => writeln!(
+            t,
+            "**Answer** (N = {}): {}.",
+            answers
+                .iter()
+                .map(|x| x.0.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            sentence(*first, *p)
+        ),
+        _ => writeln!(
+            t,
+            "**Answer**: it depends on N: {}.",
+            answers
+                .iter()
+                .map(|(n, a, p)| format!("N = {n}: {}", sentence(*a, *p)))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ),
+    };
+    t
+}
+
+/// The answer's sentence, marked provisional when an MD value is not a plateau.
+fn sentence(a: Answer, provisional: bool) -> String {
+    if provisional {
+        format!(
+            "provisionally (MD at its lowest rate, no plateau reached: its chi_m may still \
+             rise), {}",
+            a.sentence()
+        )
+    } else {
+        a.sentence()
+    }
+}
+
+/// Which runs localise, and whether walled flow is more heterogeneous than Lees-Edwards flow.
+fn localisation(rows: &[Row]) -> String {
+    let mut t = format!(
+        "\n### Localisation\n\nFrom profile.csv: v_x(y) averaged per bin over the steady state \
+         (strain 0.2 on) and over each of {} equal blocks of it. Slow share: the share of the \
+         span between the first and last bin sheared at a local rate dv_x/dy (between \
+         neighbouring bins) below {SLOW_FRACTION} of the span's mean rate (v_last - v_first) / \
+         (y_last - y_first): 0 for a linear profile, 1 - w for a band of width w carrying all \
+         the shear. A time-averaged profile with a slow share of {LOCALISED_SHARE} or more is \
+         called localised (a band no wider than three quarters of the gap). Blocks catch bands \
+         that wander and average out; plastic flow is heterogeneous over short strains in any \
+         box, so the walled blocks are judged against the Lees-Edwards ones at the same N and \
+         rate (no walls to hold a band): more heterogeneous when their mean slow share is \
+         higher by more than two combined standard errors. The paper reports no \
+         localisation.\n\n",
+        super::CHI4_BLOCKS
+    );
+    let with: Vec<&Row> = rows.iter().filter(|r| r.slow_whole.is_finite()).collect();
+    if with.is_empty() {
+        t.push_str("No velocity profiles in these results.\n");
+        return t;
+    }
+    for b in [Boundary::Walls, Boundary::LeesEdwards] {
+        let of_b: Vec<&&Row> = with.iter().filter(|r| r.boundary == b).collect();
+        if of_b.is_empty() {
+            continue;
+        }
+        let loc: Vec<String> = of_b
+            .iter()
+            .filter(|r| r.slow_whole >= LOCALISED_SHARE)
+            .map(|r| {
+                format!(
+                    "N = {}, phi = {}, {:e} ({:.2})",
+                    r.n, r.phi, r.rate, r.slow_whole
+                )
+            })
+            .collect();
+        let max = of_b.iter().map(|r| r.slow_whole).fold(0.0, f64::max);
+        let _ = writeln!(
+            t,
+            "- {}: {} of {} time-averaged profiles localised{} (largest slow share {max:.2}).",
+            boundary_label(b),
+            loc.len(),
+            of_b.len(),
+            if loc.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", loc.join("; "))
+            }
+        );
+    }
+    let mut higher = Vec::new();
+    let mut pairs = 0;
+    for w in with.iter().filter(|r| r.boundary == Boundary::Walls) {
+        let Some(l) = with.iter().find(|l| {
+            l.boundary == Boundary::LeesEdwards && (l.n, l.phi, l.rate) == (w.n, w.phi, w.rate)
+        }) else {
+            continue;
+        };
+        pairs += 1;
+        let (a, b) = (w.slow_blocks, l.slow_blocks);
+        if a.value > b.value && !agree(a, b) {
+            higher.push(format!(
+                "N = {}, {:e}: {} against {}",
+                w.n,
+                w.rate,
+                pm(a),
+                pm(b)
+            ));
+        }
+    }
+    if pairs > 0 {
+        let _ = writeln!(
+            t,
+            "- Blocks: walled flow more heterogeneous than Lees-Edwards flow in {} of {pairs} \
+             (N, rate){}.",
+            higher.len(),
+            if higher.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", higher.join("; "))
+            }
+        );
+    }
+    t
+}
+
+/// xi = sqrt(chi_m) at 1e-4 against Ono et al.'s ~3.
+fn ono(rows: &[Row]) -> String {
+    let mut t = format!(
+        "\n### Ono et al.\n\nOno et al. (PRE 2003) found a correlation length on the order of \
+         {ONO_XI} d at their lowest rate, {RATE_1E4:e}; the paper finds its data in agreement. \
+         Here xi = sqrt(chi_m) at that rate (xi^2 = h, the paper's relation, with h = chi_m at \
+         a = {A_MD}), and sqrt(h) at the absolute maximum over a and gamma. \"On the order \
+         of\" read as within a factor of two: {} to {}.\n\n",
+        ONO_XI / 2.0,
+        2.0 * ONO_XI
+    );
+    let at: Vec<&Row> = rows.iter().filter(|r| r.rate == RATE_1E4).collect();
+    if at.is_empty() {
+        t.push_str("No run at this rate.\n");
+    }
+    for r in at {
+        let Some(c) = r.chi else { continue };
+        let x = c.value.value.max(0.0).sqrt();
+        let within = (ONO_XI / 2.0..=2.0 * ONO_XI).contains(&x);
+        let _ = writeln!(
+            t,
+            "- N = {}, phi = {}, {}: xi = {}, xi_peak = {:.2}: {}.",
+            r.n,
+            r.phi,
+            boundary_label(r.boundary),
+            xi_of(c),
+            r.xi_peak,
+            if within {
+                "consistent with Ono et al"
+            } else {
+                "not of that order"
+            }
+        );
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn e(v: f64, se: f64) -> Estimate {
+        Estimate::new(v, se)
+    }
+
+    /// Rows of scans that follow chi_m = c N / (1 + rate N / k) with 2% errors: a plateau
+    /// c N at low rate, c k / rate (no N) at high rate, half the plateau at rate k / N.
+    fn known_rows(boundary: Boundary) -> Vec<Row> {
+        let (c, k) = (0.02, 0.09);
+        let mut v = Vec::new();
+        for n in [900, 1600, 2500] {
+            for rate in [
+                1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7,
+            ] {
+                let x = c * n as f64 / (1.0 + rate * n as f64 / k);
+                v.push(Row {
+                    n,
+                    phi: 0.9,
+                    boundary,
+                    rate,
+                    chi: Some(ChiM {
+                        gamma: 1e-3,
+                        value: e(x, 0.02 * x),
+                        bound: false,
+                    }),
+                    xi_peak: f64::NAN,
+                    slow_whole: 0.0,
+                    slow_blocks: e(0.1, 0.01),
+                });
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn a_known_law_gives_chi_m_n_in_the_plateau_n_free_at_high_rates_and_qs_one_over_n() {
+        let scans = Scan::all(&known_rows(Boundary::Walls));
+        assert_eq!(scans.len(), 3);
+        let f = NScaling::of(&scans, Boundary::Walls, 0.9);
+        // the plateau holds rates well below k / N where chi_m is within 2 sigma of c N: its
+        // mean sits a little below c N, by the same share at every N, so x = 1 holds to the
+        // spread of that share (1e-2)
+        let p = f.plateau.unwrap();
+        assert!((p.exponent.value - 1.0).abs() < 0.02, "{:?}", p.exponent);
+        // at rate 0.1 chi_m = c k / rate / (1 + k / (rate N)): N-free to within k / (rate N)
+        let (r, high) = &f.per_rate[0];
+        assert_eq!(*r, 1e-1);
+        assert!(high.exponent.value.abs() < 0.1, "{:?}", high.exponent);
+        // gamma_dot_qs: the law halves at exactly k / N; log-log interpolation between rates
+        // a factor ~3 apart is off by a few percent, alike for every N: x = -1 within 0.05
+        let q = f.qs.unwrap();
+        assert!((q.exponent.value + 1.0).abs() < 0.05, "{:?}", q.exponent);
+        for s in &scans {
+            let qs = s.qs.unwrap().value;
+            assert!(
+                (qs * s.n as f64 / 0.09 - 1.0).abs() < 0.1,
+                "N = {}: {qs}",
+                s.n
+            );
+        }
+    }
+
+    #[test]
+    fn the_answer_to_the_conjecture_follows_the_three_values() {
+        let aqs = e(30.0, 1.0);
+        for (walls, le, want) in [
+            (e(20.0, 1.0), e(29.0, 1.0), Answer::Walls),
+            (e(20.0, 1.0), e(21.0, 1.0), Answer::NotWalls),
+            (e(29.5, 1.0), e(30.0, 1.0), Answer::NoReduction),
+            (e(20.0, 1.0), e(40.0, 1.0), Answer::AboveAqs),
+            // Lees-Edwards agrees with both walls and AQS
+            (e(20.0, 1.0), e(25.0, 5.0), Answer::Undecided),
+            (e(20.0, 1.0), e(21.0, f64::NAN), Answer::Undecided),
+        ] {
+            assert_eq!(Answer::of(walls, le, aqs), want, "{walls:?} {le:?}");
+        }
+        // half way: L - W = 5 of A - W = 10; errors 0.3 each give
+        // sqrt((0.3/10)^2 (1 + 0.25 + 0.25)) = 0.0367
+        match Answer::of(e(20.0, 0.3), e(25.0, 0.3), e(30.0, 0.3)) {
+            Answer::Partly(f) => {
+                assert!((f.value - 0.5).abs() < 1e-12);
+                assert!(
+                    (f.stderr - 0.03 * 1.5f64.sqrt()).abs() < 1e-12,
+                    "{}",
+                    f.stderr
+                );
+            }
+            a => panic!("{a:?}"),
+        }
+    }
+
+    #[test]
+    fn the_section_states_the_answer_and_flags_bounds() {
+        let mut rows = known_rows(Boundary::Walls);
+        // Lees-Edwards: 20% above walls everywhere
+        rows.extend(known_rows(Boundary::LeesEdwards).into_iter().map(|mut r| {
+            let c = r.chi.as_mut().unwrap();
+            c.value = e(1.2 * c.value.value, 1.2 * c.value.stderr);
+            r
+        }));
+        rows[0].chi.as_mut().unwrap().bound = true;
+        // AQS at N = 900 equal to Lees-Edwards' plateau, well above walls
+        let le = Scan::all(&rows)
+            .into_iter()
+            .find(|s| s.n == 900 && s.boundary == Boundary::LeesEdwards)
+            .unwrap();
+        let pl = le.plateau.unwrap().value;
+        let aqs = vec![(
+            900,
+            0.9,
+            ChiM {
+                gamma: 2e-3,
+                value: e(pl.value, pl.stderr),
+                bound: false,
+            },
+        )];
+        let t = section(&rows, &aqs);
+        assert!(t.contains("≥ "), "a bound is shown as one");
+        assert!(
+            t.contains("**Answer** (N = 900): yes"),
+            "{}",
+            &t[t.find("### The paper's").unwrap()..]
+        );
+        assert!(
+            t.contains("0 of 36 time-averaged profiles localised"),
+            "{t}"
+        );
+        // without the rates of the plateau the same values answer provisionally only
+        let fast: Vec<Row> = rows.into_iter().filter(|r| r.rate >= 1e-3).collect();
+        let t = section(&fast, &aqs);
+        assert!(
+            t.contains("**Answer** (N = 900): provisionally"),
+            "{}",
+            &t[t.find("### The paper's").unwrap()..]
+        );
+    }
+}
