@@ -108,8 +108,8 @@ pub struct PhiCOfL {
 /// Everything `jamflow scaling` reports (`scaling.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scaling {
-    /// "jamflow-scaling/3" (2: the flow strain, relative fluctuations, drop / branch over g, the
-    /// tails of P(g); 3: the fits across p per N).
+    /// "jamflow-scaling/4" (2: the flow strain, relative fluctuations, drop / branch over g, the
+    /// tails of P(g); 3: the fits across p per N; 4: the fits over the lowest decade of p).
     pub schema: String,
     /// The state points, by N then phi.
     pub points: Vec<StatePoint>,
@@ -159,6 +159,10 @@ pub struct Scaling {
     /// `g_vs_p`, `delta_g_vs_p` and `yield_vs_p` for each N: the fits over all points mix
     /// sizes, and a finite-size correction shows as exponents that differ between N.
     pub by_n: BTreeMap<usize, ExponentsOfN>,
+    /// The same fits over the points within a decade of the lowest pressure (p <= 10 p_min,
+    /// every N): an effective exponent that drifts with p shows as a difference from the fit
+    /// over all points.
+    pub low_p: ExponentsOfN,
     /// dsigma_avg = c p^b for each N (the paper: b = 0.8-0.9).
     pub mean_drop_vs_p: BTreeMap<usize, PowerLawFit>,
     /// dgamma_avg = c p^b for each N.
@@ -177,7 +181,8 @@ pub struct Scaling {
     pub notes: Vec<String>,
 }
 
-/// The fits across pressure of one system size.
+/// The fits across pressure of a subset of the state points (one system size, or one
+/// decade of p).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExponentsOfN {
     /// g_avg = c p^b.
@@ -493,15 +498,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
     let mut by_n = BTreeMap::new();
     for &n in &ns {
         let pts: Vec<&StatePoint> = jammed.iter().copied().filter(|p| p.n == n).collect();
-        let pressure = |p: &StatePoint| p.pressure.value;
-        by_n.insert(
-            n,
-            ExponentsOfN {
-                g_vs_p: power(&pts, pressure, |p| p.g),
-                delta_g_vs_p: power(&pts, pressure, |p| scaled(p.delta_g, root_n(p))),
-                yield_vs_p: power(&pts, pressure, |p| p.yield_stress),
-            },
-        );
+        by_n.insert(n, exponents(&pts));
         if let Some(f) = power(&pts, |p| p.pressure.value, |p| p.mean_drop) {
             mean_drop_vs_p.insert(n, f);
         }
@@ -607,7 +604,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         );
     }
     Scaling {
-        schema: "jamflow-scaling/3".into(),
+        schema: "jamflow-scaling/4".into(),
         pressure_vs_dphi: power(&jammed, dphi, |p| p.pressure),
         z_vs_sqrt_p: line(&|p| p.z),
         z_nr_vs_sqrt_p: line(&|p| p.z_nr),
@@ -671,6 +668,18 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
             })
         },
         by_n,
+        low_p: {
+            let p_min = jammed
+                .iter()
+                .map(|p| p.pressure.value)
+                .fold(f64::INFINITY, f64::min);
+            let low: Vec<&StatePoint> = jammed
+                .iter()
+                .copied()
+                .filter(|p| p.pressure.value <= 10.0 * p_min)
+                .collect();
+            exponents(&low)
+        },
         mean_drop_vs_p,
         mean_branch_vs_p,
         mean_drop_vs_n,
@@ -682,6 +691,19 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         phi_c_used,
         points,
         notes,
+    }
+}
+
+/// g_avg, Delta g N^1/2 and sigma_y against p over `pts`.
+fn exponents(pts: &[&StatePoint]) -> ExponentsOfN {
+    let pressure = |p: &StatePoint| p.pressure.value;
+    ExponentsOfN {
+        g_vs_p: power(pts, pressure, |p| p.g),
+        delta_g_vs_p: power(pts, pressure, |p| {
+            let root_n = (p.n as f64).sqrt();
+            Estimate::new(p.delta_g.value * root_n, p.delta_g.stderr * root_n)
+        }),
+        yield_vs_p: power(pts, pressure, |p| p.yield_stress),
     }
 }
 
@@ -859,6 +881,31 @@ mod tests {
         // the paper's rescaling collapses these widths exactly
         assert!(s.collapses["g"].spread < 1e-9 && s.collapses["z"].spread < 1e-9);
         assert!(s.phi_c.is_none() && s.notes.iter().any(|n| n.starts_with("phi_c")));
+    }
+
+    #[test]
+    fn the_lowest_decade_of_pressure_keeps_an_exponent_that_bends_above_it() {
+        // sigma_y = 0.1 p up to phi = 0.86 (p within a factor 7.4 of the lowest), 0.08 p at
+        // phi = 0.9 (p 28 times the lowest): the fit over all points bends below 1, the
+        // fit over the lowest decade does not
+        let mut pts = Vec::new();
+        for n in [400, 900] {
+            for phi in [0.846, 0.85, 0.86, 0.9] {
+                let mut p = point(n, phi, 0.0);
+                if phi == 0.9 {
+                    p.yield_stress =
+                        Estimate::new(0.08 * p.pressure.value, 1e-3 * p.pressure.value);
+                }
+                pts.push(p);
+            }
+        }
+        let s = scaling(pts);
+        let all = s.yield_vs_p.unwrap().exponent.value;
+        let low = s.low_p.yield_vs_p.unwrap().exponent.value;
+        assert!(all < 0.95, "all points: {all}");
+        assert!((low - 1.0).abs() < 1e-9, "lowest decade: {low}");
+        assert!((s.low_p.g_vs_p.unwrap().exponent.value - 0.5).abs() < 1e-9);
+        assert!((s.low_p.delta_g_vs_p.unwrap().exponent.value - 0.25).abs() < 1e-9);
     }
 
     #[test]

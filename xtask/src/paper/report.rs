@@ -205,6 +205,27 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             format!("per N: {}", v.join("; "))
         }
     };
+    // the same fit over the lowest decade of p: an effective exponent that drifts with p
+    // differs from the fit over all points
+    let low_p = |f: &dyn Fn(
+        &jamflow::analysis::scaling::ExponentsOfN,
+    ) -> Option<jamflow::analysis::fit::PowerLawFit>,
+                 rest: String| {
+        match f(&s.low_p) {
+            Some(f) => {
+                let low = format!(
+                    "over the lowest decade of p (p ≤ 10 p_min): {}",
+                    est(Some(f.exponent))
+                );
+                if rest.is_empty() {
+                    low
+                } else {
+                    format!("{rest}; {low}")
+                }
+            }
+            None => rest,
+        }
+    };
     let no_error = |v: f64| Estimate::new(v, f64::NAN);
     let mut lines = vec![
         Line {
@@ -231,7 +252,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                 })
                 .collect();
             let per_point = format!("g_avg / √p per point: {}", r.join(", "));
-            match by_n(&|e| e.g_vs_p) {
+            match low_p(&|e| e.g_vs_p, by_n(&|e| e.g_vs_p)) {
                 n if n.is_empty() => per_point,
                 n => format!("{n}; {per_point}"),
             }
@@ -250,7 +271,11 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             exp(s.delta_z_vs_p),
             q("two sizes and short runs: widths are rough"),
         ),
-        Line::one("yield_vs_p", exp(s.yield_vs_p), by_n(&|e| e.yield_vs_p)),
+        Line::one(
+            "yield_vs_p",
+            exp(s.yield_vs_p),
+            low_p(&|e| e.yield_vs_p, by_n(&|e| e.yield_vs_p)),
+        ),
         Line {
             key: "mean_drop_vs_p",
             ours: drop_vs_p,
