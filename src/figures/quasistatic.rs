@@ -7,10 +7,12 @@ use crate::analysis::summary::{read_table, Analysis, PAPER_BETA_G, PAPER_BETA_Z}
 use crate::figures::panel::{
     color, draw, histogram_points, DrawResult, Legend, Panel, Series, Style,
 };
+use crate::run::layout as files;
+use crate::run::table::Table;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// What the figures are drawn from.
 #[derive(Clone, Debug)]
@@ -151,18 +153,46 @@ fn halves<DB: DrawingBackend>(
     }
 }
 
-/// The runs of fig. 1: the run nearest phi = 0.847 and the lowest-phi run (nearest phi_c),
-/// each with what it stands for; one entry when they are the same run (or there is one run).
+/// Whether a run's stress trace can be read: its own `observables.csv` is on this machine,
+/// or a `stress_strain.csv` lies beside its analysis in `dir` (exported compact results).
+fn has_trace(dir: &Path, a: &Analysis) -> bool {
+    a.run.dir.join(files::OBSERVABLES).exists() || dir.join(files::STRESS_STRAIN).exists()
+}
+
+/// The (strain, shear stress) trace of a run ([`has_trace`]); None when neither file reads.
+fn stress_trace(dir: &Path, a: &Analysis) -> Option<Vec<(f64, f64)>> {
+    if let Ok(rd) = RunData::read(&a.run.dir) {
+        return Some(rd.strain.into_iter().zip(rd.stress).collect());
+    }
+    let t = Table::read(&dir.join(files::STRESS_STRAIN)).ok()?;
+    let strain = t.column::<f64>("strain").ok()?;
+    Some(
+        strain
+            .into_iter()
+            .zip(t.column::<f64>("shear_stress").ok()?)
+            .collect(),
+    )
+}
+
+/// The runs of fig. 1, among those with a stress trace: the run nearest phi = 0.847 and the
+/// lowest-phi run (nearest phi_c), each with what it stands for; one entry when they are the
+/// same run (or there is one run).
 fn fig1_runs(runs: &[&(PathBuf, Analysis)]) -> Vec<(usize, &'static str)> {
+    let traced: Vec<usize> = (0..runs.len())
+        .filter(|&k| has_trace(&runs[k].0, &runs[k].1))
+        .collect();
     let near = |target: f64| {
-        (0..runs.len()).min_by(|&i, &j| {
+        traced.iter().copied().min_by(|&i, &j| {
             let (a, b) = (&runs[i].1.run, &runs[j].1.run);
             ((a.phi - target).abs(), a.n)
                 .partial_cmp(&((b.phi - target).abs(), b.n))
                 .unwrap()
         })
     };
-    let low = (0..runs.len()).min_by(|&i, &j| runs[i].1.run.phi.total_cmp(&runs[j].1.run.phi));
+    let low = traced
+        .iter()
+        .copied()
+        .min_by(|&i, &j| runs[i].1.run.phi.total_cmp(&runs[j].1.run.phi));
     let mut out: Vec<(usize, &'static str)> = Vec::new();
     for (k, what) in [(near(0.847), "φ ≈ 0.847"), (low, "lowest φ (nearest φc)")] {
         if let Some(k) = k.filter(|k| out.iter().all(|(j, _)| runs[*j].0 != runs[*k].0)) {
@@ -188,24 +218,19 @@ where
         vec![root.clone()]
     };
     let panels: Vec<(Option<usize>, &str)> = if picks.is_empty() {
-        vec![(None, "no run")]
+        vec![(None, "no run with a stress trace")]
     } else {
         picks.iter().map(|&(k, w)| (Some(k), w)).collect()
     };
     for (area, (k, what)) in areas.iter().zip(panels) {
         let mut series = Vec::new();
         let mut title = format!("Stress-strain, {what}");
-        if let Some((_, a)) = k.map(|k| runs[k]) {
+        if let Some((dir, a)) = k.map(|k| runs[k]) {
             title = format!("Stress-strain, {}", label(a));
-            if let Ok(rd) = RunData::read(&a.run.dir) {
+            if let Some(points) = stress_trace(dir, a) {
                 series.push(Series {
                     label: String::new(),
-                    points: rd
-                        .strain
-                        .iter()
-                        .copied()
-                        .zip(rd.stress.iter().copied())
-                        .collect(),
+                    points,
                     yerr: Vec::new(),
                     color: color(0),
                     style: Style::Line,

@@ -33,6 +33,28 @@ pub static OBSERVABLES: Schema<Sample> = Schema {
     ],
 };
 
+/// One row of `stress_strain.csv`: a minimum's strain and shear stress.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StressStrainRow {
+    /// The step (0: the starting minimum).
+    pub step: u64,
+    /// The strain gamma = step dgamma.
+    pub strain: f64,
+    /// The shear stress sigma_xy of the minimum, in k (the `shear_stress` of
+    /// `observables.csv`).
+    pub shear_stress: f64,
+}
+
+/// `stress_strain.csv`: the stress trace of a run kept where its `observables.csv` is not
+/// (the compact results `cargo xtask paper --export` commits), for figure 1.
+pub static STRESS_STRAIN: Schema<StressStrainRow> = Schema {
+    columns: &[
+        column!("step", |r| Value::Int(r.step)),
+        column!("strain", |r| Value::Real(r.strain)),
+        column!("shear_stress", |r| Value::Real(r.shear_stress)),
+    ],
+};
+
 /// `events.csv` of an AQS run: one row per plastic event (a step with D > eps_D,
 /// [`crate::observables::events`]). The header is the table's schema, which every
 /// checkpoint records: a run checkpointed under the old rule's header

@@ -39,6 +39,8 @@ pub const CHI4_TABLE: &str = "chi4.csv";
 pub const CHI4_PEAKS: &str = "chi4_peaks.csv";
 /// The analysis of `jamflow analyze`.
 pub const ANALYSIS: &str = "analysis.json";
+/// A run's stress trace beside its compact results ([`crate::run::columns::STRESS_STRAIN`]).
+pub const STRESS_STRAIN: &str = "stress_strain.csv";
 /// The scaling fits of `jamflow scaling`.
 pub const SCALING: &str = "scaling.json";
 

@@ -176,6 +176,58 @@ fn analyze_scaling_and_figures_on_real_runs() {
 }
 
 #[test]
+fn figure_1_draws_from_an_exported_stress_trace_when_the_run_directory_is_gone() {
+    // the compact results of `xtask paper --export`: analysis.json whose run.dir no longer
+    // exists, and stress_strain.csv beside it (step, strain, shear_stress of observables.csv)
+    let dir = runs();
+    let t = tmp();
+    let an = t.path().join("an");
+    ok(
+        dir,
+        &[
+            "analyze",
+            "r090",
+            "--transient",
+            "0.02",
+            "--out",
+            an.to_str().unwrap(),
+        ],
+    );
+    let run = an.join("r090");
+    let a = fs::read_to_string(run.join("analysis.json")).unwrap();
+    let gone = t.path().join("gone");
+    let moved = a.replace(dir.join("r090").to_str().unwrap(), gone.to_str().unwrap());
+    assert_ne!(a, moved, "analysis.json names its run directory");
+    fs::write(run.join("analysis.json"), moved).unwrap();
+    let polylines = |figs: &str| {
+        ok(t.path(), &["figures", "--analysis", "an", "--out", figs]);
+        let svg = fs::read_to_string(t.path().join(figs).join("fig1_stress_strain.svg")).unwrap();
+        (
+            svg.contains("no run with a stress trace"),
+            svg.matches("<polyline").count(),
+        )
+    };
+    // without the trace there is nothing to draw, and the figure says so
+    let (empty, without) = polylines("figs0");
+    assert!(empty);
+    let obs = fs::read_to_string(dir.join("r090/observables.csv")).unwrap();
+    let trace: String = obs
+        .lines()
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            format!("{},{},{}\n", c[0], c[1], c[4])
+        })
+        .collect();
+    assert!(trace.starts_with("step,strain,shear_stress\n"));
+    fs::write(run.join("stress_strain.csv"), trace).unwrap();
+    let (empty, lines) = polylines("figs1");
+    assert!(
+        !empty && lines > without,
+        "{lines} polylines, {without} without the trace"
+    );
+}
+
+#[test]
 fn an_older_run_directory_is_analyzed_with_its_events_recomputed() {
     // a run of the old rule: run.toml sets aqs.stress_drop_tol, events.csv has the old five
     // columns (and other rows); analyze recomputes the same events as a new run's, and says

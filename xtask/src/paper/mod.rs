@@ -18,6 +18,8 @@ mod report;
 use crate::lammps_env::root;
 use crate::pool;
 use anyhow::{bail, Context, Result};
+use jamflow::run::columns::{StressStrainRow, STRESS_STRAIN};
+use jamflow::run::layout as files;
 use plan::{md_plan, plan, AqsRun, Group};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -46,7 +48,8 @@ pub struct PaperArgs {
     #[arg(long, hide = true)]
     tiny: bool,
     /// With --full: copy the compact results of every finished AQS run of the sweeps under
-    /// --dir (its analysis.json, chi4.json, events.csv, run.toml and done.json) to
+    /// --dir (its analysis.json, chi4.json, events.csv, run.toml and done.json; figure 1's
+    /// runs also their stress trace, stress_strain.csv) to
     /// --export-dir, one directory per run, and of every finished MD run under --dir/md
     /// (run.toml, chi4.json and its jackknife blocks, the profile in blocks) to
     /// --export-dir/md, then stop. Runs already exported are skipped.
@@ -57,8 +60,8 @@ pub struct PaperArgs {
     export_dir: PathBuf,
     /// With --full: build the report from the compact results under this directory (one
     /// directory per run, as --export writes) instead of running anything: the runs of the
-    /// plan not found there are listed as pending, and figure 1, which needs the per-step
-    /// data, is drawn only from runs whose own directories are still on this machine.
+    /// plan not found there are listed as pending, and figure 1 draws the runs with a stress
+    /// trace (an exported `stress_strain.csv`, or their own directory on this machine).
     #[arg(long, requires = "full", conflicts_with = "export")]
     from: Option<PathBuf>,
     /// Run (or resume) only the MD set and its chi4, under --dir/md, then stop: no AQS runs,
@@ -253,7 +256,9 @@ fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Resu
             continue; // not finished
         };
         let dst = out.join(r.name());
-        if export_is_current(&dst, &done_text, r.group == Group::Main) {
+        if export_is_current(&dst, &done_text, r.group == Group::Main)
+            && (!r.traced() || dst.join(files::STRESS_STRAIN).exists())
+        {
             continue;
         }
         write_export(out, &r.name(), |tmp| {
@@ -278,6 +283,9 @@ fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Resu
                 copy_chi4(&job.dir, tmp)?;
             }
             std::fs::remove_dir_all(&an)?;
+            if r.traced() {
+                write_trace(&job.dir, tmp)?;
+            }
             for f in ["events.csv", "instabilities.csv", "run.toml", "done.json"] {
                 if f == "instabilities.csv" && !job.dir.join(f).exists() {
                     continue; // a run that did not locate its events
@@ -290,6 +298,26 @@ fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Resu
         exported += 1;
     }
     Ok(exported)
+}
+
+/// Writes the stress trace of the run in `run` (its observables.csv) to `out`'s
+/// `stress_strain.csv`, for figure 1 of a report rebuilt with --from.
+fn write_trace(run: &Path, out: &Path) -> Result<()> {
+    let t = jamflow::run::table::Table::read(&run.join(files::OBSERVABLES))?;
+    let (step, strain, stress) = (
+        t.column::<u64>("step")?,
+        t.column::<f64>("strain")?,
+        t.column::<f64>("shear_stress")?,
+    );
+    let rows: Vec<StressStrainRow> = (0..t.len())
+        .map(|k| StressStrainRow {
+            step: step[k],
+            strain: strain[k],
+            shear_stress: stress[k],
+        })
+        .collect();
+    std::fs::write(out.join(files::STRESS_STRAIN), STRESS_STRAIN.text(&rows))?;
+    Ok(())
 }
 
 /// Writes the compact results `fill` puts into a fresh directory beside `out/<name>`, then

@@ -37,6 +37,13 @@ impl AqsRun {
         matches!(self.group, Group::Convergence | Group::Audit)
     }
 
+    /// Whether its export keeps the stress trace (`stress_strain.csv`): figure 1 draws the
+    /// run nearest phi = 0.847 and the lowest phi, near phi_c; other runs' traces stay out of
+    /// the committed results (a strain-1 trace is 0.9 MB).
+    pub fn traced(&self) -> bool {
+        self.group == Group::NearPhiC || (self.group == Group::Main && self.phi == 0.847)
+    }
+
     /// The run directory's name.
     pub fn name(&self) -> String {
         format!(
