@@ -91,6 +91,14 @@ pub struct StatePoint {
     pub sources: Vec<PathBuf>,
 }
 
+impl StatePoint {
+    /// Jammed: a positive pressure and no freely flowing minima. The scaling laws are fitted
+    /// over these points; an intermittent one mixes flowing stretches in.
+    pub fn jammed(&self) -> bool {
+        self.unjammed_fraction == 0.0 && self.pressure.value > 0.0
+    }
+}
+
 /// phi_c(L) of one size, from the maximum of the jamming-event rate over phi.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PhiCOfL {
@@ -452,10 +460,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         }
     };
     // the jammed points (no freely flowing minima) carry the scaling laws
-    let jammed: Vec<&StatePoint> = points
-        .iter()
-        .filter(|p| p.unjammed_fraction == 0.0 && p.pressure.value > 0.0)
-        .collect();
+    let jammed: Vec<&StatePoint> = points.iter().filter(|p| p.jammed()).collect();
     if jammed.len() < points.len() {
         notes.push(format!(
             "{} intermittent state point(s) (freely flowing minima) left out of the fits",
@@ -554,10 +559,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
     };
     // the spread of a collapse is read over the jammed points: an intermittent point's P(g)
     // mixes flowing stretches in (its width is still listed)
-    let is_jammed: Vec<bool> = points
-        .iter()
-        .map(|p| p.unjammed_fraction == 0.0 && p.pressure.value > 0.0)
-        .collect();
+    let is_jammed: Vec<bool> = points.iter().map(StatePoint::jammed).collect();
     for (name, rescaling, widths) in [
         (
             "g",

@@ -12,6 +12,12 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// The jammed state points of `s` ([`jamflow::analysis::scaling::StatePoint::jammed`]), over
+/// which the scaling laws are fitted.
+fn jammed_points(s: &Scaling) -> Vec<&jamflow::analysis::scaling::StatePoint> {
+    s.points.iter().filter(|p| p.jammed()).collect()
+}
+
 fn est(e: Option<Estimate>) -> String {
     match e {
         Some(e) if e.value.is_finite() => {
@@ -230,18 +236,37 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
     let mut lines = vec![
         Line {
             extra: dphi_note.into(),
-            ..Line::one(
-                "pressure_vs_dphi",
-                exp(s.pressure_vs_dphi),
-                q("δφ needs φc, which needs runs near φc"),
-            )
+            ..Line::one("pressure_vs_dphi", exp(s.pressure_vs_dphi), {
+                // the exponent's dependence on phi_c, which the paper states to four digits
+                // (an error of a few 1e-4 moves it by about its standard error)
+                let (pc, jammed) = (s.phi_c_used.0, jammed_points(s));
+                let refit = |shift: f64| {
+                    jamflow::analysis::fit::fit_power_law(
+                        &jammed
+                            .iter()
+                            .map(|p| p.phi - pc - shift)
+                            .collect::<Vec<_>>(),
+                        &jammed.iter().map(|p| p.pressure.value).collect::<Vec<_>>(),
+                        Some(&jammed.iter().map(|p| p.pressure.stderr).collect::<Vec<_>>()),
+                    )
+                    .map(|f| f.exponent.value)
+                };
+                let shifted = match (refit(-3e-4), refit(3e-4)) {
+                    (Some(lo), Some(hi)) => format!(
+                        "the paper gives φc to four digits, no error; with φc = {:.4} / {:.4}: \
+                         x = {lo:.3} / {hi:.3}",
+                        pc - 3e-4,
+                        pc + 3e-4
+                    ),
+                    _ => String::new(),
+                };
+                format!("{shifted}{}", q("δφ needs φc, which needs runs near φc"))
+            })
         },
         Line::one("g_vs_p", exp(s.g_vs_p), {
             // g / sqrt(p) per point: flat where g ~ p^1/2 holds
-            let r: Vec<String> = s
-                .points
-                .iter()
-                .filter(|p| p.unjammed_fraction == 0.0 && p.pressure.value > 0.0)
+            let r: Vec<String> = jammed_points(s)
+                .into_iter()
                 .map(|p| {
                     format!(
                         "{:.3} (N={}, φ={:.3})",
@@ -368,11 +393,27 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             range: false,
         },
         Line::one("z0", s.z_vs_sqrt_p.map(|f| f.intercept), String::new()),
-        Line::one(
-            "g_tail_vs_p",
-            exp(s.g_tail_vs_p),
-            "unweighted fit: the error is the scatter about the line".into(),
-        ),
+        Line::one("g_tail_vs_p", exp(s.g_tail_vs_p), {
+            // the evidence: the ratio per point, by N and rising phi (the paper reads a
+            // "slight trend", "quite small", off its figure 3, with no number)
+            let per_n: Vec<String> = s
+                .by_n
+                .keys()
+                .map(|&n| {
+                    let v: Vec<String> = jammed_points(s)
+                        .into_iter()
+                        .filter(|p| p.n == n)
+                        .map(|p| format!("{:.2}", p.g_tail))
+                        .collect();
+                    format!("N={n}: {}", v.join(", "))
+                })
+                .collect();
+            format!(
+                "unweighted fit: the error is the scatter about the line; std g / Δg per \
+                     point, φ rising: {}",
+                per_n.join("; ")
+            )
+        }),
         Line::one(
             "g_small_tail",
             s.small_g_tail_ratio,
