@@ -10,7 +10,10 @@
 //! minimizes it: a substep that dissipates more than eps_D / 2 ([`TRIAL_THRESHOLD`]) has
 //! left the branch, so the bracket's upper end moves there; otherwise the copy is the
 //! branch's new latest minimum. It stops when the bracket
-//! [gamma_-, gamma_+] is narrower than `RESOLUTION` Delta gamma. The state at gamma_- is the
+//! [gamma_-, gamma_+] is narrower than `RESOLUTION` Delta gamma; when the trial that left
+//! the branch at gamma_+ started below gamma_-, it is repeated from gamma_- (and should the
+//! branch hold there, bisection goes on above gamma_+), so the row's avalanche and D are
+//! those of the substep gamma_- -> gamma_+. The state at gamma_- is the
 //! last stable minimum, the paper's state "just before the instability"; the one at gamma_+
 //! is the avalanche's end at (almost) the same strain, so sigma(gamma_-) - sigma(gamma_+) is
 //! the drop without the elastic loading g (gamma_k - gamma*) + g (gamma* - gamma_{k-1}) = g
@@ -92,11 +95,38 @@ pub fn locate<P: PairPotential>(
             Ok((s, p, c.dissipation))
         }
     };
-    while hi_strain - lo_point.strain > RESOLUTION * dgamma {
-        let mid = 0.5 * (lo_point.strain + hi_strain);
-        match trial(&lo, lo_point, mid) {
-            Ok((s, p, _)) => (lo, lo_point) = (s, p),
-            Err(left) => (hi, hi_strain) = (Some(left), mid),
+    loop {
+        // whether the branch moved on after the trial that set `hi`
+        let mut moved = false;
+        while hi_strain - lo_point.strain > RESOLUTION * dgamma {
+            let mid = 0.5 * (lo_point.strain + hi_strain);
+            match trial(&lo, lo_point, mid) {
+                Ok((s, p, _)) => {
+                    (lo, lo_point) = (s, p);
+                    moved = true;
+                }
+                Err(left) => {
+                    (hi, hi_strain) = (Some(left), mid);
+                    moved = false;
+                }
+            }
+        }
+        if hi.is_none() || !moved {
+            break;
+        }
+        // `hi` left the branch from an earlier minimum: the avalanche and its D from
+        // gamma_- itself, the substep gamma_- -> gamma_+ the row reports
+        match trial(&lo, lo_point, hi_strain) {
+            Err(left) => {
+                hi = Some(left);
+                break;
+            }
+            // the branch holds past it (that trial's larger affine jump left the branch
+            // early): bisect on over the rest of the step
+            Ok((s, p, _)) => {
+                (lo, lo_point) = (s, p);
+                (hi, hi_strain) = (None, end);
+            }
         }
     }
     // no midpoint left the branch: does it hold to gamma_k too?
@@ -177,7 +207,21 @@ mod tests {
         );
         assert!(begin <= i.before.strain && i.after.strain <= end + 1e-15);
         let rule = EventRule::new(start.state.cell.area(), 100, DGAMMA, None);
-        assert!(i.dissipation > TRIAL_THRESHOLD * rule.threshold);
+        // the row's D is that of its own substep gamma_- -> gamma_+ (to the rounding of the
+        // strain difference, 1 ulp of a 1e-8 substep: relative 1e-10 is loose)
+        let d = crate::observables::events::dissipation(
+            rule.area,
+            width,
+            i.before.stress,
+            i.before.energy,
+            i.after.stress,
+            i.after.energy,
+        );
+        assert!(
+            (d - i.dissipation).abs() <= 1e-10 * i.dissipation.abs(),
+            "D of gamma_- -> gamma_+ {d:e}, row {:e}",
+            i.dissipation
+        );
         // an independent location: 64 sequential substeps from the same start, each minimized
         // from the last; the first that dissipates more than eps_D / 2 holds gamma_- (to the
         // bisection's own bracket)
