@@ -605,24 +605,21 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
             },
         );
     }
+    let all = exponents(&jammed);
     Scaling {
         schema: "jamflow-scaling/4".into(),
         pressure_vs_dphi: power(&jammed, dphi, |p| p.pressure),
         z_vs_sqrt_p: line(&|p| p.z),
         z_nr_vs_sqrt_p: line(&|p| p.z_nr),
-        g_vs_p: power(&jammed, |p| p.pressure.value, |p| p.g),
-        delta_g_vs_p: power(
-            &jammed,
-            |p| p.pressure.value,
-            |p| scaled(p.delta_g, root_n(p)),
-        ),
+        g_vs_p: all.g_vs_p,
+        delta_g_vs_p: all.delta_g_vs_p,
         delta_z_vs_p: power(
             &jammed,
             |p| p.pressure.value,
             |p| scaled(p.delta_z, root_n(p)),
         ),
         yield_vs_dphi: power(&jammed, dphi, |p| p.yield_stress),
-        yield_vs_p: power(&jammed, |p| p.pressure.value, |p| p.yield_stress),
+        yield_vs_p: all.yield_vs_p,
         yield_over_p: ratio(&|p| Some(p.yield_stress.ratio(p.pressure))),
         sigma_l_over_mean_drop: ratio(&|p| p.sigma_l_over_mean_drop),
         flow_strain_vs_dphi: power(&jammed, dphi, |p| p.yield_stress.ratio(p.g)),

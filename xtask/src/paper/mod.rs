@@ -161,7 +161,9 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
         }
     }
     std::fs::create_dir_all(base)?;
-    let mut found: Vec<(usize, u64, f64, f64, PathBuf)> = Vec::new();
+    // (workspace, phi, job directory): located and stepped runs of one (N, steps, dgamma) are
+    // separate workspaces, so the workspace is part of the key
+    let mut found: Vec<(String, f64, PathBuf)> = Vec::new();
     for (first, phis) in &groups {
         let (n, steps, dgamma) = (first.n, first.steps, first.dgamma);
         let name = workspace_name(first);
@@ -208,15 +210,15 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
             t.elapsed().as_secs_f64()
         );
         for j in jamflow::sweep::workspace::jobs(&ws)? {
-            found.push((j.point.n, steps, dgamma, j.point.phi, j.dir));
+            found.push((name.clone(), j.point.phi, j.dir));
         }
     }
     runs.iter()
         .map(|r| {
             found
                 .iter()
-                .find(|f| f.0 == r.n && f.1 == r.steps && f.2 == r.dgamma && f.3 == r.phi)
-                .map(|f| f.4.clone())
+                .find(|f| f.0 == workspace_name(r) && f.1 == r.phi)
+                .map(|f| f.2.clone())
                 .with_context(|| format!("no sweep job for {}", r.name()))
         })
         .collect()
@@ -329,11 +331,20 @@ fn write_export(out: &Path, name: &str, fill: impl FnOnce(&Path) -> Result<()>) 
     }
     std::fs::create_dir_all(&tmp)?;
     fill(&tmp)?;
+    // an export of an older state of this run moves aside first and goes only once the new
+    // one is in place: a kill at any point leaves a whole export (or the .partial to redo)
     let dst = out.join(name);
+    let old = out.join(format!(".{name}.old"));
     if dst.exists() {
-        std::fs::remove_dir_all(&dst)?; // an export of an older state of this run
+        if old.exists() {
+            std::fs::remove_dir_all(&old)?;
+        }
+        std::fs::rename(&dst, &old)?;
     }
     std::fs::rename(&tmp, &dst)?;
+    if old.exists() {
+        std::fs::remove_dir_all(&old)?;
+    }
     eprintln!("paper: exported {name} to {}", dst.display());
     Ok(())
 }

@@ -237,9 +237,16 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         Line {
             extra: dphi_note.into(),
             ..Line::one("pressure_vs_dphi", exp(s.pressure_vs_dphi), {
-                // the exponent's dependence on phi_c, which the paper states to four digits
-                // (an error of a few 1e-4 moves it by about its standard error)
+                // the exponent's dependence on phi_c: the paper's is given to four digits with
+                // no error (a few 1e-4 move the exponent by about its standard error); an
+                // estimate of jamflow's is shifted by its own error
                 let (pc, jammed) = (s.phi_c_used.0, jammed_points(s));
+                let (shift, source) = match s.phi_c {
+                    Some(e) if s.phi_c_used.1 != "paper" && e.stderr.is_finite() => {
+                        (e.stderr, "jamflow's φc ± its standard error")
+                    }
+                    _ => (3e-4, "the paper gives φc to four digits, no error"),
+                };
                 let refit = |shift: f64| {
                     jamflow::analysis::fit::fit_power_law(
                         &jammed
@@ -251,12 +258,11 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     )
                     .map(|f| f.exponent.value)
                 };
-                let shifted = match (refit(-3e-4), refit(3e-4)) {
+                let shifted = match (refit(-shift), refit(shift)) {
                     (Some(lo), Some(hi)) => format!(
-                        "the paper gives φc to four digits, no error; with φc = {:.4} / {:.4}: \
-                         x = {lo:.3} / {hi:.3}",
-                        pc - 3e-4,
-                        pc + 3e-4
+                        "{source}; with φc = {:.4} / {:.4}: x = {lo:.3} / {hi:.3}",
+                        pc - shift,
+                        pc + shift
                     ),
                     _ => String::new(),
                 };
