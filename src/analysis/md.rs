@@ -226,8 +226,10 @@ pub fn plateau(points: &[RatePoint]) -> Option<Plateau> {
 /// The crossover rate gamma_dot_qs: the rate above the plateau where chi_m first falls below
 /// half the plateau value, interpolated linearly in (ln gamma_dot, ln chi_m) between the two
 /// rates that bracket that fall. Its error propagates those of the plateau and of the two
-/// points through the interpolation (independent, in quadrature; derivatives in closed
-/// form). None when no two neighbouring rates above the plateau bracket the half.
+/// points through the interpolation (derivatives in closed form; the lower point, when it is
+/// the plateau's top one, shares the plateau's error: their covariance is sigma_P^2 / (P
+/// chi) in logs, the weighted mean's). None when no two neighbouring rates above the plateau
+/// bracket the half.
 pub fn crossover_rate(points: &[RatePoint], plateau: &Plateau) -> Option<Estimate> {
     let mut p: Vec<RatePoint> = points.to_vec();
     p.sort_by(|a, b| a.rate.total_cmp(&b.rate));
@@ -247,9 +249,15 @@ pub fn crossover_rate(points: &[RatePoint], plateau: &Plateau) -> Option<Estimat
     let d1 = (x2 - x1) * (lh - l2) / (d * d);
     let d2 = -(x2 - x1) * (lh - l1) / (d * d);
     let rel = |e: Estimate| e.stderr / e.value;
+    let shared = if plateau.rates.contains(&a.rate) {
+        plateau.value.stderr.powi(2) / (plateau.value.value * a.chi_m.value)
+    } else {
+        0.0
+    };
     let var = (dh * rel(plateau.value)).powi(2)
         + (d1 * rel(a.chi_m)).powi(2)
-        + (d2 * rel(b.chi_m)).powi(2);
+        + (d2 * rel(b.chi_m)).powi(2)
+        + 2.0 * dh * d1 * shared;
     let r = x.exp();
     Some(Estimate::new(r, r * var.sqrt()))
 }
@@ -353,14 +361,24 @@ mod tests {
         // and the log-log line through them is the law itself
         let q = crossover_rate(&s, &p).unwrap();
         assert!((q.value / 2e-4 - 1.0).abs() < 1e-12, "{}", q.value);
-        // its error: the law between the points has d ln r / d ln chi = -1 (ln c1 - ln c2
-        // over ln r2 - ln r1), so ln r moves by the relative errors: the plateau's (0.02 /
-        // sqrt 3), point 1's and point 2's weighted by where the half lies between them
-        let (x1, x2) = (1e-4f64.ln(), 3e-4f64.ln());
-        let t = (2e-4f64.ln() - x1) / (x2 - x1);
-        let want = (0.02f64.powi(2) / 3.0 + (0.02 * (1.0 - t)).powi(2) + (0.02 * t).powi(2)).sqrt();
+        // its error, by finite differences over the independent inputs: every point's chi_m
+        // moved by its relative error (the plateau, a mean of three of them, moves with
+        // them; 1e-4 is both the plateau's top point and the interpolation's lower one)
+        let ln_r = |s: &[RatePoint]| crossover_rate(s, &plateau(s).unwrap()).unwrap().value.ln();
+        let h = 1e-6;
+        let mut var = 0.0;
+        for i in 0..s.len() {
+            let moved = |f: f64| {
+                let mut m = s.clone();
+                m[i].chi_m.value *= f;
+                ln_r(&m)
+            };
+            let slope = (moved(1.0 + h) - moved(1.0 - h)) / ((1.0 + h) / (1.0 - h)).ln();
+            var += (slope * s[i].chi_m.stderr / s[i].chi_m.value).powi(2);
+        }
+        let want = var.sqrt();
         assert!(
-            (q.stderr / q.value / want - 1.0).abs() < 1e-9,
+            (q.stderr / q.value / want - 1.0).abs() < 1e-6,
             "{} vs {want}",
             q.stderr / q.value
         );

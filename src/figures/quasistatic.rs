@@ -159,19 +159,23 @@ fn has_trace(dir: &Path, a: &Analysis) -> bool {
     a.run.dir.join(files::OBSERVABLES).exists() || dir.join(files::STRESS_STRAIN).exists()
 }
 
-/// The (strain, shear stress) trace of a run ([`has_trace`]); None when neither file reads.
+/// The (strain, shear stress) trace of a run ([`has_trace`]): the exported one beside the
+/// analysis first (it is that run's; the path the analysis recorded may hold another run by
+/// now), else the run directory's; None when neither reads.
 fn stress_trace(dir: &Path, a: &Analysis) -> Option<Vec<(f64, f64)>> {
-    if let Ok(rd) = RunData::read(&a.run.dir) {
-        return Some(rd.strain.into_iter().zip(rd.stress).collect());
+    let exported = dir.join(files::STRESS_STRAIN);
+    if exported.exists() {
+        let t = Table::read(&exported).ok()?;
+        let strain = t.column::<f64>("strain").ok()?;
+        return Some(
+            strain
+                .into_iter()
+                .zip(t.column::<f64>("shear_stress").ok()?)
+                .collect(),
+        );
     }
-    let t = Table::read(&dir.join(files::STRESS_STRAIN)).ok()?;
-    let strain = t.column::<f64>("strain").ok()?;
-    Some(
-        strain
-            .into_iter()
-            .zip(t.column::<f64>("shear_stress").ok()?)
-            .collect(),
-    )
+    let rd = RunData::read(&a.run.dir).ok()?;
+    Some(rd.strain.into_iter().zip(rd.stress).collect())
 }
 
 /// The runs of fig. 1, among those with a stress trace: the run nearest phi = 0.847 and the

@@ -944,6 +944,13 @@ fn ono(rows: &[Row]) -> String {
         let Some(c) = r.chi else { continue };
         let x = c.value.value.max(0.0).sqrt();
         let within = (ONO_XI / 2.0..=2.0 * ONO_XI).contains(&x);
+        // a peak at the edge of the window grid bounds chi_m from below only
+        let verdict = match (c.bound, within) {
+            (false, true) => "consistent with Ono et al",
+            (false, false) => "not of that order",
+            (true, _) if x > 2.0 * ONO_XI => "not of that order (a lower bound above it)",
+            (true, _) => "undecided (a lower bound: the peak is at the window grid's edge)",
+        };
         let _ = writeln!(
             t,
             "- N = {}, phi = {}, {}: xi = {}, xi_peak = {:.2}: {}.",
@@ -952,11 +959,7 @@ fn ono(rows: &[Row]) -> String {
             boundary_label(r.boundary),
             xi_of(c),
             r.xi_peak,
-            if within {
-                "consistent with Ono et al"
-            } else {
-                "not of that order"
-            }
+            verdict
         );
     }
     t

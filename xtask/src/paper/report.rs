@@ -514,21 +514,32 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             l.note
         );
     }
-    // the look-elsewhere count: if jamflow agreed with the paper everywhere, each judged
-    // estimate would still fall beyond two standard errors 4.55% of the time (Gaussian errors)
-    let dev: Vec<f64> = lines.iter().flat_map(|l| l.deviations()).collect();
+    // the look-elsewhere count: were jamflow's true values the paper's, each judged estimate
+    // would still fall beyond z standard errors by noise: both ways of a stated value (4.55%
+    // beyond 2), one way at most outside a range, a band or a bound (2.28%: the true value at
+    // its edge), Gaussian errors
+    let (mut dev, mut rate2, mut rate3) = (Vec::new(), 0.0, 0.0);
+    for l in &lines {
+        let two_sided = matches!(paper::get(l.key).stated, paper::Stated::Is(_));
+        for d in l.deviations() {
+            dev.push(d);
+            let k = if two_sided { 2.0 } else { 1.0 };
+            rate2 += k * 0.02275;
+            rate3 += k * 0.00135;
+        }
+    }
     let beyond = |z: f64| dev.iter().filter(|&&d| d > z).count();
     let _ = writeln!(
         t,
         "\nOf {} estimates with a standard error, {} lie beyond 2 σ of the paper ({} beyond 3 σ). \
-         Were every one consistent with the paper, noise alone would put about {:.1} beyond 2 σ \
-         and {:.2} beyond 3 σ (Gaussian errors, independent estimates); the errors of the \
-         paper's own numbers, which it does not state, are not in σ.",
+         Were every one consistent with the paper, noise alone would put at most {rate2:.1} \
+         beyond 2 σ and {rate3:.2} beyond 3 σ (Gaussian errors; both ways of a stated value, \
+         one way outside a range, band or bound, the true value at its edge; the estimates \
+         share runs, so they are not independent and the count is a guide, not a test); the \
+         errors of the paper's own numbers, which it does not state, are not in σ.",
         dev.len(),
         beyond(2.0),
         beyond(3.0),
-        0.0455 * dev.len() as f64,
-        0.0027 * dev.len() as f64
     );
     t.push_str(conv);
     t
