@@ -29,8 +29,9 @@ pub struct Located {
     pub located: usize,
     /// Of them, the steps whose branch held to gamma_k: no instability in the step.
     pub held: usize,
-    /// Of the held steps, those that ended in a lower minimum than the branch's own at gamma_k
-    /// (by more than [`THRESHOLD_FLOOR_PER_DISC`] N, [`induced_dissipation`]): rearrangements
+    /// Of the held steps, those whose run minimum at gamma_k is another than the branch's own
+    /// (their energies apart by more than [`THRESHOLD_FLOOR_PER_DISC`] N,
+    /// [`induced_dissipation`]): rearrangements
     /// the finite step induced, its affine jump carrying the discs out of a basin that still
     /// exists; the others ended on the branch, elastic steps the rule counted (false events).
     /// Null when a held row has no branch minimum (tables of an older jamflow).
@@ -146,7 +147,7 @@ impl Located {
                 let floor = THRESHOLD_FLOOR_PER_DISC * n as f64;
                 d.iter()
                     .all(|v| v.is_finite())
-                    .then(|| d.iter().filter(|&&v| v > floor).count())
+                    .then(|| d.iter().filter(|&&v| v.abs() > floor).count())
             },
             smallest_drop: drops.iter().copied().fold(f64::NAN, f64::min),
             stress_drop: Moments::of(&drops),
@@ -252,7 +253,8 @@ mod tests {
         let stress = vec![0.0; 40];
         // the held step 20 ends at E = 1 on its branch; the run's minimum there
         let mut energy = vec![1.0; 40];
-        for (e_run, rearranged) in [(1.0 - 1e-9, 1), (1.0 - 1e-13, 0)] {
+        // (above the floor 1e-14 N = 1e-12 either way: another minimum, lower or higher)
+        for (e_run, rearranged) in [(1.0 - 1e-9, 1), (1.0 - 1e-13, 0), (1.0 + 1e-9, 1)] {
             energy[20] = e_run;
             let l = Located::of(&rows, &steps, &stress, &energy, 100, 1, 0.1, 1e-3);
             assert_eq!((l.events, l.located, l.held), (3, 2, 1));

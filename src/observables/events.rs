@@ -156,7 +156,8 @@ pub struct Instability {
 /// [`THRESHOLD_FLOOR_PER_DISC`] N) when the run's step ended on the branch, so the rule
 /// counted an elastic step (a false event); positive when the step's affine jump carried the
 /// discs out of the branch's basin into a lower minimum (a rearrangement that smaller steps
-/// would not have made). NaN for a located event.
+/// would not have made); negative when that other minimum lies higher than the branch (a
+/// rearrangement too). NaN for a located event.
 pub fn induced_dissipation(i: &Instability, e_run: f64) -> f64 {
     if i.located {
         f64::NAN
