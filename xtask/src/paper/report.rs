@@ -240,13 +240,19 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                 // the exponent's dependence on phi_c: the paper's is given to four digits with
                 // no error (a few 1e-4 move the exponent by about its standard error); an
                 // estimate of jamflow's is shifted by its own error
-                let (pc, jammed) = (s.phi_c_used.0, jammed_points(s));
+                let pc = s.phi_c_used.0;
                 let (shift, source) = match s.phi_c {
                     Some(e) if s.phi_c_used.1 != "paper" && e.stderr.is_finite() => {
                         (e.stderr, "jamflow's φc ± its standard error")
                     }
                     _ => (3e-4, "the paper gives φc to four digits, no error"),
                 };
+                // the points whose delta phi the shift changes by at most half (one at phi_c
+                // itself would dominate a log fit)
+                let jammed: Vec<_> = jammed_points(s)
+                    .into_iter()
+                    .filter(|p| p.phi - pc > 2.0 * shift)
+                    .collect();
                 let refit = |shift: f64| {
                     jamflow::analysis::fit::fit_power_law(
                         &jammed
