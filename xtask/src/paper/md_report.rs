@@ -781,6 +781,15 @@ fn conjecture(scans: &[Scan], aqs: &[(usize, f64, ChiM)]) -> String {
             (Some(w), Some(l), Some(a)) => Answer::of(w.0, l.0, a),
             _ => Answer::Undecided,
         };
+        // without a plateau, a lowest rate whose chi_m is below half the AQS value still lies
+        // above the quasistatic crossover (gamma_dot_qs is where chi_m falls to half): such
+        // a scan answers nothing yet
+        let unreached = provisional
+            && a.is_some_and(|a| {
+                [&lw, &ll]
+                    .iter()
+                    .any(|x| x.as_ref().is_some_and(|x| x.0.value < a.value / 2.0))
+            });
         let _ = writeln!(
             t,
             "- N = {n}: walls {}, Lees-Edwards {}, AQS {}: {}.\n",
@@ -790,18 +799,26 @@ fn conjecture(scans: &[Scan], aqs: &[(usize, f64, ChiM)]) -> String {
                 "n/a (no AQS run at this N and phi with an error)".into(),
                 pm
             ),
-            if lw.is_some() && ll.is_some() && a.is_some() {
-                sentence(answer, provisional)
-            } else {
+            if !(lw.is_some() && ll.is_some() && a.is_some()) {
                 "not every value is there: no answer".into()
+            } else if unreached {
+                "no answer yet: MD's lowest rate lies above the quasistatic crossover (chi_m \
+                 below half the AQS value, no plateau); the scan must go lower"
+                    .into()
+            } else {
+                sentence(answer, provisional)
             }
         );
-        if lw.is_some() && ll.is_some() && a.is_some() {
+        if lw.is_some() && ll.is_some() && a.is_some() && !unreached {
             answers.push((n, answer, provisional));
         }
     }
     let _ = match answers.as_slice() {
-        [] => writeln!(t, "**Answer**: not measured (no N with all three values)."),
+        [] => writeln!(
+            t,
+            "**Answer**: not measured (no N with all three values and an MD scan that reached \
+             the quasistatic crossover)."
+        ),
         [(_, first, p), ..] if answers.iter().all(|x| (x.1, x.2) == (*first, *p)) => writeln!(
             t,
             "**Answer** (N = {}): {}.",
@@ -1095,11 +1112,20 @@ mod tests {
             t.contains("0 of 36 time-averaged profiles localised"),
             "{t}"
         );
-        // without the rates of the plateau the same values answer provisionally only
-        let fast: Vec<Row> = rows.into_iter().filter(|r| r.rate >= 1e-3).collect();
+        // without the rates of the plateau the same values answer provisionally only (at
+        // 3e-5 chi_m is 0.77 of the plateau: past the crossover at 1e-4, where it is half)
+        let fast: Vec<Row> = rows.iter().filter(|r| r.rate >= 3e-5).cloned().collect();
         let t = section(&fast, &aqs);
         assert!(
             t.contains("**Answer** (N = 900): provisionally"),
+            "{}",
+            &t[t.find("### The paper's").unwrap()..]
+        );
+        // from 1e-3 up chi_m is a tenth of the plateau: the scans answer nothing yet
+        let faster: Vec<Row> = rows.into_iter().filter(|r| r.rate >= 1e-3).collect();
+        let t = section(&faster, &aqs);
+        assert!(
+            t.contains("no answer yet") && t.contains("**Answer**: not measured"),
             "{}",
             &t[t.find("### The paper's").unwrap()..]
         );
