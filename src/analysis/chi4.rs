@@ -195,6 +195,17 @@ pub fn chi_m_jackknife(
     let Some(first) = runs.first() else {
         return Ok(None);
     };
+    if let Some(w) = runs
+        .windows(2)
+        .find(|w| w[0].sums.transient == w[1].sums.transient)
+    {
+        // two results from one strain would make an empty block that still counts in B
+        return Err(Error::invalid(
+            "chi4 blocks",
+            format!("transient {}", w[0].sums.transient),
+            "two blocks of one jackknife start at the same strain",
+        ));
+    }
     let (n, lags): (usize, Vec<usize>) = (
         first.sums.n,
         first.sums.windows.iter().map(|w| w.lag).collect(),
@@ -341,5 +352,8 @@ mod tests {
         let other = bernoulli_blocks(60, 400, 0.5, 2, 1);
         let mixed = [cum[0].clone(), other[1].clone()];
         assert!(chi_m_jackknife(&mixed, 0.01).is_err());
+        // one block twice: refused, not an empty block that shrinks the error
+        let twice = [cum[0].clone(), cum[1].clone(), cum[1].clone()];
+        assert!(chi_m_jackknife(&twice, 0.01).is_err());
     }
 }
