@@ -608,7 +608,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
     let all = exponents(&jammed);
     Scaling {
         schema: "jamflow-scaling/4".into(),
-        pressure_vs_dphi: power(&jammed, dphi, |p| p.pressure),
+        pressure_vs_dphi: pressure_vs_dphi(&jammed, pc),
         z_vs_sqrt_p: line(&|p| p.z),
         z_nr_vs_sqrt_p: line(&|p| p.z_nr),
         g_vs_p: all.g_vs_p,
@@ -691,6 +691,11 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
         points,
         notes,
     }
+}
+
+/// p = c (phi - phi_c)^b over `pts` (the points below phi_c left out).
+pub fn pressure_vs_dphi(pts: &[&StatePoint], phi_c: f64) -> Option<PowerLawFit> {
+    power(pts, |p| p.phi - phi_c, |p| p.pressure)
 }
 
 /// g_avg, Delta g N^1/2 and sigma_y against p over `pts`.

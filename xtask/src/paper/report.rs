@@ -254,15 +254,8 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     .filter(|p| p.phi - pc > 2.0 * shift)
                     .collect();
                 let refit = |shift: f64| {
-                    jamflow::analysis::fit::fit_power_law(
-                        &jammed
-                            .iter()
-                            .map(|p| p.phi - pc - shift)
-                            .collect::<Vec<_>>(),
-                        &jammed.iter().map(|p| p.pressure.value).collect::<Vec<_>>(),
-                        Some(&jammed.iter().map(|p| p.pressure.stderr).collect::<Vec<_>>()),
-                    )
-                    .map(|f| f.exponent.value)
+                    jamflow::analysis::scaling::pressure_vs_dphi(&jammed, pc + shift)
+                        .map(|f| f.exponent.value)
                 };
                 let shifted = match (refit(-shift), refit(shift)) {
                     (Some(lo), Some(hi)) => format!(
