@@ -281,6 +281,15 @@ mod tests {
     /// `n` discs move by 1 together with probability p per frame: the window of one frame has
     /// Q = 0 or 1 (a = 0.01), so chi4 = N var(Q) = N p (1 - p) in expectation.
     fn bernoulli_blocks(n: usize, frames: u64, p: f64, blocks: u64, seed: u64) -> Vec<Chi4Result> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let moves: Vec<bool> = (0..frames).map(|_| rng.random_bool(p)).collect();
+        blocks_of(n, &moves, blocks)
+    }
+
+    /// Cumulative chi4 results of `blocks` equal blocks of a run in which every disc moves by
+    /// 1 (far beyond a = 0.01) on frame t + 1 where `moves[t]`, and stays put otherwise.
+    fn blocks_of(n: usize, moves: &[bool], blocks: u64) -> Vec<Chi4Result> {
+        let frames = moves.len() as u64;
         let params = Chi4Params {
             a_min: 0.01,
             a_max: 0.01,
@@ -290,8 +299,6 @@ mod tests {
             ngamma: 1,
             ..Default::default()
         };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let moves: Vec<bool> = (0..frames).map(|_| rng.random_bool(p)).collect();
         (0..blocks)
             .map(|k| {
                 let transient = (k * frames / blocks) as f64;
@@ -345,10 +352,15 @@ mod tests {
 
     #[test]
     fn identical_blocks_have_no_jackknife_error_and_mixed_grids_are_refused() {
-        // every frame moves: Q = 0 in every window of every block, chi4 = 0 in each replicate
-        let cum = bernoulli_blocks(50, 400, 1.0, 8, 1);
+        // one frame in five moves, in the same phase in each 50-frame block: every block has
+        // Q = 1 in 40 of its 50 windows, so every delete-one replicate has the chi_m of the
+        // whole run and the jackknife error is zero, while chi_m = N var(Q) = 50 x 0.16 = 8
+        // (up to the estimator's m / (m - 1) = 400 / 399)
+        let moves: Vec<bool> = (0..400).map(|t| t % 5 == 4).collect();
+        let cum = blocks_of(50, &moves, 8);
         let e = chi_m_jackknife(&cum, 0.01).unwrap().unwrap();
-        assert_eq!((e.value, e.stderr), (0.0, 0.0));
+        assert!((e.value - 8.0).abs() < 8.0 * 0.01, "chi_m {}", e.value);
+        assert!(e.stderr <= 1e-12 * e.value, "stderr {}", e.stderr);
         let other = bernoulli_blocks(60, 400, 0.5, 2, 1);
         let mixed = [cum[0].clone(), other[1].clone()];
         assert!(chi_m_jackknife(&mixed, 0.01).is_err());
