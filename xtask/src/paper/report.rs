@@ -705,7 +705,6 @@ pub fn convergence(
             ks_two_sample(drops, &reference).1
         };
         let located = a.located.as_ref();
-        let gdg = a.g.mean.value * dg;
         let l = |f: &dyn Fn(&jamflow::analysis::located::Located) -> String| {
             located.map_or("n/a".to_string(), f)
         };
@@ -718,11 +717,11 @@ pub fn convergence(
             l(&|x| e(x.stress_drop.mean)),
             pl.smallest_drop,
             l(&|x| format!("{:.1e}", x.smallest_drop)),
-            l(&|x| format!("{:.2}", x.drop_shift_median / gdg)),
+            l(&|x| format!("{:.2}", x.drop_shift_median / x.expected_shift)),
             e(pl.branch_length.mean),
             l(&|x| e(x.branch_length.mean)),
             e(pl.yield_stress.mean),
-            l(&|x| format!("{:.2}", x.yield_shift_median / gdg)),
+            l(&|x| format!("{:.2}", x.yield_shift_median / x.expected_shift)),
             l(&|x| format!("{:.0}%", 100.0 * x.softened_fraction)),
         );
     }
