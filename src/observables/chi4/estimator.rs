@@ -182,16 +182,17 @@ impl Chi4Accumulator {
         })
     }
 
-    /// Adds the sums of another run (windows never span runs). The grids, N and the frame
-    /// spacing must agree.
+    /// Adds the sums of another run (windows never span runs). The grids, N, the frame
+    /// spacing and the transient must agree.
     pub fn merge(&mut self, other: &Chi4Accumulator) -> Result<()> {
         check_compatible(
-            (self.n, &self.a, self.frame_dgamma, self.transient),
-            (other.n, &other.a, other.frame_dgamma, other.transient),
+            (self.n, &self.a, self.frame_dgamma),
+            (other.n, &other.a, other.frame_dgamma),
             self.windows
                 .iter()
                 .map(|w| w.lag)
                 .eq(other.windows.iter().map(|w| w.lag)),
+            self.transient == other.transient,
         )?;
         for (w, o) in self.windows.iter_mut().zip(&other.windows) {
             add_sums(w, o);

@@ -182,10 +182,14 @@ pub(crate) fn add_sums(w: &mut WindowSums, o: &WindowSums) {
     }
 }
 
+/// Whether two runs' chi4 sums can be added: one N, a grid, frame spacing (a.2, b.2) and
+/// window grid (`same_lags`); `same_transient` also (accumulators, which go on skipping origins
+/// below their own transient; finished results of different runs need not share one).
 pub(crate) fn check_compatible(
-    a: (usize, &[f64], f64, f64),
-    b: (usize, &[f64], f64, f64),
+    a: (usize, &[f64], f64),
+    b: (usize, &[f64], f64),
     same_lags: bool,
+    same_transient: bool,
 ) -> Result<()> {
     if a.0 != b.0 {
         return Err(Error::invalid(
@@ -194,7 +198,7 @@ pub(crate) fn check_compatible(
             "chi4 averages runs of one system size only (chi4 scales with N)",
         ));
     }
-    if a.1 != b.1 || !same_lags || a.2 != b.2 || a.3 != b.3 {
+    if a.1 != b.1 || !same_lags || a.2 != b.2 || !same_transient {
         return Err(Error::invalid(
             "runs",
             format!("frame strain {} and {}", a.2, b.2),
@@ -380,6 +384,55 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("system size"));
+    }
+
+    #[test]
+    fn results_of_runs_with_their_own_transients_merge_as_the_sum_of_their_windows() {
+        // two seeds reach their steady states apart: each skips its own transient, and the
+        // merge (a state point's chi4) holds every window either run kept
+        let n = 50;
+        let runs = [
+            (frames(n, &[3, 7, 1, 9, 4, 2], 0.2), 1.0),
+            (frames(n, &[20, 0, 5, 5, 8, 1], 0.05), 2.0),
+        ];
+        let rs: Vec<Chi4Result> = runs
+            .iter()
+            .map(|(fr, transient)| {
+                let p = Chi4Params {
+                    transient: *transient,
+                    ..params(4, 2)
+                };
+                let mut a = Chi4Accumulator::new(n, &p, 1.0).unwrap();
+                for (t, y) in fr.iter().enumerate() {
+                    a.push(t as u64, t as f64, y).unwrap();
+                }
+                a.result(Chi4Source::Snapshots, vec![], Some(10.0), Some(1.0))
+            })
+            .collect();
+        let merged = Chi4Result::merge(&rs).unwrap();
+        assert_eq!(merged.sums.transient, 2.0);
+        for (k, w) in merged.sums.windows.iter().enumerate() {
+            let (a, b) = (&rs[0].sums.windows[k], &rs[1].sums.windows[k]);
+            assert_eq!(w.samples, a.samples + b.samples);
+            assert!(
+                a.samples != b.samples,
+                "the transients skip different origins"
+            );
+            assert_eq!(w.sum_q2[0], a.sum_q2[0] + b.sum_q2[0]);
+        }
+        // an accumulator, which goes on skipping below its own transient, still refuses
+        let p = params(4, 2);
+        let mut a = Chi4Accumulator::new(n, &p, 1.0).unwrap();
+        let other = Chi4Accumulator::new(
+            n,
+            &Chi4Params {
+                transient: 1.0,
+                ..p
+            },
+            1.0,
+        )
+        .unwrap();
+        assert!(a.merge(&other).is_err());
     }
 
     #[test]

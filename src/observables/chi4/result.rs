@@ -27,7 +27,8 @@ pub struct Chi4Sums {
     pub n: usize,
     /// Box side L = sqrt(area), in d (None if unknown).
     pub box_length: Option<f64>,
-    /// Origins below this cumulative strain were skipped.
+    /// Origins below this cumulative strain were skipped (in a merge of runs, the largest of
+    /// theirs: each run skipped below its own).
     pub transient: f64,
     /// Strain between consecutive frames.
     pub frame_dgamma: f64,
@@ -210,8 +211,8 @@ impl Chi4Result {
         })
     }
 
-    /// The merged result of several runs' results (their sums are added; see
-    /// [`super::Chi4Accumulator::merge`] for what must agree). L and dgamma_avg are averaged over
+    /// The merged result of several runs' results (their sums are added; N, the a grid, the
+    /// frame spacing, the windows and the source must agree, the transients need not). L and dgamma_avg are averaged over
     /// the runs that have them.
     pub fn merge(results: &[Chi4Result]) -> Result<Chi4Result> {
         let Some(first) = results.first() else {
@@ -221,13 +222,16 @@ impl Chi4Result {
         for r in &results[1..] {
             let o = &r.sums;
             check_compatible(
-                (s.n, &s.a, s.frame_dgamma, s.transient),
-                (o.n, &o.a, o.frame_dgamma, o.transient),
+                (s.n, &s.a, s.frame_dgamma),
+                (o.n, &o.a, o.frame_dgamma),
                 s.windows
                     .iter()
                     .map(|w| w.lag)
                     .eq(o.windows.iter().map(|w| w.lag)),
+                true,
             )?;
+            // each run skipped its own transient (seeds reach their steady state apart)
+            s.transient = s.transient.max(o.transient);
             for (w, x) in s.windows.iter_mut().zip(&o.windows) {
                 add_sums(w, x);
             }

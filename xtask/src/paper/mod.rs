@@ -142,8 +142,8 @@ fn run_all(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<()> 
 }
 
 /// The AQS runs of `--full` as sweeps (`jamflow sweep init` + `jamflow sweep run --jobs K`):
-/// one workspace per (N, steps, dgamma) under `base`, its grid the phi of those runs (seed 1,
-/// snapshots every 10 steps, a dump every 1000, as the named runs of `--quick`). A re-run
+/// one workspace per (N, steps, dgamma, seed) under `base`, its grid the phi of those runs
+/// (snapshots every 10 steps, a dump every 1000, as the named runs of `--quick`). A re-run
 /// resumes the pending jobs. Returns each run's job directory, in the order of `runs`.
 fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<Vec<PathBuf>> {
     let mut groups: Vec<(&AqsRun, Vec<f64>)> = Vec::new();
@@ -165,7 +165,7 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
     // separate workspaces, so the workspace is part of the key
     let mut found: Vec<(String, f64, PathBuf)> = Vec::new();
     for (first, phis) in &groups {
-        let (n, steps, dgamma) = (first.n, first.steps, first.dgamma);
+        let (n, steps, dgamma, seed) = (first.n, first.steps, first.dgamma, first.seed);
         let name = workspace_name(first);
         let ws = base.join(&name);
         let spec = base.join(format!("{name}.toml"));
@@ -177,7 +177,7 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
         std::fs::write(
             &spec,
             format!(
-                "[grid]\nprotocol = \"aqs\"\nn = {n}\nphi = [{phi_list}]\nseed = 1\n\
+                "[grid]\nprotocol = \"aqs\"\nn = {n}\nphi = [{phi_list}]\nseed = {seed}\n\
                  [base.aqs]\nsteps = {steps}\ndgamma = {dgamma}\n{}\
                  [base.output]\ndump_every = 1000\nsnapshot_every = 10\n",
                 if first.locate() {
@@ -224,14 +224,20 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
         .collect()
 }
 
-/// The sweep workspace of the runs sharing N, steps, dgamma and event location.
+/// The sweep workspace of the runs sharing N, steps, dgamma, event location and seed (seed 1
+/// unnamed, as before there were other seeds, so that its workspaces resume).
 fn workspace_name(r: &AqsRun) -> String {
     format!(
-        "N{}_dg{:e}_steps{}{}",
+        "N{}_dg{:e}_steps{}{}{}",
         r.n,
         r.dgamma,
         r.steps,
-        if r.locate() { "_located" } else { "" }
+        if r.locate() { "_located" } else { "" },
+        if r.seed == 1 {
+            String::new()
+        } else {
+            format!("_seed{}", r.seed)
+        }
     )
 }
 
@@ -505,7 +511,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
         return Ok(());
     }
     // --quick keeps its named run directories (runs/<name>); --full goes through the sweep
-    // machinery (one workspace per N, steps and dgamma under sweeps/, jobs as signac dirs)
+    // machinery (one workspace per N, steps, dgamma and seed under sweeps/, jobs as signac dirs)
     let run_dirs: Vec<PathBuf> = if a.full {
         aqs_sweeps(&bin, &base.join("sweeps"), &runs, a.jobs)?
     } else {

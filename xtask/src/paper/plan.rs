@@ -58,7 +58,11 @@ impl AqsRun {
     }
 }
 
-/// The AQS set of `--quick`, `--full` or `--tiny` (seed 1 throughout).
+/// The scaling set's packing fractions in `--full` (the paper's).
+const FULL_PHI: [f64; 5] = [0.846, 0.848, 0.85, 0.86, 0.9];
+
+/// The AQS set of `--quick`, `--full` or `--tiny`: seed 1, and in `--full` (and `--tiny`)
+/// further seeds of the scaling set, run last.
 pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
     let mut v = Vec::new();
     let mut add = |n, phi, steps, dgamma, group| {
@@ -80,11 +84,15 @@ pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
             add(64, 0.9, steps, dg, Group::Convergence);
         }
         add(64, 0.86, 500, 2e-4, Group::Audit);
+        v.push(AqsRun {
+            seed: 2,
+            ..v[1].clone()
+        });
     } else if full {
         // strain 1.0 at 5e-5 per run; phi 0.847 for figure 1. The sweeps run in this order,
         // so the scaling set of every N comes first.
         for n in [900, 1600, 2500] {
-            for phi in [0.846, 0.848, 0.85, 0.86, 0.9] {
+            for phi in FULL_PHI {
                 add(n, phi, 20_000, 5e-5, Group::Main);
             }
         }
@@ -103,6 +111,23 @@ pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
         for n in [900, 1600, 2500] {
             for phi in [0.838, 0.84, 0.842, 0.844] {
                 add(n, phi, 5_000, 5e-5, Group::NearPhiC);
+            }
+        }
+        // seeds 2 and 3 of the scaling set, last (the first results need seed 1 only): over
+        // strain 1 a run's blocked errors do not converge (the stress decorrelates too
+        // slowly for 64 blocks), so a state point's error is the spread of its seeds
+        for n in [900, 1600, 2500] {
+            for seed in [2, 3] {
+                for phi in FULL_PHI {
+                    v.push(AqsRun {
+                        n,
+                        phi,
+                        seed,
+                        steps: 20_000,
+                        dgamma: 5e-5,
+                        group: Group::Main,
+                    });
+                }
             }
         }
     } else {
@@ -318,6 +343,32 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
 mod tests {
     use super::*;
     use jamflow::protocol::walls::WallParams;
+
+    /// `--full` has three seeds of every scaling point, the extra seeds after every other
+    /// run (the report's first results need seed 1 only), and no two runs share a name.
+    #[test]
+    fn full_scaling_points_have_three_seeds_the_extra_ones_last() {
+        let v = plan(true, false);
+        let mut names: Vec<String> = v.iter().map(AqsRun::name).collect();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), v.len());
+        let first_extra = v.iter().position(|r| r.seed != 1).unwrap();
+        assert!(v[first_extra..]
+            .iter()
+            .all(|r| r.seed != 1 && r.group == Group::Main));
+        for n in [900, 1600, 2500] {
+            for phi in FULL_PHI {
+                let seeds: Vec<u64> = v
+                    .iter()
+                    .filter(|r| r.group == Group::Main && r.n == n && r.phi == phi)
+                    .map(|r| r.seed)
+                    .collect();
+                assert_eq!(seeds, [1, 2, 3], "N = {n}, phi = {phi}");
+            }
+        }
+        assert!(plan(true, true).iter().any(|r| r.seed == 2));
+    }
 
     /// The paper's geometry: N = 2500 mobile discs at phi = 0.9 between walls 4.2 d thick
     /// fill a square box of 61.2 d with a gap of 52.8 d (to the paper's one decimal).
