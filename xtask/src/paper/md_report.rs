@@ -829,6 +829,24 @@ fn conjecture(scans: &[Scan], aqs: &[(usize, f64, ChiM)]) -> String {
                 .join(", "),
             sentence(*first, *p)
         ),
+        // one answer, provisional at some N only
+        [(_, first, _), ..] if answers.iter().all(|x| x.1 == *first) => writeln!(
+            t,
+            "**Answer** (N = {}): {}; at N = {} only provisionally (MD at its lowest rate, no \
+             plateau reached: its chi_m may still rise).",
+            answers
+                .iter()
+                .map(|x| x.0.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            first.sentence(),
+            answers
+                .iter()
+                .filter(|x| x.2)
+                .map(|x| x.0.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+        ),
         _ => writeln!(
             t,
             "**Answer**: it depends on N: {}.",
@@ -1118,6 +1136,28 @@ mod tests {
         let t = section(&fast, &aqs);
         assert!(
             t.contains("**Answer** (N = 900): provisionally"),
+            "{}",
+            &t[t.find("### The paper's").unwrap()..]
+        );
+        // the same answer at two N, provisional at one: one answer, its provisional N named
+        let mixed: Vec<Row> = rows
+            .iter()
+            .filter(|r| r.n == 900 || (r.n == 1600 && r.rate >= 3e-5))
+            .cloned()
+            .collect();
+        let at = |b: Boundary| {
+            let r = mixed
+                .iter()
+                .find(|r| r.n == 1600 && r.rate == 3e-5 && r.boundary == b)
+                .unwrap();
+            r.chi.unwrap()
+        };
+        let mut aqs2 = aqs.clone();
+        aqs2.push((1600, 0.9, at(Boundary::LeesEdwards)));
+        let t = section(&mixed, &aqs2);
+        assert!(
+            t.contains("**Answer** (N = 900, 1600): yes")
+                && t.contains("at N = 1600 only provisionally"),
             "{}",
             &t[t.find("### The paper's").unwrap()..]
         );
