@@ -44,9 +44,8 @@ pub struct AnalysisParams {
     /// Kolmogorov-Smirnov distance over candidates in the lower half of the drops (Clauset,
     /// Shalizi & Newman, SIAM Rev. 51, 661 (2009)).
     pub fit_x_min: Option<f64>,
-    /// A minimum is "freely flowing" (unjammed) when its pressure is at or below this, in k.
-    /// An unjammed minimum at ftol = 1e-12 has p ~ 1e-13; the jammed states of the paper's
-    /// runs have p >= 1e-4, so 1e-7 separates the two by decades on either side.
+    /// A minimum is "freely flowing" (unjammed) when its pressure is at or below this, in k
+    /// (default [`crate::observables::events::UNJAMMED_PRESSURE`]).
     pub zero_pressure: f64,
 }
 
@@ -56,7 +55,7 @@ impl Default for AnalysisParams {
             transient: Transient::Auto,
             bins: 30,
             fit_x_min: None,
-            zero_pressure: 1e-7,
+            zero_pressure: crate::observables::events::UNJAMMED_PRESSURE,
         }
     }
 }

@@ -43,7 +43,7 @@ pub use eigen::{lowest_eigenvalue, lowest_nontrivial_eigenvalue};
 pub use moduli::{
     affine_force, born_modulus, shear_modulus, shear_response, Response, ShearModulus,
 };
-pub use shifted::{assemble_shifted, solve_with_rattlers, RattlerScratch};
+pub use shifted::{assemble_gauss_newton, assemble_shifted, solve_with_rattlers, RattlerScratch};
 
 use crate::vec2::Vec2;
 

@@ -49,6 +49,39 @@ pub fn assemble_shifted<P: PairPotential>(
     rattler: &[bool],
     coupled: bool,
 ) -> Hessian {
+    assemble_with_blocks(
+        pos, radius, cell, neighbors, potential, rattler, coupled, false,
+    )
+}
+
+/// The Gauss-Newton matrix of the contact network, sum over contacts of V'' n n^T (the
+/// Hessian without its transverse term V'/r (I - n n^T)), over every disc but the pinned one
+/// (no rattler blocks: each contact couples its two discs), + [`DISC_SHIFT`] I: positive
+/// semi-definite at any configuration. The Newton minimizer's curvature from an unjammed
+/// start ([`crate::minimize`]), where the transverse terms of the compressed contacts make
+/// the Hessian of a floppy network indefinite while the overlaps go to zero along V'' n n^T.
+pub fn assemble_gauss_newton<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+) -> Hessian {
+    let none = vec![false; pos.len()];
+    assemble_with_blocks(pos, radius, cell, neighbors, potential, &none, true, true)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn assemble_with_blocks<P: PairPotential>(
+    pos: &[Vec2],
+    radius: &[f64],
+    cell: &Cell,
+    neighbors: &Neighbors,
+    potential: &P,
+    rattler: &[bool],
+    coupled: bool,
+    gauss_newton: bool,
+) -> Hessian {
     let n = pos.len();
     assert_eq!(rattler.len(), n, "one rattler flag per disc");
     let pinned = rattler.iter().position(|&r| !r);
@@ -125,7 +158,11 @@ pub fn assemble_shifted<P: PairPotential>(
     let mut contacts = 0;
     pairs(&mut |k, i, j, c| match c {
         Some(c) => {
-            let kb = pair_block(potential, &c);
+            let kb = if gauss_newton {
+                gauss_newton_block(potential, &c)
+            } else {
+                pair_block(potential, &c)
+            };
             let t = (potential.force(c.r, c.rc) / c.r).abs(); // |V'/r|
             let kd = [kb[0] + 2.0 * t, kb[1], kb[2] + 2.0 * t];
             let network = !rattler[i] && !rattler[j];
@@ -212,6 +249,13 @@ fn psd_pair_block<P: PairPotential>(potential: &P, c: &Contact) -> [f64; 3] {
         (s - t) * nx * ny,
         s * ny * ny + t * (1.0 - ny * ny),
     ]
+}
+
+/// A contact's Gauss-Newton block V'' n n^T, as (K_xx, K_xy, K_yy), in k.
+fn gauss_newton_block<P: PairPotential>(potential: &P, c: &Contact) -> [f64; 3] {
+    let (nx, ny) = (c.d.x / c.r, c.d.y / c.r);
+    let s = potential.stiffness(c.r, c.rc);
+    [s * nx * nx, s * nx * ny, s * ny * ny]
 }
 
 /// The one-sided wall of a contactless disc toward a listed neighbour along the unit vector

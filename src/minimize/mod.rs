@@ -209,6 +209,10 @@ pub struct Minimizer {
     newton: newton::NewtonScratch,
     /// The factor cache of standalone [`Minimizer::minimize`] calls (AQS passes its own).
     cache: FactorCache,
+    /// The next minimization starts from an unjammed minimum (sheared): the Newton minimizer
+    /// then refreshes its factor with the Gauss-Newton matrix (set by AQS, per step, from
+    /// the previous minimum's pressure; see [`newton`]'s module docs).
+    pub unjammed_start: bool,
 }
 
 impl Minimizer {
@@ -269,6 +273,7 @@ impl Minimizer {
                 &mut self.fire,
                 cache,
                 start,
+                self.unjammed_start,
             ),
         };
         out.force_evals = sys.force_evals - start;
@@ -335,9 +340,44 @@ mod tests {
 mod fast_path_tests {
     use super::*;
     use crate::neighbor::NeighborParams;
+    use crate::observables::events::UNJAMMED_PRESSURE;
     use crate::potential::Harmonic;
     use crate::protocol::aqs::{Aqs, AqsParams};
     use crate::protocol::prepare::prepare;
+
+    /// From an unjammed minimum sheared by one step, the Gauss-Newton path reaches the same
+    /// tolerance at an unjammed minimum again, in a fraction of the evaluations of the
+    /// Hessian path (which falls back to CG: the Hessian of a floppy network with
+    /// compressed contacts is indefinite). Below phi_c at N = 400 every minimum is unjammed.
+    #[test]
+    fn an_unjammed_start_minimizes_along_the_gauss_newton_matrix() {
+        let (st, _) = prepare(400, 0.83, 2, MinimizeParams::default()).unwrap();
+        let mut base = System::new(st, Harmonic::default(), NeighborParams::default());
+        base.compute();
+        assert!(
+            base.stress().pressure <= UNJAMMED_PRESSURE,
+            "an unjammed start"
+        );
+        base.state.shear_affine(5e-5);
+        let run = |unjammed: bool| {
+            let mut sys = base.clone();
+            let mut m = Minimizer::new(MinimizeParams::default());
+            m.unjammed_start = unjammed;
+            let out = m.minimize_with(&mut sys, &mut FactorCache::default());
+            (out, sys.stress().pressure, m.newton_stats())
+        };
+        let (gn, p_gn, s_gn) = run(true);
+        let (h, p_h, s_h) = run(false);
+        assert!(gn.converged() && h.converged(), "{gn:?} {h:?}");
+        assert!(p_gn <= UNJAMMED_PRESSURE && p_h <= UNJAMMED_PRESSURE);
+        assert!(s_gn.gauss_newton > 0 && s_h.gauss_newton == 0);
+        assert!(
+            gn.force_evals * 5 < h.force_evals,
+            "{} against {}",
+            gn.force_evals,
+            h.force_evals
+        );
+    }
 
     /// The Newton minimizer and plain CG land in the same minimum on elastic branches:
     /// both stop at |F| <= 1e-12 in the same basin, so sigma differs by ~|F| |dsigma/dx|,

@@ -26,6 +26,18 @@
 //!   again: a plastic instability, or a point on the way through one) does the fallback
 //!   minimizer (CG or FIRE) run, until |F| has fallen by [`FALLBACK_REDUCTION`], and then
 //!   Newton tries again: the fallback gets close, Newton finishes.
+//! * **Unjammed starts.** From an unjammed minimum (pressure at most
+//!   [`crate::observables::events::UNJAMMED_PRESSURE`]: AQS says so per step,
+//!   [`super::Minimizer::unjammed_start`]) the overlaps of the sheared state go to zero, not
+//!   to a stressed minimum: a zero-residual least-squares problem. The compressed contacts'
+//!   transverse terms make the Hessian of the floppy network indefinite, so every step fell
+//!   back to CG, which converges linearly (near phi_c about 460 iterations per decade of E).
+//!   Refreshed factors are then of the Gauss-Newton matrix
+//!   ([`crate::hessian::assemble_gauss_newton`] + [`GAUSS_NEWTON_SHIFT`]), which is
+//!   definite, refreshed when E falls by less than [`GAUSS_NEWTON_REFACTOR`] in one
+//!   iteration (|F| wanders as contacts open and close), and a fresh factor stalls only when
+//!   E does not fall at all. On N = 900, phi = 0.838 it took 10x fewer evaluations and half
+//!   the time per step (factorizations dominate). Starts from jammed minima are unchanged.
 //! * **Determinism.** Nothing is kept between minimizations except the factor in the cache,
 //!   which in AQS is a function of the previous minimum: a resumed run repeats the same
 //!   arithmetic whatever the checkpoint interval.
@@ -34,7 +46,8 @@ use super::cg::line_search;
 use super::{MinimizeParams, MinimizerKind, Outcome, StopReason};
 use crate::contacts::rattlers;
 use crate::hessian::{
-    assemble_shifted, solve_with_rattlers, FactorCache, Factorization, Ordering, RattlerScratch,
+    assemble_gauss_newton, assemble_shifted, solve_with_rattlers, FactorCache, Factorization,
+    Ordering, RattlerScratch,
 };
 use crate::pair::PairView;
 use crate::potential::PairPotential;
@@ -60,6 +73,17 @@ pub const FALLBACK_REDUCTION: f64 = 1e-2;
 /// every iteration up to the iteration cap; there the fallback's line search stops the
 /// minimization.
 pub const STALL_LIMIT: u32 = 4;
+
+/// The shift of the Gauss-Newton matrix from an unjammed start, in units of the contact
+/// stiffness: it bounds the step along the network's softest modes. Measured on N = 900,
+/// phi = 0.838 (100 steps from an unjammed minimum): 1e-7 and 1e-6 take 145 and 199 ms a
+/// step, 1e-5 to 1e-2 far longer (steps too short), against 242 ms for the Hessian path.
+pub const GAUSS_NEWTON_SHIFT: f64 = 1e-7;
+/// From an unjammed start the factor is refreshed when the energy falls by less than this
+/// factor in one iteration: the contacts that open and close as the overlaps vanish change
+/// the matrix, and a factor kept for 20 iterations took 10x longer. 0.2 (5x) took 118 ms a
+/// step on the measurement of [`GAUSS_NEWTON_SHIFT`], 0.5 and 0.05 142 and 126 ms.
+pub const GAUSS_NEWTON_REFACTOR: f64 = 0.2;
 
 /// Newton-minimizer settings (`[minimize.newton]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -159,6 +183,8 @@ pub struct NewtonStats {
     pub fallback_evals: u64,
     /// Wall time of the fallback phases, in s.
     pub fallback_seconds: f64,
+    /// Of the factorizations, those of the Gauss-Newton matrix (from unjammed starts).
+    pub gauss_newton: u64,
 }
 
 /// Working memory of the Newton minimizer (nothing in it outlives a minimization but the
@@ -179,9 +205,25 @@ fn refactor<P: PairPotential>(
     cache: &mut FactorCache,
     stats: &mut NewtonStats,
     budget: &mut u32,
+    unjammed: bool,
 ) -> bool {
     let t = Instant::now();
     let st = &sys.state;
+    if unjammed {
+        // positive semi-definite + the shift: always factorizes
+        let mut h = assemble_gauss_newton(
+            &st.pos,
+            &st.radius,
+            &st.cell,
+            &sys.neighbors,
+            &sys.potential,
+        );
+        h.shift_diagonal(GAUSS_NEWTON_SHIFT * sys.potential.contact_stiffness());
+        cache.profile.assembly += t.elapsed().as_secs_f64();
+        stats.factorizations += 1;
+        stats.gauss_newton += 1;
+        return cache.factorize(&h).is_ok();
+    }
     let rattler = rattlers(st.len(), &sys.contacts());
     let mut h = assemble_shifted(
         &st.pos,
@@ -224,6 +266,8 @@ fn precondition<P: PairPotential>(
 
 /// Minimizes by Newton-preconditioned CG (module docs), starting from the factor in `cache`
 /// if it has one for this N, refreshing it as it goes; `sys.eval` is current on entry.
+/// `unjammed`: the minimization starts from an unjammed minimum sheared (module docs), so
+/// its refreshed factors are of the Gauss-Newton matrix.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn minimize<P: PairPotential>(
     sys: &mut System<P>,
@@ -233,6 +277,7 @@ pub(super) fn minimize<P: PairPotential>(
     fire: &mut super::fire::FireScratch,
     cache: &mut FactorCache,
     start_evals: u64,
+    unjammed: bool,
 ) -> Outcome {
     let p = &params.newton;
     let ftol2 = params.ftol * params.ftol;
@@ -252,7 +297,7 @@ pub(super) fn minimize<P: PairPotential>(
     let mut budget = TRANSIENT_BUDGET;
     let ratio2 = p.refactor_ratio * p.refactor_ratio;
     let mut usable = (cache.is_factorized() && cache.discs() == n)
-        || refactor(sys, cache, &mut s.stats, &mut budget);
+        || refactor(sys, cache, &mut s.stats, &mut budget, unjammed);
     loop {
         if !usable {
             if !f2.is_finite() {
@@ -292,7 +337,7 @@ pub(super) fn minimize<P: PairPotential>(
                 // converged without a step: the same point again, nothing would change
                 return done(iterations, StopReason::LineSearch, f2);
             }
-            usable = refactor(sys, cache, &mut s.stats, &mut budget);
+            usable = refactor(sys, cache, &mut s.stats, &mut budget, unjammed);
             continue;
         }
         // Newton-preconditioned CG on the current factor
@@ -303,6 +348,7 @@ pub(super) fn minimize<P: PairPotential>(
         let mut since_factor = 0u64;
         let mut failed_fresh = false;
         let (mut fresh, mut stalled) = (false, 0u32);
+        let mut e_prev = sys.eval.energy;
         loop {
             iterations += 1;
             let hmax = s.h.iter().map(|x| x.max_abs()).fold(0.0, f64::max);
@@ -324,9 +370,20 @@ pub(super) fn minimize<P: PairPotential>(
                 return done(iterations, StopReason::MaxIterations, f2_new);
             }
             since_factor += 1;
-            let slow = f2_new > ratio2 * f2;
+            let e_new = sys.eval.energy;
+            // unjammed: |F| wanders as contacts open and close; the energy is the merit
+            let slow = if unjammed {
+                e_new > GAUSS_NEWTON_REFACTOR * e_prev
+            } else {
+                f2_new > ratio2 * f2
+            };
             if fresh {
-                stalled = if f2_new > 0.25 * f2 { stalled + 1 } else { 0 };
+                let stuck = if unjammed {
+                    e_new >= e_prev
+                } else {
+                    f2_new > 0.25 * f2
+                };
+                stalled = if stuck { stalled + 1 } else { 0 };
                 if stalled >= STALL_LIMIT {
                     usable = false;
                     break;
@@ -334,14 +391,15 @@ pub(super) fn minimize<P: PairPotential>(
             }
             fresh = false;
             f2 = f2_new;
+            e_prev = e_new;
             let mut restart = !ok;
             if slow || !ok || since_factor >= p.refactor_every {
-                if !ok && since_factor == 1 && failed_fresh {
+                if !ok && since_factor == 1 && failed_fresh && !unjammed {
                     // a fresh factor's direction fails twice: not Newton's landscape
                     usable = false;
                     break;
                 }
-                if !refactor(sys, cache, &mut s.stats, &mut budget) {
+                if !refactor(sys, cache, &mut s.stats, &mut budget, unjammed) {
                     usable = false;
                     break;
                 }

@@ -33,6 +33,12 @@ use serde::{Deserialize, Serialize};
 /// of the plain runs (six runs, N = 100-900, phi = 0.845-0.86) is 4e-8 at Delta gamma = 5e-5.
 pub const THRESHOLD_AT_PAPER_STEP: f64 = 1e-7;
 
+/// A minimum is unjammed (freely flowing) when its pressure is at or below this, in k: an
+/// unjammed minimum at ftol = 1e-12 has p ~ 1e-13, the jammed states of the paper's runs
+/// have p >= 1e-4, so 1e-7 separates the two by decades on either side. The analysis counts
+/// jamming events with it; AQS minimizes from such a start along the Gauss-Newton matrix.
+pub const UNJAMMED_PRESSURE: f64 = 1e-7;
+
 /// Floor of the default threshold per disc, in k d^2: far above the rounding of E (a few ulp
 /// of E ~ 1e-4 N .. 1e-2 N k d^2, so ~1e-18 N) and of the minimizer's energy error at
 /// ftol = 1e-12 (|F|^2 / (2 lambda_min) ~ 1e-19), for steps so small that the scaled
