@@ -23,9 +23,16 @@ pub struct FigureData {
     pub scaling: Scaling,
 }
 
-fn by_n(points: &[StatePoint]) -> BTreeMap<usize, Vec<&StatePoint>> {
+/// The jammed state points: the points the scaling fits use (an intermittent point's means
+/// mix its freely flowing stretches in, so the scaling panels leave it out).
+fn jammed(d: &FigureData) -> impl Iterator<Item = &StatePoint> {
+    d.scaling.points.iter().filter(|p| p.jammed())
+}
+
+/// The jammed state points per N, by pressure.
+fn by_n(d: &FigureData) -> BTreeMap<usize, Vec<&StatePoint>> {
     let mut m: BTreeMap<usize, Vec<&StatePoint>> = BTreeMap::new();
-    for p in points {
+    for p in jammed(d) {
         m.entry(p.n).or_default().push(p);
     }
     for v in m.values_mut() {
@@ -40,7 +47,7 @@ fn per_n(
     x: impl Fn(&StatePoint) -> f64,
     y: impl Fn(&StatePoint) -> (f64, f64),
 ) -> Vec<Series> {
-    by_n(&d.scaling.points)
+    by_n(d)
         .iter()
         .enumerate()
         .map(|(k, (n, ps))| Series {
@@ -268,7 +275,7 @@ where
     let sy = |p: &StatePoint| (p.yield_stress.value, p.yield_stress.stderr);
     let mut s1 = per_n(d, |p| p.phi - pc, sy);
     if let Some(f) = d.scaling.yield_vs_dphi {
-        let xs: Vec<f64> = d.scaling.points.iter().map(|p| p.phi - pc).collect();
+        let xs: Vec<f64> = jammed(d).map(|p| p.phi - pc).collect();
         s1.push(curve(
             &format!("fit ∝ δφ^{:.2}", f.exponent.value),
             &xs,
@@ -292,7 +299,7 @@ where
         &s1,
     )?;
     let mut s2 = per_n(d, |p| p.pressure.value, sy);
-    let ps: Vec<f64> = d.scaling.points.iter().map(|p| p.pressure.value).collect();
+    let ps: Vec<f64> = jammed(d).map(|p| p.pressure.value).collect();
     s2.push(curve("σy = 0.1 p (paper)", &ps, |x| 0.1 * x, true));
     draw(
         &right,
@@ -346,10 +353,10 @@ where
     root.fill(&WHITE)?;
     let (top, bottom) = halves(root, true);
     let mut s = per_n(d, |p| p.pressure.value, |p| (p.g.value, p.g.stderr));
-    let ps: Vec<f64> = d.scaling.points.iter().map(|p| p.pressure.value).collect();
+    let ps: Vec<f64> = jammed(d).map(|p| p.pressure.value).collect();
     // the analytic G of the Hessian beside the slopes, when the runs recorded it
     let k0 = s.len();
-    for (k, (n, pts)) in by_n(&d.scaling.points).iter().enumerate() {
+    for (k, (n, pts)) in by_n(d).iter().enumerate() {
         let with: Vec<&&StatePoint> = pts.iter().filter(|p| p.g_analytic.is_some()).collect();
         if with.is_empty() {
             continue;
@@ -418,7 +425,7 @@ where
     root.fill(&WHITE)?;
     let (top, bottom) = halves(root, true);
     let mut s = per_n(d, |p| p.pressure.value, |p| (p.z.value, p.z.stderr));
-    let ps: Vec<f64> = d.scaling.points.iter().map(|p| p.pressure.value).collect();
+    let ps: Vec<f64> = jammed(d).map(|p| p.pressure.value).collect();
     if let Some(f) = d.scaling.z_vs_sqrt_p {
         s.push(curve(
             &format!(
