@@ -106,8 +106,9 @@ pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
         for phi in [0.846, 0.9] {
             add(900, phi, 10_000, 5e-5, Group::Audit);
         }
-        // strain 0.25 near phi_c: unjammed steps minimize a floppy landscape to |F| = 1e-12,
-        // thousands of evaluations each (about 0.3 s a step at N = 900, phi = 0.838)
+        // strain 0.25 near phi_c: unjammed steps minimize a floppy landscape to |F| = 1e-12
+        // (on the Gauss-Newton path, hundreds of evaluations and tens of factorizations
+        // each: the slowest steps of the plan)
         for n in [900, 1600, 2500] {
             for phi in [0.838, 0.84, 0.842, 0.844] {
                 add(n, phi, 5_000, 5e-5, Group::NearPhiC);
