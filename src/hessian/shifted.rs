@@ -49,8 +49,15 @@ pub fn assemble_shifted<P: PairPotential>(
     rattler: &[bool],
     coupled: bool,
 ) -> Hessian {
-    assemble_with_blocks(
-        pos, radius, cell, neighbors, potential, rattler, coupled, false,
+    assemble_with(
+        pos,
+        radius,
+        cell,
+        neighbors,
+        potential,
+        rattler,
+        coupled,
+        Curvature::Hessian,
     )
 }
 
@@ -68,11 +75,29 @@ pub fn assemble_gauss_newton<P: PairPotential>(
     potential: &P,
 ) -> Hessian {
     let none = vec![false; pos.len()];
-    assemble_with_blocks(pos, radius, cell, neighbors, potential, &none, true, true)
+    assemble_with(
+        pos,
+        radius,
+        cell,
+        neighbors,
+        potential,
+        &none,
+        true,
+        Curvature::GaussNewton,
+    )
+}
+
+/// The pair blocks a matrix holds.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Curvature {
+    /// The Hessian's ([`pair_block`]).
+    Hessian,
+    /// V'' n n^T only ([`assemble_gauss_newton`]).
+    GaussNewton,
 }
 
 #[allow(clippy::too_many_arguments)]
-fn assemble_with_blocks<P: PairPotential>(
+fn assemble_with<P: PairPotential>(
     pos: &[Vec2],
     radius: &[f64],
     cell: &Cell,
@@ -80,7 +105,7 @@ fn assemble_with_blocks<P: PairPotential>(
     potential: &P,
     rattler: &[bool],
     coupled: bool,
-    gauss_newton: bool,
+    curvature: Curvature,
 ) -> Hessian {
     let n = pos.len();
     assert_eq!(rattler.len(), n, "one rattler flag per disc");
@@ -158,10 +183,9 @@ fn assemble_with_blocks<P: PairPotential>(
     let mut contacts = 0;
     pairs(&mut |k, i, j, c| match c {
         Some(c) => {
-            let kb = if gauss_newton {
-                gauss_newton_block(potential, &c)
-            } else {
-                pair_block(potential, &c)
+            let kb = match curvature {
+                Curvature::Hessian => pair_block(potential, &c),
+                Curvature::GaussNewton => block(potential.stiffness(c.r, c.rc), 0.0, &c),
             };
             let t = (potential.force(c.r, c.rc) / c.r).abs(); // |V'/r|
             let kd = [kb[0] + 2.0 * t, kb[1], kb[2] + 2.0 * t];
@@ -241,21 +265,18 @@ fn assemble_with_blocks<P: PairPotential>(
 /// A rattler contact's pair block with its transverse term made positive,
 /// K+ = V'' n n^T + |V'/r| (I - n n^T), as (K_xx, K_xy, K_yy), in k.
 fn psd_pair_block<P: PairPotential>(potential: &P, c: &Contact) -> [f64; 3] {
-    let (nx, ny) = (c.d.x / c.r, c.d.y / c.r);
-    let s = potential.stiffness(c.r, c.rc);
     let t = (potential.force(c.r, c.rc) / c.r).abs();
+    block(potential.stiffness(c.r, c.rc), t, c)
+}
+
+/// s n n^T + t (I - n n^T) along the contact's n, as (K_xx, K_xy, K_yy), in k.
+fn block(s: f64, t: f64, c: &Contact) -> [f64; 3] {
+    let (nx, ny) = (c.d.x / c.r, c.d.y / c.r);
     [
         s * nx * nx + t * (1.0 - nx * nx),
         (s - t) * nx * ny,
         s * ny * ny + t * (1.0 - ny * ny),
     ]
-}
-
-/// A contact's Gauss-Newton block V'' n n^T, as (K_xx, K_xy, K_yy), in k.
-fn gauss_newton_block<P: PairPotential>(potential: &P, c: &Contact) -> [f64; 3] {
-    let (nx, ny) = (c.d.x / c.r, c.d.y / c.r);
-    let s = potential.stiffness(c.r, c.rc);
-    [s * nx * nx, s * nx * ny, s * ny * ny]
 }
 
 /// The one-sided wall of a contactless disc toward a listed neighbour along the unit vector
