@@ -158,15 +158,26 @@ fn default_and_plain_paths_agree_for_the_hertzian_potential() {
 
 #[test]
 fn trajectory_is_the_same_for_any_checkpoint_interval_killed_and_resumed() {
+    same_trajectory_for_any_checkpoint_interval("300", "0.86");
+}
+
+/// Below phi_c every step starts from an unjammed minimum: the Gauss-Newton path, chosen per
+/// step from the previous minimum's pressure, resumes to the same bits too.
+#[test]
+fn an_unjammed_trajectory_is_the_same_for_any_checkpoint_interval_killed_and_resumed() {
+    same_trajectory_for_any_checkpoint_interval("300", "0.83");
+}
+
+fn same_trajectory_for_any_checkpoint_interval(n: &'static str, phi: &'static str) {
     let d = tmp();
     let p = d.path();
     let args = |every: &'static str, out: &'static str| -> Vec<&'static str> {
         vec![
             "aqs",
             "--n",
-            "300",
+            n,
             "--phi",
-            "0.86",
+            phi,
             "--seed",
             "2",
             "--steps",
