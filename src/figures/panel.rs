@@ -3,6 +3,7 @@
 //! back as powers (so one code path serves every combination of axes).
 
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 /// What drawing returns: plotters' backend errors, boxed (figures are not a hot loop).
@@ -223,14 +224,10 @@ where
                 chart.draw_series(LineSeries::new(decimate(&pts, 400), c.stroke_width(1)))?
             }
             Style::Line => chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?,
-            // the dash pattern restarts at every vertex, so a dense curve is thinned to
-            // DASHED_VERTICES first (its segments then outlast a dash and its gap)
-            Style::Dashed => chart.draw_series(DashedLineSeries::new(
-                thin(&pts, DASHED_VERTICES),
-                6,
-                4,
-                c.stroke_width(2),
-            ))?,
+            // 6 px dashes, 4 px gaps (the pattern runs on across vertices)
+            Style::Dashed => {
+                chart.draw_series(DashedLineSeries::new(pts.clone(), 6, 4, c.stroke_width(2)))?
+            }
         };
         if !s.label.is_empty() {
             any_label = true;
@@ -239,7 +236,8 @@ where
                 let e: DynElement<DB, (i32, i32)> = match style {
                     Style::Points => Circle::new((x + 8, y), 4, c.filled()).into_dyn(),
                     Style::Dashed => {
-                        PathElement::new(vec![(x, y), (x + 6, y)], c.stroke_width(2)).into_dyn()
+                        DashedPathElement::new(vec![(x, y), (x + 16, y)], 4, 2, c.stroke_width(2))
+                            .into_dyn()
                     }
                     _ => PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)).into_dyn(),
                 };
@@ -263,24 +261,6 @@ where
             .draw()?;
     }
     Ok(())
-}
-
-/// Vertices of a dashed line at most: a panel some 500 px wide then has segments of at
-/// least 12 px, longer than a dash (6 px) and its gap (4 px); the curves drawn dashed
-/// (power laws, Gaussians) keep their shape at that sampling.
-const DASHED_VERTICES: usize = 40;
-
-/// Every k-th point of `pts` and the last, at most `max` (all of them when fewer).
-fn thin<T: Copy>(pts: &[T], max: usize) -> Vec<T> {
-    if pts.len() <= max {
-        return pts.to_vec();
-    }
-    let step = pts.len().div_ceil(max - 1);
-    let mut v: Vec<T> = pts.iter().step_by(step).copied().collect();
-    if !(pts.len() - 1).is_multiple_of(step) {
-        v.push(pts[pts.len() - 1]);
-    }
-    v
 }
 
 /// Thins a dense polyline to the first, lowest, highest and last point of each of `bins`
@@ -335,22 +315,6 @@ pub fn histogram_points(centers: &[f64], density: &[f64], log: bool) -> Vec<(f64
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn thinning_keeps_the_ends_and_at_most_max_points() {
-        for len in [1usize, 5, 40, 41, 79, 80, 81, 200, 401] {
-            let pts: Vec<usize> = (0..len).collect();
-            let t = thin(&pts, 40);
-            assert!(t.len() <= 40, "{len}: {}", t.len());
-            assert_eq!((t[0], *t.last().unwrap()), (0, len - 1), "{len}");
-            assert!(t.windows(2).all(|w| w[0] < w[1]));
-            if len <= 40 {
-                assert_eq!(t, pts);
-            } else {
-                assert!(t.len() >= 20, "{len}: {}", t.len());
-            }
-        }
-    }
 
     #[test]
     fn decimation_keeps_the_envelope_and_the_ends() {

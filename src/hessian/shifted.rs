@@ -1,6 +1,7 @@
 //! The matrix the factor cache holds in AQS: the Hessian of the contact network, with every
 //! rattler's own diagonal block shifted to make it definite, on the sparsity pattern of the
-//! whole neighbour list.
+//! whole neighbour list; and, for minimizations from unjammed starts, its Gauss-Newton
+//! variant ([`assemble_gauss_newton`]).
 //!
 //! * DOFs: every disc but the pinned one, the first non-rattler (as in [`super::assemble`]).
 //! * Network block: exactly [`super::assemble`]'s H over the non-rattlers (contacts between
@@ -63,7 +64,8 @@ pub fn assemble_shifted<P: PairPotential>(
 
 /// The Gauss-Newton matrix of the contact network, sum over contacts of V'' n n^T (the
 /// Hessian without its transverse term V'/r (I - n n^T)), over every disc but the pinned one
-/// (no rattler blocks: each contact couples its two discs), + [`DISC_SHIFT`] I: positive
+/// (no rattler blocks: each contact couples its two discs; disc 0 is pinned; a disc without
+/// contacts gets the one-sided walls of the module docs), + [`DISC_SHIFT`] I: positive
 /// semi-definite at any configuration. The Newton minimizer's curvature from an unjammed
 /// start ([`crate::minimize`]), where the transverse terms of the compressed contacts make
 /// the Hessian of a floppy network indefinite while the overlaps go to zero along V'' n n^T.

@@ -211,7 +211,7 @@ pub struct Minimizer {
     cache: FactorCache,
     /// The next minimization starts from an unjammed minimum (sheared): the Newton minimizer
     /// then refreshes its factor with the Gauss-Newton matrix (set by AQS, per step, from
-    /// the previous minimum's pressure; see [`newton`]'s module docs).
+    /// the previous minimum's pressure, as the Newton minimizer's module docs say).
     pub unjammed_start: bool,
 }
 
@@ -242,7 +242,7 @@ impl Minimizer {
     /// Minimizes the energy of `sys` from its current positions. Evaluates the forces first
     /// (the positions may have changed), so even an already converged state costs one
     /// evaluation. On return `sys.eval` describes the final positions. The Newton minimizer
-    /// starts from a fresh factorization (nothing is carried over between calls).
+    /// starts from a fresh factorization (no factor is carried over between calls).
     pub fn minimize<P: PairPotential>(&mut self, sys: &mut System<P>) -> Outcome {
         let mut cache = std::mem::take(&mut self.cache);
         cache.invalidate();

@@ -39,8 +39,9 @@
 //!   E does not fall at all. On N = 900, phi = 0.838 it took 10x fewer evaluations and half
 //!   the time per step (factorizations dominate). Starts from jammed minima are unchanged.
 //! * **Determinism.** Nothing is kept between minimizations except the factor in the cache,
-//!   which in AQS is a function of the previous minimum: a resumed run repeats the same
-//!   arithmetic whatever the checkpoint interval.
+//!   which in AQS is a function of the previous minimum, and the unjammed-start flag, which
+//!   AQS sets before each step from the previous minimum's pressure: a resumed run repeats
+//!   the same arithmetic whatever the checkpoint interval.
 
 use super::cg::line_search;
 use super::{MinimizeParams, MinimizerKind, Outcome, StopReason};
@@ -66,7 +67,8 @@ pub const TRANSIENT_SHIFT: f64 = 1e-3;
 pub const TRANSIENT_BUDGET: u32 = 2;
 /// A fallback phase runs until |F| has fallen by this factor (or to ftol).
 pub const FALLBACK_REDUCTION: f64 = 1e-2;
-/// Consecutive iterations on fresh factors that cut |F| by less than 2x before the fallback
+/// Consecutive iterations on fresh factors that cut |F| by less than 2x (from an unjammed
+/// start: that do not lower E at all) before the fallback
 /// takes over: refactorizing again would not help. It is how the minimizer leaves |F|'s
 /// rounding floor (positions of size L carry ulp(L), so |F| cannot fall below about
 /// k ulp(L) sqrt(N): 2.3e-12 at N = 10^4, phi = 0.86), where it otherwise refactorized at
@@ -89,7 +91,8 @@ pub const GAUSS_NEWTON_REFACTOR: f64 = 0.2;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NewtonParams {
-    /// Refactorize when |F| falls by less than this factor in one iteration (0.1: 10x).
+    /// Refactorize when |F| falls by less than this factor in one iteration (0.1: 10x; from
+    /// an unjammed start: when E falls by less than 5x).
     pub refactor_ratio: f64,
     /// Refactorize after this many iterations on one factor.
     pub refactor_every: u64,
@@ -198,8 +201,9 @@ pub(super) struct NewtonScratch {
     pub(super) stats: NewtonStats,
 }
 
-/// Factorizes the shifted Hessian at the current point into `cache`; with the instability
-/// test of the module docs. Returns false at a real instability (cache left unfactorized).
+/// Factorizes the shifted Hessian at the current point into `cache`, with the instability
+/// test of the module docs; from an unjammed start, the shifted Gauss-Newton matrix instead
+/// (no test: it is definite). Returns false at a real instability (cache left unfactorized).
 fn refactor<P: PairPotential>(
     sys: &System<P>,
     cache: &mut FactorCache,

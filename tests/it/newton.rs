@@ -158,17 +158,19 @@ fn default_and_plain_paths_agree_for_the_hertzian_potential() {
 
 #[test]
 fn trajectory_is_the_same_for_any_checkpoint_interval_killed_and_resumed() {
-    same_trajectory_for_any_checkpoint_interval("300", "0.86");
+    same_trajectory_for_any_checkpoint_interval("300", "0.86", false);
 }
 
 /// Below phi_c every step starts from an unjammed minimum: the Gauss-Newton path, chosen per
 /// step from the previous minimum's pressure, resumes to the same bits too.
 #[test]
 fn an_unjammed_trajectory_is_the_same_for_any_checkpoint_interval_killed_and_resumed() {
-    same_trajectory_for_any_checkpoint_interval("300", "0.83");
+    same_trajectory_for_any_checkpoint_interval("300", "0.83", true);
 }
 
-fn same_trajectory_for_any_checkpoint_interval(n: &'static str, phi: &'static str) {
+/// `unjammed`: every minimum of the run is unjammed (checked), so every step took the
+/// Gauss-Newton path.
+fn same_trajectory_for_any_checkpoint_interval(n: &'static str, phi: &'static str, unjammed: bool) {
     let d = tmp();
     let p = d.path();
     let args = |every: &'static str, out: &'static str| -> Vec<&'static str> {
@@ -196,6 +198,19 @@ fn same_trajectory_for_any_checkpoint_interval(n: &'static str, phi: &'static st
     // the reference, never checkpointed before the end
     ok(p, &args("0", "A"));
     assert_eq!(count_lines(&p.join("A/observables.csv")), 302);
+    if unjammed {
+        let obs = std::fs::read_to_string(p.join("A/observables.csv")).unwrap();
+        let col = obs
+            .lines()
+            .next()
+            .unwrap()
+            .split(',')
+            .position(|c| c == "pressure");
+        for line in obs.lines().skip(1) {
+            let pressure: f64 = line.split(',').nth(col.unwrap()).unwrap().parse().unwrap();
+            assert!(pressure <= 1e-7, "a jammed minimum: {line}");
+        }
+    }
     for (every, dir) in [("7", "B"), ("13", "C")] {
         let obs = p.join(dir).join("observables.csv");
         let mut killed = start_and_kill(p, &args(every, dir), &obs, 80);

@@ -202,7 +202,7 @@ pub(crate) fn check_compatible(
         return Err(Error::invalid(
             "runs",
             format!("frame strain {} and {}", a.2, b.2),
-            "runs averaged together need the same frame spacing, a grid, windows and transient",
+            "runs averaged together need the same frame spacing, a grid and windows (accumulators, which go on skipping origins, one transient too)",
         ));
     }
     Ok(())
