@@ -207,7 +207,9 @@ pub struct ExponentsOfN {
 pub struct Collapse {
     /// The rescaling applied.
     pub rescaling: String,
-    /// Rescaled width of each point, in the order of `points`.
+    /// Rescaled width of each point, in the order of `points` (null in JSON where a point
+    /// has none, e.g. no branches near phi_c).
+    #[serde(with = "crate::analysis::distribution::nullable_vec")]
     pub widths: Vec<f64>,
     /// std / mean of the rescaled widths (0 for a perfect collapse).
     #[serde(with = "crate::analysis::distribution::nullable")]
@@ -776,6 +778,22 @@ pub fn write_scaling(out: &Path, s: &Scaling) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    /// A point without a width (a run near phi_c without branches) is written as null and read
+    /// back as NaN: `jamflow figures` reads scaling.json.
+    #[test]
+    fn a_collapse_with_a_point_without_width_round_trips() {
+        let c = super::Collapse {
+            rescaling: "x".into(),
+            widths: vec![f64::NAN, 0.5],
+            spread: f64::NAN,
+            table: "t.csv".into(),
+        };
+        let json = serde_json::to_string(&c).unwrap();
+        assert!(json.contains("[null,0.5]"), "{json}");
+        let back: super::Collapse = serde_json::from_str(&json).unwrap();
+        assert!(back.widths[0].is_nan() && back.widths[1] == 0.5 && back.spread.is_nan());
+    }
+
     use super::*;
 
     fn point(n: usize, phi: f64, rate: f64) -> StatePoint {

@@ -186,8 +186,9 @@ fn stress_trace(dir: &Path, a: &Analysis) -> Option<Vec<(f64, f64)>> {
 }
 
 /// The runs of fig. 1, among those with a stress trace: the run nearest phi = 0.847 and the
-/// lowest-phi run (nearest phi_c), each with what it stands for; one entry when they are the
-/// same run (or there is one run).
+/// intermittent one (the paper's lower panel): the run with the most jamming events, or
+/// without any, the lowest-phi run (nearest phi_c); each with what it stands for; one entry
+/// when they are the same run (or there is one run).
 fn fig1_runs(runs: &[&(PathBuf, Analysis)]) -> Vec<(usize, &'static str)> {
     let traced: Vec<usize> = (0..runs.len())
         .filter(|&k| has_trace(&runs[k].0, &runs[k].1))
@@ -200,12 +201,23 @@ fn fig1_runs(runs: &[&(PathBuf, Analysis)]) -> Vec<(usize, &'static str)> {
                 .unwrap()
         })
     };
-    let low = traced
+    let jamming = traced
         .iter()
         .copied()
-        .min_by(|&i, &j| runs[i].1.run.phi.total_cmp(&runs[j].1.run.phi));
+        .filter(|&k| runs[k].1.jamming.events > 0)
+        .max_by_key(|&k| runs[k].1.jamming.events);
+    let (low, what) = match jamming {
+        Some(k) => (Some(k), "the most jamming events"),
+        None => (
+            traced
+                .iter()
+                .copied()
+                .min_by(|&i, &j| runs[i].1.run.phi.total_cmp(&runs[j].1.run.phi)),
+            "lowest φ (nearest φc)",
+        ),
+    };
     let mut out: Vec<(usize, &'static str)> = Vec::new();
-    for (k, what) in [(near(0.847), "φ ≈ 0.847"), (low, "lowest φ (nearest φc)")] {
+    for (k, what) in [(near(0.847), "φ ≈ 0.847"), (low, what)] {
         if let Some(k) = k.filter(|k| out.iter().all(|(j, _)| runs[*j].0 != runs[*k].0)) {
             out.push((k, what));
         }
