@@ -209,10 +209,37 @@ pub struct Minimizer {
     newton: newton::NewtonScratch,
     /// The factor cache of standalone [`Minimizer::minimize`] calls (AQS passes its own).
     cache: FactorCache,
-    /// The next minimization starts from an unjammed minimum (sheared): the Newton minimizer
-    /// then refreshes its factor with the Gauss-Newton matrix (set by AQS, per step, from
-    /// the previous minimum's pressure, as the Newton minimizer's module docs say).
-    pub unjammed_start: bool,
+    /// The kind of minimum the next minimization starts from (sheared): near unjamming the
+    /// Newton minimizer picks its path by it (its module docs). AQS sets it per step from
+    /// the previous minimum's pressure.
+    pub start: Start,
+}
+
+/// The minimum a minimization starts from, sheared, by its pressure p (k/d).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Start {
+    /// Jammed with p above [`newton::FRAGILE_PRESSURE`], or unknown.
+    #[default]
+    Jammed,
+    /// Jammed with p at most [`newton::FRAGILE_PRESSURE`]: the Newton minimizer's fallback
+    /// is Levenberg-Marquardt, not CG.
+    Fragile,
+    /// Unjammed: the Newton minimizer runs Levenberg-Marquardt from the start.
+    Unjammed,
+}
+
+impl Start {
+    /// The start from a minimum of pressure `p`, unjammed at most `unjammed_pressure` (the
+    /// caller's rule: [`crate::observables::events::UNJAMMED_PRESSURE`] in AQS).
+    pub fn of_pressure(p: f64, unjammed_pressure: f64) -> Start {
+        if p <= unjammed_pressure {
+            Start::Unjammed
+        } else if p <= newton::FRAGILE_PRESSURE {
+            Start::Fragile
+        } else {
+            Start::Jammed
+        }
+    }
 }
 
 impl Minimizer {
@@ -273,7 +300,7 @@ impl Minimizer {
                 &mut self.fire,
                 cache,
                 start,
-                self.unjammed_start,
+                self.start,
             ),
         };
         out.force_evals = sys.force_evals - start;
@@ -362,7 +389,11 @@ mod fast_path_tests {
         let run = |unjammed: bool| {
             let mut sys = base.clone();
             let mut m = Minimizer::new(MinimizeParams::default());
-            m.unjammed_start = unjammed;
+            m.start = if unjammed {
+                Start::Unjammed
+            } else {
+                Start::Jammed
+            };
             let out = m.minimize_with(&mut sys, &mut FactorCache::default());
             (out, sys.stress().pressure, m.newton_stats())
         };

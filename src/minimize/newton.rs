@@ -28,23 +28,31 @@
 //!   Newton tries again: the fallback gets close, Newton finishes.
 //! * **Unjammed starts.** From an unjammed minimum (pressure at most
 //!   [`crate::observables::events::UNJAMMED_PRESSURE`]: AQS says so per step,
-//!   [`super::Minimizer::unjammed_start`]) the overlaps of the sheared state go to zero, not
+//!   [`super::Minimizer::start`]) the overlaps of the sheared state go to zero, not
 //!   to a stressed minimum: a zero-residual least-squares problem. The compressed contacts'
 //!   transverse terms make the Hessian of the floppy network indefinite, so every step fell
-//!   back to CG, which converges linearly (near phi_c about 460 iterations per decade of E).
-//!   Refreshed factors are then of the Gauss-Newton matrix
-//!   ([`crate::hessian::assemble_gauss_newton`] + [`GAUSS_NEWTON_SHIFT`]), which is
-//!   definite, refreshed when E falls by less than [`GAUSS_NEWTON_REFACTOR`] in one
-//!   iteration (|F| wanders as contacts open and close), and a fresh factor stalls only when
-//!   E does not fall at all. On N = 900, phi = 0.838 it took 10x fewer evaluations and half
-//!   the time per step (factorizations dominate). Starts from jammed minima are unchanged.
+//!   back to CG, which converges linearly (near phi_c about 460 iterations per decade of E,
+//!   and 10^5 evaluations on steps where the network nearly jams). The minimization then
+//!   runs Levenberg-Marquardt: its factors are of the Gauss-Newton matrix
+//!   ([`crate::hessian::assemble_gauss_newton`]) + mu k_c I, always definite, from the
+//!   first iteration (the cached factor is the Hessian's). The damping mu follows the line
+//!   search: a step cut below [`LM_SHORT_STEP`] (the matrix missed contacts that close
+//!   along it) raises mu by [`LM_DAMPING_FACTOR`], one longer than [`LM_LONG_STEP`] lowers
+//!   it, and each change refactorizes. When a lightly damped full step no longer halves E,
+//!   the network has jammed into a stressed minimum, where Gauss-Newton converges only
+//!   linearly: the Hessian takes over, if it is definite, with the criteria of jammed
+//!   starts; where it is not, or stalls, Levenberg-Marquardt resumes, never CG (except at
+//!   the rounding floor, where the stall rule of [`STALL_LIMIT`] still hands over). From a
+//!   fragile jammed minimum (pressure at most [`FRAGILE_PRESSURE`]) the Hessian path runs
+//!   as usual, but where it would fall back to CG, Levenberg-Marquardt takes over; above
+//!   that pressure jammed starts are unchanged.
 //! * **Determinism.** Nothing is kept between minimizations except the factor in the cache,
-//!   which in AQS is a function of the previous minimum, and the unjammed-start flag, which
+//!   which in AQS is a function of the previous minimum, and the start pressure, which
 //!   AQS sets before each step from the previous minimum's pressure: a resumed run repeats
 //!   the same arithmetic whatever the checkpoint interval.
 
 use super::cg::line_search;
-use super::{MinimizeParams, MinimizerKind, Outcome, StopReason};
+use super::{MinimizeParams, MinimizerKind, Outcome, Start, StopReason};
 use crate::contacts::rattlers;
 use crate::hessian::{
     assemble_gauss_newton, assemble_shifted, solve_with_rattlers, FactorCache, Factorization,
@@ -67,32 +75,52 @@ pub const TRANSIENT_SHIFT: f64 = 1e-3;
 pub const TRANSIENT_BUDGET: u32 = 2;
 /// A fallback phase runs until |F| has fallen by this factor (or to ftol).
 pub const FALLBACK_REDUCTION: f64 = 1e-2;
-/// Consecutive iterations on fresh factors that cut |F| by less than 2x (from an unjammed
-/// start: that do not lower E at all) before the fallback
-/// takes over: refactorizing again would not help. It is how the minimizer leaves |F|'s
-/// rounding floor (positions of size L carry ulp(L), so |F| cannot fall below about
-/// k ulp(L) sqrt(N): 2.3e-12 at N = 10^4, phi = 0.86), where it otherwise refactorized at
-/// every iteration up to the iteration cap; there the fallback's line search stops the
-/// minimization.
+/// Consecutive iterations on fresh factors that cut |F| by less than 2x (under
+/// Levenberg-Marquardt: that do not lower E at all) before the fallback takes over:
+/// refactorizing again would not help. It is how the minimizer leaves |F|'s rounding floor
+/// (positions of size L carry ulp(L), so |F| cannot fall below about k ulp(L) sqrt(N):
+/// 2.3e-12 at N = 10^4, phi = 0.86), where it otherwise refactorized at every iteration up
+/// to the iteration cap; there the fallback's line search stops the minimization.
 pub const STALL_LIMIT: u32 = 4;
 
-/// The shift of the Gauss-Newton matrix from an unjammed start, in units of the contact
-/// stiffness: it bounds the step along the network's softest modes. Measured on N = 900,
-/// phi = 0.838 (100 steps from an unjammed minimum): 1e-7 and 1e-6 take 145 and 199 ms a
-/// step, 1e-5 to 1e-2 far longer (steps too short), against 242 ms for the Hessian path.
+/// The damping mu of the first Levenberg-Marquardt factor from an unjammed start, in units
+/// of the contact stiffness. Held fixed (session 10), 1e-7 beat 1e-6 to 1e-2; adaptive, the
+/// start matters little (1e-5 and 1e-3 cost 4% and 12% more on the measurement of
+/// [`LM_DAMPING_FACTOR`]).
 pub const GAUSS_NEWTON_SHIFT: f64 = 1e-7;
-/// From an unjammed start the factor is refreshed when the energy falls by less than this
-/// factor in one iteration: the contacts that open and close as the overlaps vanish change
-/// the matrix, and a factor kept for 20 iterations took 10x longer. 0.2 (5x) took 118 ms a
-/// step on the measurement of [`GAUSS_NEWTON_SHIFT`], 0.5 and 0.05 142 and 126 ms.
+/// From an unjammed start the factor is also refreshed when the energy falls by less than
+/// this factor in one iteration: the contacts that open and close as the overlaps vanish
+/// change the matrix (a factor kept for 20 iterations took 10x longer).
 pub const GAUSS_NEWTON_REFACTOR: f64 = 0.2;
+/// The Levenberg-Marquardt damping is multiplied or divided by this factor. Measured on one
+/// step from each of 19 minima of N = 900, phi = 0.84 (every 50th of a run near phi_c):
+/// 4.8 s in all, against 18.6 s with mu held at [`GAUSS_NEWTON_SHIFT`] and 20.0 s for plain
+/// CG; a factor 4 took 5.1 s, and 10 up with 3 down 15 s (one step ran into the fallback).
+pub const LM_DAMPING_FACTOR: f64 = 10.0;
+/// A line-search step shorter than this raises the damping (on the measurement of
+/// [`LM_DAMPING_FACTOR`], 0.05 took 13.5 s).
+pub const LM_SHORT_STEP: f64 = 0.1;
+/// A line-search step longer than this lowers the damping (0.9 took 16.8 s).
+pub const LM_LONG_STEP: f64 = 0.5;
+/// A start at most this pressure (in k/d, the minimum's before the shear) counts as near
+/// unjamming: where the Hessian fails, Levenberg-Marquardt takes over instead of CG. Such
+/// fragile jammed minima have Hessians that turn indefinite on the way, and CG took 10^4 to
+/// 10^5 evaluations a step there (N = 900, phi = 0.84, p ~ 1e-5); far above phi_c, where
+/// plastic events need the fallback, CG serves (p of the paper's phi >= 0.846 stays
+/// above 5e-4 at N = 400 to 900).
+pub const FRAGILE_PRESSURE: f64 = 1e-4;
+/// The range of the damping, in units of the contact stiffness.
+pub const LM_DAMPING_RANGE: (f64, f64) = (1e-10, 1e-1);
+/// The Hessian takes over from Levenberg-Marquardt when a full step (longer than
+/// [`LM_LONG_STEP`]) on a fresh factor with damping at most this fails to halve E.
+pub const LM_HESSIAN_DAMPING: f64 = 1e-6;
 
 /// Newton-minimizer settings (`[minimize.newton]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NewtonParams {
-    /// Refactorize when |F| falls by less than this factor in one iteration (0.1: 10x; from
-    /// an unjammed start: when E falls by less than 5x).
+    /// Refactorize when |F| falls by less than this factor in one iteration (0.1: 10x; under
+    /// Levenberg-Marquardt: when E falls by less than 5x).
     pub refactor_ratio: f64,
     /// Refactorize after this many iterations on one factor.
     pub refactor_every: u64,
@@ -202,18 +230,18 @@ pub(super) struct NewtonScratch {
 }
 
 /// Factorizes the shifted Hessian at the current point into `cache`, with the instability
-/// test of the module docs; from an unjammed start, the shifted Gauss-Newton matrix instead
+/// test of the module docs; with `damping` mu, the Gauss-Newton matrix + mu k_c I instead
 /// (no test: it is definite). Returns false at a real instability (cache left unfactorized).
 fn refactor<P: PairPotential>(
     sys: &System<P>,
     cache: &mut FactorCache,
     stats: &mut NewtonStats,
     budget: &mut u32,
-    unjammed: bool,
+    damping: Option<f64>,
 ) -> bool {
     let t = Instant::now();
     let st = &sys.state;
-    if unjammed {
+    if let Some(mu) = damping {
         // positive semi-definite + the shift: always factorizes
         let mut h = assemble_gauss_newton(
             &st.pos,
@@ -222,7 +250,7 @@ fn refactor<P: PairPotential>(
             &sys.neighbors,
             &sys.potential,
         );
-        h.shift_diagonal(GAUSS_NEWTON_SHIFT * sys.potential.contact_stiffness());
+        h.shift_diagonal(mu * sys.potential.contact_stiffness());
         cache.profile.assembly += t.elapsed().as_secs_f64();
         stats.factorizations += 1;
         stats.gauss_newton += 1;
@@ -270,8 +298,9 @@ fn precondition<P: PairPotential>(
 
 /// Minimizes by Newton-preconditioned CG (module docs), starting from the factor in `cache`
 /// if it has one for this N, refreshing it as it goes; `sys.eval` is current on entry.
-/// `unjammed`: the minimization starts from an unjammed minimum sheared (module docs), so
-/// its refreshed factors are of the Gauss-Newton matrix.
+/// `start`: the minimum the sheared start came from: from an unjammed one the minimization
+/// runs Levenberg-Marquardt until the network jams, from a fragile one Levenberg-Marquardt
+/// replaces the CG fallback (module docs).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn minimize<P: PairPotential>(
     sys: &mut System<P>,
@@ -281,8 +310,10 @@ pub(super) fn minimize<P: PairPotential>(
     fire: &mut super::fire::FireScratch,
     cache: &mut FactorCache,
     start_evals: u64,
-    unjammed: bool,
+    start: Start,
 ) -> Outcome {
+    let unjammed = start == Start::Unjammed;
+    let fragile = start != Start::Jammed;
     let p = &params.newton;
     let ftol2 = params.ftol * params.ftol;
     let n = sys.state.len();
@@ -300,9 +331,23 @@ pub(super) fn minimize<P: PairPotential>(
     let mut fell_back = false;
     let mut budget = TRANSIENT_BUDGET;
     let ratio2 = p.refactor_ratio * p.refactor_ratio;
-    let mut usable = (cache.is_factorized() && cache.discs() == n)
-        || refactor(sys, cache, &mut s.stats, &mut budget, unjammed);
+    // Levenberg-Marquardt's damping while its matrix is in use (module docs)
+    let mut lm = unjammed.then_some(GAUSS_NEWTON_SHIFT);
+    let mut mu = GAUSS_NEWTON_SHIFT;
+    let mut usable = if unjammed {
+        refactor(sys, cache, &mut s.stats, &mut budget, lm)
+    } else {
+        (cache.is_factorized() && cache.discs() == n)
+            || refactor(sys, cache, &mut s.stats, &mut budget, None)
+    };
+    // near unjamming a failed Hessian hands over to Levenberg-Marquardt, not to CG
+    let mut back_to_lm = !usable && fragile;
     loop {
+        if back_to_lm {
+            back_to_lm = false;
+            lm = Some(mu);
+            usable = refactor(sys, cache, &mut s.stats, &mut budget, lm);
+        }
         if !usable {
             if !f2.is_finite() {
                 // overflowed forces: no minimizer can reduce them by a factor
@@ -341,7 +386,7 @@ pub(super) fn minimize<P: PairPotential>(
                 // converged without a step: the same point again, nothing would change
                 return done(iterations, StopReason::LineSearch, f2);
             }
-            usable = refactor(sys, cache, &mut s.stats, &mut budget, unjammed);
+            usable = refactor(sys, cache, &mut s.stats, &mut budget, lm);
             continue;
         }
         // Newton-preconditioned CG on the current factor
@@ -375,14 +420,35 @@ pub(super) fn minimize<P: PairPotential>(
             }
             since_factor += 1;
             let e_new = sys.eval.energy;
-            // unjammed: |F| wanders as contacts open and close; the energy is the merit
-            let slow = if unjammed {
-                e_new > GAUSS_NEWTON_REFACTOR * e_prev
-            } else {
-                f2_new > ratio2 * f2
-            };
+            let mut retune = false;
+            if let Some(m) = lm {
+                let (lo, hi) = LM_DAMPING_RANGE;
+                mu = if alpha < LM_SHORT_STEP {
+                    (m * LM_DAMPING_FACTOR).min(hi)
+                } else if alpha > LM_LONG_STEP {
+                    (m / LM_DAMPING_FACTOR).max(lo)
+                } else {
+                    m
+                };
+                retune = mu != m;
+                lm = Some(mu);
+                if fresh && m <= LM_HESSIAN_DAMPING && alpha > LM_LONG_STEP && e_new > 0.5 * e_prev
+                {
+                    // jammed into a stressed minimum: the Hessian, if it is definite
+                    lm = None;
+                    budget = 0;
+                    retune = true;
+                }
+            }
+            // Levenberg-Marquardt: |F| wanders as contacts open and close; E is the merit
+            let slow = retune
+                || if lm.is_some() {
+                    e_new > GAUSS_NEWTON_REFACTOR * e_prev
+                } else {
+                    f2_new > ratio2 * f2
+                };
             if fresh {
-                let stuck = if unjammed {
+                let stuck = if lm.is_some() {
                     e_new >= e_prev
                 } else {
                     f2_new > 0.25 * f2
@@ -390,6 +456,7 @@ pub(super) fn minimize<P: PairPotential>(
                 stalled = if stuck { stalled + 1 } else { 0 };
                 if stalled >= STALL_LIMIT {
                     usable = false;
+                    back_to_lm = fragile && lm.is_none();
                     break;
                 }
             }
@@ -398,13 +465,15 @@ pub(super) fn minimize<P: PairPotential>(
             e_prev = e_new;
             let mut restart = !ok;
             if slow || !ok || since_factor >= p.refactor_every {
-                if !ok && since_factor == 1 && failed_fresh && !unjammed {
+                if !ok && since_factor == 1 && failed_fresh && lm.is_none() {
                     // a fresh factor's direction fails twice: not Newton's landscape
                     usable = false;
+                    back_to_lm = fragile;
                     break;
                 }
-                if !refactor(sys, cache, &mut s.stats, &mut budget, unjammed) {
+                if !refactor(sys, cache, &mut s.stats, &mut budget, lm) {
                     usable = false;
+                    back_to_lm = fragile;
                     break;
                 }
                 failed_fresh = !ok;

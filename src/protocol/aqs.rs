@@ -6,7 +6,7 @@ use crate::contacts::contact_stats;
 use crate::error::{Error, Result};
 use crate::force::Stress;
 use crate::hessian::{FactorCache, Response};
-use crate::minimize::{MinimizeParams, Minimizer, MinimizerKind, Outcome};
+use crate::minimize::{MinimizeParams, Minimizer, MinimizerKind, Outcome, Start};
 use crate::neighbor::SortSchedule;
 use crate::observables::events::{EventRule, Instability, UNJAMMED_PRESSURE};
 use crate::potential::PairPotential;
@@ -355,7 +355,7 @@ impl<P: PairPotential> Aqs<P> {
         if self.params.predictor && self.velocity.len() == self.sys.state.len() {
             self.sys.displace(&self.velocity, dg);
         }
-        self.minimizer.unjammed_start = self.last.pressure <= UNJAMMED_PRESSURE;
+        self.minimizer.start = Start::of_pressure(self.last.pressure, UNJAMMED_PRESSURE);
         let out = self.minimizer.minimize_with(&mut self.sys, &mut self.cache);
         // the safe point of the locality sort: at a minimum, before its factorization
         if self
