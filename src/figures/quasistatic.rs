@@ -1,6 +1,5 @@
 //! The paper's figures 1-6 (section "Quasistatic simulations") from analyzed runs.
 
-use crate::analysis::distribution::Histogram;
 use crate::analysis::rundata::RunData;
 use crate::analysis::scaling::{Scaling, StatePoint};
 use crate::analysis::summary::{read_table, Analysis, PAPER_BETA_G, PAPER_BETA_Z};
@@ -107,27 +106,36 @@ fn sorted_runs(d: &FigureData) -> Vec<&(PathBuf, Analysis)> {
     r
 }
 
+/// One curve per run; the seeds of one state point share its colour and legend entry.
 fn collapse_series(d: &FigureData, table: &str, log: bool) -> Vec<Series> {
-    sorted_runs(d)
-        .iter()
-        .enumerate()
-        .filter_map(|(k, (dir, a))| {
-            let h: Histogram = read_table(dir, a, table)?;
-            // an intermittent run mixes flowing stretches into its distributions: marked
-            let label = if a.jamming.intermittent {
-                format!("{} (intermittent)", label(a))
-            } else {
-                label(a)
-            };
-            Some(Series {
-                label,
-                points: histogram_points(&h.centers(), &h.density, log),
-                yerr: Vec::new(),
-                color: color(k),
-                style: Style::Line,
-            })
-        })
-        .collect()
+    let runs = sorted_runs(d);
+    let mut point = 0;
+    let mut out = Vec::new();
+    for (k, (dir, a)) in runs.iter().enumerate() {
+        let first = k == 0 || label(&runs[k - 1].1) != label(a);
+        if first && k > 0 {
+            point += 1;
+        }
+        let Some(h) = read_table(dir, a, table) else {
+            continue;
+        };
+        // an intermittent run mixes flowing stretches into its distributions: marked
+        let label = if !first {
+            String::new()
+        } else if a.jamming.intermittent {
+            format!("{} (intermittent)", label(a))
+        } else {
+            label(a)
+        };
+        out.push(Series {
+            label,
+            points: histogram_points(&h.centers(), &h.density, log),
+            yerr: Vec::new(),
+            color: color(point),
+            style: Style::Line,
+        });
+    }
+    out
 }
 
 fn gaussian(label: &str, sd: f64, span: f64) -> Series {

@@ -91,6 +91,22 @@ impl ChiM {
         }))
     }
 
+    /// The mean of independent seeds' chi_m (at least one): gamma_m and chi_m averaged, the
+    /// error sqrt(sum of the seeds' squared errors) / k (NaN if one has none), a bound if
+    /// one is.
+    pub fn mean(seeds: &[ChiM]) -> ChiM {
+        let k = seeds.len() as f64;
+        let sum = |f: fn(&ChiM) -> f64| seeds.iter().map(f).sum::<f64>();
+        ChiM {
+            gamma: sum(|c| c.gamma) / k,
+            value: Estimate::new(
+                sum(|c| c.value.value) / k,
+                sum(|c| c.value.stderr.powi(2)).sqrt() / k,
+            ),
+            bound: seeds.iter().any(|c| c.bound),
+        }
+    }
+
     /// `12.3 ± 0.4`, `≥ 12.3` for a bound, `12.3 (no error)`.
     pub fn shown(&self) -> String {
         let (v, e) = (self.value.value, self.value.stderr);
@@ -403,17 +419,24 @@ pub fn rows(md_dirs: &[PathBuf]) -> Result<Vec<Row>> {
 }
 
 /// The AQS chi_m of each (N, phi) of the runs `aqs_runs` (run or compact-results directories
-/// with run.toml and chi4.json).
+/// with run.toml and chi4.json), the seeds of one state point combined ([`ChiM::mean`]).
 fn aqs_chi_m(aqs_runs: &[PathBuf]) -> Result<Vec<(usize, f64, ChiM)>> {
-    let mut v = Vec::new();
+    let mut seeds: Vec<(usize, f64, Vec<ChiM>)> = Vec::new();
     for d in aqs_runs {
         let spec = jamflow::run::spec::AqsSpec::read(&d.join("run.toml"))?;
         let r = jamflow::run::chi4::read(&d.join("chi4.json"))?;
         if let Some(c) = ChiM::of(&r, std::slice::from_ref(d))? {
-            v.push((r.sums.n, spec.system.phi, c));
+            let key = (r.sums.n, spec.system.phi);
+            match seeds.iter_mut().find(|s| (s.0, s.1) == key) {
+                Some(s) => s.2.push(c),
+                None => seeds.push((key.0, key.1, vec![c])),
+            }
         }
     }
-    Ok(v)
+    Ok(seeds
+        .into_iter()
+        .map(|(n, phi, cs)| (n, phi, ChiM::mean(&cs)))
+        .collect())
 }
 
 /// The report's MD section from the MD runs under `md_dirs` and the AQS scaling runs
@@ -1063,6 +1086,24 @@ mod tests {
                 s.n
             );
         }
+    }
+
+    /// Seeds average with independent errors: two of 10 ± 3 and 14 ± 4 give 12 ± 2.5.
+    #[test]
+    fn seeds_of_a_state_point_average_their_chi_m() {
+        let c = |v: f64, err: f64, bound: bool| ChiM {
+            gamma: v / 100.0,
+            value: e(v, err),
+            bound,
+        };
+        let m = ChiM::mean(&[c(10.0, 3.0, false), c(14.0, 4.0, false)]);
+        assert_eq!((m.value.value, m.value.stderr, m.bound), (12.0, 2.5, false));
+        assert!((m.gamma - 0.12).abs() < 1e-15);
+        assert!(ChiM::mean(&[c(10.0, 3.0, false), c(14.0, 4.0, true)]).bound);
+        assert!(ChiM::mean(&[c(10.0, 3.0, false), c(14.0, f64::NAN, false)])
+            .value
+            .stderr
+            .is_nan());
     }
 
     #[test]

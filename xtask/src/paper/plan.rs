@@ -107,10 +107,13 @@ pub fn plan(full: bool, tiny: bool) -> Vec<AqsRun> {
             add(900, phi, 10_000, 5e-5, Group::Audit);
         }
         // strain 0.25 near phi_c: unjammed steps minimize a floppy landscape to |F| = 1e-12
-        // (on the Gauss-Newton path, hundreds of evaluations and tens of factorizations
-        // each: the slowest steps of the plan)
-        for n in [900, 1600, 2500] {
-            for phi in [0.838, 0.84, 0.842, 0.844] {
+        // (Levenberg-Marquardt, tens of factorizations each: the slowest steps of the
+        // plan). N = 400, below the paper's sizes, first: it is cheap and gives phi_c(L) a
+        // second size soonest; it has no scaling set, so its grid reaches 0.846 to bracket
+        // the maximum of the jamming rate.
+        for n in [400, 900, 1600, 2500] {
+            let top: &[f64] = if n == 400 { &[0.846] } else { &[] };
+            for &phi in [0.838, 0.84, 0.842, 0.844].iter().chain(top) {
                 add(n, phi, 5_000, 5e-5, Group::NearPhiC);
             }
         }
@@ -369,6 +372,25 @@ mod tests {
             }
         }
         assert!(plan(true, true).iter().any(|r| r.seed == 2));
+    }
+
+    /// Every size with runs near phi_c has a phi grid (with its scaling set) from 0.838,
+    /// unjammed, to 0.846, jammed, so that phi_c(L), the maximum of the jamming rate, can
+    /// fall inside it.
+    #[test]
+    fn each_size_near_phi_c_brackets_the_jamming_maximum() {
+        let v = plan(true, false);
+        for n in [400, 900, 1600, 2500] {
+            let phis: Vec<f64> = v
+                .iter()
+                .filter(|r| r.n == n && matches!(r.group, Group::NearPhiC | Group::Main))
+                .map(|r| r.phi)
+                .collect();
+            assert!(
+                phis.contains(&0.838) && phis.contains(&0.846),
+                "N = {n}: {phis:?}"
+            );
+        }
     }
 
     /// The paper's geometry: N = 2500 mobile discs at phi = 0.9 between walls 4.2 d thick
