@@ -28,8 +28,8 @@
 //! Every trial runs on a copy, with a fresh minimizer: the run's own trajectory is the same
 //! bits with location on or off, and the location is a pure function of the step's start.
 
-use crate::minimize::{MinimizeParams, Minimizer};
-use crate::observables::events::{EventRule, Instability, Point};
+use crate::minimize::{MinimizeParams, Minimizer, Start};
+use crate::observables::events::{EventRule, Instability, Point, UNJAMMED_PRESSURE};
 use crate::potential::PairPotential;
 use crate::system::System;
 
@@ -84,6 +84,8 @@ pub fn locate<P: PairPotential>(
         let mut s = lo.clone();
         let dg = strain - lo_point.strain;
         s.state.shear_affine(dg);
+        // the path of the run's own steps from such a minimum (unjammed, fragile, jammed)
+        minimizer.start = Start::of_pressure(lo.stress().pressure, UNJAMMED_PRESSURE);
         let out = minimizer.minimize(&mut s);
         evals += out.force_evals;
         trials += 1;

@@ -489,11 +489,24 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             note: String::new(),
             range: true,
         },
-        Line::one(
-            "phi_c",
-            s.phi_c,
-            q("cannot estimate: needs runs in the intermittent regime at several sizes"),
-        ),
+        Line::one("phi_c", s.phi_c, {
+            let per_l: Vec<String> = s
+                .phi_c_of_l
+                .iter()
+                .map(|p| format!("N={}: {:.4} ± {:.4}", p.n, p.phi_c.value, p.phi_c.stderr))
+                .collect();
+            let why = q("cannot estimate: needs runs in the intermittent regime at several sizes");
+            if per_l.is_empty() {
+                why
+            } else {
+                format!(
+                    "φc(L), the maximum of the jamming rate over φ (error: the grid's \
+                     resolution there): {}; φc(L → ∞) needs two sizes with the maximum \
+                     inside their grids{why}",
+                    per_l.join("; ")
+                )
+            }
+        }),
     ];
     if chi4.q_at_a_star.is_empty() {
         lines.retain(|l| l.key != "q_at_a_star");
