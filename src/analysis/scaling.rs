@@ -111,13 +111,17 @@ pub struct PhiCOfL {
     pub phi_c: Estimate,
     /// The largest rate, per unit strain.
     pub max_rate: f64,
+    /// The jamming rate (passages per unit strain) at each phi of this size, phi rising.
+    #[serde(default)]
+    pub rates: Vec<(f64, f64)>,
 }
 
 /// Everything `jamflow scaling` reports (`scaling.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scaling {
-    /// "jamflow-scaling/4" (2: the flow strain, relative fluctuations, drop / branch over g, the
-    /// tails of P(g); 3: the fits across p per N; 4: the fits over the lowest decade of p).
+    /// "jamflow-scaling/5" (2: the flow strain, relative fluctuations, drop / branch over g,
+    /// the tails of P(g); 3: the fits across p per N; 4: the fits over the lowest decade of
+    /// p; 5: the jamming rates behind phi_c(L)).
     pub schema: String,
     /// The state points, by N then phi.
     pub points: Vec<StatePoint>,
@@ -400,22 +404,21 @@ pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
             box_length: best.box_length,
             phi_c: Estimate::new(phi, err),
             max_rate: best.jamming_rate,
+            rates: ps.iter().map(|p| (p.phi, p.jamming_rate)).collect(),
         });
     }
     out
 }
 
-/// The scaling analysis of `points`; `out` is where the collapse tables will go (their
-/// names are recorded, [`write_scaling`] writes them).
-pub fn scaling(points: Vec<StatePoint>) -> Scaling {
+/// The scaling analysis of `points`, with `phi_c_only`: further state points that count
+/// for phi_c(L) (their jamming rates) but not in the fits and collapses (sizes outside the
+/// scaling set, as the paper's phi_c runs near phi_c at more sizes than its scaling laws).
+pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
     let mut notes = Vec::new();
-    let pcl = phi_c_of_l(&points);
+    let every: Vec<StatePoint> = points.iter().chain(phi_c_only).cloned().collect();
+    let pcl = phi_c_of_l(&every);
     let interior = |p: &PhiCOfL| {
-        let ps: Vec<f64> = points
-            .iter()
-            .filter(|q| q.n == p.n)
-            .map(|q| q.phi)
-            .collect();
+        let ps: Vec<f64> = every.iter().filter(|q| q.n == p.n).map(|q| q.phi).collect();
         let lo = ps.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = ps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         p.phi_c.value > lo && p.phi_c.value < hi
@@ -609,7 +612,7 @@ pub fn scaling(points: Vec<StatePoint>) -> Scaling {
     }
     let all = exponents(&jammed);
     Scaling {
-        schema: "jamflow-scaling/4".into(),
+        schema: "jamflow-scaling/5".into(),
         pressure_vs_dphi: pressure_vs_dphi(&jammed, pc),
         z_vs_sqrt_p: line(&|p| p.z),
         z_nr_vs_sqrt_p: line(&|p| p.z_nr),
@@ -871,7 +874,7 @@ mod tests {
                 pts.push(point(n, phi, 0.0));
             }
         }
-        let s = scaling(pts);
+        let s = scaling(pts, &[]);
         let z = s.z_vs_sqrt_p.unwrap();
         assert!((z.intercept.value - 3.8).abs() < 1e-9, "{z:?}");
         assert!((s.g_vs_p.unwrap().exponent.value - 0.5).abs() < 1e-9);
@@ -921,7 +924,7 @@ mod tests {
                 pts.push(p);
             }
         }
-        let s = scaling(pts);
+        let s = scaling(pts, &[]);
         let all = s.yield_vs_p.unwrap().exponent.value;
         let low = s.low_p.yield_vs_p.unwrap().exponent.value;
         assert!(all < 0.95, "all points: {all}");
@@ -946,7 +949,7 @@ mod tests {
                 pts.push(p);
             }
         }
-        let s = scaling(pts);
+        let s = scaling(pts, &[]);
         assert_eq!(s.phi_c_of_l.len(), 3);
         for p in &s.phi_c_of_l {
             let want = 0.8433 + 0.3 / p.box_length;
@@ -955,5 +958,12 @@ mod tests {
         let pc = s.phi_c.unwrap();
         assert!((pc.value - 0.8433).abs() < 1e-6, "{pc:?}");
         assert_eq!(s.phi_c_used.1, "jamming count");
+        assert_eq!(s.phi_c_of_l[0].rates.len(), 9);
+        // the N = 400 points counted for phi_c only: the same phi_c, and not fitted
+        let (small, rest): (Vec<StatePoint>, Vec<StatePoint>) =
+            s.points.iter().cloned().partition(|p| p.n == 400);
+        let t = scaling(rest, &small);
+        assert_eq!((t.phi_c_of_l, t.phi_c), (s.phi_c_of_l, s.phi_c));
+        assert!(t.points.iter().all(|p| p.n != 400));
     }
 }

@@ -17,6 +17,10 @@ pub struct FiguresArgs {
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
+    /// Analyzed runs that count only for phi_c(L) (as `jamflow scaling --phi-c-only`): not
+    /// drawn, but the delta phi of figure 2 uses the same phi_c.
+    #[arg(long, num_args = 1..)]
+    pub phi_c_only: Vec<PathBuf>,
     /// MD run directories with chi4.json (or directories holding them one level below):
     /// also draw figures 9 and 10.
     #[arg(long, num_args = 1..)]
@@ -25,7 +29,7 @@ pub struct FiguresArgs {
 
 /// Runs the command.
 pub fn run(a: FiguresArgs) -> anyhow::Result<()> {
-    let d = jamflow::figures::load(&a.analysis)?;
+    let d = jamflow::figures::load(&a.analysis, &a.phi_c_only)?;
     let files = jamflow::figures::draw_all_with_md(&d, &a.out, &a.md)?;
     eprintln!(
         "{} runs -> {} files in {}",

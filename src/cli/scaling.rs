@@ -13,6 +13,10 @@ pub struct ScalingArgs {
     /// Analyzed run directories (each with an analysis.json; see `jamflow analyze`).
     #[arg(required = true)]
     pub runs: Vec<PathBuf>,
+    /// Analyzed runs that count only for phi_c(L), the maximum of the jamming rate over phi,
+    /// not in the fits and collapses (e.g. runs near phi_c at sizes outside the scaling set).
+    #[arg(long, num_args = 1..)]
+    pub phi_c_only: Vec<PathBuf>,
     /// Output directory for scaling.json and the collapse tables.
     #[arg(long, default_value = "scaling")]
     pub out: PathBuf,
@@ -22,7 +26,11 @@ pub struct ScalingArgs {
 pub fn run(a: ScalingArgs) -> anyhow::Result<()> {
     use jamflow::analysis::scaling;
     let analyses = scaling::read_analyses(&a.runs)?;
-    let s = scaling::scaling(scaling::state_points(&analyses));
+    let extra = scaling::read_analyses(&a.phi_c_only)?;
+    let s = scaling::scaling(
+        scaling::state_points(&analyses),
+        &scaling::state_points(&extra),
+    );
     scaling::write_scaling(&a.out, &s)?;
     eprintln!(
         "{} runs, {} state points -> {}",

@@ -41,8 +41,9 @@ pub fn find_analyses(dirs: &[PathBuf]) -> Vec<PathBuf> {
     out
 }
 
-/// Reads the analyses in `dirs` (see [`find_analyses`]) and the scaling analysis of them.
-pub fn load(dirs: &[PathBuf]) -> Result<FigureData> {
+/// Reads the analyses in `dirs` (see [`find_analyses`]) and the scaling analysis of them,
+/// with the analyses in `phi_c_only` counted for phi_c(L) only (not drawn).
+pub fn load(dirs: &[PathBuf], phi_c_only: &[PathBuf]) -> Result<FigureData> {
     let found = find_analyses(dirs);
     if found.is_empty() {
         return Err(Error::invalid(
@@ -55,7 +56,8 @@ pub fn load(dirs: &[PathBuf]) -> Result<FigureData> {
         ));
     }
     let runs = read_analyses(&found)?;
-    let scaling = scaling(state_points(&runs));
+    let extra = read_analyses(&find_analyses(phi_c_only))?;
+    let scaling = scaling(state_points(&runs), &state_points(&extra));
     Ok(FigureData { runs, scaling })
 }
 

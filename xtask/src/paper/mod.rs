@@ -556,11 +556,13 @@ pub fn run(a: PaperArgs) -> Result<()> {
         let an = analysis.join(d.file_name().unwrap()).join("analysis.json");
         aqs_chi4(&bin, d, &an)?;
     }
-    let an_dirs: Vec<PathBuf> = scaled
-        .iter()
-        .map(|d| analysis.join(d.file_name().unwrap()))
-        .collect();
-    let (sc_dir, figs) = scaling_and_figures(&bin, &base, &an_dirs, &md_dirs)?;
+    let (fit, phi_c_only) = fit_and_phi_c_only(&runs, &run_dirs);
+    let an = |v: Vec<PathBuf>| -> Vec<PathBuf> {
+        v.iter()
+            .map(|d| analysis.join(d.file_name().unwrap()))
+            .collect()
+    };
+    let (sc_dir, figs) = scaling_and_figures(&bin, &base, &an(fit), &an(phi_c_only), &md_dirs)?;
     let report = report_path(&a);
     report::Report {
         mode,
@@ -595,6 +597,20 @@ fn md_part(a: &PaperArgs, bin: &Path, base: &Path) -> Result<Vec<PathBuf>> {
     Ok(dirs)
 }
 
+/// The runs (directories in `dirs`, parallel to `runs`) of the scaling fits, the main runs
+/// and the runs near phi_c at their sizes, and the runs near phi_c at other sizes, which
+/// count for phi_c(L) only.
+fn fit_and_phi_c_only(runs: &[AqsRun], dirs: &[PathBuf]) -> (Vec<PathBuf>, Vec<PathBuf>) {
+    let fitted = |n: usize| runs.iter().any(|r| r.group == Group::Main && r.n == n);
+    let (mut fit, mut only) = (group_dirs(runs, dirs, Group::Main), Vec::new());
+    for (r, d) in runs.iter().zip(dirs) {
+        if r.group == Group::NearPhiC {
+            if fitted(r.n) { &mut fit } else { &mut only }.push(d.clone());
+        }
+    }
+    (fit, only)
+}
+
 /// The directories (in `dirs`, parallel to `runs`) of the runs of group `g`.
 fn group_dirs(runs: &[AqsRun], dirs: &[PathBuf], g: Group) -> Vec<PathBuf> {
     runs.iter()
@@ -604,23 +620,26 @@ fn group_dirs(runs: &[AqsRun], dirs: &[PathBuf], g: Group) -> Vec<PathBuf> {
         .collect()
 }
 
-/// `jamflow scaling` of `analyses` into `base/scaling` and `jamflow figures` of the same
-/// analyses (and the MD runs `md_dirs`) into `base/figures`; returns the two directories.
+/// `jamflow scaling` of `analyses` (with `phi_c_only` for phi_c(L) only) into
+/// `base/scaling` and `jamflow figures` of the same analyses (and the MD runs `md_dirs`) into
+/// `base/figures`; returns the two directories.
 fn scaling_and_figures(
     bin: &Path,
     base: &Path,
     analyses: &[PathBuf],
+    phi_c_only: &[PathBuf],
     md_dirs: &[PathBuf],
 ) -> Result<(PathBuf, PathBuf)> {
+    let only = |c: &mut Command| {
+        if !phi_c_only.is_empty() {
+            c.arg("--phi-c-only").args(phi_c_only);
+        }
+    };
     let sc_dir = base.join("scaling");
-    run_cmd(
-        Command::new(bin)
-            .arg("scaling")
-            .args(analyses)
-            .arg("--out")
-            .arg(&sc_dir),
-        "jamflow scaling",
-    )?;
+    let mut c = Command::new(bin);
+    c.arg("scaling").args(analyses).arg("--out").arg(&sc_dir);
+    only(&mut c);
+    run_cmd(&mut c, "jamflow scaling")?;
     let figs = base.join("figures");
     let mut c = Command::new(bin);
     c.arg("figures")
@@ -628,6 +647,7 @@ fn scaling_and_figures(
         .args(analyses)
         .arg("--out")
         .arg(&figs);
+    only(&mut c);
     if !md_dirs.is_empty() {
         c.arg("--md").args(md_dirs);
     }
@@ -668,8 +688,7 @@ fn from_compact(
     let run_dirs: Vec<PathBuf> = runs.iter().map(|r| from.join(r.name())).collect();
     let of = |g: Group| group_dirs(&runs, &run_dirs, g);
     let main_runs = of(Group::Main);
-    let mut scaled = main_runs.clone();
-    scaled.extend(of(Group::NearPhiC));
+    let (fit, phi_c_only) = fit_and_phi_c_only(&runs, &run_dirs);
     // the MD runs' compact results under from/md (as --export writes them)
     let (md_dirs, md_pending): (Vec<PathBuf>, Vec<String>) = {
         let (done, pending): (Vec<_>, Vec<_>) = md_plan(true, a.tiny)
@@ -681,7 +700,7 @@ fn from_compact(
             pending.into_iter().map(|x| x.1).collect(),
         )
     };
-    let (sc_dir, figs) = scaling_and_figures(bin, base, &scaled, &md_dirs)?;
+    let (sc_dir, figs) = scaling_and_figures(bin, base, &fit, &phi_c_only, &md_dirs)?;
     report::Report {
         mode,
         quick: false,

@@ -493,7 +493,29 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             let per_l: Vec<String> = s
                 .phi_c_of_l
                 .iter()
-                .map(|p| format!("N={}: {:.4} ± {:.4}", p.n, p.phi_c.value, p.phi_c.stderr))
+                .map(|p| {
+                    let rates: Vec<String> = p
+                        .rates
+                        .iter()
+                        .map(|(phi, r)| format!("{phi:.3}: {r:.0}"))
+                        .collect();
+                    // the maximum at the grid's first or last phi is not bracketed
+                    let edge = [p.rates.first(), p.rates.last()]
+                        .iter()
+                        .any(|r| r.is_some_and(|r| r.0 == p.phi_c.value));
+                    format!(
+                        "N={}: {:.4} ± {:.4}{} (jamming passages per unit strain by φ: {})",
+                        p.n,
+                        p.phi_c.value,
+                        p.phi_c.stderr,
+                        if edge {
+                            ", at the grid's edge: a bound"
+                        } else {
+                            ""
+                        },
+                        rates.join(", ")
+                    )
+                })
                 .collect();
             let why = q("cannot estimate: needs runs in the intermittent regime at several sizes");
             if per_l.is_empty() {
