@@ -516,12 +516,12 @@ where
         },
         &c,
     )?;
-    // the inset: upper right quarter of the top panel
+    // the inset: between the peak at small drops (left) and the legend (right, one entry
+    // per state point: it can fill the panel's height), above the tail along P = 0
     let (w, h) = top.dim_in_pixel();
-    // below the legend, right of the peak at small drops
     let inset = top.shrink(
-        ((w as f64 * 0.45) as u32, (h as f64 * 0.36) as u32),
-        ((w as f64 * 0.52) as u32, (h as f64 * 0.46) as u32),
+        ((w as f64 * 0.25) as u32, (h as f64 * 0.08) as u32),
+        ((w as f64 * 0.45) as u32, (h as f64 * 0.55) as u32),
     );
     inset.fill(&WHITE)?;
     let mut cl = collapse_series(d, "stress_drop_scaled_log", true);
