@@ -12,8 +12,12 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The paper's phi_c (0.8433), used for delta phi only when the runs cannot estimate it.
+/// The paper's phi_c (0.8433), used for delta phi only when the runs cannot estimate it
+/// from [`PHI_C_SIZES_FOR_DELTA_PHI`] sizes.
 pub const PAPER_PHI_C: f64 = crate::analysis::paper::get("phi_c").stated.value();
+/// Bracketed sizes phi_c(L -> inf) needs before delta phi uses it instead of the paper's:
+/// three, the fewest that test the 1/L form.
+pub const PHI_C_SIZES_FOR_DELTA_PHI: usize = 3;
 
 /// One (N, phi) state point: its runs combined.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -455,11 +459,17 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
         }
         None
     };
+    // two sizes fix the 1/L line without checking it, and their phi_c error (a few 1e-3
+    // from grids of 0.002) is the size of the paper's smallest delta phi: delta phi then
+    // takes the paper's value, and phi_c stays reported
     let phi_c_used = match phi_c {
-        Some(e) => (e.value, "jamming count".to_string()),
-        None => {
+        Some(e) if good.len() >= PHI_C_SIZES_FOR_DELTA_PHI => {
+            (e.value, "jamming count".to_string())
+        }
+        _ => {
             notes.push(format!(
-                "delta phi uses the paper's phi_c = {PAPER_PHI_C} (not estimated from these runs)"
+                "delta phi uses the paper's phi_c = {PAPER_PHI_C} (not estimated from \
+                 {PHI_C_SIZES_FOR_DELTA_PHI} sizes of these runs)"
             ));
             (PAPER_PHI_C, "paper".to_string())
         }
@@ -962,8 +972,12 @@ mod tests {
         // the N = 400 points counted for phi_c only: the same phi_c, and not fitted
         let (small, rest): (Vec<StatePoint>, Vec<StatePoint>) =
             s.points.iter().cloned().partition(|p| p.n == 400);
-        let t = scaling(rest, &small);
+        let t = scaling(rest.clone(), &small);
         assert_eq!((t.phi_c_of_l, t.phi_c), (s.phi_c_of_l, s.phi_c));
         assert!(t.points.iter().all(|p| p.n != 400));
+        // two sizes: phi_c is estimated, but delta phi keeps the paper's
+        let two = scaling(rest, &[]);
+        assert!((two.phi_c.unwrap().value - 0.8433).abs() < 1e-6);
+        assert_eq!(two.phi_c_used, (PAPER_PHI_C, "paper".to_string()));
     }
 }

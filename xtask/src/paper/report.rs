@@ -521,10 +521,20 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             if per_l.is_empty() {
                 why
             } else {
+                let inf = match (s.phi_c, s.phi_c_used.1.as_str()) {
+                    (Some(_), "paper") => format!(
+                        "φc(L → ∞) from φc(L) = φc + a / L; two sizes do not test the 1/L \
+                         form, so δφ keeps the paper's φc until {} do",
+                        jamflow::analysis::scaling::PHI_C_SIZES_FOR_DELTA_PHI
+                    ),
+                    (Some(_), _) => "φc(L → ∞) from φc(L) = φc + a / L; δφ uses it".into(),
+                    (None, _) => {
+                        "φc(L → ∞) needs two sizes with the maximum inside their grids".into()
+                    }
+                };
                 format!(
                     "φc(L), the maximum of the jamming rate over φ (error: the grid's \
-                     resolution there): {}; φc(L → ∞) needs two sizes with the maximum \
-                     inside their grids{why}",
+                     resolution there): {}; {inf}{why}",
                     per_l.join("; ")
                 )
             }
