@@ -218,10 +218,10 @@ pub struct Minimizer {
 /// The minimum a minimization starts from, sheared, by its pressure p (k/d).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Start {
-    /// Jammed with p above [`newton::FRAGILE_PRESSURE`], or unknown.
+    /// Jammed with p above 1e-4 k (the Newton minimizer's `FRAGILE_PRESSURE`), or unknown.
     #[default]
     Jammed,
-    /// Jammed with p at most [`newton::FRAGILE_PRESSURE`]: the Newton minimizer's fallback
+    /// Jammed with p at most 1e-4 k: the Newton minimizer's fallback
     /// is Levenberg-Marquardt, not CG.
     Fragile,
     /// Unjammed: the Newton minimizer runs Levenberg-Marquardt from the start.
