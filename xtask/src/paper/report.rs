@@ -454,11 +454,12 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     } else {
                         f64::NAN
                     };
-                    (format!("N={n} ({} φ)", h.len()), Estimate::new(m, se))
+                    (format!("N={n} ({} runs)", h.len()), Estimate::new(m, se))
                 })
                 .collect(),
             extra: String::new(),
-            note: "mean over φ of each N, error the spread over φ / √(count)".into(),
+            note: "mean over the runs of each N (every φ and seed), error their spread / √(count)"
+                .into(),
             range: false,
         },
         Line {
@@ -847,13 +848,13 @@ impl Report<'_> {
         );
         let _ = writeln!(
             md,
-            "## Runs\n\n| N | phi | dgamma | steps | group |\n| --- | --- | --- | --- | --- |"
+            "## Runs\n\n| N | phi | seed | dgamma | steps | group |\n| --- | --- | --- | --- | --- | --- |"
         );
         for r in self.runs {
             let _ = writeln!(
                 md,
-                "| {} | {} | {:e} | {} | {:?} |",
-                r.n, r.phi, r.dgamma, r.steps, r.group
+                "| {} | {} | {} | {:e} | {} | {:?} |",
+                r.n, r.phi, r.seed, r.dgamma, r.steps, r.group
             );
         }
         if !self.pending.is_empty() {
