@@ -118,6 +118,9 @@ pub struct PhiCOfL {
     /// The jamming rate (passages per unit strain) at each phi of this size, phi rising.
     #[serde(default)]
     pub rates: Vec<(f64, f64)>,
+    /// phi_c(L) lies strictly inside the grid: the maximum is bracketed (else a bound).
+    #[serde(default)]
+    pub bracketed: bool,
 }
 
 /// Everything `jamflow scaling` reports (`scaling.json`).
@@ -409,6 +412,8 @@ pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
             phi_c: Estimate::new(phi, err),
             max_rate: best.jamming_rate,
             rates: ps.iter().map(|p| (p.phi, p.jamming_rate)).collect(),
+            // ps is sorted by phi
+            bracketed: phi > ps[0].phi && phi < ps[ps.len() - 1].phi,
         });
     }
     out
@@ -421,12 +426,6 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
     let mut notes = Vec::new();
     let every: Vec<StatePoint> = points.iter().chain(phi_c_only).cloned().collect();
     let pcl = phi_c_of_l(&every);
-    let interior = |p: &PhiCOfL| {
-        let ps: Vec<f64> = every.iter().filter(|q| q.n == p.n).map(|q| q.phi).collect();
-        let lo = ps.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = ps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        p.phi_c.value > lo && p.phi_c.value < hi
-    };
     if pcl.is_empty() {
         notes.push(
             "phi_c: no run has jamming events (passages free -> jammed -> free); runs in the \
@@ -435,7 +434,7 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
         );
     }
     for p in &pcl {
-        if !interior(p) {
+        if !p.bracketed {
             notes.push(format!(
                 "phi_c(L) at N = {}: the largest jamming rate is at the edge of the phi grid, \
                  so the maximum is not bracketed (phi_c(L) is a bound, not an estimate)",
@@ -443,7 +442,7 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
             ));
         }
     }
-    let good: Vec<&PhiCOfL> = pcl.iter().filter(|p| interior(p)).collect();
+    let good: Vec<&PhiCOfL> = pcl.iter().filter(|p| p.bracketed).collect();
     let phi_c = if good.len() >= 2 {
         let x: Vec<f64> = good.iter().map(|p| 1.0 / p.box_length).collect();
         let y: Vec<f64> = good.iter().map(|p| p.phi_c.value).collect();

@@ -500,16 +500,12 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                         .iter()
                         .map(|(phi, r)| format!("{phi:.3}: {r:.0}"))
                         .collect();
-                    // the maximum at the grid's first or last phi is not bracketed
-                    let edge = [p.rates.first(), p.rates.last()]
-                        .iter()
-                        .any(|r| r.is_some_and(|r| r.0 == p.phi_c.value));
                     format!(
                         "N={}: {:.4} ± {:.4}{} (jamming passages per unit strain by φ: {})",
                         p.n,
                         p.phi_c.value,
                         p.phi_c.stderr,
-                        if edge {
+                        if !p.bracketed {
                             ", at the grid's edge: a bound"
                         } else {
                             ""
