@@ -2,6 +2,7 @@
 //! windows gamma, and the peak height h / N against gamma / dgamma_avg. PNG and SVG.
 
 use crate::error::{Error, Result};
+use crate::figures::panel::{color, StateColors};
 use crate::observables::chi4::Chi4Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -166,20 +167,6 @@ fn log_range(v: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     (lo / pad, hi * pad)
 }
 
-fn color(k: usize) -> RGBColor {
-    const C: [RGBColor; 8] = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(23, 190, 207),
-    ];
-    C[k % C.len()]
-}
-
 /// Indices of the windows nearest (in log gamma) to the paper's figure 7 windows; each
 /// window once, and only within a factor 2 of the wanted gamma.
 pub fn figure7_windows(r: &Chi4Result) -> Vec<usize> {
@@ -325,8 +312,13 @@ fn h_vs_gamma<DB: DrawingBackend>(
         .axis_desc_style(("sans-serif", 22))
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
-    for (c, s) in series.iter().enumerate() {
-        let col = color(c);
+    // hue by phi, shade by N: a label's phi is its text before draw_grouped's ", N = n"
+    fn phi<'a>(s: &Labeled<'a>) -> &'a str {
+        s.label.rsplit_once(", N = ").map_or(s.label, |x| x.0)
+    }
+    let colors = StateColors::new(series.iter().map(|s| (s.result.sums.n, phi(s))));
+    for s in series {
+        let col = colors.get(s.result.sums.n, &phi(s));
         let pts = xy(s);
         chart.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?;
         chart.draw_series(

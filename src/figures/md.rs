@@ -4,7 +4,7 @@
 //! figure 10 the peak chi_m = max_gamma chi4(gamma) against the strain rate (left, one curve
 //! per N) and against phi (right, at one rate).
 
-use super::panel::{color, draw, DrawResult, Legend, Panel, Series, Style};
+use super::panel::{color, draw, DrawResult, Legend, Panel, Series, StateColors, Style};
 use super::{save, WIDE};
 use crate::error::{Error, Result};
 use crate::observables::chi4::Chi4Result;
@@ -279,14 +279,14 @@ where
         },
         &s,
     )?;
+    let colors = StateColors::new(aqs.iter().map(|(l, r)| (r.sums.n, l.as_str())));
     let s: Vec<Series> = aqs
         .iter()
-        .enumerate()
-        .map(|(k, (l, r))| Series {
+        .map(|(l, r)| Series {
             label: format!("AQS {l}, N = {}", r.sums.n),
             points: r.slice_at_a(A_MD),
             yerr: vec![],
-            color: color(k),
+            color: colors.get(r.sums.n, &l.as_str()),
             style: Style::Line,
         })
         .collect();

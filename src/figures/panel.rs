@@ -85,6 +85,57 @@ pub fn color(k: usize) -> RGBColor {
     C[k % C.len()]
 }
 
+/// Colours of a figure's state points (N, phi): the hue is phi's (the palette by phi's
+/// rank among the figure's), the shade N's (the smallest N palest, the largest darkest).
+/// Every point gets its own colour, and one phi reads as one hue across sizes.
+#[derive(Clone, Debug)]
+pub struct StateColors<K> {
+    phis: Vec<K>,
+    ns: Vec<usize>,
+}
+
+impl<K: PartialOrd + Clone> StateColors<K> {
+    /// The colours of the points `(N, phi)` (repeats and any order allowed); phi may be a
+    /// number or a label that sorts like one.
+    pub fn new(points: impl IntoIterator<Item = (usize, K)>) -> Self {
+        let (mut phis, mut ns) = (Vec::<K>::new(), Vec::<usize>::new());
+        for (n, phi) in points {
+            if !phis.contains(&phi) {
+                phis.push(phi);
+            }
+            if !ns.contains(&n) {
+                ns.push(n);
+            }
+        }
+        phis.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+        ns.sort_unstable();
+        StateColors { phis, ns }
+    }
+
+    /// The colour of (n, phi); a point not given to `new` gets the first hue, full shade.
+    pub fn get(&self, n: usize, phi: &K) -> RGBColor {
+        let hue = color(self.phis.iter().position(|p| p == phi).unwrap_or(0));
+        let Some(k) = self
+            .ns
+            .iter()
+            .position(|&m| m == n)
+            .filter(|_| self.ns.len() > 1)
+        else {
+            return hue;
+        };
+        // t in [-1, 1]: -1 the smallest N (half way to white), 1 the largest (a third of
+        // the way to black)
+        let t = 2.0 * k as f64 / (self.ns.len() - 1) as f64 - 1.0;
+        let (to, f) = if t < 0.0 {
+            (255.0, -0.5 * t)
+        } else {
+            (0.0, t / 3.0)
+        };
+        let mix = |c: u8| (c as f64 + f * (to - c as f64)).round() as u8;
+        RGBColor(mix(hue.0), mix(hue.1), mix(hue.2))
+    }
+}
+
 fn tf(v: f64, log: bool) -> Option<f64> {
     if log {
         (v > 0.0 && v.is_finite()).then(|| v.log10())
@@ -315,6 +366,31 @@ pub fn histogram_points(centers: &[f64], density: &[f64], log: bool) -> Vec<(f64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn state_colors_are_distinct_with_one_hue_per_phi() {
+        let pts = [
+            (900, 0.846),
+            (1600, 0.846),
+            (2500, 0.846),
+            (900, 0.9),
+            (2500, 0.9),
+        ];
+        let c = StateColors::new(pts.iter().rev().copied());
+        let all: Vec<RGBColor> = pts.iter().map(|(n, p)| c.get(*n, p)).collect();
+        for i in 0..all.len() {
+            for j in 0..i {
+                assert_ne!(all[i], all[j], "points {i} and {j} share a colour");
+            }
+        }
+        // the middle N is the palette's hue itself; phi = 0.9 is the second hue
+        assert_eq!(c.get(1600, &0.846), color(0));
+        assert_eq!(c.get(900, &0.9), RGBColor(235, 147, 148)); // color(1) half way to white
+        assert_eq!(c.get(2500, &0.9), RGBColor(143, 26, 27)); // a third of the way to black
+                                                              // one size: the hues themselves
+        let one = StateColors::new([(900, 0.85), (900, 0.86)]);
+        assert_eq!(one.get(900, &0.86), color(1));
+    }
 
     #[test]
     fn decimation_keeps_the_envelope_and_the_ends() {

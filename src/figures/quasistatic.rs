@@ -4,7 +4,7 @@ use crate::analysis::rundata::RunData;
 use crate::analysis::scaling::{Scaling, StatePoint};
 use crate::analysis::summary::{read_table, Analysis, PAPER_BETA_G, PAPER_BETA_Z};
 use crate::figures::panel::{
-    color, draw, histogram_points, DrawResult, Legend, Panel, Series, Style,
+    color, draw, histogram_points, DrawResult, Legend, Panel, Series, StateColors, Style,
 };
 use crate::run::layout as files;
 use crate::run::table::Table;
@@ -106,16 +106,37 @@ fn sorted_runs(d: &FigureData) -> Vec<&(PathBuf, Analysis)> {
     r
 }
 
-/// One curve per run; the seeds of one state point share its colour and legend entry.
-fn collapse_series(d: &FigureData, table: &str, log: bool) -> Vec<Series> {
-    let runs = sorted_runs(d);
-    let mut point = 0;
+/// Which runs a collapse panel draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Members {
+    /// Every run, an intermittent one marked: the scale is the run's own mean (drops,
+    /// branch lengths).
+    All,
+    /// The jammed runs: the scale is a power of the mean pressure (Delta g, Delta z), which
+    /// an intermittent run's flowing stretches drag towards 0.
+    Jammed,
+}
+
+/// The runs of a collapse, ordered by (N, phi).
+fn members(d: &FigureData, m: Members) -> Vec<&(PathBuf, Analysis)> {
+    let mut r = sorted_runs(d);
+    if m == Members::Jammed {
+        r.retain(|(_, a)| !a.jamming.intermittent);
+    }
+    r
+}
+
+/// One curve per run, coloured by state point ([`StateColors`]); the seeds of one state
+/// point share its colour and legend entry.
+fn collapse_series(d: &FigureData, table: &str, log: bool, m: Members) -> Vec<Series> {
+    let runs = members(d, m);
+    // phi to 1e-6: a run's phi (from its box) differs in the last bits between sizes;
+    // colours from all runs, so that a state point has one colour in every figure
+    let key = |a: &Analysis| (a.run.n, (a.run.phi * 1e6).round() as i64);
+    let colors = StateColors::new(d.runs.iter().map(|(_, a)| key(a)));
     let mut out = Vec::new();
     for (k, (dir, a)) in runs.iter().enumerate() {
         let first = k == 0 || label(&runs[k - 1].1) != label(a);
-        if first && k > 0 {
-            point += 1;
-        }
         let Some(h) = read_table(dir, a, table) else {
             continue;
         };
@@ -131,7 +152,7 @@ fn collapse_series(d: &FigureData, table: &str, log: bool) -> Vec<Series> {
             label,
             points: histogram_points(&h.centers(), &h.density, log),
             yerr: Vec::new(),
-            color: color(point),
+            color: colors.get(key(a).0, &key(a).1),
             style: Style::Line,
         });
     }
@@ -338,8 +359,8 @@ where
 
 /// The Gaussian width of a collapse: the median over runs of IQR / 1.349 read off each
 /// collapsed histogram, so the far tails (soft steps before instabilities) do not widen it.
-fn core_width(d: &FigureData, table: &str) -> f64 {
-    let mut w: Vec<f64> = sorted_runs(d)
+fn core_width(d: &FigureData, table: &str, m: Members) -> f64 {
+    let mut w: Vec<f64> = members(d, m)
         .iter()
         .filter_map(|(dir, a)| {
             let h = read_table(dir, a, table)?;
@@ -412,8 +433,8 @@ where
         },
         &s,
     )?;
-    let mut c = collapse_series(d, "g_collapse", false);
-    let sd = core_width(d, "g_collapse");
+    let mut c = collapse_series(d, "g_collapse", false, Members::Jammed);
+    let sd = core_width(d, "g_collapse", Members::Jammed);
     if sd.is_finite() && sd > 0.0 {
         c.push(gaussian(
             "Gaussian (width: median IQR / 1.349)",
@@ -469,8 +490,8 @@ where
         },
         &s,
     )?;
-    let mut c = collapse_series(d, "z_collapse", false);
-    let sd = core_width(d, "z_collapse");
+    let mut c = collapse_series(d, "z_collapse", false, Members::Jammed);
+    let sd = core_width(d, "z_collapse", Members::Jammed);
     if sd.is_finite() && sd > 0.0 {
         c.push(gaussian(
             "Gaussian (width: median IQR / 1.349)",
@@ -502,7 +523,7 @@ where
 {
     root.fill(&WHITE)?;
     let (top, bottom) = halves(root, true);
-    let c = collapse_series(d, "stress_drop_scaled", false);
+    let c = collapse_series(d, "stress_drop_scaled", false, Members::All);
     draw(
         &top,
         &Panel {
@@ -524,7 +545,7 @@ where
         ((w as f64 * 0.45) as u32, (h as f64 * 0.55) as u32),
     );
     inset.fill(&WHITE)?;
-    let mut cl = collapse_series(d, "stress_drop_scaled_log", true);
+    let mut cl = collapse_series(d, "stress_drop_scaled_log", true, Members::All);
     for s in &mut cl {
         s.label.clear();
     }
@@ -600,7 +621,7 @@ where
             legend: Legend::UpperRight,
             ..Default::default()
         },
-        &collapse_series(d, "branch_length_scaled", false),
+        &collapse_series(d, "branch_length_scaled", false, Members::All),
     )?;
     let s = per_n(
         d,

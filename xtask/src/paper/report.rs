@@ -589,7 +589,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
 /// Per analyzed run: its events by the dissipation rule, the smallest stress drop it
 /// resolves (sigma_L / dsigma_avg = ln(sigma_L / dsigma_min) - 0.58 for the fitted form, so the
 /// ratio measures the resolution too), Delta g (core width) beside the plain std, and whether
-/// it is intermittent (marked in figures 3-6, left out of the fits).
+/// it is intermittent (marked in figures 5 and 6, left out of the fits and of the collapses of figures 3 and 4).
 /// `located` names the analyses of the runs that locate their events when they lie outside
 /// `analysis`: their held steps count the rule's false events directly.
 pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<String> {
