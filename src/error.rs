@@ -60,6 +60,20 @@ pub enum Error {
         /// Its value.
         value: f64,
     },
+    /// A run or a sweep stopped on SIGTERM or SIGINT ([`crate::run::interrupt`]) at a step
+    /// boundary, its checkpoint written: not a failure (exit 75, EX_TEMPFAIL: the same
+    /// command, or `resume`, continues it).
+    #[error("{}: stopped by {signal} {at}, checkpoint written; `{resume}` continues it", dir.display())]
+    Stopped {
+        /// The run directory, or the sweep's workspace.
+        dir: PathBuf,
+        /// "SIGTERM" or "SIGINT".
+        signal: &'static str,
+        /// Where it stopped ("at step 120 of 5000").
+        at: String,
+        /// The command that continues it.
+        resume: String,
+    },
     /// An I/O error on a named file.
     #[error("{}: {err}", path.display())]
     Io {
@@ -98,11 +112,21 @@ impl Error {
         }
     }
 
+    /// The CLI's exit code: 2 where the user's input is at fault, 75 for a graceful stop
+    /// (sysexits' EX_TEMPFAIL: run it again), 1 for runtime failures.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::Stopped { .. } => EXIT_STOPPED,
+            e if e.is_input_error() => 2,
+            _ => 1,
+        }
+    }
+
     /// True when the user's input is at fault (exit code 2), false for runtime failures.
     pub fn is_input_error(&self) -> bool {
         match self {
             Error::Io { err, .. } => err.kind() == std::io::ErrorKind::NotFound,
-            Error::Diverged { .. } => false,
+            Error::Diverged { .. } | Error::Stopped { .. } => false,
             Error::InvalidParameter { .. }
             | Error::Parse { .. }
             | Error::Spec { .. }
@@ -111,6 +135,10 @@ impl Error {
         }
     }
 }
+
+/// The exit code of [`Error::Stopped`]: sysexits' EX_TEMPFAIL (a temporary failure; run the
+/// command again).
+pub const EXIT_STOPPED: u8 = 75;
 
 /// The library's result type.
 pub type Result<T> = std::result::Result<T, Error>;
@@ -129,10 +157,30 @@ mod tests {
             value: f64::INFINITY,
         };
         assert!(!e.is_input_error(), "exit 1, not 2");
+        assert_eq!(e.exit_code(), 1);
         let m = e.to_string();
         assert!(
             m.contains("pressure = inf at step 7") && m.contains("runs/a/checkpoint.bin"),
             "{m}"
         );
+    }
+
+    #[test]
+    fn a_stopped_run_exits_75_naming_where_and_how_to_continue() {
+        let e = Error::Stopped {
+            dir: PathBuf::from("runs/a"),
+            signal: "SIGTERM",
+            at: "at step 120 of 5000".into(),
+            resume: "jamflow run runs/a".into(),
+        };
+        assert_eq!(e.exit_code(), 75);
+        assert!(!e.is_input_error());
+        let m = e.to_string();
+        assert_eq!(
+            m,
+            "runs/a: stopped by SIGTERM at step 120 of 5000, checkpoint written; `jamflow run runs/a` continues it"
+        );
+        let bad = Error::invalid("n", 3, "must be even");
+        assert_eq!(bad.exit_code(), 2);
     }
 }

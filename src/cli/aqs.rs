@@ -85,6 +85,7 @@ pub struct AqsArgs {
 
 /// Runs `jamflow aqs`.
 pub fn run(a: AqsArgs) -> anyhow::Result<()> {
+    super::stoppable()?;
     if let Some(dir) = a.resume {
         let s = jamflow::run::aqs::resume(&dir, &mut *observer(a.quiet))?;
         return report(&dir, &s);

@@ -19,6 +19,7 @@ pub struct RunArgs {
 
 /// Runs the command.
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
+    super::stoppable()?;
     jamflow::sweep::local::die_with_parent();
     match jamflow::sweep::job::run_job(&a.dir, &mut *super::progress::observer(a.quiet))? {
         jamflow::sweep::job::JobOutcome::AlreadyDone => {

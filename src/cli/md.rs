@@ -78,6 +78,7 @@ pub struct MdArgs {
 
 /// Runs `jamflow md`.
 pub fn run(a: MdArgs) -> anyhow::Result<()> {
+    super::stoppable()?;
     let report = |dir: &std::path::Path, s: &jamflow::run::md::MdSummary| {
         eprintln!(
             "{}: {} steps, {:.1} s, {:.1} us/step",

@@ -15,6 +15,7 @@ mod progress;
 mod scaling;
 mod sweep;
 
+use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
 use jamflow::potential::{PotentialKind, PotentialSpec};
 use jamflow::protocol::prepare::SystemParams;
@@ -77,13 +78,23 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            let input = e
+            let code = e
                 .downcast_ref::<jamflow::Error>()
-                .is_some_and(jamflow::Error::is_input_error);
-            ExitCode::from(if input { 2 } else { 1 })
+                .map_or(1, jamflow::Error::exit_code);
+            if code == jamflow::error::EXIT_STOPPED {
+                eprintln!("{e:#}");
+            } else {
+                eprintln!("error: {e:#}");
+            }
+            ExitCode::from(code)
         }
     }
+}
+
+/// Makes SIGTERM and SIGINT stop this process's runs at a step boundary, checkpointed
+/// ([`jamflow::run::interrupt`]): for the commands that drive runs.
+fn stoppable() -> anyhow::Result<()> {
+    jamflow::run::interrupt::install().context("installing the SIGTERM and SIGINT handlers")
 }
 
 /// The system overrides shared by `aqs` and `md`: a data file to start from, or N, phi and the

@@ -115,6 +115,7 @@ pub fn run(c: SweepCommand) -> anyhow::Result<()> {
                 retry_failed,
                 quiet,
             };
+            super::stoppable()?;
             let mut observer = super::progress::sweep_observer(quiet);
             let r = local::run_with(&ws, &exe()?, p, observer.as_mut())?;
             eprintln!("{}: {}", ws.display(), r.counts);

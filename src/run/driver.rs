@@ -267,10 +267,20 @@ fn drive<P: Protocol>(
     observer.begin(total, step0);
     while run.done() < total {
         let due = run.advance(dir, &mut tables, observer)?;
-        if due || run.done() == total {
+        let stop = super::interrupt::requested().filter(|_| run.done() < total);
+        if due || stop.is_some() || run.done() == total {
             save_checkpoint(&mut run, dir, &mut tables, ids)?;
         }
         observer.step(run.done(), &|| run.status());
+        if let Some(signal) = stop {
+            observer.end();
+            return Err(Error::Stopped {
+                dir: dir.to_path_buf(),
+                signal,
+                at: format!("at step {} of {total}", run.done()),
+                resume: format!("jamflow run {}", dir.display()),
+            });
+        }
     }
     observer.end();
     run.finish(dir, observer)?;

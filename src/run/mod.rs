@@ -4,6 +4,7 @@
 //! - [`layout`]: every file name of a run directory;
 //! - [`columns`] and [`table`]: one column list per table, and the one table reader;
 //! - [`driver`]: start / checkpoint / resume of any [`driver::Protocol`];
+//! - [`interrupt`]: SIGTERM and SIGINT stop a run at a step boundary, checkpointed;
 //! - [`aqs`], [`md`]: the two protocols in a run directory;
 //! - [`chi4`]: the chi4 files of a run;
 //! - [`lammps`]: the LAMMPS export/import bridge;
@@ -15,6 +16,7 @@ pub mod aqs;
 pub mod chi4;
 pub mod columns;
 pub mod driver;
+pub mod interrupt;
 pub mod lammps;
 pub mod layout;
 pub mod md;

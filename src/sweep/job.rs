@@ -52,7 +52,7 @@ pub fn is_running(dir: &Path) -> bool {
 
 /// Runs the job in `dir` to its end: starts it from run.toml, or resumes it from its
 /// checkpoint. A finished job (done.json) is left alone. On failure the error goes to
-/// `error.txt` as well as to the caller.
+/// `error.txt` as well as to the caller; a job stopped by a signal stays pending.
 pub fn run_job(dir: &Path, observer: &mut dyn Observer) -> Result<JobOutcome> {
     let lock = JobLock::take(dir)?;
     if dir.join(files::DONE).exists() {
@@ -68,6 +68,8 @@ pub fn run_job(dir: &Path, observer: &mut dyn Observer) -> Result<JobOutcome> {
             write_atomic(&dir.join(files::DONE), format!("{text}\n").as_bytes())?;
             Ok(JobOutcome::Finished(rec))
         }
+        // a job stopped at a checkpoint (a signal) stays pending
+        Err(e @ Error::Stopped { .. }) => Err(e),
         Err(e) => {
             let _ = write_atomic(&err_path, format!("{e}\n").as_bytes());
             Err(e)

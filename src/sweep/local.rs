@@ -41,6 +41,8 @@ pub struct SweepReport {
     pub already_done: usize,
     /// Jobs that had failed before and were left alone.
     pub skipped_failed: usize,
+    /// Jobs stopped at a checkpoint by a signal (pending; a later sweep resumes them).
+    pub stopped: usize,
     /// Jobs another process was running (held by its lock); this sweep waited for them.
     pub running_elsewhere: usize,
     /// Of those, the jobs the other process finished.
@@ -128,7 +130,26 @@ pub fn run_with(
     let mut running: Vec<Running> = Vec::new();
     let mut last_report: Option<Instant> = None;
     let mut changed = false;
+    // a stop (SIGTERM, SIGINT: crate::run::interrupt): no new job, each running one stops at
+    // its next step boundary, checkpointed
+    let mut stopping: Option<&'static str> = None;
+    let mut not_started = 0;
     while !queue.is_empty() || !running.is_empty() || !held.jobs.is_empty() {
+        if stopping.is_none() {
+            if let Some(signal) = crate::run::interrupt::requested() {
+                stopping = Some(signal);
+                observer.message(&format!(
+                    "{signal}: stopping the {} running jobs at their next step, no new ones",
+                    running.len()
+                ));
+                not_started = queue.len() + held.jobs.len();
+                queue.clear();
+                held.jobs.clear();
+                for r in &running {
+                    terminate(&r.child);
+                }
+            }
+        }
         held.release(&mut queue, &mut report, params, observer);
         // the jobs held elsewhere take their slots: the machine runs --jobs jobs at most
         while running.len() + held.jobs.len() < params.jobs {
@@ -163,6 +184,9 @@ pub fn run_with(
             changed = true;
             if status.success() {
                 report.finished += 1;
+            } else if status.code() == Some(crate::error::EXIT_STOPPED as i32) {
+                // stopped at a checkpoint: pending, not failed
+                report.stopped += 1;
             } else if super::job::is_running(&r.job.dir) {
                 // another process took the job between the check and the child's lock: the
                 // child refused it untouched; wait for the other process
@@ -191,6 +215,19 @@ pub fn run_with(
         }
     }
     observer.end(&sample(&mut tracker, &report, &running, 0));
+    if let Some(signal) = stopping {
+        return Err(Error::Stopped {
+            dir: ws.to_path_buf(),
+            signal,
+            at: format!(
+                "with {} jobs at their checkpoints and {not_started} not started ({} finished, {} failed)",
+                report.stopped,
+                report.finished,
+                report.failed.len()
+            ),
+            resume: format!("jamflow sweep run {}", ws.display()),
+        });
+    }
     report.counts = Counts::of(
         &workspace::jobs(ws)?
             .iter()
@@ -277,6 +314,16 @@ pub fn die_with_parent() {
         }
         std::thread::sleep(Duration::from_millis(100));
     });
+}
+
+/// Sends SIGTERM to a job: it stops at its next step boundary, checkpointed. A job that
+/// got the signal already (Ctrl-C reaches the whole process group) takes it as a repeat.
+fn terminate(child: &Child) {
+    // SAFETY: kill(2) on the pid of a child not yet reaped (so not reused); no memory is
+    // involved, and a failure (the child just exited) is harmless.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
 }
 
 fn spawn(jamflow: &Path, job: &Job) -> Result<Child> {

@@ -77,6 +77,9 @@ pub fn script(ws: &Path, jamflow: &Path, params: &SlurmParams) -> Result<(String
     let _ = writeln!(s, "#SBATCH --ntasks=1");
     let _ = writeln!(s, "#SBATCH --cpus-per-task=1");
     let _ = writeln!(s, "#SBATCH --time={}", params.time);
+    // SIGTERM to the task (exec'd jamflow) two minutes before the limit: it stops at its
+    // next step boundary, checkpointed, and a later submission resumes it there
+    let _ = writeln!(s, "#SBATCH --signal=B:TERM@120");
     if let Some(p) = &params.partition {
         let _ = writeln!(s, "#SBATCH --partition={p}");
     }

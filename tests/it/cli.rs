@@ -1085,6 +1085,38 @@ fn sigkill_and_resume_is_bit_identical() {
     assert_eq!(tree(&p.join("B")), before);
 }
 
+/// SIGTERM (Slurm's time limit, `timeout`) and SIGINT (Ctrl-C) stop a run at its next step
+/// boundary with a checkpoint there: exit 75, a message naming the step and the command that
+/// continues it, every table cut at that step, no final.data. That command resumes it to the
+/// bits of an uninterrupted run.
+#[test]
+fn sigterm_and_sigint_stop_at_a_checkpoint_and_resume_to_the_same_bits() {
+    use crate::util::{exe, signal_when, Kill};
+    let d = tmp();
+    let p = d.path();
+    ok(p, &[KILL_ARGS, &["A"]].concat());
+    for (signal, out) in [("TERM", "B"), ("INT", "C")] {
+        let obs = p.join(out).join("observables.csv");
+        let mut cmd = std::process::Command::new(exe());
+        cmd.args([KILL_ARGS, &[out]].concat()).current_dir(p);
+        let (status, err) = signal_when(cmd, Kill::Process, signal, || count_lines(&obs) > 51)
+            .expect("the reference run takes ~1 s; the signal should land before it ends");
+        assert_eq!(status.code(), Some(75), "SIG{signal}: {status}, {err}");
+        let rows = count_lines(&obs);
+        let at = format!("at step {} of 300", rows - 2);
+        assert!(
+            err.contains(&format!("stopped by SIG{signal} {at}, checkpoint written"))
+                && err.contains(&format!("`jamflow run {out}` continues it"))
+                && !err.contains("error"),
+            "SIG{signal}: {err}"
+        );
+        assert!((53..302).contains(&rows), "{rows} rows");
+        assert!(!p.join(out).join("final.data").exists());
+        ok(p, &["run", out, "--quiet"]);
+        assert_same_run(&p.join("A"), &p.join(out));
+    }
+}
+
 #[test]
 fn located_events_change_no_bit_of_the_run_and_resume_to_the_same_bits() {
     let d = tmp();

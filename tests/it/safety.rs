@@ -613,6 +613,48 @@ fn jobs_die_with_a_killed_sweep() {
     );
 }
 
+/// SIGTERM to `sweep run` alone (Slurm's `--signal=B:TERM`, `kill`): it starts no further
+/// job and forwards the signal, so its running jobs stop at a checkpoint. It exits 75 naming
+/// how to continue; no job is marked failed, and the next `sweep run` finishes them all.
+#[test]
+fn a_sigterm_to_a_sweep_stops_its_jobs_at_checkpoints_and_a_rerun_finishes_them() {
+    use crate::util::{count_lines, exe, signal_when, Kill};
+    let d = tmp();
+    let p = d.path();
+    let spec = "[grid]\nprotocol = \"aqs\"\nn = 64\nphi = [0.86, 0.9]\nseed = [1, 2]\n[base.aqs]\nsteps = 2000\n[base.output]\ncheckpoint_every = 500\ndump_every = 0\nsnapshot_every = 0\n";
+    fs::write(p.join("spec.toml"), spec).unwrap();
+    ok(p, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
+    let jobs: Vec<_> = fs::read_dir(p.join("ws/workspace"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let mut sweep = std::process::Command::new(exe());
+    sweep
+        .args(["sweep", "run", "ws", "--jobs", "2", "--quiet"])
+        .current_dir(p);
+    let started = |j: &std::path::PathBuf| count_lines(&j.join("observables.csv")) > 20;
+    let (status, err) = signal_when(sweep, Kill::Process, "TERM", || jobs.iter().any(started))
+        .expect("the sweep finished before the signal");
+    assert_eq!(status.code(), Some(75), "{status}: {err}");
+    assert!(
+        err.contains("stopped by SIGTERM with ")
+            && err.contains("`jamflow sweep run ws` continues it"),
+        "{err}"
+    );
+    let status = crate::util::stdout(&ok(p, &["sweep", "status", "ws"]));
+    assert!(
+        status.contains(" 0 failed") && jobs.iter().all(|j| !j.join("error.txt").exists()),
+        "{status}"
+    );
+    let stopped = jobs
+        .iter()
+        .filter(|j| j.join("checkpoint.bin").exists() && !j.join("done.json").exists())
+        .count();
+    assert!(stopped >= 1, "a job stopped at a checkpoint:\n{status}");
+    ok(p, &["sweep", "run", "ws", "--jobs", "2", "--quiet"]);
+    assert!(jobs.iter().all(|j| j.join("done.json").exists()));
+}
+
 /// A rerun of `sweep run` while another process holds jobs' locks (an earlier sweep's jobs)
 /// starts no process on them: it names them and their holder and waits; a job locked after
 /// the sweep's scan is caught before its spawn too. Once released, the pending jobs run, and

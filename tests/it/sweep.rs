@@ -338,6 +338,8 @@ fn slurm_script_has_one_task_per_pending_job() {
     assert!(n.success(), "bash -n failed on\n{text}");
     assert!(text.contains("#SBATCH --array=0-2%2\n"), "{text}");
     assert!(text.contains("#SBATCH --time=01:00:00\n"));
+    // the exec'd job gets SIGTERM before the limit, and stops checkpointed
+    assert!(text.contains("#SBATCH --signal=B:TERM@120\n"), "{text}");
     let pending = ids_in(&status(d.path()), "pending");
     assert_eq!(pending.len(), 3);
     for id in &pending {

@@ -1,5 +1,5 @@
 //! Helpers shared by the test modules: the `jamflow` command, its success and input-error
-//! checks, file readers, and the one start-and-SIGKILL helper of the resume tests.
+//! checks, file readers, and the one start-and-signal helper of the resume tests.
 
 use std::fs;
 use std::os::unix::process::CommandExt;
@@ -161,7 +161,7 @@ pub fn read_npy(p: &Path) -> Npy {
     }
 }
 
-/// What [`kill_when`] sends SIGKILL to.
+/// What [`signal_when`] signals.
 pub enum Kill {
     /// The started process only.
     Process,
@@ -169,41 +169,48 @@ pub enum Kill {
     Group,
 }
 
-/// Spawns `cmd` (stdout and stderr discarded), polls `ready` every 2 ms, and SIGKILLs the
-/// process (or its group) as soon as `ready` holds. Returns true when it was killed, false
-/// when it finished first (and then asserts that it succeeded). Panics when neither happens
-/// within 60 s.
-pub fn kill_when(mut cmd: Command, target: Kill, mut ready: impl FnMut() -> bool) -> bool {
+/// Spawns `cmd` (stdout discarded), polls `ready` every 2 ms, and sends `signal` (kill(1)'s
+/// name: "KILL", "TERM", "INT") to the process (or its group) as soon as `ready` holds.
+/// Returns its exit status and stderr once it has ended after the signal, or None when it
+/// finished first (and then asserts that it succeeded). Panics when neither happens within
+/// 60 s.
+pub fn signal_when(
+    mut cmd: Command,
+    target: Kill,
+    signal: &str,
+    mut ready: impl FnMut() -> bool,
+) -> Option<(std::process::ExitStatus, String)> {
     if let Kill::Group = target {
         cmd.process_group(0);
     }
     let what = format!("{cmd:?}");
     let mut child = cmd
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap_or_else(|e| panic!("starting {what}: {e}"));
     let t0 = Instant::now();
     loop {
         if let Some(status) = child.try_wait().unwrap() {
             assert!(status.success(), "{what} failed: {status}");
-            return false;
+            return None;
         }
         if ready() {
-            match target {
-                Kill::Process => child.kill().unwrap(), // SIGKILL
-                Kill::Group => {
-                    // std has no killpg; kill(1) takes a negative pid as the group. It fails
-                    // harmlessly when the group has just exited.
-                    let group = format!("-{}", child.id());
-                    Command::new("kill")
-                        .args(["-KILL", "--", &group])
-                        .status()
-                        .unwrap();
-                }
-            }
-            child.wait().unwrap();
-            return true;
+            // std has no killpg or kill with a signal; kill(1) takes a negative pid as the
+            // group. It fails harmlessly when the process has just exited.
+            let pid = match target {
+                Kill::Process => child.id().to_string(),
+                Kill::Group => format!("-{}", child.id()),
+            };
+            Command::new("kill")
+                .args([&format!("-{signal}"), "--", &pid])
+                .status()
+                .unwrap();
+            let out = child.wait_with_output().unwrap();
+            return Some((
+                out.status,
+                String::from_utf8_lossy(&out.stderr).into_owned(),
+            ));
         }
         assert!(
             t0.elapsed() < Duration::from_secs(60),
@@ -211,6 +218,11 @@ pub fn kill_when(mut cmd: Command, target: Kill, mut ready: impl FnMut() -> bool
         );
         std::thread::sleep(Duration::from_millis(2));
     }
+}
+
+/// [`signal_when`] with SIGKILL; true when it was killed, false when it finished first.
+pub fn kill_when(cmd: Command, target: Kill, ready: impl FnMut() -> bool) -> bool {
+    signal_when(cmd, target, "KILL", ready).is_some()
 }
 
 /// Starts `jamflow args` in `dir` and SIGKILLs it once `watch` has more than `lines`
