@@ -95,11 +95,29 @@ pub struct StatePoint {
     pub sources: Vec<PathBuf>,
 }
 
+/// A state point with freely flowing minima still carries the scaling laws when they shift
+/// its mean pressure by at most this fraction of the mean's standard error (and are at most
+/// [`MAX_FLOWING_FRACTION`] of its minima). A flowing minimum has p ~ 0, so a fraction f of
+/// them lowers the mean by f p: where f p is a third of the error or less, the fits cannot
+/// tell the point from a jammed one. That keeps a rare unjamming far from phi_c (N = 900,
+/// phi = 0.846: f = 8e-4 of one seed's minima, against an error of 8%) and leaves out the
+/// intermittent regime (f = 0.02 to 1).
+pub const MAX_FLOWING_BIAS: f64 = 1.0 / 3.0;
+/// The largest fraction of freely flowing minima a jammed state point may have, whatever its
+/// error: the passages in and out of flowing stretches also enter z and the event statistics,
+/// which the bias test on p does not see; at 1% they touch a percent of the steps.
+pub const MAX_FLOWING_FRACTION: f64 = 0.01;
+
 impl StatePoint {
-    /// Jammed: a positive pressure and no freely flowing minima. The scaling laws are fitted
-    /// over these points; an intermittent one mixes flowing stretches in.
+    /// Jammed: a positive pressure, and freely flowing minima (if any) too rare to bias it
+    /// ([`MAX_FLOWING_BIAS`], [`MAX_FLOWING_FRACTION`]). The scaling laws are fitted over these points; an
+    /// intermittent one mixes flowing stretches in.
     pub fn jammed(&self) -> bool {
-        self.unjammed_fraction == 0.0 && self.pressure.value > 0.0
+        let p = self.pressure;
+        p.value > 0.0
+            && (self.unjammed_fraction == 0.0
+                || (self.unjammed_fraction <= MAX_FLOWING_FRACTION
+                    && self.unjammed_fraction * p.value <= MAX_FLOWING_BIAS * p.stderr))
     }
 }
 
@@ -481,6 +499,26 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
             points.len() - jammed.len()
         ));
     }
+    let rare: Vec<String> = jammed
+        .iter()
+        .filter(|p| p.unjammed_fraction > 0.0)
+        .map(|p| {
+            format!(
+                "N = {}, phi = {:.3}: {:.1e} of its minima, shifting p by {:.2} of its error",
+                p.n,
+                p.phi,
+                p.unjammed_fraction,
+                p.unjammed_fraction * p.pressure.value / p.pressure.stderr
+            )
+        })
+        .collect();
+    if !rare.is_empty() {
+        notes.push(format!(
+            "kept in the fits, with rare freely flowing minima (at most {MAX_FLOWING_FRACTION} \
+             of the minima, shifting p by at most {MAX_FLOWING_BIAS:.2} of its error): {}",
+            rare.join("; ")
+        ));
+    }
     if jammed.len() < 3 {
         notes.push(format!(
             "only {} jammed state point(s): fits across phi have no error or none at all",
@@ -846,6 +884,32 @@ mod tests {
             unjammed_fraction: 0.0,
             sources: Vec::new(),
         }
+    }
+
+    #[test]
+    fn rare_flowing_minima_keep_a_point_jammed_the_intermittent_regime_does_not() {
+        // point(): p has a 1% error, so a third of it is f <= 1/300
+        let mut q = point(900, 0.86, 0.0);
+        assert!(q.jammed());
+        q.unjammed_fraction = 8e-4; // N = 900, phi = 0.846, one seed of three
+        assert!(q.jammed());
+        q.unjammed_fraction = 0.004;
+        assert!(!q.jammed());
+        q.unjammed_fraction = 0.24; // phi = 0.844
+        assert!(!q.jammed());
+        // N = 400, phi = 0.843: 2.5% flowing, too many whatever the error
+        q.pressure.stderr = 0.5 * q.pressure.value;
+        q.unjammed_fraction = 0.025;
+        assert!(!q.jammed());
+        q.unjammed_fraction = 0.009;
+        assert!(q.jammed());
+        // an unknown error keeps only a point without flowing minima
+        q.pressure.stderr = f64::NAN;
+        assert!(!q.jammed());
+        q.unjammed_fraction = 0.0;
+        assert!(q.jammed());
+        q.pressure.value = 0.0;
+        assert!(!q.jammed());
     }
 
     #[test]

@@ -112,8 +112,9 @@ enum Members {
     /// Every run, an intermittent one marked: the scale is the run's own mean (drops,
     /// branch lengths).
     All,
-    /// The jammed runs: the scale is a power of the mean pressure (Delta g, Delta z), which
-    /// an intermittent run's flowing stretches drag towards 0.
+    /// The runs of the jammed state points ([`StatePoint::jammed`], those of the fits): the
+    /// scale is a power of the mean pressure (Delta g, Delta z), which an intermittent run's
+    /// flowing stretches drag towards 0.
     Jammed,
 }
 
@@ -121,7 +122,7 @@ enum Members {
 fn members(d: &FigureData, m: Members) -> Vec<&(PathBuf, Analysis)> {
     let mut r = sorted_runs(d);
     if m == Members::Jammed {
-        r.retain(|(_, a)| !a.jamming.intermittent);
+        r.retain(|(_, a)| jammed(d).any(|p| p.n == a.run.n && (p.phi - a.run.phi).abs() < 5e-5));
     }
     r
 }

@@ -25,12 +25,15 @@ use serde::{Deserialize, Serialize};
 /// each, two starting at sigma < 0) and N = 400 (2 seeds, 1200 steps), Delta gamma = 5e-5).
 /// The elastic steps whose substeps dissipate nothing reach D = 9.5e-8 at N = 100 and
 /// 5.2e-8 at N = 400 (one at 1.1e-7 in 2400 steps); the rearrangements that dissipate least
-/// give 1.3e-7 at N = 100 and 4.7e-8 to 1.3e-7 at N = 400. The tail does not grow with N:
-/// it comes from localized soft spots just before instabilities, whose A sigma'' (the
-/// trapezoid error is -A Delta gamma^3 sigma'' / 12) is set by the soft zone, not by the box.
-/// 1e-7 sits at the top of that tail: at N = 400 it misses the ~15% of rearrangements that
-/// dissipate 5e-8 to 1e-7 and admits about one elastic step in 2400. The largest elastic D
-/// of the plain runs (six runs, N = 100-900, phi = 0.845-0.86) is 4e-8 at Delta gamma = 5e-5.
+/// give 1.3e-7 at N = 100 and 4.7e-8 to 1.3e-7 at N = 400. Between these sizes the tail
+/// did not grow: it comes from localized soft spots just before instabilities, whose
+/// A sigma'' (the trapezoid error is -A Delta gamma^3 sigma'' / 12) is set by the soft zone,
+/// not by the box. 1e-7 sits at the top of that tail: at N = 400 it misses the ~15% of
+/// rearrangements that dissipate 5e-8 to 1e-7 and admits about one elastic step in 2400.
+/// At the paper's sizes the tail does grow, with N and phi (more soft spots per step): the
+/// 99.9% quantile of -D over the elastic steps is 0.7e-7 to 2.7e-7 at N = 900 to 2500, and
+/// the steps with D < -eps_D (the mirror of the elastic steps counted as events) are up to 6%
+/// of a run's events; the paper report states them per run.
 pub const THRESHOLD_AT_PAPER_STEP: f64 = 1e-7;
 
 /// A minimum is unjammed (freely flowing) when its pressure is at or below this, in k: an

@@ -459,9 +459,10 @@ pub fn md_section(md_dirs: &[PathBuf], aqs_runs: &[PathBuf], pending: &[String])
 /// The section's text from its rows and the AQS chi_m per (N, phi).
 fn section(rows: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
     let mut t = format!(
-        "\n## MD (figures 9 and 10)\n\nDissipative MD between rough walls (the paper's, in a \
-         square box: L_x = gap + 2 x 4.2 d) and in a square Lees-Edwards box of the same N and \
-         phi. chi4 from snapshots every strain {MD_SNAP_STRAIN:e} (the AQS frames' spacing; \
+        "\n## MD (figures 9 and 10)\n\nDissipative MD between rough walls (the paper's walls, \
+         in a square box: L_x = gap + 2 x 4.2 d; the paper keeps the gap at 52.8 d for every \
+         N and changes L_x, so the geometries are the same only at N = 2500, phi = 0.9 (gap 52.8 d)) and \
+         in a square Lees-Edwards box of the same N and phi. chi4 from snapshots every strain {MD_SNAP_STRAIN:e} (the AQS frames' spacing; \
          the tiny mode: 5e-3), windows from one snapshot to a third of the run (30, \
          log-spaced), origins after strain 0.2; chi_m = max over gamma of chi4(gamma, a = \
          {A_MD}) at gamma_m. Errors: one standard error by the delete-one-block jackknife over \
@@ -638,17 +639,19 @@ fn n_dependence(scans: &[Scan]) -> String {
             .iter()
             .map(|(r, p)| {
                 format!(
-                    "{r:e}: {} ({} N, {} with x = 0)",
+                    "{r:e}: {} ({} N; {} with x = 0, {} with x = 1)",
                     x(p),
                     p.n,
-                    judged(p.exponent, 0.0)
+                    judged(p.exponent, 0.0),
+                    judged(p.exponent, 1.0)
                 )
             })
             .collect();
         let _ = writeln!(
             t,
             "  chi_m ∝ N^x at each rate (the paper: no significant N dependence at high \
-             rates, x = 0): {}.",
+             rates, x = 0, and chi_m ~ N in the quasistatic regime, x = 1; which applies \
+             depends on the rate against gamma_dot_qs(N)): {}.",
             per.join("; ")
         );
         let _ = match &f.qs {

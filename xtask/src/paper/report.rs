@@ -21,14 +21,20 @@ fn jammed_points(s: &Scaling) -> Vec<&jamflow::analysis::scaling::StatePoint> {
 fn est(e: Option<Estimate>) -> String {
     match e {
         Some(e) if e.value.is_finite() => {
+            // an error below the third decimal keeps a digit of its own
+            let se = if e.stderr.abs() >= 5e-4 {
+                format!("{:.3}", e.stderr)
+            } else {
+                format!("{:.1e}", e.stderr)
+            };
             if e.stderr.is_finite() && !e.converged {
                 // a blocked error short of its plateau bounds the error from below only
                 format!(
-                    "{:.3} ± >{:.3} (one run, blocking unconverged: a lower bound)",
-                    e.value, e.stderr
+                    "{:.3} ± >{se} (one run, blocking unconverged: a lower bound)",
+                    e.value
                 )
             } else if e.stderr.is_finite() {
-                format!("{:.3} ± {:.3}", e.value, e.stderr)
+                format!("{:.3} ± {se}", e.value)
             } else {
                 format!("{:.3} (no error)", e.value)
             }
@@ -95,6 +101,9 @@ struct Line {
     note: String,
     /// Show the estimates as their range ("lo to hi over n"), each still judged.
     range: bool,
+    /// Why the estimates are shown but not judged (the verdict says "undecided" with it,
+    /// and the tally of deviations leaves them out).
+    undecided: Option<&'static str>,
 }
 
 impl Line {
@@ -105,6 +114,7 @@ impl Line {
             extra: String::new(),
             note,
             range: false,
+            undecided: None,
         }
     }
 
@@ -136,6 +146,9 @@ impl Line {
     /// The deviations (in standard errors) of the estimates that can be judged: a converged
     /// error, as the verdict requires.
     fn deviations(&self) -> Vec<f64> {
+        if self.undecided.is_some() {
+            return Vec::new();
+        }
         let stated = paper::get(self.key).stated;
         self.ours
             .iter()
@@ -155,6 +168,9 @@ impl Line {
             .collect();
         if v.is_empty() {
             return Verdict::Missing.to_string();
+        }
+        if let Some(why) = self.undecided {
+            return format!("undecided ({why})");
         }
         if v.len() == 1 && v[0] == Verdict::Disagrees {
             let (_, e) = &self.ours[0];
@@ -312,6 +328,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             extra: String::new(),
             note: String::new(),
             range: false,
+            undecided: None,
         },
         Line::one("yield_over_p", s.yield_over_p, String::new()),
         Line::one("flow_strain_vs_dphi", exp(s.flow_strain_vs_dphi), {
@@ -354,6 +371,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             extra: String::new(),
             note: "maximum likelihood above the x_min of the σL fit".into(),
             range: false,
+            undecided: None,
         },
         Line::one(
             "drop_branch_over_g",
@@ -389,6 +407,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                 format!("{why}{}", q("two sizes"))
             },
             range: false,
+            undecided: None,
         },
         Line {
             key: "mean_branch_vs_n",
@@ -396,6 +415,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             extra: String::new(),
             note: q("two sizes"),
             range: false,
+            undecided: None,
         },
         Line::one("z0", s.z_vs_sqrt_p.map(|f| f.intercept), String::new()),
         Line::one("g_tail_vs_p", exp(s.g_tail_vs_p), {
@@ -437,6 +457,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             extra: format!(" over {} runs", chi4.xi_over_l.len()),
             note: q("windows start at 10 steps (snapshots every 10 steps)"),
             range: true,
+            undecided: None,
         },
         Line {
             key: "h_over_n",
@@ -461,6 +482,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             note: "mean over the runs of each N (every φ and seed), error their spread / √(count)"
                 .into(),
             range: false,
+            undecided: None,
         },
         Line {
             key: "q_at_a_star",
@@ -489,53 +511,61 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             },
             note: String::new(),
             range: true,
+            undecided: None,
         },
-        Line::one("phi_c", s.phi_c, {
-            let per_l: Vec<String> = s
-                .phi_c_of_l
-                .iter()
-                .map(|p| {
-                    let rates: Vec<String> = p
-                        .rates
-                        .iter()
-                        .map(|(phi, r)| format!("{phi:.3}: {r:.0}"))
-                        .collect();
-                    format!(
-                        "N={}: {:.4} ± {:.4}{} (jamming passages per unit strain by φ: {})",
-                        p.n,
-                        p.phi_c.value,
-                        p.phi_c.stderr,
-                        if !p.bracketed {
-                            ", at the grid's edge: a bound"
-                        } else {
-                            ""
-                        },
-                        rates.join(", ")
-                    )
-                })
-                .collect();
-            let why = q("cannot estimate: needs runs in the intermittent regime at several sizes");
-            if per_l.is_empty() {
-                why
-            } else {
-                let inf = match (s.phi_c, s.phi_c_used.1.as_str()) {
-                    (Some(_), "paper") => format!(
-                        "φc(L → ∞) from φc(L) = φc + a / L; two sizes do not test the 1/L \
+        Line {
+            // two sizes do not test the 1/L form the extrapolation assumes
+            undecided: (s.phi_c.is_some() && s.phi_c_used.1 == "paper")
+                .then_some("too few sizes to test φc(L) = φc + a / L"),
+            ..Line::one("phi_c", s.phi_c, {
+                let per_l: Vec<String> = s
+                    .phi_c_of_l
+                    .iter()
+                    .map(|p| {
+                        let rates: Vec<String> = p
+                            .rates
+                            .iter()
+                            .map(|(phi, r)| format!("{phi:.3}: {r:.0}"))
+                            .collect();
+                        format!(
+                            "N={}: {:.4} ± {:.4}{} (jamming passages per unit strain by φ: {})",
+                            p.n,
+                            p.phi_c.value,
+                            p.phi_c.stderr,
+                            if !p.bracketed {
+                                ", at the grid's edge: a bound"
+                            } else {
+                                ""
+                            },
+                            rates.join(", ")
+                        )
+                    })
+                    .collect();
+                let why =
+                    q("cannot estimate: needs runs in the intermittent regime at several sizes");
+                if per_l.is_empty() {
+                    why
+                } else {
+                    let inf = match (s.phi_c, s.phi_c_used.1.as_str()) {
+                        (Some(_), "paper") => format!(
+                            "φc(L → ∞) from φc(L) = φc + a / L; two sizes do not test the 1/L \
                          form, so δφ keeps the paper's φc until {} do",
-                        jamflow::analysis::scaling::PHI_C_SIZES_FOR_DELTA_PHI
-                    ),
-                    (Some(_), _) => "φc(L → ∞) from φc(L) = φc + a / L; δφ uses it".into(),
-                    (None, _) => {
-                        "φc(L → ∞) needs two sizes with the maximum inside their grids".into()
-                    }
-                };
-                format!(
-                    "φc(L), the maximum of the jamming rate over φ (error: the grid's \
-                     resolution there): {}; {inf}{why}",
-                    per_l.join("; ")
-                )
-            }
-        }),
+                            jamflow::analysis::scaling::PHI_C_SIZES_FOR_DELTA_PHI
+                        ),
+                        (Some(_), _) => "φc(L → ∞) from φc(L) = φc + a / L; δφ uses it".into(),
+                        (None, _) => {
+                            "φc(L → ∞) needs two sizes with the maximum inside their grids".into()
+                        }
+                    };
+                    format!(
+                        "φc(L), the maximum of the jamming rate over φ (error: the grid's \
+                     resolution there; the Poisson noise of the passage counts is not in \
+                     it): {}; {inf}{why}",
+                        per_l.join("; ")
+                    )
+                }
+            })
+        },
     ];
     if chi4.q_at_a_star.is_empty() {
         lines.retain(|l| l.key != "q_at_a_star");
@@ -626,9 +656,19 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
          | run | events | raising sigma | eps_D | false events (mirror) | held steps (located): false + step-induced | elastic tail | smallest drop | sigma_L / dsigma_avg | ln(sigma_L / dsigma_min) - 0.58 | Delta g (IQR/1.349) | std g | intermittent |\n\
          | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
+    // (run, mirror events / events) and the runs whose elastic tail is above eps_D
+    let mut false_share: Vec<(String, f64)> = Vec::new();
+    let mut above = 0;
     for (name, an) in dirs {
         let a = jamflow::analysis::summary::read_analysis(&an)?;
         let pl = &a.plasticity;
+        if a.run.events > 0 {
+            false_share.push((
+                name.clone(),
+                a.run.mirror_events as f64 / a.run.events as f64,
+            ));
+        }
+        above += usize::from(a.run.elastic_tail > a.run.dissipation_threshold);
         let _ = writeln!(
             t,
             "| {} | {} | {} | {:.1e} | {} | {} | {:.1e} | {:.2e} | {} | {} | {} | {:.3e} | {} |",
@@ -647,7 +687,24 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
                 .map_or("n/a".into(), |v| format!("{v:.2}")),
             est(Some(a.g_core.width)),
             a.g.std.value,
-            if a.jamming.intermittent { "yes" } else { "no" },
+            if a.jamming.intermittent {
+                format!("yes ({:.2}% flowing)", 100.0 * a.jamming.unjammed_fraction)
+            } else {
+                "no".into()
+            },
+        );
+    }
+    if let Some((worst, share)) = false_share.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+        let _ = writeln!(
+            t,
+            "\nThe elastic tail is above eps_D in {above} of {} runs: eps_D was calibrated at \
+             N = 100 and 400, and the tail grows with N and phi (the column above). The \
+             mirror counts say what that costs: false events are at most {:.1}% of a run's \
+             events ({worst}); each splits a branch, so the event count is high and Delta \
+             gamma_avg low by about that fraction. A threshold per N would need each run's \
+             observables.csv, which the committed results do not keep.",
+            false_share.len(),
+            100.0 * share
         );
     }
     Ok(t)
@@ -718,10 +775,14 @@ pub fn convergence(
             .collect();
         rows.push((r.dgamma, a, drops));
     }
-    let reference = rows
+    let reference_dg = rows
         .iter()
         .find(|r| (r.0 - 5e-5).abs() < 1e-12)
         .or(rows.get(rows.len() / 2))
+        .map(|r| r.0);
+    let reference = rows
+        .iter()
+        .find(|r| Some(r.0) == reference_dg)
         .map(|r| r.2.clone())
         .unwrap_or_default();
     let mut t = format!(
@@ -741,10 +802,12 @@ pub fn convergence(
     let e = |x: Estimate| format!("{:.3e} ± {:.1e}", x.value, x.stderr);
     for (dg, a, drops) in &rows {
         let pl = &a.plasticity;
-        let ks = if reference.is_empty() || drops.is_empty() {
-            f64::NAN
+        let ks = if Some(*dg) == reference_dg {
+            "— (the reference)".to_string()
+        } else if reference.is_empty() || drops.is_empty() {
+            "n/a".to_string()
         } else {
-            ks_two_sample(drops, &reference).1
+            format!("{:.3}", ks_two_sample(drops, &reference).1)
         };
         let located = a.located.as_ref();
         let l = |f: &dyn Fn(&jamflow::analysis::located::Located) -> String| {
@@ -752,7 +815,7 @@ pub fn convergence(
         };
         let _ = writeln!(
             t,
-            "| {dg:e} | {} | {} | {} | {} | {:.1e} / {} | {} | {} | {} | {} | {} | {} | {ks:.3} |",
+            "| {dg:e} | {} | {} | {} | {} | {:.1e} / {} | {} | {} | {} | {} | {} | {} | {ks} |",
             a.run.events,
             l(&held),
             e(pl.stress_drop.mean),
@@ -923,6 +986,7 @@ mod tests {
             extra: String::new(),
             note: String::new(),
             range: false,
+            undecided: None,
         };
         assert_eq!(l.verdict(), "1 of 2 agree");
         assert_eq!(l.shown(), "N=900: 0.520 ± 0.020; N=1600: 0.600 ± 0.020");
