@@ -172,9 +172,9 @@ pub const PAPER: &[PaperValue] = &[
                    scale the exponential cut-off",
     },
     PaperValue {
-        key: "drop_branch_over_g",
-        stated: Stated::About(1.0),
-        what: "(Δσ_avg / Δγ_avg) / g_avg",
+        key: "drop_over_branch_vs_p",
+        stated: Stated::Is(0.5),
+        what: "Δσ_avg / Δγ_avg ∝ p^x (a shear modulus, as g_avg)",
         remark: "",
         citation:
             "sec. 3.1.2, fig. 6 caption: the ratio dsigma_avg / dgamma_avg is consistent with the \

@@ -144,9 +144,9 @@ pub struct PhiCOfL {
 /// Everything `jamflow scaling` reports (`scaling.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scaling {
-    /// "jamflow-scaling/5" (2: the flow strain, relative fluctuations, drop / branch over g,
+    /// "jamflow-scaling/6" (2: the flow strain, relative fluctuations, drop / branch over g,
     /// the tails of P(g); 3: the fits across p per N; 4: the fits over the lowest decade of
-    /// p; 5: the jamming rates behind phi_c(L)).
+    /// p; 5: the jamming rates behind phi_c(L); 6: drop / branch against p).
     pub schema: String,
     /// The state points, by N then phi.
     pub points: Vec<StatePoint>,
@@ -184,8 +184,12 @@ pub struct Scaling {
     pub relative_stress_std_vs_p: Option<PowerLawFit>,
     /// tau of the free stress-drop fit per N (jammed points), inverse-variance combined.
     pub drop_exponent: BTreeMap<usize, Estimate>,
-    /// (dsigma_avg / dgamma_avg) / g_avg over all points (the paper: about 1).
+    /// (dsigma_avg / dgamma_avg) / g_avg over all points (1 if the events' modulus is g_avg).
     pub drop_branch_over_g: Option<Estimate>,
+    /// dsigma_avg / dgamma_avg = c p^b, the modulus the events define (the paper: consistent
+    /// with the scaling of g, b = 1/2).
+    #[serde(default)]
+    pub drop_over_branch_vs_p: Option<PowerLawFit>,
     /// The consistency ratio over all points (1 for straight branches, every event resolved).
     pub consistency_ratio: Option<Estimate>,
     /// std g / Delta g = c p^b, unweighted (the paper: tails grow near phi_c, b < 0).
@@ -659,7 +663,7 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
     }
     let all = exponents(&jammed);
     Scaling {
-        schema: "jamflow-scaling/5".into(),
+        schema: "jamflow-scaling/6".into(),
         pressure_vs_dphi: pressure_vs_dphi(&jammed, pc),
         z_vs_sqrt_p: line(&|p| p.z),
         z_nr_vs_sqrt_p: line(&|p| p.z_nr),
@@ -700,6 +704,11 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
             })
             .collect(),
         drop_branch_over_g: ratio(&|p| Some(p.drop_branch_over_g)),
+        drop_over_branch_vs_p: power(
+            &jammed,
+            |p| p.pressure.value,
+            |p| p.mean_drop.ratio(p.mean_branch),
+        ),
         consistency_ratio: ratio(&|p| Some(p.consistency_ratio)),
         g_tail_vs_p: fit_power_law(
             &jammed.iter().map(|p| p.pressure.value).collect::<Vec<_>>(),

@@ -373,18 +373,16 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             range: false,
             undecided: None,
         },
-        Line::one(
-            "drop_branch_over_g",
-            s.drop_branch_over_g,
-            s.consistency_ratio.map_or(String::new(), |c| {
-                format!(
-                    "Δγ_avg counts the branches that stress-raising events end, Δσ_avg only \
-                     the drops; with every event's stress change (rising ones negative) the \
-                     ratio is {}",
-                    est(Some(c))
-                )
-            }),
-        ),
+        Line::one("drop_over_branch_vs_p", exp(s.drop_over_branch_vs_p), {
+            let g = exp(s.g_vs_p).map_or("n/a".into(), |e| est(Some(e)));
+            let of_g = s.drop_branch_over_g.map_or("n/a".into(), |e| est(Some(e)));
+            let every = s.consistency_ratio.map_or("n/a".into(), |e| est(Some(e)));
+            format!(
+                "g_avg's exponent: {g}; the ratio itself over g_avg: {of_g} (Δγ_avg counts \
+                     the branches that stress-raising events end, Δσ_avg only the drops; with \
+                     every event's stress change, rising ones negative: {every})"
+            )
+        }),
         Line {
             key: "mean_drop_vs_n",
             ours: per(&s.mean_drop_vs_n, "φ"),
