@@ -249,40 +249,51 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         }
     };
     let no_error = |v: f64| Estimate::new(v, f64::NAN);
+    // the exponent of p(delta phi) with phi_c shifted both ways: the paper's is given to four
+    // digits with no error (a few 1e-4 move the exponent by about its standard error); an
+    // estimate of jamflow's is shifted by its own error
+    let (phi_c_note, phi_c_swing) = {
+        let pc = s.phi_c_used.0;
+        let (shift, source) = match s.phi_c {
+            Some(e) if s.phi_c_used.1 != "paper" && e.stderr.is_finite() => {
+                (e.stderr, "jamflow's φc ± its standard error")
+            }
+            _ => (3e-4, "the paper gives φc to four digits, no error"),
+        };
+        // the points whose delta phi the shift changes by at most half (one at phi_c itself
+        // would dominate a log fit)
+        let jammed: Vec<_> = jammed_points(s)
+            .into_iter()
+            .filter(|p| p.phi - pc > 2.0 * shift)
+            .collect();
+        let refit = |shift: f64| {
+            jamflow::analysis::scaling::pressure_vs_dphi(&jammed, pc + shift)
+                .map(|f| f.exponent.value)
+        };
+        match (refit(-shift), refit(shift)) {
+            (Some(lo), Some(hi)) => (
+                format!(
+                    "{source}; with φc = {:.4} / {:.4}: x = {lo:.3} / {hi:.3}",
+                    pc - shift,
+                    pc + shift
+                ),
+                0.5 * (hi - lo).abs(),
+            ),
+            _ => (String::new(), f64::NAN),
+        }
+    };
     let mut lines = vec![
         Line {
             extra: dphi_note.into(),
-            ..Line::one("pressure_vs_dphi", exp(s.pressure_vs_dphi), {
-                // the exponent's dependence on phi_c: the paper's is given to four digits with
-                // no error (a few 1e-4 move the exponent by about its standard error); an
-                // estimate of jamflow's is shifted by its own error
-                let pc = s.phi_c_used.0;
-                let (shift, source) = match s.phi_c {
-                    Some(e) if s.phi_c_used.1 != "paper" && e.stderr.is_finite() => {
-                        (e.stderr, "jamflow's φc ± its standard error")
-                    }
-                    _ => (3e-4, "the paper gives φc to four digits, no error"),
-                };
-                // the points whose delta phi the shift changes by at most half (one at phi_c
-                // itself would dominate a log fit)
-                let jammed: Vec<_> = jammed_points(s)
-                    .into_iter()
-                    .filter(|p| p.phi - pc > 2.0 * shift)
-                    .collect();
-                let refit = |shift: f64| {
-                    jamflow::analysis::scaling::pressure_vs_dphi(&jammed, pc + shift)
-                        .map(|f| f.exponent.value)
-                };
-                let shifted = match (refit(-shift), refit(shift)) {
-                    (Some(lo), Some(hi)) => format!(
-                        "{source}; with φc = {:.4} / {:.4}: x = {lo:.3} / {hi:.3}",
-                        pc - shift,
-                        pc + shift
-                    ),
-                    _ => String::new(),
-                };
-                format!("{shifted}{}", q("δφ needs φc, which needs runs near φc"))
-            })
+            // a phi_c systematic beyond the statistical error decides the verdict, not sigma
+            undecided: exp(s.pressure_vs_dphi)
+                .filter(|e| phi_c_swing > e.stderr)
+                .map(|_| "φc's uncertainty moves x by more than its error"),
+            ..Line::one(
+                "pressure_vs_dphi",
+                exp(s.pressure_vs_dphi),
+                format!("{phi_c_note}{}", q("δφ needs φc, which needs runs near φc")),
+            )
         },
         Line::one("g_vs_p", exp(s.g_vs_p), {
             // g / sqrt(p) per point: flat where g ~ p^1/2 holds
