@@ -511,11 +511,15 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     .iter()
                     .map(|(_, _, _, r)| format!("{:.0}%", 100.0 * r))
                     .collect();
+                let runs = m.len();
+                let shares = match m.first() {
+                    Some(one) if m.iter().all(|x| x == one) => format!("{one} in every run"),
+                    _ => m.join(", "),
+                };
                 format!(
-                    ", the lowest and highest of each of {} runs (a* does not fall between \
-                     windows: {})",
-                    m.len(),
-                    m.join(", ")
+                    ", the lowest and highest of each of {runs} runs (the share of consecutive \
+                     windows where a* rises or stays, as the decay of ⟨Q⟩ moves to larger a \
+                     with γ: {shares})"
                 )
             },
             note: String::new(),
@@ -940,11 +944,13 @@ impl Report<'_> {
              means where blocking converged, else the spread of independent seeds of the state \
              point (sd / sqrt(seeds)); a single run whose blocking did not converge is marked \
              as a lower bound. Fit errors are scaled by sqrt(chi2_red) when it exceeds 1. Delta g \
-             is the core width IQR / 1.349 of P(g); xi / L = sqrt(h / N); events are steps that \
-             dissipate D > eps_D. Verdict: agrees when within two standard errors of the \
-             paper's value (of its range; below its bound; \"≈ x\" also allows 20% of x), \
-             disagrees beyond that, undecided when the error is unknown or only a lower \
-             bound; a line of several estimates counts those that agree.\n\n{}",
+             is the core width IQR / 1.349 of P(g); xi / L = sqrt(h / N) (h = xi^2 counts \
+             discs, so xi is in units of the mean disc spacing, L / sqrt(N); in d, L^2 / N = \
+             1.3 to 1.4 here); events are steps that dissipate D > eps_D. Verdict: agrees \
+             when within two standard errors of the paper's value (of its range; below its \
+             bound; \"≈ x\" also allows 20% of x; a value inside needs no error), disagrees \
+             beyond that, undecided when the error is unknown or only a lower bound, or when a \
+             line says why; a line of several estimates counts those that agree.\n\n{}",
             table(&s, self.quick, &conv, &Chi4Readings::of(self.main_runs)?)
         );
         let located: Vec<(String, PathBuf)> = self
