@@ -18,6 +18,17 @@ pub enum Stated {
 }
 
 impl Stated {
+    /// Whether the statement is a decrease (the paper's trends all are): "< 0", or a range
+    /// of negative values ("-0.15–-0.05"). An estimate that agrees with it and with 0 too has
+    /// not resolved the trend.
+    pub fn is_a_decrease(self) -> bool {
+        match self {
+            Stated::Is(_) | Stated::About(_) => false,
+            Stated::Range(lo, hi) => lo < 0.0 && hi <= 0.0,
+            Stated::Below(b) => b == 0.0,
+        }
+    }
+
     /// The number to compute with: the value, or the middle of a range.
     pub const fn value(self) -> f64 {
         match self {
@@ -378,6 +389,10 @@ mod tests {
         assert_eq!(Stated::Is(1.1).deviation(1.0, 0.04), 2.500000000000002);
         assert_eq!(Stated::About(5.0).deviation(3.5, 0.25), 2.0);
         assert_eq!(Stated::Range(0.8, 0.9).deviation(0.85, 0.0), 0.0);
+        assert!(Stated::Below(0.0).is_a_decrease() && Stated::Range(-0.15, -0.05).is_a_decrease());
+        assert!(Stated::Range(-0.5, 0.0).is_a_decrease());
+        assert!(!Stated::Range(0.8, 0.9).is_a_decrease() && !Stated::Below(4.0).is_a_decrease());
+        assert!(!Stated::About(1.0).is_a_decrease() && !Stated::Is(-0.35).is_a_decrease());
         assert_eq!(Stated::Below(0.0).deviation(0.1, f64::NAN), f64::INFINITY);
         assert_eq!(get("beta_z").shown(), "-0.35");
         assert_eq!(get("mean_drop_vs_p").shown(), "0.8–0.9");

@@ -176,6 +176,13 @@ impl Line {
             let (_, e) = &self.ours[0];
             return format!("disagrees ({:.1} σ)", stated.deviation(e.value, e.stderr));
         }
+        // a decrease that 0 fits as well is not resolved, though nothing contradicts it
+        let zero_too = self.ours.iter().all(|(_, e)| {
+            e.stderr.is_finite() && paper::Stated::Is(0.0).deviation(e.value, e.stderr) <= 2.0
+        });
+        if stated.is_a_decrease() && v.iter().all(|x| *x == Verdict::Agrees) && zero_too {
+            return "agrees, as does 0 (the decrease is not resolved)".into();
+        }
         if v.iter().all(|x| *x == v[0]) {
             return v[0].to_string();
         }
