@@ -993,7 +993,7 @@ fn ono(rows: &[Row]) -> String {
          {ONO_XI} d at their lowest rate, {RATE_1E4:e}; the paper finds its data in agreement. \
          Here xi = sqrt(chi_m) at that rate (xi^2 = h, the paper's relation, with h = chi_m at \
          a = {A_MD}), and sqrt(h) at the absolute maximum over a and gamma. \"On the order \
-         of\" read as within a factor of two: {} to {}.\n\n",
+         of\" read as within a factor of two: {} to {}, to two standard errors.\n\n",
         ONO_XI / 2.0,
         2.0 * ONO_XI
     );
@@ -1004,7 +1004,14 @@ fn ono(rows: &[Row]) -> String {
     for r in at {
         let Some(c) = r.chi else { continue };
         let x = c.value.value.max(0.0).sqrt();
-        let within = (ONO_XI / 2.0..=2.0 * ONO_XI).contains(&x);
+        // within the band, or within two standard errors of it (xi's error from chi_m's)
+        let se = if x > 0.0 {
+            c.value.stderr / (2.0 * x)
+        } else {
+            f64::NAN
+        };
+        let margin = if se.is_finite() { 2.0 * se } else { 0.0 };
+        let within = x + margin >= ONO_XI / 2.0 && x - margin <= 2.0 * ONO_XI;
         // a peak at the edge of the window grid bounds chi_m from below only
         let verdict = match (c.bound, within) {
             (false, true) => "consistent with Ono et al",
