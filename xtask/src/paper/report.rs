@@ -850,6 +850,34 @@ pub fn convergence(
             l(&|x| format!("{:.0}%", 100.0 * x.softened_fraction)),
         );
     }
+    // what halving the step from the reference changes (the finest step against it)
+    let fine = rows
+        .iter()
+        .filter(|r| Some(r.0) < reference_dg)
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    let coarse = rows.iter().find(|r| Some(r.0) == reference_dg);
+    if let (Some((dg_f, f, _)), Some((dg_c, c, _))) = (fine, coarse) {
+        let change = |what: &str, x: Estimate, y: Estimate| {
+            let d = x.value - y.value;
+            let sd = (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
+            format!(
+                "{what} {:+.0}% ({:.1} σ)",
+                100.0 * d / y.value,
+                (d / sd).abs()
+            )
+        };
+        let (pf, pc) = (&f.plasticity, &c.plasticity);
+        let _ = writeln!(
+            t,
+            "\nFrom dgamma = {dg_c:e} to {dg_f:e}: events {:+.0}% (eps_D scales as dgamma^3, so \
+             the finer step also resolves smaller events), {}, {}, {}. A change beyond 2 σ is \
+             a bias of the coarser step that the finer one removes, at least in part.",
+            100.0 * (f.run.events as f64 - c.run.events as f64) / c.run.events as f64,
+            change("dsigma_avg", pf.stress_drop.mean, pc.stress_drop.mean),
+            change("dgamma_avg", pf.branch_length.mean, pc.branch_length.mean),
+            change("sigma_y", pf.yield_stress.mean, pc.yield_stress.mean),
+        );
+    }
     Ok(t)
 }
 
