@@ -679,6 +679,8 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
     // (run, mirror events / events) and the runs whose elastic tail is above eps_D
     let mut false_share: Vec<(String, f64)> = Vec::new();
     let mut above = 0;
+    // sigma_L / dsigma_avg measured and predicted by the fitted form from the smallest drop
+    let (mut measured, mut predicted) = (Vec::new(), Vec::new());
     for (name, an) in dirs {
         let a = jamflow::analysis::summary::read_analysis(&an)?;
         let pl = &a.plasticity;
@@ -689,6 +691,15 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             ));
         }
         above += usize::from(a.run.elastic_tail > a.run.dissipation_threshold);
+        if let (Some(m), Some(p)) = (
+            pl.sigma_l_over_mean_drop,
+            pl.sigma_l_over_mean_drop_predicted,
+        ) {
+            if m.value.is_finite() && p.is_finite() {
+                measured.push(m.value);
+                predicted.push(p);
+            }
+        }
         let _ = writeln!(
             t,
             "| {} | {} | {} | {:.1e} | {} | {} | {:.1e} | {:.2e} | {} | {} | {} | {:.3e} | {} |",
@@ -712,6 +723,28 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             } else {
                 "no".into()
             },
+        );
+    }
+    if !measured.is_empty() {
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let below = measured
+            .iter()
+            .zip(&predicted)
+            .filter(|(m, p)| m < p)
+            .count();
+        let _ = writeln!(
+            t,
+            "\nsigma_L / dsigma_avg: median {:.2} over {} runs, against {:.2} that the fitted \
+             form P ~ dsigma^-1 exp(-dsigma / sigma_L) predicts when cut at each run's smallest \
+             drop (lower in {below} runs): the runs have fewer small drops than a dsigma^-1 \
+             regime reaching down to the smallest one would give, so the ratio is set by where \
+             that regime ends, above the resolution, more than by the resolution itself.",
+            median(&mut measured),
+            measured.len(),
+            median(&mut predicted)
         );
     }
     if let Some((worst, share)) = false_share.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
