@@ -463,7 +463,7 @@ fn section(rows: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
          in a square box: L_x = gap + 2 x 4.2 d; the paper keeps the gap at 52.8 d for every \
          N and changes L_x, so the geometries are the same only at N = 2500, phi = 0.9 (gap 52.8 d)) and \
          in a square Lees-Edwards box of the same N and phi. chi4 from snapshots every strain {MD_SNAP_STRAIN:e} (the AQS frames' spacing; \
-         the tiny mode: 5e-3), windows from one snapshot to a third of the run (30, \
+         5e-3 in the --tiny smoke test), windows from one snapshot to a third of the run (30, \
          log-spaced), origins after strain 0.2; chi_m = max over gamma of chi4(gamma, a = \
          {A_MD}) at gamma_m. Errors: one standard error by the delete-one-block jackknife over \
          {} blocks of window origins (chi4 of all blocks but one, its peak over gamma, the \
