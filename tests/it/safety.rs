@@ -5,7 +5,7 @@
 
 use crate::util::{input_error, ok, read, tmp};
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 const AQS: [&str; 9] = [
     "aqs", "--n", "64", "--phi", "0.9", "--steps", "4", "--quiet", "--out",
@@ -574,25 +574,40 @@ mod fuzz {
     }
 }
 
+/// A workspace `ws` in `p` of four N = 64 jobs of 2000 steps (checkpoints every
+/// `checkpoint_every`), its job directories, and the `sweep run ws --jobs 2` to start.
+fn four_job_sweep(p: &Path, checkpoint_every: u64) -> (Vec<PathBuf>, std::process::Command) {
+    let spec = format!(
+        "[grid]\nprotocol = \"aqs\"\nn = 64\nphi = [0.86, 0.9]\nseed = [1, 2]\n[base.aqs]\n\
+         steps = 2000\n[base.output]\ncheckpoint_every = {checkpoint_every}\ndump_every = 0\n\
+         snapshot_every = 0\n"
+    );
+    fs::write(p.join("spec.toml"), spec).unwrap();
+    ok(p, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
+    let jobs: Vec<PathBuf> = fs::read_dir(p.join("ws/workspace"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let mut sweep = std::process::Command::new(crate::util::exe());
+    sweep
+        .args(["sweep", "run", "ws", "--jobs", "2", "--quiet"])
+        .current_dir(p);
+    (jobs, sweep)
+}
+
+/// A job of [`four_job_sweep`] that is under way.
+fn started(j: &PathBuf) -> bool {
+    crate::util::count_lines(&j.join("observables.csv")) > 20
+}
+
 /// A SIGKILL of `sweep run` alone (not its group): its jobs die with it within a second, so
 /// none is left running as an orphan (the jobs would run for ~20 s more).
 #[test]
 fn jobs_die_with_a_killed_sweep() {
-    use crate::util::{count_lines, exe, kill_when, Kill};
+    use crate::util::{kill_when, Kill};
     let d = tmp();
     let p = d.path();
-    let spec = "[grid]\nprotocol = \"aqs\"\nn = 64\nphi = [0.86, 0.9]\nseed = [1, 2]\n[base.aqs]\nsteps = 2000\n[base.output]\ncheckpoint_every = 10\ndump_every = 0\nsnapshot_every = 0\n";
-    fs::write(p.join("spec.toml"), spec).unwrap();
-    ok(p, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
-    let jobs: Vec<_> = fs::read_dir(p.join("ws/workspace"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    let mut sweep = std::process::Command::new(exe());
-    sweep
-        .args(["sweep", "run", "ws", "--jobs", "2", "--quiet"])
-        .current_dir(p);
-    let started = |j: &std::path::PathBuf| count_lines(&j.join("observables.csv")) > 20;
+    let (jobs, sweep) = four_job_sweep(p, 10);
     assert!(
         kill_when(sweep, Kill::Process, || jobs.iter().any(started)),
         "the sweep finished before it could be killed"
@@ -618,21 +633,10 @@ fn jobs_die_with_a_killed_sweep() {
 /// how to continue; no job is marked failed, and the next `sweep run` finishes them all.
 #[test]
 fn a_sigterm_to_a_sweep_stops_its_jobs_at_checkpoints_and_a_rerun_finishes_them() {
-    use crate::util::{count_lines, exe, signal_when, Kill};
+    use crate::util::{signal_when, Kill};
     let d = tmp();
     let p = d.path();
-    let spec = "[grid]\nprotocol = \"aqs\"\nn = 64\nphi = [0.86, 0.9]\nseed = [1, 2]\n[base.aqs]\nsteps = 2000\n[base.output]\ncheckpoint_every = 500\ndump_every = 0\nsnapshot_every = 0\n";
-    fs::write(p.join("spec.toml"), spec).unwrap();
-    ok(p, &["sweep", "init", "spec.toml", "--workspace", "ws"]);
-    let jobs: Vec<_> = fs::read_dir(p.join("ws/workspace"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    let mut sweep = std::process::Command::new(exe());
-    sweep
-        .args(["sweep", "run", "ws", "--jobs", "2", "--quiet"])
-        .current_dir(p);
-    let started = |j: &std::path::PathBuf| count_lines(&j.join("observables.csv")) > 20;
+    let (jobs, sweep) = four_job_sweep(p, 500);
     let (status, err) = signal_when(sweep, Kill::Process, "TERM", || jobs.iter().any(started))
         .expect("the sweep finished before the signal");
     assert_eq!(status.code(), Some(75), "{status}: {err}");
