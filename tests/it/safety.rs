@@ -596,7 +596,7 @@ fn four_job_sweep(p: &Path, checkpoint_every: u64) -> (Vec<PathBuf>, std::proces
 }
 
 /// A job of [`four_job_sweep`] that is under way.
-fn started(j: &PathBuf) -> bool {
+fn started(j: &Path) -> bool {
     crate::util::count_lines(&j.join("observables.csv")) > 20
 }
 
@@ -609,7 +609,7 @@ fn jobs_die_with_a_killed_sweep() {
     let p = d.path();
     let (jobs, sweep) = four_job_sweep(p, 10);
     assert!(
-        kill_when(sweep, Kill::Process, || jobs.iter().any(started)),
+        kill_when(sweep, Kill::Process, || jobs.iter().any(|j| started(j))),
         "the sweep finished before it could be killed"
     );
     let t0 = std::time::Instant::now();
@@ -637,7 +637,7 @@ fn a_sigterm_to_a_sweep_stops_its_jobs_at_checkpoints_and_a_rerun_finishes_them(
     let d = tmp();
     let p = d.path();
     let (jobs, sweep) = four_job_sweep(p, 500);
-    let (status, err) = signal_when(sweep, Kill::Process, "TERM", || jobs.iter().any(started))
+    let (status, err) = signal_when(sweep, Kill::Process, "TERM", || jobs.iter().any(|j| started(j)))
         .expect("the sweep finished before the signal");
     assert_eq!(status.code(), Some(75), "{status}: {err}");
     assert!(
