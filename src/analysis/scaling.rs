@@ -88,6 +88,9 @@ pub struct StatePoint {
     /// Jamming events per unit strain.
     #[serde(with = "crate::analysis::distribution::nullable")]
     pub jamming_rate: f64,
+    /// Jamming events counted (all runs), behind `jamming_rate`.
+    #[serde(default)]
+    pub jamming_events: usize,
     /// Fraction of freely flowing minima.
     #[serde(with = "crate::analysis::distribution::nullable")]
     pub unjammed_fraction: f64,
@@ -129,7 +132,8 @@ pub struct PhiCOfL {
     /// L, in d.
     pub box_length: f64,
     /// phi at the maximum (a parabola through the top three points when the maximum is
-    /// inside the grid); the error is half the local grid spacing.
+    /// inside the grid); the error combines half the local grid spacing with the spread of
+    /// the maximum under the Poisson noise of the counts ([`PHI_C_RESAMPLES`]).
     pub phi_c: Estimate,
     /// The largest rate, per unit strain.
     pub max_rate: f64,
@@ -359,6 +363,7 @@ pub fn state_points(analyses: &[(PathBuf, Analysis)]) -> Vec<StatePoint> {
                 small_g_weight: mean(&|a| a.g_small_tail.weight),
                 small_g_weight_away: mean(&|a| a.g_small_tail.weight_away),
                 jamming_rate: mean(&|a| a.jamming.rate),
+                jamming_events: g.iter().map(|a| a.1.jamming.events).sum(),
                 unjammed_fraction: mean(&|a| a.jamming.unjammed_fraction),
                 sources: g.iter().map(|a| a.0.clone()).collect(),
             }
@@ -385,6 +390,8 @@ fn power(
 
 /// phi_c(L) of each size from the jamming-event rates.
 pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
     let mut by_n: BTreeMap<usize, Vec<&StatePoint>> = BTreeMap::new();
     for p in points {
         by_n.entry(p.n).or_default().push(p);
@@ -392,53 +399,85 @@ pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
     let mut out = Vec::new();
     for (n, mut ps) in by_n {
         ps.sort_by(|a, b| a.phi.total_cmp(&b.phi));
-        let Some((k, best)) = ps
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.jamming_rate.total_cmp(&b.1.jamming_rate))
-        else {
+        let phis: Vec<f64> = ps.iter().map(|p| p.phi).collect();
+        let rates: Vec<f64> = ps.iter().map(|p| p.jamming_rate).collect();
+        let Some((phi, grid_err)) = rate_maximum(&phis, &rates) else {
             continue;
         };
-        if !(best.jamming_rate > 0.0) {
-            continue;
+        // the counts' Poisson noise: the maximum of rates redrawn as Poisson(k) / strain
+        // (a fixed seed: the same points give the same bits)
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(n as u64);
+        let mut resampled = Vec::with_capacity(PHI_C_RESAMPLES);
+        for _ in 0..PHI_C_RESAMPLES {
+            let r: Vec<f64> = ps
+                .iter()
+                .map(|p| match p.jamming_events {
+                    0 => 0.0,
+                    k => {
+                        let draw = rand_distr::Poisson::new(k as f64)
+                            .map_or(k as f64, |d| d.sample(&mut rng));
+                        p.jamming_rate * draw / k as f64
+                    }
+                })
+                .collect();
+            if let Some((v, _)) = rate_maximum(&phis, &r) {
+                resampled.push(v);
+            }
         }
-        let (phi, err) = if k > 0 && k + 1 < ps.len() {
-            let (x0, x1, x2) = (ps[k - 1].phi, ps[k].phi, ps[k + 1].phi);
-            let (y0, y1, y2) = (
-                ps[k - 1].jamming_rate,
-                ps[k].jamming_rate,
-                ps[k + 1].jamming_rate,
-            );
-            // vertex of the parabola through three points
-            let num = (x1 - x0).powi(2) * (y1 - y2) - (x1 - x2).powi(2) * (y1 - y0);
-            let den = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0);
-            let v = if den.abs() > 0.0 {
-                x1 - 0.5 * num / den
-            } else {
-                x1
-            };
-            (v.clamp(x0, x2), 0.25 * (x2 - x0))
-        } else {
-            let h = if ps.len() > 1 {
-                (ps[1].phi - ps[0].phi)
-                    .abs()
-                    .max((ps[ps.len() - 1].phi - ps[ps.len() - 2].phi).abs())
-            } else {
-                f64::NAN
-            };
-            (best.phi, 0.5 * h)
-        };
+        let m = resampled.iter().sum::<f64>() / resampled.len().max(1) as f64;
+        let noise = (resampled.iter().map(|v| (v - m).powi(2)).sum::<f64>()
+            / (resampled.len().max(2) - 1) as f64)
+            .sqrt();
+        let best = ps
+            .iter()
+            .max_by(|a, b| a.jamming_rate.total_cmp(&b.jamming_rate))
+            .expect("a maximum was found");
         out.push(PhiCOfL {
             n,
             box_length: best.box_length,
-            phi_c: Estimate::new(phi, err),
+            phi_c: Estimate::new(phi, grid_err.hypot(noise)),
             max_rate: best.jamming_rate,
-            rates: ps.iter().map(|p| (p.phi, p.jamming_rate)).collect(),
+            rates: phis.iter().copied().zip(rates.iter().copied()).collect(),
             // ps is sorted by phi
-            bracketed: phi > ps[0].phi && phi < ps[ps.len() - 1].phi,
+            bracketed: phi > phis[0] && phi < phis[phis.len() - 1],
         });
     }
     out
+}
+
+/// Redraws of the jamming counts behind each phi_c(L) error.
+pub const PHI_C_RESAMPLES: usize = 2000;
+
+/// The phi of the largest of `rates` (over `phis`, rising) and half the local grid spacing:
+/// the vertex of the parabola through the top three points when the maximum is inside the
+/// grid, else the grid point itself. None when no rate is positive.
+fn rate_maximum(phis: &[f64], rates: &[f64]) -> Option<(f64, f64)> {
+    let (k, &top) = rates.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+    if !(top > 0.0) {
+        return None;
+    }
+    if k > 0 && k + 1 < phis.len() {
+        let (x0, x1, x2) = (phis[k - 1], phis[k], phis[k + 1]);
+        let (y0, y1, y2) = (rates[k - 1], rates[k], rates[k + 1]);
+        // vertex of the parabola through three points
+        let num = (x1 - x0).powi(2) * (y1 - y2) - (x1 - x2).powi(2) * (y1 - y0);
+        let den = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0);
+        let v = if den.abs() > 0.0 {
+            x1 - 0.5 * num / den
+        } else {
+            x1
+        };
+        Some((v.clamp(x0, x2), 0.25 * (x2 - x0)))
+    } else {
+        let h = if phis.len() > 1 {
+            (phis[1] - phis[0])
+                .abs()
+                .max((phis[phis.len() - 1] - phis[phis.len() - 2]).abs())
+        } else {
+            f64::NAN
+        };
+        Some((phis[k], 0.5 * h))
+    }
 }
 
 /// The scaling analysis of `points`, with `phi_c_only`: further state points that count
@@ -890,9 +929,38 @@ mod tests {
             small_g_weight: 0.02,
             small_g_weight_away: 0.01 + 0.001 * phi,
             jamming_rate: rate,
+            jamming_events: (rate * 0.25).round() as usize,
             unjammed_fraction: 0.0,
             sources: Vec::new(),
         }
+    }
+
+    #[test]
+    fn phi_c_of_l_errors_grow_with_the_counts_poisson_noise_and_repeat_exactly() {
+        // rates 0, 40, 10, 0 per unit strain over phi 0.838..0.844, from k passages each
+        let at = |scale: f64| -> Vec<StatePoint> {
+            [(0.838, 0.0), (0.840, 40.0), (0.842, 10.0), (0.844, 0.0)]
+                .iter()
+                .map(|&(phi, rate)| StatePoint {
+                    jamming_events: (rate * scale) as usize,
+                    ..point(400, phi, rate)
+                })
+                .collect()
+        };
+        let many = phi_c_of_l(&at(100.0)); // 4000 and 1000 passages
+        let few = phi_c_of_l(&at(0.1)); // 4 and 1
+        let (m, f) = (many[0].phi_c, few[0].phi_c);
+        // the same vertex: the parabola through (0.838, 0), (0.840, 40), (0.842, 10)
+        assert!((m.value - f.value).abs() < 1e-15 && (0.838..0.842).contains(&m.value));
+        // many counts: the grid's half spacing alone (0.001) to within 0.1%
+        assert!(m.stderr >= 1e-3 && m.stderr < 1.001e-3, "{}", m.stderr);
+        // few counts: the vertex moves by ~4e-4 between redraws, added in quadrature
+        assert!(f.stderr > 1.05e-3, "{}", f.stderr);
+        assert_eq!(
+            phi_c_of_l(&at(0.1))[0].phi_c,
+            f,
+            "a fixed seed: the same bits"
+        );
     }
 
     #[test]

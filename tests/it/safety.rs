@@ -637,8 +637,10 @@ fn a_sigterm_to_a_sweep_stops_its_jobs_at_checkpoints_and_a_rerun_finishes_them(
     let d = tmp();
     let p = d.path();
     let (jobs, sweep) = four_job_sweep(p, 500);
-    let (status, err) = signal_when(sweep, Kill::Process, "TERM", || jobs.iter().any(|j| started(j)))
-        .expect("the sweep finished before the signal");
+    let (status, err) = signal_when(sweep, Kill::Process, "TERM", || {
+        jobs.iter().any(|j| started(j))
+    })
+    .expect("the sweep finished before the signal");
     assert_eq!(status.code(), Some(75), "{status}: {err}");
     assert!(
         err.contains("stopped by SIGTERM with ")

@@ -578,9 +578,9 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                         }
                     };
                     format!(
-                        "φc(L), the maximum of the jamming rate over φ (error: the grid's \
-                     resolution there; the Poisson noise of the passage counts is not in \
-                     it): {}; {inf}{why}",
+                        "φc(L), the maximum of the jamming rate over φ (error: half the grid \
+                     spacing there and the maximum's spread under the Poisson noise of the \
+                     passage counts, in quadrature): {}; {inf}{why}",
                         per_l.join("; ")
                     )
                 }
