@@ -171,14 +171,14 @@ mod tests {
             dir: PathBuf::from("runs/a"),
             signal: "SIGTERM",
             at: "at step 120 of 5000".into(),
-            resume: "jamflow run runs/a".into(),
+            resume: "jamflow aqs --resume runs/a".into(),
         };
         assert_eq!(e.exit_code(), 75);
         assert!(!e.is_input_error());
         let m = e.to_string();
         assert_eq!(
             m,
-            "runs/a: stopped by SIGTERM at step 120 of 5000, checkpoint written; `jamflow run runs/a` continues it"
+            "runs/a: stopped by SIGTERM at step 120 of 5000, checkpoint written; `jamflow aqs --resume runs/a` continues it"
         );
         let bad = Error::invalid("n", 3, "must be even");
         assert_eq!(bad.exit_code(), 2);

@@ -401,7 +401,7 @@ pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
         ps.sort_by(|a, b| a.phi.total_cmp(&b.phi));
         let phis: Vec<f64> = ps.iter().map(|p| p.phi).collect();
         let rates: Vec<f64> = ps.iter().map(|p| p.jamming_rate).collect();
-        let Some((phi, grid_err)) = rate_maximum(&phis, &rates) else {
+        let Some((k, phi, grid_err)) = rate_maximum(&phis, &rates) else {
             continue;
         };
         // the counts' Poisson noise: the maximum of rates redrawn as Poisson(k) / strain
@@ -420,7 +420,7 @@ pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
                     }
                 })
                 .collect();
-            if let Some((v, _)) = rate_maximum(&phis, &r) {
+            if let Some((_, v, _)) = rate_maximum(&phis, &r) {
                 resampled.push(v);
             }
         }
@@ -428,10 +428,7 @@ pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
         let noise = (resampled.iter().map(|v| (v - m).powi(2)).sum::<f64>()
             / (resampled.len().max(2) - 1) as f64)
             .sqrt();
-        let best = ps
-            .iter()
-            .max_by(|a, b| a.jamming_rate.total_cmp(&b.jamming_rate))
-            .expect("a maximum was found");
+        let best = ps[k];
         out.push(PhiCOfL {
             n,
             box_length: best.box_length,
@@ -448,10 +445,11 @@ pub fn phi_c_of_l(points: &[StatePoint]) -> Vec<PhiCOfL> {
 /// Redraws of the jamming counts behind each phi_c(L) error.
 pub const PHI_C_RESAMPLES: usize = 2000;
 
-/// The phi of the largest of `rates` (over `phis`, rising) and half the local grid spacing:
-/// the vertex of the parabola through the top three points when the maximum is inside the
-/// grid, else the grid point itself. None when no rate is positive.
-fn rate_maximum(phis: &[f64], rates: &[f64]) -> Option<(f64, f64)> {
+/// The index of the largest of `rates` (over `phis`, rising), the phi of the maximum and
+/// half the local grid spacing: the vertex of the parabola through the top three points
+/// when the maximum is inside the grid, else the grid point itself. None when no rate is
+/// positive.
+fn rate_maximum(phis: &[f64], rates: &[f64]) -> Option<(usize, f64, f64)> {
     let (k, &top) = rates.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
     if !(top > 0.0) {
         return None;
@@ -467,7 +465,7 @@ fn rate_maximum(phis: &[f64], rates: &[f64]) -> Option<(f64, f64)> {
         } else {
             x1
         };
-        Some((v.clamp(x0, x2), 0.25 * (x2 - x0)))
+        Some((k, v.clamp(x0, x2), 0.25 * (x2 - x0)))
     } else {
         let h = if phis.len() > 1 {
             (phis[1] - phis[0])
@@ -476,7 +474,7 @@ fn rate_maximum(phis: &[f64], rates: &[f64]) -> Option<(f64, f64)> {
         } else {
             f64::NAN
         };
-        Some((phis[k], 0.5 * h))
+        Some((k, phis[k], 0.5 * h))
     }
 }
 

@@ -87,7 +87,8 @@ pub fn color(k: usize) -> RGBColor {
 
 /// Colours of a figure's state points (N, phi): the hue is phi's (the palette by phi's
 /// rank among the figure's), the shade N's (the smallest N palest, the largest darkest).
-/// Every point gets its own colour, and one phi reads as one hue across sizes.
+/// Up to the palette's ten phi every point gets its own colour (more wrap around), and one
+/// phi reads as one hue across sizes.
 #[derive(Clone, Debug)]
 pub struct StateColors<K> {
     phis: Vec<K>,

@@ -141,13 +141,13 @@ fn collapse_series(d: &FigureData, table: &str, log: bool, m: Members) -> Vec<Se
         let Some(h) = read_table(dir, a, table) else {
             continue;
         };
-        // an intermittent run mixes flowing stretches into its distributions: marked
-        let label = if !first {
-            String::new()
-        } else if a.jamming.intermittent {
-            format!("{} (intermittent)", label(a))
-        } else {
-            label(a)
+        // an intermittent run mixes flowing stretches into its distributions: marked (in
+        // the collapses of jammed points, only rare flowing minima are left)
+        let label = match (first, a.jamming.intermittent, m) {
+            (false, _, _) => String::new(),
+            (true, true, Members::All) => format!("{} (intermittent)", label(a)),
+            (true, true, Members::Jammed) => format!("{} (rare flowing minima)", label(a)),
+            (true, false, _) => label(a),
         };
         out.push(Series {
             label,

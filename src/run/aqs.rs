@@ -184,6 +184,7 @@ impl<P: PairPotential> Protocol for AqsRun<P> {
     type Spec = AqsSpec;
     type Saved = AqsSaved;
     type Summary = Summary;
+    const COMMAND: &'static str = "aqs";
 
     fn read_spec(dir: &Path) -> Result<AqsSpec> {
         let spec = AqsSpec::read(&dir.join(layout::SPEC))?;

@@ -110,6 +110,9 @@ pub trait Protocol: Sized {
     type Saved: Serialize + DeserializeOwned;
     /// What a finished run reports.
     type Summary;
+    /// The `jamflow` subcommand that runs it (`aqs`, `md`): `jamflow COMMAND --resume DIR`
+    /// continues a run.
+    const COMMAND: &'static str;
 
     /// Reads the spec of the run in `dir`.
     fn read_spec(dir: &Path) -> Result<Self::Spec>;
@@ -278,7 +281,7 @@ fn drive<P: Protocol>(
                 dir: dir.to_path_buf(),
                 signal,
                 at: format!("at step {} of {total}", run.done()),
-                resume: format!("jamflow run {}", dir.display()),
+                resume: format!("jamflow {} --resume {}", P::COMMAND, dir.display()),
             });
         }
     }

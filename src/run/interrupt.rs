@@ -26,7 +26,15 @@ pub fn install() -> std::io::Result<()> {
     signal_hook::flag::register_conditional_shutdown(SIGINT, 130, Arc::clone(&interrupted))?;
     signal_hook::flag::register(SIGINT, interrupted)?;
     for s in [SIGINT, SIGTERM] {
-        signal_hook::flag::register_usize(s, Arc::clone(&signal), s as usize)?;
+        let first = Arc::clone(&signal);
+        // the first signal names the stop (a Ctrl-C'd sweep's jobs get its SIGTERM as well)
+        // SAFETY: the action is one atomic compare-exchange: async-signal-safe, no allocation,
+        // no lock
+        unsafe {
+            signal_hook::low_level::register(s, move || {
+                let _ = first.compare_exchange(0, s as usize, Ordering::SeqCst, Ordering::SeqCst);
+            })?;
+        }
     }
     let _ = SIGNAL.set(signal);
     Ok(())

@@ -260,6 +260,7 @@ impl<P: PairPotential> Protocol for MdRun<P> {
     type Spec = MdSpec;
     type Saved = MdSaved;
     type Summary = MdSummary;
+    const COMMAND: &'static str = "md";
 
     fn read_spec(dir: &Path) -> Result<MdSpec> {
         let spec = MdSpec::read(&dir.join(layout::SPEC))?;

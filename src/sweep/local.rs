@@ -142,7 +142,8 @@ pub fn run_with(
                     "{signal}: stopping the {} running jobs at their next step, no new ones",
                     running.len()
                 ));
-                not_started = queue.len() + held.jobs.len();
+                // jobs held by another process are its to stop
+                not_started = queue.len();
                 queue.clear();
                 held.jobs.clear();
                 for r in &running {
@@ -152,7 +153,10 @@ pub fn run_with(
         }
         held.release(&mut queue, &mut report, params, observer);
         // the jobs held elsewhere take their slots: the machine runs --jobs jobs at most
-        while running.len() + held.jobs.len() < params.jobs {
+        // no job starts once a stop is asked for (the loop's top then handles it)
+        while running.len() + held.jobs.len() < params.jobs
+            && crate::run::interrupt::requested().is_none()
+        {
             let Some(job) = queue.pop_front() else { break };
             if super::job::is_running(&job.dir) {
                 // another process took it since the scan: never start a second one on it
@@ -184,9 +188,15 @@ pub fn run_with(
             changed = true;
             if status.success() {
                 report.finished += 1;
-            } else if status.code() == Some(crate::error::EXIT_STOPPED as i32) {
-                // stopped at a checkpoint: pending, not failed
+            } else if status.code() == Some(crate::error::EXIT_STOPPED as i32)
+                || (stopping.is_some() && killed_by_stop(&status))
+            {
+                // stopped at a checkpoint (or, in the stop, before its handlers were in
+                // place: at its last checkpoint): pending, not failed
                 report.stopped += 1;
+            } else if stopping.is_some() && super::job::is_running(&r.job.dir) {
+                // another process took it: its to run, this sweep is stopping
+                report.running_elsewhere += 1;
             } else if super::job::is_running(&r.job.dir) {
                 // another process took the job between the check and the child's lock: the
                 // child refused it untouched; wait for the other process
@@ -215,7 +225,9 @@ pub fn run_with(
         }
     }
     observer.end(&sample(&mut tracker, &report, &running, 0));
-    if let Some(signal) = stopping {
+    // a stop of the sweep, or of its jobs alone: pending jobs are left
+    let signal = stopping.or((report.stopped > 0).then_some("a signal to its jobs"));
+    if let Some(signal) = signal.filter(|_| report.stopped + not_started > 0) {
         return Err(Error::Stopped {
             dir: ws.to_path_buf(),
             signal,
@@ -314,6 +326,13 @@ pub fn die_with_parent() {
         }
         std::thread::sleep(Duration::from_millis(100));
     });
+}
+
+/// Whether a job died of the signals of a stop (SIGTERM, SIGINT), as one started just
+/// before it can, before its own handlers were installed.
+fn killed_by_stop(status: &std::process::ExitStatus) -> bool {
+    use std::os::unix::process::ExitStatusExt;
+    matches!(status.signal(), Some(libc::SIGTERM | libc::SIGINT))
 }
 
 /// Sends SIGTERM to a job: it stops at its next step boundary, checkpointed. A job that

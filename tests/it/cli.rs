@@ -1106,13 +1106,13 @@ fn sigterm_and_sigint_stop_at_a_checkpoint_and_resume_to_the_same_bits() {
         let at = format!("at step {} of 300", rows - 2);
         assert!(
             err.contains(&format!("stopped by SIG{signal} {at}, checkpoint written"))
-                && err.contains(&format!("`jamflow run {out}` continues it"))
+                && err.contains(&format!("`jamflow aqs --resume {out}` continues it"))
                 && !err.contains("error"),
             "SIG{signal}: {err}"
         );
         assert!((53..302).contains(&rows), "{rows} rows");
         assert!(!p.join(out).join("final.data").exists());
-        ok(p, &["run", out, "--quiet"]);
+        ok(p, &["aqs", "--resume", out, "--quiet"]);
         assert_same_run(&p.join("A"), &p.join(out));
     }
 }

@@ -652,9 +652,14 @@ fn a_sigterm_to_a_sweep_stops_its_jobs_at_checkpoints_and_a_rerun_finishes_them(
         status.contains(" 0 failed") && jobs.iter().all(|j| !j.join("error.txt").exists()),
         "{status}"
     );
+    // stopped, not killed: a job's log names the stop (a checkpoint exists from step 0 on)
     let stopped = jobs
         .iter()
-        .filter(|j| j.join("checkpoint.bin").exists() && !j.join("done.json").exists())
+        .filter(|j| {
+            !j.join("done.json").exists()
+                && fs::read_to_string(j.join("job.log"))
+                    .is_ok_and(|l| l.contains("stopped by SIGTERM at step "))
+        })
         .count();
     assert!(stopped >= 1, "a job stopped at a checkpoint:\n{status}");
     ok(p, &["sweep", "run", "ws", "--jobs", "2", "--quiet"]);

@@ -171,9 +171,9 @@ pub enum Kill {
 
 /// Spawns `cmd` (stdout discarded), polls `ready` every 2 ms, and sends `signal` (kill(1)'s
 /// name: "KILL", "TERM", "INT") to the process (or its group) as soon as `ready` holds.
-/// Returns its exit status and stderr once it has ended after the signal, or None when it
-/// finished first (and then asserts that it succeeded). Panics when neither happens within
-/// 60 s.
+/// Returns its exit status and stderr (empty for KILL, which discards it: nothing drains the
+/// pipe while it runs) once it has ended after the signal, or None when it finished first
+/// (and then asserts that it succeeded). Panics when neither happens within 60 s.
 pub fn signal_when(
     mut cmd: Command,
     target: Kill,
@@ -186,7 +186,11 @@ pub fn signal_when(
     let what = format!("{cmd:?}");
     let mut child = cmd
         .stdout(Stdio::null())
-        .stderr(Stdio::piped())
+        .stderr(if signal == "KILL" {
+            Stdio::null()
+        } else {
+            Stdio::piped()
+        })
         .spawn()
         .unwrap_or_else(|e| panic!("starting {what}: {e}"));
     let t0 = Instant::now();

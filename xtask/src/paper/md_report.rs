@@ -1016,7 +1016,7 @@ fn ono(rows: &[Row]) -> String {
         let verdict = match (c.bound, within) {
             (false, true) => "consistent with Ono et al",
             (false, false) => "not of that order",
-            (true, _) if x > 2.0 * ONO_XI => "not of that order (a lower bound above it)",
+            (true, _) if x - margin > 2.0 * ONO_XI => "not of that order (a lower bound above it)",
             (true, _) => "undecided (a lower bound: the peak is at the window grid's edge)",
         };
         let _ = writeln!(

@@ -690,7 +690,7 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
                 a.run.mirror_events as f64 / a.run.events as f64,
             ));
         }
-        above += usize::from(a.run.elastic_tail > a.run.dissipation_threshold);
+        above += usize::from(a.run.events > 0 && a.run.elastic_tail > a.run.dissipation_threshold);
         if let (Some(m), Some(p)) = (
             pl.sigma_l_over_mean_drop,
             pl.sigma_l_over_mean_drop_predicted,
@@ -725,33 +725,37 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             },
         );
     }
-    if !measured.is_empty() {
-        let median = |v: &mut Vec<f64>| {
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2]
-        };
-        let below = measured
-            .iter()
-            .zip(&predicted)
-            .filter(|(m, p)| m < p)
-            .count();
+    let (m_measured, m_predicted) = {
+        let mut m = measured.clone();
+        let mut p = predicted.clone();
+        m.sort_by(f64::total_cmp);
+        p.sort_by(f64::total_cmp);
+        (m.get(m.len() / 2).copied(), p.get(p.len() / 2).copied())
+    };
+    let below = measured
+        .iter()
+        .zip(&predicted)
+        .filter(|(m, p)| m < p)
+        .count();
+    // the reading holds only where most runs fall short of the prediction
+    if let (Some(mm), Some(mp), true) = (m_measured, m_predicted, 2 * below > measured.len()) {
         let _ = writeln!(
             t,
-            "\nsigma_L / dsigma_avg: median {:.2} over {} runs, against {:.2} that the fitted \
+            "\nsigma_L / dsigma_avg: median {mm:.2} over {} runs, against {mp:.2} that the fitted \
              form P ~ dsigma^-1 exp(-dsigma / sigma_L) predicts when cut at each run's smallest \
              drop (lower in {below} runs): the runs have fewer small drops than a dsigma^-1 \
              regime reaching down to the smallest one would give, so the ratio is set by where \
              that regime ends, above the resolution, more than by the resolution itself.",
-            median(&mut measured),
             measured.len(),
-            median(&mut predicted)
         );
     }
-    if let Some((worst, share)) = false_share.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+    let worst = false_share.iter().max_by(|a, b| a.1.total_cmp(&b.1));
+    if let Some((worst, share)) = worst.filter(|_| above > 0) {
         let _ = writeln!(
             t,
-            "\nThe elastic tail is above eps_D in {above} of {} runs: eps_D was calibrated at \
-             N = 100 and 400, and the tail grows with N and phi (the column above). The \
+            "\nThe elastic tail is above eps_D in {above} of the {} runs with events: eps_D \
+             was calibrated at N = 100 and 400, and the tail grows with N and phi (the column \
+             above). The \
              mirror counts say what that costs: false events are at most {:.1}% of a run's \
              events ({worst}); each splits a branch, so the event count is high and Delta \
              gamma_avg low by about that fraction. A threshold per N would need each run's \
