@@ -127,14 +127,18 @@ impl<K: PartialOrd + Clone> StateColors<K> {
         // t in [-1, 1]: -1 the smallest N (half way to white), 1 the largest (a third of
         // the way to black)
         let t = 2.0 * k as f64 / (self.ns.len() - 1) as f64 - 1.0;
-        let (to, f) = if t < 0.0 {
-            (255.0, -0.5 * t)
+        if t < 0.0 {
+            mix(hue, WHITE, -0.5 * t)
         } else {
-            (0.0, t / 3.0)
-        };
-        let mix = |c: u8| (c as f64 + f * (to - c as f64)).round() as u8;
-        RGBColor(mix(hue.0), mix(hue.1), mix(hue.2))
+            mix(hue, BLACK, t / 3.0)
+        }
     }
+}
+
+/// `c` moved the fraction `f` of the way to `to` (white: paler, black: darker).
+pub fn mix(c: RGBColor, to: RGBColor, f: f64) -> RGBColor {
+    let m = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
+    RGBColor(m(c.0, to.0), m(c.1, to.1), m(c.2, to.2))
 }
 
 fn tf(v: f64, log: bool) -> Option<f64> {

@@ -4,7 +4,7 @@ use crate::analysis::rundata::RunData;
 use crate::analysis::scaling::{Scaling, StatePoint};
 use crate::analysis::summary::{read_table, Analysis, PAPER_BETA_G, PAPER_BETA_Z};
 use crate::figures::panel::{
-    color, draw, histogram_points, DrawResult, Legend, Panel, Series, StateColors, Style,
+    color, draw, histogram_points, mix, DrawResult, Legend, Panel, Series, StateColors, Style,
 };
 use crate::run::layout as files;
 use crate::run::table::Table;
@@ -397,7 +397,6 @@ where
     let mut s = per_n(d, |p| p.pressure.value, |p| (p.g.value, p.g.stderr));
     let ps: Vec<f64> = jammed(d).map(|p| p.pressure.value).collect();
     // the analytic G of the Hessian beside the slopes, when the runs recorded it
-    let k0 = s.len();
     for (k, (n, pts)) in by_n(d).iter().enumerate() {
         let with: Vec<&&StatePoint> = pts.iter().filter(|p| p.g_analytic.is_some()).collect();
         if with.is_empty() {
@@ -410,7 +409,8 @@ where
                 .map(|p| (p.pressure.value, p.g_analytic.unwrap().value))
                 .collect(),
             yerr: with.iter().map(|p| p.g_analytic.unwrap().stderr).collect(),
-            color: color(k0 + k),
+            // the slope's N, paler: the two estimates of one N read as a pair
+            color: mix(color(k), WHITE, 0.55),
             style: Style::Points,
         });
     }
