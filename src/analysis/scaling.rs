@@ -715,7 +715,7 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
         yield_vs_p: all.yield_vs_p,
         yield_over_p: ratio(&|p| Some(p.yield_stress.ratio(p.pressure))),
         sigma_l_over_mean_drop: ratio(&|p| p.sigma_l_over_mean_drop),
-        flow_strain_vs_dphi: power(&jammed, dphi, |p| p.yield_stress.ratio(p.g)),
+        flow_strain_vs_dphi: flow_strain_vs_dphi(&jammed, pc),
         relative_drop_vs_p: power(
             &jammed,
             |p| p.pressure.value,
@@ -794,6 +794,12 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
 /// p = c (phi - phi_c)^b over `pts` (the points below phi_c left out).
 pub fn pressure_vs_dphi(pts: &[&StatePoint], phi_c: f64) -> Option<PowerLawFit> {
     power(pts, |p| p.phi - phi_c, |p| p.pressure)
+}
+
+/// sigma_y / g_avg = c (phi - phi_c)^b over `pts`, the flow strain (the points below phi_c
+/// left out).
+pub fn flow_strain_vs_dphi(pts: &[&StatePoint], phi_c: f64) -> Option<PowerLawFit> {
+    power(pts, |p| p.phi - phi_c, |p| p.yield_stress.ratio(p.g))
 }
 
 /// g_avg, Delta g N^1/2 and sigma_y against p over `pts`.

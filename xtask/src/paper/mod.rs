@@ -556,7 +556,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
         let an = analysis.join(d.file_name().unwrap()).join("analysis.json");
         aqs_chi4(&bin, d, &an)?;
     }
-    let (fit, phi_c_only) = fit_and_phi_c_only(&runs, &run_dirs);
+    let (fit, phi_c_only) = fit_and_phi_c_only(&runs, &run_dirs, &[]);
     let an = |v: Vec<PathBuf>| -> Vec<PathBuf> {
         v.iter()
             .map(|d| analysis.join(d.file_name().unwrap()))
@@ -600,11 +600,15 @@ fn md_part(a: &PaperArgs, bin: &Path, base: &Path) -> Result<Vec<PathBuf>> {
 /// The runs (directories in `dirs`, parallel to `runs`) of the scaling fits, the main runs
 /// and the runs near phi_c at their sizes, and the runs near phi_c at other sizes, which
 /// count for phi_c(L) only.
-fn fit_and_phi_c_only(runs: &[AqsRun], dirs: &[PathBuf]) -> (Vec<PathBuf>, Vec<PathBuf>) {
+fn fit_and_phi_c_only(
+    runs: &[AqsRun],
+    dirs: &[PathBuf],
+    pending: &[AqsRun],
+) -> (Vec<PathBuf>, Vec<PathBuf>) {
     let fitted = |n: usize| runs.iter().any(|r| r.group == Group::Main && r.n == n);
     let (mut fit, mut only) = (group_dirs(runs, dirs, Group::Main), Vec::new());
     for (r, d) in runs.iter().zip(dirs) {
-        if r.group == Group::NearPhiC {
+        if r.group == Group::NearPhiC && !plan::held_back(r, pending) {
             if fitted(r.n) { &mut fit } else { &mut only }.push(d.clone());
         }
     }
@@ -688,7 +692,7 @@ fn from_compact(
     let run_dirs: Vec<PathBuf> = runs.iter().map(|r| from.join(r.name())).collect();
     let of = |g: Group| group_dirs(&runs, &run_dirs, g);
     let main_runs = of(Group::Main);
-    let (fit, phi_c_only) = fit_and_phi_c_only(&runs, &run_dirs);
+    let (fit, phi_c_only) = fit_and_phi_c_only(&runs, &run_dirs, &pending);
     // the MD runs' compact results under from/md (as --export writes them)
     let (md_dirs, md_pending): (Vec<PathBuf>, Vec<String>) = {
         let (done, pending): (Vec<_>, Vec<_>) = md_plan(true, a.tiny)

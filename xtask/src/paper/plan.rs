@@ -58,6 +58,16 @@ impl AqsRun {
     }
 }
 
+/// Whether run `r` waits for the rest of its size's runs near phi_c (one of them is among
+/// `pending`): a partial grid puts the rate's maximum between the runs that are in, so a
+/// size counts for phi_c(L) only once its grid near phi_c is whole.
+pub fn held_back(r: &AqsRun, pending: &[AqsRun]) -> bool {
+    r.group == Group::NearPhiC
+        && pending
+            .iter()
+            .any(|p| p.group == Group::NearPhiC && p.n == r.n)
+}
+
 /// The scaling set's packing fractions in `--full` (the paper's).
 const FULL_PHI: [f64; 5] = [0.846, 0.848, 0.85, 0.86, 0.9];
 
@@ -347,6 +357,28 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
 mod tests {
     use super::*;
     use jamflow::protocol::walls::WallParams;
+
+    #[test]
+    fn a_size_near_phi_c_waits_for_its_whole_grid() {
+        let full = plan(true, false);
+        let near = |n: usize| -> Vec<AqsRun> {
+            full.iter()
+                .filter(|r| r.group == Group::NearPhiC && r.n == n)
+                .cloned()
+                .collect()
+        };
+        let (n1600, n2500) = (near(1600), near(2500));
+        // two of N = 1600's four are in: both wait; N = 2500's pending runs hold no other size
+        let pending: Vec<AqsRun> = n1600[2..].iter().chain(&n2500).cloned().collect();
+        assert!(held_back(&n1600[0], &pending) && held_back(&n1600[1], &pending));
+        assert!(!held_back(&near(900)[0], &pending));
+        assert!(!held_back(&n1600[0], &n2500), "its grid is whole");
+        let main = full
+            .iter()
+            .find(|r| r.group == Group::Main && r.n == 1600)
+            .unwrap();
+        assert!(!held_back(main, &pending), "only runs near phi_c wait");
+    }
 
     /// `--full` has three seeds of every scaling point, the extra seeds after every other
     /// run (the report's first results need seed 1 only), and no two runs share a name.

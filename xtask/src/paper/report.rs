@@ -256,10 +256,14 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         }
     };
     let no_error = |v: f64| Estimate::new(v, f64::NAN);
-    // the exponent of p(delta phi) with phi_c shifted both ways: the paper's is given to four
-    // digits with no error (a few 1e-4 move the exponent by about its standard error); an
-    // estimate of jamflow's is shifted by its own error
-    let (phi_c_note, phi_c_swing) = {
+    // the exponents against delta phi with phi_c shifted both ways: the paper's is given to
+    // four digits with no error (a few 1e-4 move the exponent by about its standard error);
+    // an estimate of jamflow's is shifted by its own error. Returns the note and the two
+    // shifted exponents.
+    let phi_c_shift = |fit: &dyn Fn(
+        &[&jamflow::analysis::scaling::StatePoint],
+        f64,
+    ) -> Option<jamflow::analysis::fit::PowerLawFit>| {
         let pc = s.phi_c_used.0;
         let (shift, source) = match s.phi_c {
             Some(e) if s.phi_c_used.1 != "paper" && e.stderr.is_finite() => {
@@ -273,10 +277,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             .into_iter()
             .filter(|p| p.phi - pc > 2.0 * shift)
             .collect();
-        let refit = |shift: f64| {
-            jamflow::analysis::scaling::pressure_vs_dphi(&jammed, pc + shift)
-                .map(|f| f.exponent.value)
-        };
+        let refit = |shift: f64| fit(&jammed, pc + shift).map(|f| f.exponent.value);
         match (refit(-shift), refit(shift)) {
             (Some(lo), Some(hi)) => (
                 format!(
@@ -284,18 +285,27 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     pc - shift,
                     pc + shift
                 ),
-                0.5 * (hi - lo).abs(),
+                Some((lo, hi)),
             ),
-            _ => (String::new(), f64::NAN),
+            _ => (String::new(), None),
         }
     };
+    let (phi_c_note, phi_c_swing) = phi_c_shift(&jamflow::analysis::scaling::pressure_vs_dphi);
+    let (flow_note, flow_swing) = phi_c_shift(&jamflow::analysis::scaling::flow_strain_vs_dphi);
+    // undecided where the estimate disagrees but one of its phi_c-shifted values does not:
+    // the choice of phi_c, not the data, then decides the verdict
+    let phi_c_decides =
+        |key: &str, f: Option<jamflow::analysis::fit::PowerLawFit>, shifted: Option<(f64, f64)>| {
+            let stated = paper::get(key).stated;
+            let (e, (lo, hi)) = (exp(f)?, shifted?);
+            let within = |v: f64| stated.deviation(v, e.stderr) <= 2.0;
+            (!within(e.value) && (within(lo) || within(hi)))
+                .then_some("moving φc within its uncertainty moves x to the paper's")
+        };
     let mut lines = vec![
         Line {
             extra: dphi_note.into(),
-            // a phi_c systematic beyond the statistical error decides the verdict, not sigma
-            undecided: exp(s.pressure_vs_dphi)
-                .filter(|e| phi_c_swing > e.stderr)
-                .map(|_| "φc's uncertainty moves x by more than its error"),
+            undecided: phi_c_decides("pressure_vs_dphi", s.pressure_vs_dphi, phi_c_swing),
             ..Line::one(
                 "pressure_vs_dphi",
                 exp(s.pressure_vs_dphi),
@@ -349,21 +359,24 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             undecided: None,
         },
         Line::one("yield_over_p", s.yield_over_p, String::new()),
-        Line::one("flow_strain_vs_dphi", exp(s.flow_strain_vs_dphi), {
-            // the exponent the three fits above imply: sigma_y / g ~ p^(x_y - x_g), p ~ dphi^x_p
-            let implied = match (s.pressure_vs_dphi, s.yield_vs_p, s.g_vs_p) {
-                (Some(p), Some(y), Some(g)) => format!(
-                    "the fits above imply x_p (x_σy - x_g) = {:.3} × ({:.3} - {:.3}) = {:.3}; \
+        Line {
+            undecided: phi_c_decides("flow_strain_vs_dphi", s.flow_strain_vs_dphi, flow_swing),
+            ..Line::one("flow_strain_vs_dphi", exp(s.flow_strain_vs_dphi), {
+                // the exponent the three fits above imply: sigma_y / g ~ p^(x_y - x_g), p ~ dphi^x_p
+                let implied = match (s.pressure_vs_dphi, s.yield_vs_p, s.g_vs_p) {
+                    (Some(p), Some(y), Some(g)) => format!(
+                        "the fits above imply x_p (x_σy - x_g) = {:.3} × ({:.3} - {:.3}) = {:.3}; \
                      the paper's own 1.1 × (0.95 - 0.5) = 0.495",
-                    p.exponent.value,
-                    y.exponent.value,
-                    g.exponent.value,
-                    p.exponent.value * (y.exponent.value - g.exponent.value)
-                ),
-                _ => String::new(),
-            };
-            format!("{implied}{}", q("δφ from the paper's φc"))
-        }),
+                        p.exponent.value,
+                        y.exponent.value,
+                        g.exponent.value,
+                        p.exponent.value * (y.exponent.value - g.exponent.value)
+                    ),
+                    _ => String::new(),
+                };
+                format!("{implied}; {flow_note}{}", q("δφ from the paper's φc"))
+            })
+        },
         Line::one(
             "relative_drop_vs_p",
             exp(s.relative_drop_vs_p),
@@ -1009,6 +1022,21 @@ impl Report<'_> {
                 self.pending.len(),
                 names.join(", ")
             );
+            let held: Vec<String> = self
+                .runs
+                .iter()
+                .filter(|r| super::plan::held_back(r, self.pending))
+                .map(|r| r.name())
+                .collect();
+            if !held.is_empty() {
+                let _ = writeln!(
+                    md,
+                    "\nHeld back from the analysis until their size's grid near φc is whole (a \
+                     partial grid puts the maximum of the jamming rate between the runs that are \
+                     in): {}.",
+                    held.join(", ")
+                );
+            }
         }
         let _ = writeln!(
             md,
