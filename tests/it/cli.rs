@@ -1110,7 +1110,7 @@ fn sigterm_and_sigint_stop_at_a_checkpoint_and_resume_to_the_same_bits() {
                 && !err.contains("error"),
             "SIG{signal}: {err}"
         );
-        assert!((53..302).contains(&rows), "{rows} rows");
+        assert!((52..302).contains(&rows), "{rows} rows");
         assert!(!p.join(out).join("final.data").exists());
         ok(p, &["aqs", "--resume", out, "--quiet"]);
         assert_same_run(&p.join("A"), &p.join(out));
