@@ -104,6 +104,38 @@ struct Line {
     /// Why the estimates are shown but not judged (the verdict says "undecided" with it,
     /// and the tally of deviations leaves them out).
     undecided: Option<&'static str>,
+    /// Other estimates of the same number from the same runs, judged alike: where the line
+    /// disagrees, the ones that agree locate the disagreement ([`Line::why`]).
+    evidence: Vec<(Subset, Estimate)>,
+}
+
+/// Which part of the runs, or which other route, an estimate of [`Line::evidence`] takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Subset {
+    /// The runs of one N alone.
+    Size(usize),
+    /// The state points within the lowest decade of p (p <= 10 p_min), nearest phi_c.
+    LowestDecade,
+    /// The value the other lines' fits imply (over all p, or over the lowest decade).
+    Implied { lowest_decade: bool },
+    /// Another measure of the same trend.
+    Measure(&'static str),
+}
+
+impl std::fmt::Display for Subset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Subset::Size(n) => write!(f, "N={n} alone"),
+            Subset::LowestDecade => f.write_str("the lowest decade of p"),
+            Subset::Implied {
+                lowest_decade: false,
+            } => f.write_str("implied by the fits over all p"),
+            Subset::Implied {
+                lowest_decade: true,
+            } => f.write_str("implied by the fits over the lowest decade of p"),
+            Subset::Measure(m) => f.write_str(m),
+        }
+    }
 }
 
 impl Line {
@@ -115,6 +147,15 @@ impl Line {
             note,
             range: false,
             undecided: None,
+            evidence: Vec::new(),
+        }
+    }
+
+    /// A line of several estimates, labelled.
+    fn many(key: &'static str, ours: Vec<(String, Estimate)>, note: String) -> Line {
+        Line {
+            ours,
+            ..Line::one(key, None, note)
         }
     }
 
@@ -141,6 +182,146 @@ impl Line {
             })
             .collect();
         format!("{}{}", v.join("; "), self.extra)
+    }
+
+    /// Where the line disagrees with the paper: its other estimates ([`Line::evidence`]),
+    /// each judged alike, and what the ones that agree say of where the disagreement lies.
+    /// None where no estimate disagrees.
+    fn why(&self) -> Option<String> {
+        use paper::Verdict;
+        let p = paper::get(self.key);
+        let judge = |e: &Estimate| p.stated.verdict(e.value, e.stderr, e.converged);
+        if self.undecided.is_some()
+            || !self
+                .ours
+                .iter()
+                .any(|(_, e)| judge(e) == Verdict::Disagrees)
+        {
+            return None;
+        }
+        let mut t = format!("- {} ({}; the paper: {})", p.what, self.shown(), p.shown());
+        if self.evidence.is_empty() {
+            t.push_str(": no other estimate of it from these runs.");
+            return Some(t);
+        }
+        let agrees = |e: &Estimate| judge(e) == Verdict::Agrees;
+        let shown: Vec<String> = self
+            .evidence
+            .iter()
+            .map(|(k, e)| {
+                let v = match judge(e) {
+                    Verdict::Disagrees => {
+                        format!("disagrees, {:.1} σ", p.stated.deviation(e.value, e.stderr))
+                    }
+                    v => v.to_string(),
+                };
+                format!("{k}: {} ({v})", est(Some(*e)))
+            })
+            .collect();
+        let _ = write!(t, ": {}.", shown.join("; "));
+        let mut why: Vec<String> = Vec::new();
+        let (ok, off): (Vec<_>, Vec<_>) = self
+            .evidence
+            .iter()
+            .filter_map(|(k, e)| match k {
+                Subset::Size(n) => Some((*n, agrees(e))),
+                _ => None,
+            })
+            .partition(|(_, a)| *a);
+        let names = |v: &[(usize, bool)]| {
+            v.iter()
+                .map(|(n, _)| n.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        if ok.len() + off.len() >= 2 {
+            if ok.is_empty() {
+                why.push("every size alone disagrees, so no one size carries it".into());
+            } else if !off.is_empty() {
+                let smallest = off.iter().all(|(n, _)| ok.iter().all(|(m, _)| n < m));
+                let verb = |v: &[(usize, bool)], one: &'static str, many: &'static str| {
+                    if v.len() == 1 {
+                        one
+                    } else {
+                        many
+                    }
+                };
+                why.push(format!(
+                    "N = {} {} and N = {} {}: {}",
+                    names(&off),
+                    verb(&off, "disagrees", "disagree"),
+                    names(&ok),
+                    verb(&ok, "agrees", "agree"),
+                    if smallest {
+                        verb(
+                            &off,
+                            "the smallest size carries it, a finite-size correction that the \
+                             fit over every N averages in",
+                            "the smallest sizes carry it, a finite-size correction that the \
+                             fit over every N averages in",
+                        )
+                    } else {
+                        "the sizes differ, in no order of N"
+                    }
+                ));
+            }
+        }
+        for (k, e) in &self.evidence {
+            match (k, agrees(e)) {
+                (Subset::LowestDecade, true) => why.push(
+                    "over the lowest decade of p, nearest φc, it agrees: the effective exponent \
+                     drifts with p, and the paper's value is the one near φc"
+                        .into(),
+                ),
+                (Subset::LowestDecade, false) => why.push(
+                    "over the lowest decade of p too: no drift of the exponent with p".into(),
+                ),
+                (
+                    Subset::Implied {
+                        lowest_decade: false,
+                    },
+                    _,
+                ) => {
+                    if let Some((_, own)) = self.ours.first() {
+                        let z = (own.value - e.value).abs()
+                            / (own.stderr.powi(2) + e.stderr.powi(2)).sqrt();
+                        why.push(if z <= 2.0 {
+                            format!(
+                                "the other lines' fits imply its value ({z:.1} combined σ \
+                                 apart): it follows from them"
+                            )
+                        } else {
+                            format!(
+                                "the other lines' fits do not imply it ({z:.1} combined σ apart)"
+                            )
+                        });
+                    }
+                }
+                (
+                    Subset::Implied {
+                        lowest_decade: true,
+                    },
+                    true,
+                ) => why.push(
+                    "with those fits over the lowest decade of p it agrees: it inherits their \
+                     drift with p"
+                        .into(),
+                ),
+                (Subset::Measure(m), true) => {
+                    why.push(format!("{m} agrees: the disagreement lies in the measure"))
+                }
+                (Subset::Measure(m), false) => why.push(format!(
+                    "{m} disagrees too: the trend of these runs, not its measure, differs from \
+                     the paper's"
+                )),
+                _ => {}
+            }
+        }
+        if !self.evidence.iter().any(|(_, e)| agrees(e)) {
+            why.push("no other estimate agrees: the runs differ from the paper here".into());
+        }
+        let _ = write!(t, " So: {}.", why.join("; "));
+        Some(t)
     }
 
     /// The deviations (in standard errors) of the estimates that can be judged: a converged
@@ -302,6 +483,41 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             (!within(e.value) && (within(lo) || within(hi)))
                 .then_some("moving φc within its uncertainty moves x to the paper's")
         };
+    // the other estimates of an exponent across p: each N alone, and the lowest decade of p
+    let sizes_and_low_p = |f: &dyn Fn(
+        &jamflow::analysis::scaling::ExponentsOfN,
+    ) -> Option<jamflow::analysis::fit::PowerLawFit>| {
+        let mut v: Vec<(Subset, Estimate)> = s
+            .by_n
+            .iter()
+            .filter_map(|(&n, e)| Some((Subset::Size(n), f(e)?.exponent)))
+            .collect();
+        if v.len() < 2 {
+            v.clear();
+        }
+        v.extend(f(&s.low_p).map(|f| (Subset::LowestDecade, f.exponent)));
+        v
+    };
+    // sigma_y / g ~ dphi^x that p ~ dphi^x_p, sigma_y ~ p^x_y and g ~ p^x_g imply:
+    // x_p (x_y - x_g), the errors propagated as independent
+    let all_p = jamflow::analysis::scaling::ExponentsOfN {
+        g_vs_p: s.g_vs_p,
+        delta_g_vs_p: s.delta_g_vs_p,
+        yield_vs_p: s.yield_vs_p,
+    };
+    let implied_flow_strain = |e: &jamflow::analysis::scaling::ExponentsOfN| {
+        let (xp, xy, xg) = (
+            s.pressure_vs_dphi?.exponent,
+            e.yield_vs_p?.exponent,
+            e.g_vs_p?.exponent,
+        );
+        let d = xy.value - xg.value;
+        Some(Estimate::new(
+            xp.value * d,
+            ((d * xp.stderr).powi(2) + xp.value.powi(2) * (xy.stderr.powi(2) + xg.stderr.powi(2)))
+                .sqrt(),
+        ))
+    };
     let mut lines = vec![
         Line {
             extra: dphi_note.into(),
@@ -312,25 +528,28 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                 format!("{phi_c_note}{}", q("δφ needs φc, which needs runs near φc")),
             )
         },
-        Line::one("g_vs_p", exp(s.g_vs_p), {
-            // g / sqrt(p) per point: flat where g ~ p^1/2 holds
-            let r: Vec<String> = jammed_points(s)
-                .into_iter()
-                .map(|p| {
-                    format!(
-                        "{:.3} (N={}, φ={:.3})",
-                        p.g.value / p.pressure.value.sqrt(),
-                        p.n,
-                        p.phi
-                    )
-                })
-                .collect();
-            let per_point = format!("g_avg / √p per point: {}", r.join(", "));
-            match low_p(&|e| e.g_vs_p, by_n(&|e| e.g_vs_p)) {
-                n if n.is_empty() => per_point,
-                n => format!("{n}; {per_point}"),
-            }
-        }),
+        Line {
+            evidence: sizes_and_low_p(&|e| e.g_vs_p),
+            ..Line::one("g_vs_p", exp(s.g_vs_p), {
+                // g / sqrt(p) per point: flat where g ~ p^1/2 holds
+                let r: Vec<String> = jammed_points(s)
+                    .into_iter()
+                    .map(|p| {
+                        format!(
+                            "{:.3} (N={}, φ={:.3})",
+                            p.g.value / p.pressure.value.sqrt(),
+                            p.n,
+                            p.phi
+                        )
+                    })
+                    .collect();
+                let per_point = format!("g_avg / √p per point: {}", r.join(", "));
+                match low_p(&|e| e.g_vs_p, by_n(&|e| e.g_vs_p)) {
+                    n if n.is_empty() => per_point,
+                    n => format!("{n}; {per_point}"),
+                }
+            })
+        },
         Line::one(
             "beta_g",
             exp(s.delta_g_vs_p),
@@ -345,32 +564,37 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             exp(s.delta_z_vs_p),
             q("two sizes and short runs: widths are rough"),
         ),
-        Line::one(
-            "yield_vs_p",
-            exp(s.yield_vs_p),
-            low_p(&|e| e.yield_vs_p, by_n(&|e| e.yield_vs_p)),
-        ),
         Line {
-            key: "mean_drop_vs_p",
-            ours: drop_vs_p,
-            extra: String::new(),
-            note: String::new(),
-            range: false,
-            undecided: None,
+            evidence: sizes_and_low_p(&|e| e.yield_vs_p),
+            ..Line::one(
+                "yield_vs_p",
+                exp(s.yield_vs_p),
+                low_p(&|e| e.yield_vs_p, by_n(&|e| e.yield_vs_p)),
+            )
         },
+        Line::many("mean_drop_vs_p", drop_vs_p, String::new()),
         Line::one("yield_over_p", s.yield_over_p, String::new()),
         Line {
             undecided: phi_c_decides("flow_strain_vs_dphi", s.flow_strain_vs_dphi, flow_swing),
+            evidence: [(false, &all_p), (true, &s.low_p)]
+                .into_iter()
+                .filter_map(|(low, e)| {
+                    Some((
+                        Subset::Implied { lowest_decade: low },
+                        implied_flow_strain(e)?,
+                    ))
+                })
+                .collect(),
             ..Line::one("flow_strain_vs_dphi", exp(s.flow_strain_vs_dphi), {
                 // the exponent the three fits above imply: sigma_y / g ~ p^(x_y - x_g), p ~ dphi^x_p
                 let implied = match (s.pressure_vs_dphi, s.yield_vs_p, s.g_vs_p) {
                     (Some(p), Some(y), Some(g)) => format!(
-                        "the fits above imply x_p (x_σy - x_g) = {:.3} × ({:.3} - {:.3}) = {:.3}; \
+                        "the fits above imply x_p (x_σy - x_g) = {:.3} × ({:.3} - {:.3}) = {}; \
                      the paper's own 1.1 × (0.95 - 0.5) = 0.495",
                         p.exponent.value,
                         y.exponent.value,
                         g.exponent.value,
-                        p.exponent.value * (y.exponent.value - g.exponent.value)
+                        est(implied_flow_strain(&all_p))
                     ),
                     _ => String::new(),
                 };
@@ -392,18 +616,14 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
             s.sigma_l_over_mean_drop,
             q("tens of events per run: large errors"),
         ),
-        Line {
-            key: "drop_exponent",
-            ours: s
-                .drop_exponent
+        Line::many(
+            "drop_exponent",
+            s.drop_exponent
                 .iter()
                 .map(|(n, e)| (format!("N={n}"), *e))
                 .collect(),
-            extra: String::new(),
-            note: "maximum likelihood above the x_min of the σL fit".into(),
-            range: false,
-            undecided: None,
-        },
+            "maximum likelihood above the x_min of the σL fit".into(),
+        ),
         Line::one("drop_over_branch_vs_p", exp(s.drop_over_branch_vs_p), {
             let g = exp(s.g_vs_p).map_or("n/a".into(), |e| est(Some(e)));
             let of_g = s.drop_branch_over_g.map_or("n/a".into(), |e| est(Some(e)));
@@ -414,60 +634,84 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                      every event's stress change, rising ones negative: {every})"
             )
         }),
-        Line {
-            key: "mean_drop_vs_n",
-            ours: per(&s.mean_drop_vs_n, "φ"),
-            extra: String::new(),
-            note: {
-                let fixed: Vec<String> = s
-                    .mean_drop_vs_n_fixed_p
-                    .iter()
-                    .map(|(k, f)| format!("φ={k}: {}", est(Some(f.exponent))))
-                    .collect();
-                let why = if fixed.is_empty() {
-                    String::new()
-                } else {
-                    format!(
-                        "at fixed φ the pressure falls with N too (φc(L) shifts); with \
-                         Δσ_avg / p^x (x from the line Δσ_avg ∝ p^x) the N exponent is {}",
-                        fixed.join("; ")
-                    )
-                };
-                format!("{why}{}", q("two sizes"))
-            },
-            range: false,
-            undecided: None,
-        },
-        Line {
-            key: "mean_branch_vs_n",
-            ours: per(&s.mean_branch_vs_n, "φ"),
-            extra: String::new(),
-            note: q("two sizes"),
-            range: false,
-            undecided: None,
-        },
-        Line::one("z0", s.z_vs_sqrt_p.map(|f| f.intercept), String::new()),
-        Line::one("g_tail_vs_p", exp(s.g_tail_vs_p), {
-            // the evidence: the ratio per point, by N and rising phi (the paper reads a
-            // "slight trend", "quite small", off its figure 3, with no number)
-            let per_n: Vec<String> = s
-                .by_n
-                .keys()
-                .map(|&n| {
-                    let v: Vec<String> = jammed_points(s)
-                        .into_iter()
-                        .filter(|p| p.n == n)
-                        .map(|p| format!("{:.2}", p.g_tail))
-                        .collect();
-                    format!("N={n}: {}", v.join(", "))
-                })
+        Line::many("mean_drop_vs_n", per(&s.mean_drop_vs_n, "φ"), {
+            let fixed: Vec<String> = s
+                .mean_drop_vs_n_fixed_p
+                .iter()
+                .map(|(k, f)| format!("φ={k}: {}", est(Some(f.exponent))))
                 .collect();
-            format!(
-                "unweighted fit: the error is the scatter about the line; std g / Δg per \
-                     point, φ rising: {}",
-                per_n.join("; ")
-            )
+            let why = if fixed.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "at fixed φ the pressure falls with N too (φc(L) shifts); with \
+                         Δσ_avg / p^x (x from the line Δσ_avg ∝ p^x) the N exponent is {}",
+                    fixed.join("; ")
+                )
+            };
+            format!("{why}{}", q("two sizes"))
         }),
+        Line::many(
+            "mean_branch_vs_n",
+            per(&s.mean_branch_vs_n, "φ"),
+            q("two sizes"),
+        ),
+        Line::one("z0", s.z_vs_sqrt_p.map(|f| f.intercept), String::new()),
+        Line {
+            evidence: {
+                // per N, and the weight of the small-g tail alone (the paper's "pronounced
+                // small-g tail"), which std g / Delta g mixes with the core's shape
+                let tail = |pts: &[&jamflow::analysis::scaling::StatePoint],
+                            y: &dyn Fn(&jamflow::analysis::scaling::StatePoint) -> f64| {
+                    let pts: Vec<_> = pts.iter().filter(|p| y(p) > 0.0).collect();
+                    let x: Vec<f64> = pts.iter().map(|p| p.pressure.value).collect();
+                    let y: Vec<f64> = pts.iter().map(|p| y(p)).collect();
+                    (x.len() >= 3)
+                        .then(|| jamflow::analysis::fit::fit_power_law(&x, &y, None))
+                        .flatten()
+                        .map(|f| f.exponent)
+                };
+                let jammed = jammed_points(s);
+                let mut v: Vec<(Subset, Estimate)> = s
+                    .by_n
+                    .keys()
+                    .filter_map(|&n| {
+                        let of_n: Vec<_> = jammed.iter().copied().filter(|p| p.n == n).collect();
+                        Some((Subset::Size(n), tail(&of_n, &|p| p.g_tail)?))
+                    })
+                    .collect();
+                v.extend(tail(&jammed, &|p| p.small_g_weight).map(|e| {
+                    (
+                        Subset::Measure(
+                            "the weight of the small-g tail (g below median - 3 Δg) ∝ p^x",
+                        ),
+                        e,
+                    )
+                }));
+                v
+            },
+            ..Line::one("g_tail_vs_p", exp(s.g_tail_vs_p), {
+                // the evidence: the ratio per point, by N and rising phi (the paper reads a
+                // "slight trend", "quite small", off its figure 3, with no number)
+                let per_n: Vec<String> = s
+                    .by_n
+                    .keys()
+                    .map(|&n| {
+                        let v: Vec<String> = jammed_points(s)
+                            .into_iter()
+                            .filter(|p| p.n == n)
+                            .map(|p| format!("{:.2}", p.g_tail))
+                            .collect();
+                        format!("N={n}: {}", v.join(", "))
+                    })
+                    .collect();
+                format!(
+                    "unweighted fit: the error is the scatter about the line; std g / Δg per \
+                     point, φ rising: {}",
+                    per_n.join("; ")
+                )
+            })
+        },
         Line::one(
             "g_small_tail",
             s.small_g_tail_ratio,
@@ -477,21 +721,20 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         ),
         ),
         Line {
-            key: "xi_over_l",
-            ours: chi4
-                .xi_over_l
-                .iter()
-                .map(|(n, x)| (n.clone(), no_error(*x)))
-                .collect(),
             extra: format!(" over {} runs", chi4.xi_over_l.len()),
-            note: q("windows start at 10 steps (snapshots every 10 steps)"),
             range: true,
-            undecided: None,
+            ..Line::many(
+                "xi_over_l",
+                chi4.xi_over_l
+                    .iter()
+                    .map(|(n, x)| (n.clone(), no_error(*x)))
+                    .collect(),
+                q("windows start at 10 steps (snapshots every 10 steps)"),
+            )
         },
-        Line {
-            key: "h_over_n",
-            ours: chi4
-                .h_over_n
+        Line::many(
+            "h_over_n",
+            chi4.h_over_n
                 .iter()
                 .map(|(n, h)| {
                     let m = h.iter().sum::<f64>() / h.len() as f64;
@@ -507,24 +750,9 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     (format!("N={n} ({} runs)", h.len()), Estimate::new(m, se))
                 })
                 .collect(),
-            extra: String::new(),
-            note: "mean over the runs of each N (every φ and seed), error their spread / √(count)"
-                .into(),
-            range: false,
-            undecided: None,
-        },
+            "mean over the runs of each N (every φ and seed), error their spread / √(count)".into(),
+        ),
         Line {
-            key: "q_at_a_star",
-            ours: chi4
-                .q_at_a_star
-                .iter()
-                .flat_map(|(n, lo, hi, _)| {
-                    [
-                        (format!("{n} lowest"), no_error(*lo)),
-                        (format!("{n} highest"), no_error(*hi)),
-                    ]
-                })
-                .collect(),
             extra: {
                 let m: Vec<String> = chi4
                     .q_at_a_star
@@ -542,9 +770,20 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                      with γ: {shares})"
                 )
             },
-            note: String::new(),
             range: true,
-            undecided: None,
+            ..Line::many(
+                "q_at_a_star",
+                chi4.q_at_a_star
+                    .iter()
+                    .flat_map(|(n, lo, hi, _)| {
+                        [
+                            (format!("{n} lowest"), no_error(*lo)),
+                            (format!("{n} highest"), no_error(*hi)),
+                        ]
+                    })
+                    .collect(),
+                String::new(),
+            )
         },
         Line {
             // two sizes do not test the 1/L form the extrapolation assumes
@@ -645,6 +884,16 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         beyond(2.0),
         beyond(3.0),
     );
+    let why: Vec<String> = lines.iter().filter_map(Line::why).collect();
+    if !why.is_empty() {
+        let _ = writeln!(
+            t,
+            "\nWhere a line disagrees, other estimates of its number from the same runs (one \
+             size alone, the lowest decade of p, the value the other lines' fits imply, another \
+             measure of the same trend), judged the same way, locate the disagreement:\n\n{}",
+            why.join("\n")
+        );
+    }
     t.push_str(conv);
     t
 }
@@ -1092,17 +1341,14 @@ mod tests {
     fn a_line_judges_each_estimate_and_counts_the_agreeing_ones() {
         let e = |v: f64, se: f64| Estimate::new(v, se);
         // the paper's g ~ p^0.5: 0.52 +- 0.02 agrees, 0.6 +- 0.02 does not
-        let mut l = Line {
-            key: "g_vs_p",
-            ours: vec![
+        let mut l = Line::many(
+            "g_vs_p",
+            vec![
                 ("N=900".into(), e(0.52, 0.02)),
                 ("N=1600".into(), e(0.6, 0.02)),
             ],
-            extra: String::new(),
-            note: String::new(),
-            range: false,
-            undecided: None,
-        };
+            String::new(),
+        );
         assert_eq!(l.verdict(), "1 of 2 agree");
         assert_eq!(l.shown(), "N=900: 0.520 ± 0.020; N=1600: 0.600 ± 0.020");
         l.ours.truncate(1);
@@ -1120,5 +1366,54 @@ mod tests {
         // one estimate outside: how far, in standard errors
         let l = Line::one("g_vs_p", Some(e(0.55, 0.02)), String::new());
         assert_eq!(l.verdict(), "disagrees (2.5 σ)");
+    }
+
+    #[test]
+    fn a_disagreeing_line_says_which_other_estimates_agree() {
+        let e = |v: f64, se: f64| Estimate::new(v, se);
+        let mut l = Line::one("g_vs_p", Some(e(0.55, 0.02)), String::new());
+        assert_eq!(
+            l.why().unwrap(),
+            "- g_avg ∝ p^x (0.550 ± 0.020; the paper: 0.5): no other estimate of it from these runs."
+        );
+        // the smallest size alone off, the lowest decade on the paper's value
+        l.evidence = vec![
+            (Subset::Size(900), e(0.6, 0.02)),
+            (Subset::Size(1600), e(0.51, 0.02)),
+            (Subset::Size(2500), e(0.5, 0.02)),
+            (Subset::LowestDecade, e(0.52, 0.03)),
+        ];
+        let why = l.why().unwrap();
+        assert!(why.contains("N=900 alone: 0.600 ± 0.020 (disagrees, 5.0 σ); N=1600 alone: 0.510 ± 0.020 (agrees)"), "{why}");
+        assert!(
+            why.contains(
+                "N = 900 disagrees and N = 1600, 2500 agree: the smallest size carries it"
+            ),
+            "{why}"
+        );
+        assert!(
+            why.contains("over the lowest decade of p, nearest φc, it agrees"),
+            "{why}"
+        );
+        assert!(!why.contains("no other estimate agrees"), "{why}");
+        // every route off: said so
+        l.evidence = vec![
+            (Subset::Size(900), e(0.6, 0.02)),
+            (Subset::Size(1600), e(0.6, 0.02)),
+            (Subset::LowestDecade, e(0.6, 0.02)),
+        ];
+        let why = l.why().unwrap();
+        assert!(
+            why.contains("every size alone disagrees")
+                && why.contains("lowest decade of p too")
+                && why.contains("no other estimate agrees"),
+            "{why}"
+        );
+        // an agreeing line, or one left undecided, needs no why
+        assert!(Line::one("g_vs_p", Some(e(0.51, 0.02)), String::new())
+            .why()
+            .is_none());
+        l.undecided = Some("a reason");
+        assert!(l.why().is_none());
     }
 }
