@@ -134,10 +134,9 @@ pub fn run(a: AqsArgs) -> anyhow::Result<()> {
 
 fn report(dir: &std::path::Path, s: &jamflow::run::aqs::Summary) -> anyhow::Result<()> {
     eprintln!(
-        "{}: {} steps, {:.1} s, {:.1} ms/step, {} force evaluations, {} unconverged",
+        "{}: {}, {:.1} ms/step, {} force evaluations, {} unconverged",
         dir.display(),
-        s.steps,
-        s.seconds,
+        super::timing(s.steps, s.steps_now, s.seconds, s.seconds_total),
         1e3 * s.seconds / (s.steps_now.max(1) as f64),
         s.force_evals,
         s.unconverged

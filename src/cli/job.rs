@@ -26,11 +26,16 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             eprintln!("{}: done already (done.json)", a.dir.display())
         }
         jamflow::sweep::job::JobOutcome::Finished(r) => eprintln!(
-            "{}: done, {} steps{}, {:.1} s",
+            "{}: done, {} steps{}, {:.1} s{}",
             a.dir.display(),
             r.steps,
             if r.resumed { " (resumed)" } else { "" },
-            r.seconds
+            r.seconds,
+            if r.resumed && r.seconds_total.is_finite() {
+                format!(", {:.1} s over every invocation", r.seconds_total)
+            } else {
+                String::new()
+            }
         ),
     }
     Ok(())

@@ -81,10 +81,9 @@ pub fn run(a: MdArgs) -> anyhow::Result<()> {
     super::stoppable()?;
     let report = |dir: &std::path::Path, s: &jamflow::run::md::MdSummary| {
         eprintln!(
-            "{}: {} steps, {:.1} s, {:.1} us/step",
+            "{}: {}, {:.1} us/step",
             dir.display(),
-            s.steps,
-            s.seconds,
+            super::timing(s.steps, s.steps_now, s.seconds, s.seconds_total),
             1e6 * s.seconds / (s.steps_now.max(1) as f64)
         );
         let d = dir.display();

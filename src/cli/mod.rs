@@ -97,6 +97,21 @@ fn stoppable() -> anyhow::Result<()> {
     jamflow::run::interrupt::install().context("installing the SIGTERM and SIGINT handlers")
 }
 
+/// "S steps, T s" of a finished run; after a resume, the steps and time of this invocation
+/// and the time over every invocation (unknown where an older jamflow's checkpoint did not
+/// record its part).
+fn timing(steps: u64, steps_now: u64, seconds: f64, seconds_total: f64) -> String {
+    if steps_now >= steps {
+        return format!("{steps} steps, {seconds:.1} s");
+    }
+    let total = if seconds_total.is_finite() {
+        format!("{seconds_total:.1} s over every invocation")
+    } else {
+        "the time before the resume unknown (the checkpoint's jamflow did not record it)".into()
+    };
+    format!("{steps} steps ({steps_now} in this invocation, {seconds:.1} s; {total})")
+}
+
 /// The system overrides shared by `aqs` and `md`: a data file to start from, or N, phi and the
 /// seed of a fresh configuration.
 #[derive(Args)]

@@ -32,6 +32,9 @@ pub struct Summary {
     pub unconverged: u64,
     /// Wall time of this invocation, in s.
     pub seconds: f64,
+    /// Wall time of the run over every invocation, in s (NaN when a checkpoint of an older
+    /// jamflow did not record its part).
+    pub seconds_total: f64,
     /// Force evaluations of this invocation.
     pub force_evals: u64,
 }
@@ -300,12 +303,13 @@ impl<P: PairPotential> Protocol for AqsRun<P> {
         format!("sigma {:.3e}  evals {}", s.shear_stress, s.force_evals)
     }
 
-    fn summary(&self, steps_now: u64, seconds: f64) -> Summary {
+    fn summary(&self, steps_now: u64, seconds: f64, seconds_total: f64) -> Summary {
         Summary {
             steps: self.aqs.last.step,
             steps_now,
             unconverged: self.unconverged,
             seconds,
+            seconds_total,
             force_evals: self.aqs.sys.force_evals - self.evals0,
         }
     }

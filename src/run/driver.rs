@@ -144,8 +144,57 @@ pub trait Protocol: Sized {
     fn finish(&mut self, dir: &Path, observer: &mut dyn Observer) -> Result<()>;
     /// A short status line for progress displays.
     fn status(&self) -> String;
-    /// The report of a run that did `steps_now` steps in `seconds` in this invocation.
-    fn summary(&self, steps_now: u64, seconds: f64) -> Self::Summary;
+    /// The report of a run that did `steps_now` steps in `seconds` in this invocation, and
+    /// took `seconds_total` over every invocation (NaN when unknown).
+    fn summary(&self, steps_now: u64, seconds: f64, seconds_total: f64) -> Self::Summary;
+}
+
+/// What [`super::layout::WALL_TIME`] holds: the run's wall time up to the checkpoint at
+/// `step`, over every invocation, in s. The time a kill loses after a checkpoint is not in
+/// it; the time spent redoing those steps is.
+#[derive(Serialize, Deserialize)]
+struct WallTime {
+    step: u64,
+    seconds: f64,
+}
+
+/// The wall clock of a run: this invocation's start, and the run's time before it (s; NaN
+/// when unknown).
+struct Clock {
+    since: std::time::Instant,
+    before: f64,
+}
+
+impl Clock {
+    fn start() -> Clock {
+        Clock {
+            since: std::time::Instant::now(),
+            before: 0.0,
+        }
+    }
+
+    /// Wall time of this invocation, in s.
+    fn invocation(&self) -> f64 {
+        self.since.elapsed().as_secs_f64()
+    }
+
+    /// Wall time of the run over every invocation, in s.
+    fn total(&self) -> f64 {
+        self.before + self.invocation()
+    }
+
+    /// The time before this invocation of the run checkpointed at `step` in `dir`: what its
+    /// wall-time file says of that step, else unknown (an older jamflow wrote none, or a
+    /// kill fell between the checkpoint and the file).
+    fn resumed(self, dir: &Path, step: u64) -> Clock {
+        let t = std::fs::read(dir.join(super::layout::WALL_TIME))
+            .ok()
+            .and_then(|b| serde_json::from_slice::<WallTime>(&b).ok());
+        Clock {
+            before: t.filter(|t| t.step == step).map_or(f64::NAN, |t| t.seconds),
+            ..self
+        }
+    }
 }
 
 /// Starts `run` in the existing directory `dir`, whose lock the caller holds: writes its
@@ -159,14 +208,15 @@ pub fn start<P: Protocol>(
     mut replaced: Replaced,
     observer: &mut dyn Observer,
 ) -> Result<P::Summary> {
+    let clock = Clock::start();
     std::fs::create_dir_all(dir.join(super::layout::SNAPSHOTS)).map_err(|e| Error::io(dir, e))?;
     let list = P::tables(spec);
     let mut tables = Tables::create(dir, &list)?;
     let ids = Ids::of::<P>(spec, &list);
     run.begin(dir, &mut tables)?;
-    save_checkpoint(&mut run, dir, &mut tables, &ids)?;
+    save_checkpoint(&mut run, dir, &mut tables, &ids, clock.total())?;
     replaced.commit()?;
-    drive(run, dir, tables, &ids, observer)
+    drive(run, dir, tables, &ids, observer, clock)
 }
 
 /// What every checkpoint of a run repeats: the frozen spec's hash and the tables' headers.
@@ -206,6 +256,7 @@ pub fn resume<P: Protocol>(
         path: path.clone(),
         msg,
     };
+    let clock = Clock::start();
     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
     let body = checkpoint::verify(&path, &bytes)?;
     match checkpoint::peek::<Head>(body) {
@@ -254,7 +305,8 @@ pub fn resume<P: Protocol>(
             ),
         ));
     }
-    drive(run, dir, tables, &ids, observer)
+    let clock = clock.resumed(dir, run.done());
+    drive(run, dir, tables, &ids, observer, clock)
 }
 
 fn drive<P: Protocol>(
@@ -263,8 +315,8 @@ fn drive<P: Protocol>(
     mut tables: Tables,
     ids: &Ids,
     observer: &mut dyn Observer,
+    clock: Clock,
 ) -> Result<P::Summary> {
-    let t0 = std::time::Instant::now();
     let step0 = run.done();
     let total = run.total();
     observer.begin(total, step0);
@@ -272,7 +324,7 @@ fn drive<P: Protocol>(
         let due = run.advance(dir, &mut tables, observer)?;
         let stop = super::interrupt::requested().filter(|_| run.done() < total);
         if due || stop.is_some() || run.done() == total {
-            save_checkpoint(&mut run, dir, &mut tables, ids)?;
+            save_checkpoint(&mut run, dir, &mut tables, ids, clock.total())?;
         }
         observer.step(run.done(), &|| run.status());
         if let Some(signal) = stop {
@@ -287,7 +339,7 @@ fn drive<P: Protocol>(
     }
     observer.end();
     run.finish(dir, observer)?;
-    Ok(run.summary(run.done() - step0, t0.elapsed().as_secs_f64()))
+    Ok(run.summary(run.done() - step0, clock.invocation(), clock.total()))
 }
 
 fn save_checkpoint<P: Protocol>(
@@ -295,6 +347,7 @@ fn save_checkpoint<P: Protocol>(
     dir: &Path,
     tables: &mut Tables,
     ids: &Ids,
+    seconds: f64,
 ) -> Result<()> {
     let ck = Checkpoint {
         schema: SCHEMA,
@@ -305,7 +358,13 @@ fn save_checkpoint<P: Protocol>(
         state: run.save(),
     };
     checkpoint::save(&dir.join(super::layout::CHECKPOINT), &ck)?;
-    run.checkpointed(dir)
+    run.checkpointed(dir)?;
+    let t = WallTime {
+        step: run.done(),
+        seconds,
+    };
+    let text = serde_json::to_string(&t).expect("a wall time serializes");
+    crate::io::write_atomic(&dir.join(super::layout::WALL_TIME), text.as_bytes())
 }
 
 /// The error (exit 1, a runtime failure) of a run whose `what` became the non-finite `x` at
@@ -318,5 +377,39 @@ pub fn diverged(dir: &Path, step: u64, what: &str, x: f64) -> Error {
         step,
         what: what.to_string(),
         value: x,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_resume_takes_the_time_before_it_only_from_its_checkpoints_step() {
+        let d = tempfile::tempdir().unwrap();
+        let f = d.path().join(crate::run::layout::WALL_TIME);
+        let before = |step| Clock::start().resumed(d.path(), step).before;
+        assert!(before(10).is_nan(), "no file (an older jamflow): unknown");
+        std::fs::write(&f, r#"{"step":10,"seconds":5.5}"#).unwrap();
+        assert_eq!(before(10), 5.5);
+        assert!(
+            before(20).is_nan(),
+            "another step's time (a kill between the checkpoint and the file): unknown"
+        );
+        for bad in [
+            "",
+            "{\"step\":10}",
+            "{\"step\":10,\"seconds\":null}",
+            "garbage",
+        ] {
+            std::fs::write(&f, bad).unwrap();
+            assert!(before(10).is_nan(), "{bad:?}");
+        }
+        // unknown stays unknown: the total is NaN, not this invocation's time alone
+        let c = Clock {
+            before: f64::NAN,
+            ..Clock::start()
+        };
+        assert!(c.total().is_nan() && c.invocation() >= 0.0);
     }
 }

@@ -24,6 +24,9 @@ pub const EVENT_DUMP: &str = "events.lammpstrj";
 pub const PROFILE: &str = "profile.csv";
 /// The checkpoint.
 pub const CHECKPOINT: &str = "checkpoint.bin";
+/// The run's wall time up to its checkpoint, over every invocation (beside the checkpoint,
+/// not in it: a clock would make the checkpoint's bits differ between identical runs).
+pub const WALL_TIME: &str = "wall_time.json";
 /// The starting minimum (or the walled MD start).
 pub const INITIAL: &str = "initial.data";
 /// The final configuration.
@@ -89,6 +92,7 @@ pub const RUN_FILES: &[&str] = &[
     EVENT_DUMP,
     PROFILE,
     CHECKPOINT,
+    WALL_TIME,
     INITIAL,
     FINAL,
     LOCK,

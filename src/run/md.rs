@@ -22,6 +22,9 @@ pub struct MdSummary {
     pub steps: u64,
     /// Wall time of this invocation, in s.
     pub seconds: f64,
+    /// Wall time of the run over every invocation, in s (NaN when a checkpoint of an older
+    /// jamflow did not record its part).
+    pub seconds_total: f64,
     /// Timesteps of this invocation.
     pub steps_now: u64,
 }
@@ -347,10 +350,11 @@ impl<P: PairPotential> Protocol for MdRun<P> {
         }
     }
 
-    fn summary(&self, steps_now: u64, seconds: f64) -> MdSummary {
+    fn summary(&self, steps_now: u64, seconds: f64, seconds_total: f64) -> MdSummary {
         MdSummary {
             steps: self.md.step,
             seconds,
+            seconds_total,
             steps_now,
         }
     }

@@ -22,6 +22,10 @@ pub struct DoneRecord {
     pub unconverged: u64,
     /// Wall time of the invocation that finished the job, in s.
     pub seconds: f64,
+    /// Wall time of the run over every invocation, in s (null when a checkpoint of an older
+    /// jamflow did not record its part; the time a kill lost after a checkpoint is not in
+    /// it).
+    pub seconds_total: f64,
     /// Whether that invocation resumed from a checkpoint.
     pub resumed: bool,
     /// jamflow version.
@@ -83,7 +87,7 @@ fn run_locked(dir: &Path, lock: &JobLock, observer: &mut dyn Observer) -> Result
     let protocol = Protocol::of_run_toml(&spec_path, &text)?;
     let t0 = std::time::Instant::now();
     let resumed = dir.join(crate::run::layout::CHECKPOINT).exists();
-    let (steps, unconverged) = match protocol {
+    let (steps, unconverged, seconds_total) = match protocol {
         Protocol::Aqs => {
             let s = if resumed {
                 aqs::resume_locked(dir, lock, observer)?
@@ -93,15 +97,19 @@ fn run_locked(dir: &Path, lock: &JobLock, observer: &mut dyn Observer) -> Result
                 clear_run_files(dir)?;
                 aqs::run_in_place(&spec, dir, lock, observer)?
             };
-            (s.steps, s.unconverged)
+            (s.steps, s.unconverged, s.seconds_total)
         }
-        Protocol::Md => (super::md::run_job(dir, lock, observer)?, 0),
+        Protocol::Md => {
+            let s = super::md::run_job(dir, lock, observer)?;
+            (s.steps, 0, s.seconds_total)
+        }
     };
     Ok(DoneRecord {
         protocol,
         steps,
         unconverged,
         seconds: t0.elapsed().as_secs_f64(),
+        seconds_total,
         resumed,
         jamflow_version: env!("CARGO_PKG_VERSION").to_string(),
     })

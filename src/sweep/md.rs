@@ -62,15 +62,19 @@ pub fn run_toml(base: &Base, point: &Point) -> Result<String> {
 
 /// Starts the MD run of `dir/run.toml` in `dir`, or resumes it from its checkpoint;
 /// returns the number of steps done.
-pub fn run_job(dir: &Path, lock: &crate::run::RunLock, observer: &mut dyn Observer) -> Result<u64> {
+pub fn run_job(
+    dir: &Path,
+    lock: &crate::run::RunLock,
+    observer: &mut dyn Observer,
+) -> Result<md::MdSummary> {
     let spec_path = dir.join(crate::run::layout::SPEC);
     if dir.join(crate::run::layout::CHECKPOINT).exists() {
-        return Ok(md::resume_locked(dir, lock, observer)?.steps);
+        return md::resume_locked(dir, lock, observer);
     }
     let spec = MdSpec::read(&spec_path)?;
     spec.validate()?;
     clear_run_files(dir)?;
-    Ok(md::run_in_place(&spec, dir, lock, observer)?.steps)
+    md::run_in_place(&spec, dir, lock, observer)
 }
 
 /// Removes what an MD run killed before its first checkpoint left, so a fresh start is

@@ -212,6 +212,20 @@ fn run_resumes_after_sigkill() {
     let done: serde_json::Value = serde_json::from_str(&read(ja.join("done.json"))).unwrap();
     assert_eq!(done["resumed"], true);
     assert_eq!(done["steps"], 400);
+    // wall time: of the invocation that finished, and over every invocation, which adds the
+    // killed one's up to its last checkpoint (past step 40, some ms more than the start-up
+    // of a job); an uninterrupted job's total is its one invocation's driver time
+    let secs = |d: &serde_json::Value, k: &str| d[k].as_f64().unwrap_or_else(|| panic!("{k}: {d}"));
+    assert!(
+        secs(&done, "seconds_total") > secs(&done, "seconds"),
+        "{done}"
+    );
+    let once: serde_json::Value = serde_json::from_str(&read(jb.join("done.json"))).unwrap();
+    assert!(
+        secs(&once, "seconds_total") > 0.0
+            && secs(&once, "seconds_total") <= secs(&once, "seconds"),
+        "{once}"
+    );
     for f in [
         "observables.csv",
         "events.csv",
