@@ -106,6 +106,14 @@ fn finished(dir: &Path) -> bool {
         && dir.join(PROFILE_BLOCKS).exists()
 }
 
+/// True when `out` holds the export of `r` (its done marker, written last).
+pub fn exported(out: &Path, r: &MdRun) -> bool {
+    out.join(r.name())
+        .join(CHI4_BLOCKS_DIR)
+        .join("done.txt")
+        .exists()
+}
+
 /// `--export` of the MD set: each run of `runs` under `base` that has [`finished`] is copied
 /// to `out/<name>`: run.toml, chi4.json, its jackknife blocks (`chi4_blocks/<k>/chi4.json` and
 /// done.txt, which records the snapshots they came from: the export's done marker) and

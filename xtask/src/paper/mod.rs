@@ -66,7 +66,9 @@ pub struct PaperArgs {
     from: Option<PathBuf>,
     /// Run (or resume) only the MD set and its chi4, under --dir/md, then stop: no AQS runs,
     /// no report. Kill and re-run at will (each run resumes from its checkpoint, finished
-    /// ones are skipped), so the MD set can run in pieces beside the AQS sweep.
+    /// ones are skipped), so the MD set can run in pieces beside the AQS sweep. With --full,
+    /// the runs already exported under --export-dir/md are skipped too (their run
+    /// directories need not be on this machine).
     #[arg(long, conflicts_with_all = ["export", "from"])]
     md_only: bool,
 }
@@ -587,7 +589,17 @@ pub fn run(a: PaperArgs) -> Result<()> {
 /// directories.
 fn md_part(a: &PaperArgs, bin: &Path, base: &Path) -> Result<Vec<PathBuf>> {
     let t = std::time::Instant::now();
-    let runs = md_plan(a.full, a.tiny);
+    let mut runs = md_plan(a.full, a.tiny);
+    if a.md_only && a.full {
+        let out = root().join(&a.export_dir).join("md");
+        let before = runs.len();
+        runs.retain(|r| !md::exported(&out, r));
+        eprintln!(
+            "paper: {} of {before} MD runs exported under {} already, skipped",
+            before - runs.len(),
+            out.display()
+        );
+    }
     let dirs = md::run_all(bin, &base.join("md"), &runs, a.jobs)?;
     eprintln!(
         "paper: MD part ({} runs) took {:.0} s",

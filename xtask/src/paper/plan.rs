@@ -327,11 +327,12 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         ]
     } else if full {
         // measured on the loaded machine at N = 2500: 132 us a walled step, 125 us a
-        // Lees-Edwards one, so strain 1 at 1e-5 (3.18M steps) is ~7 min; its 2001 snapshots
-        // take 80 MB. The whole set: ~2.6 GB, about an hour with one job
+        // Lees-Edwards one, so strain 1 at 1e-5 (3.18M steps) is ~7 min, at 3e-6 ~23 min;
+        // its 2001 snapshots take 80 MB. The whole set: ~3.1 GB, about two and a half hours
+        // with one job. 3e-6: at N = 1600 and 2500 chi_m still rose from 3e-5 to 1e-5
         let mut v = Vec::new();
         for n in [900, 1600, 2500] {
-            for rate in [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5] {
+            for rate in [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6] {
                 v.push(walls(n, 0.9, rate, 1.0));
                 v.push(le(n, 0.9, rate, 1.0));
             }
@@ -488,14 +489,14 @@ mod tests {
             }
         }
         // the full plan's test of the conjecture: both boundaries at N = 900, 1600, 2500,
-        // phi = 0.9, at the seven rates
+        // phi = 0.9, at the eight rates
         let full = md_plan(true, false);
         for n in [900, 1600, 2500] {
             let le = full
                 .iter()
                 .filter(|r| r.n == n && r.phi == 0.9 && r.boundary == MdBoundary::LeesEdwards)
                 .count();
-            assert_eq!(le, 7, "N = {n}");
+            assert_eq!(le, 8, "N = {n}");
         }
     }
 }
