@@ -31,8 +31,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             r.steps,
             if r.resumed { " (resumed)" } else { "" },
             r.seconds,
-            if r.resumed && r.seconds_total.is_finite() {
-                format!(", {:.1} s over every invocation", r.seconds_total)
+            if r.resumed {
+                format!(", {}", super::over_every_invocation(r.seconds_total))
             } else {
                 String::new()
             }

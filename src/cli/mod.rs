@@ -104,12 +104,19 @@ fn timing(steps: u64, steps_now: u64, seconds: f64, seconds_total: f64) -> Strin
     if steps_now >= steps {
         return format!("{steps} steps, {seconds:.1} s");
     }
-    let total = if seconds_total.is_finite() {
+    format!(
+        "{steps} steps ({steps_now} in this invocation, {seconds:.1} s; {})",
+        over_every_invocation(seconds_total)
+    )
+}
+
+/// The time over every invocation of a resumed run, or why it is unknown.
+fn over_every_invocation(seconds_total: f64) -> String {
+    if seconds_total.is_finite() {
         format!("{seconds_total:.1} s over every invocation")
     } else {
-        "the time before the resume unknown (the checkpoint's jamflow did not record it)".into()
-    };
-    format!("{steps} steps ({steps_now} in this invocation, {seconds:.1} s; {total})")
+        "the time before the resume unknown: an older jamflow started the run".into()
+    }
 }
 
 /// The system overrides shared by `aqs` and `md`: a data file to start from, or N, phi and the

@@ -30,10 +30,10 @@ pub struct Summary {
     pub steps_now: u64,
     /// Steps whose minimization did not reach ftol, in total.
     pub unconverged: u64,
-    /// Wall time of this invocation, in s.
+    /// Wall time of this invocation (its preparation included), in s.
     pub seconds: f64,
-    /// Wall time of the run over every invocation, in s (NaN when a checkpoint of an older
-    /// jamflow did not record its part).
+    /// Wall time of the run over every invocation, in s, from `wall_time.json` (NaN after
+    /// resuming a run of an older jamflow, which wrote none).
     pub seconds_total: f64,
     /// Force evaluations of this invocation.
     pub force_evals: u64,
@@ -47,10 +47,11 @@ pub fn run(
     force: bool,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
+    let since = std::time::Instant::now();
     let state = start_state(spec)?;
     let replaced = super::replace_run_dir(dir, force)?;
     let lock = super::RunLock::take(dir)?;
-    start_in(spec, state, dir, &lock, replaced, observer)
+    start_in(spec, state, dir, &lock, replaced, observer, since)
 }
 
 /// Starts the AQS run of `spec` in the existing directory `dir` without removing anything
@@ -63,9 +64,18 @@ pub fn run_in_place(
     lock: &super::RunLock,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
+    let since = std::time::Instant::now();
     let state = start_state(spec)?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    start_in(spec, state, dir, lock, super::Replaced::none(), observer)
+    start_in(
+        spec,
+        state,
+        dir,
+        lock,
+        super::Replaced::none(),
+        observer,
+        since,
+    )
 }
 
 /// Continues the run in `dir` from its checkpoint, bit-identically, under its lock.
@@ -117,10 +127,11 @@ fn start_in(
     lock: &super::RunLock,
     replaced: super::Replaced,
     observer: &mut dyn Observer,
+    since: std::time::Instant,
 ) -> Result<Summary> {
     crate::with_potential!(spec.potential, |p| {
         let sys = System::new(state, p, spec.neighbor);
-        start_system(spec, sys, dir, lock, replaced, observer)
+        start_system(spec, sys, dir, lock, replaced, observer, since)
     })
 }
 
@@ -131,6 +142,7 @@ fn start_system<P: PairPotential>(
     lock: &super::RunLock,
     replaced: super::Replaced,
     observer: &mut dyn Observer,
+    since: std::time::Instant,
 ) -> Result<Summary> {
     let aqs = Aqs::start(sys, Minimizer::new(spec.minimize), spec.aqs);
     let chi4 = spec
@@ -145,7 +157,7 @@ fn start_system<P: PairPotential>(
         aqs,
         chi4,
     };
-    driver::start(run, spec, dir, lock, replaced, observer)
+    driver::start(run, spec, dir, lock, replaced, observer, since)
 }
 
 /// The tables, in [`Protocol::tables`] order.
@@ -479,6 +491,7 @@ mod tests {
             &lock,
             super::super::Replaced::none(),
             &mut crate::run::progress::Quiet,
+            std::time::Instant::now(),
         );
         match r {
             Err(Error::Diverged {

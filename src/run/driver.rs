@@ -18,6 +18,7 @@ use crate::io::append::{self, AppendFile, Mark};
 use crate::io::checkpoint;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::path::Path;
+use std::time::Instant;
 
 /// An append-only table of a run: its path inside the run directory and its header line.
 #[derive(Clone, Debug)]
@@ -149,27 +150,30 @@ pub trait Protocol: Sized {
     fn summary(&self, steps_now: u64, seconds: f64, seconds_total: f64) -> Self::Summary;
 }
 
-/// What [`super::layout::WALL_TIME`] holds: the run's wall time up to the checkpoint at
-/// `step`, over every invocation, in s. The time a kill loses after a checkpoint is not in
-/// it; the time spent redoing those steps is.
+/// What [`super::layout::WALL_TIME`] holds: the run's wall time up to its last two
+/// checkpoints (step, s), over every invocation. It is written before each checkpoint, so
+/// whichever of the two a kill leaves in place is in it. The time a kill loses after a
+/// checkpoint is not in it; the time spent redoing those steps is.
 #[derive(Serialize, Deserialize)]
 struct WallTime {
-    step: u64,
-    seconds: f64,
+    checkpoints: Vec<(u64, f64)>,
 }
 
-/// The wall clock of a run: this invocation's start, and the run's time before it (s; NaN
-/// when unknown).
+/// The wall clock of a run: this invocation's start, the run's time before it (s; NaN when
+/// unknown), and the last checkpoint's (step, total).
 struct Clock {
-    since: std::time::Instant,
+    since: Instant,
     before: f64,
+    last: Option<(u64, f64)>,
 }
 
 impl Clock {
-    fn start() -> Clock {
+    /// The clock of a fresh run started (prepared) at `since`.
+    fn fresh(since: Instant) -> Clock {
         Clock {
-            since: std::time::Instant::now(),
+            since,
             before: 0.0,
+            last: None,
         }
     }
 
@@ -183,23 +187,38 @@ impl Clock {
         self.before + self.invocation()
     }
 
-    /// The time before this invocation of the run checkpointed at `step` in `dir`: what its
-    /// wall-time file says of that step, else unknown (an older jamflow wrote none, or a
-    /// kill fell between the checkpoint and the file).
-    fn resumed(self, dir: &Path, step: u64) -> Clock {
-        let t = std::fs::read(dir.join(super::layout::WALL_TIME))
+    /// The clock of an invocation started at `since` that resumes the run checkpointed at
+    /// `step` in `dir`: the time before it is what the wall-time file says of that step,
+    /// else unknown (an older jamflow wrote no such file).
+    fn resumed(since: Instant, dir: &Path, step: u64) -> Clock {
+        let before = std::fs::read(dir.join(super::layout::WALL_TIME))
             .ok()
-            .and_then(|b| serde_json::from_slice::<WallTime>(&b).ok());
+            .and_then(|b| serde_json::from_slice::<WallTime>(&b).ok())
+            .and_then(|t| t.checkpoints.into_iter().find(|c| c.0 == step))
+            .map_or(f64::NAN, |c| c.1);
         Clock {
-            before: t.filter(|t| t.step == step).map_or(f64::NAN, |t| t.seconds),
-            ..self
+            since,
+            before,
+            last: Some((step, before)),
         }
+    }
+
+    /// Writes the wall-time file for a checkpoint at `step`, about to be written.
+    fn record(&mut self, dir: &Path, step: u64) -> Result<()> {
+        let now = (step, self.total());
+        let t = WallTime {
+            checkpoints: self.last.into_iter().chain([now]).collect(),
+        };
+        let text = serde_json::to_string(&t).expect("a wall time serializes");
+        crate::io::write_atomic(&dir.join(super::layout::WALL_TIME), text.as_bytes())?;
+        self.last = Some(now);
+        Ok(())
     }
 }
 
-/// Starts `run` in the existing directory `dir`, whose lock the caller holds: writes its
-/// start and the first checkpoint, then removes the run it `replaced`, and drives it to its
-/// end.
+/// Starts `run`, prepared from `since` on, in the existing directory `dir`, whose lock the
+/// caller holds: writes its start and the first checkpoint, then removes the run it
+/// `replaced`, and drives it to its end.
 pub fn start<P: Protocol>(
     mut run: P,
     spec: &P::Spec,
@@ -207,14 +226,15 @@ pub fn start<P: Protocol>(
     _lock: &RunLock,
     mut replaced: Replaced,
     observer: &mut dyn Observer,
+    since: Instant,
 ) -> Result<P::Summary> {
-    let clock = Clock::start();
+    let mut clock = Clock::fresh(since);
     std::fs::create_dir_all(dir.join(super::layout::SNAPSHOTS)).map_err(|e| Error::io(dir, e))?;
     let list = P::tables(spec);
     let mut tables = Tables::create(dir, &list)?;
     let ids = Ids::of::<P>(spec, &list);
     run.begin(dir, &mut tables)?;
-    save_checkpoint(&mut run, dir, &mut tables, &ids, clock.total())?;
+    save_checkpoint(&mut run, dir, &mut tables, &ids, &mut clock)?;
     replaced.commit()?;
     drive(run, dir, tables, &ids, observer, clock)
 }
@@ -256,7 +276,7 @@ pub fn resume<P: Protocol>(
         path: path.clone(),
         msg,
     };
-    let clock = Clock::start();
+    let since = Instant::now();
     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
     let body = checkpoint::verify(&path, &bytes)?;
     match checkpoint::peek::<Head>(body) {
@@ -305,7 +325,7 @@ pub fn resume<P: Protocol>(
             ),
         ));
     }
-    let clock = clock.resumed(dir, run.done());
+    let clock = Clock::resumed(since, dir, run.done());
     drive(run, dir, tables, &ids, observer, clock)
 }
 
@@ -315,7 +335,7 @@ fn drive<P: Protocol>(
     mut tables: Tables,
     ids: &Ids,
     observer: &mut dyn Observer,
-    clock: Clock,
+    mut clock: Clock,
 ) -> Result<P::Summary> {
     let step0 = run.done();
     let total = run.total();
@@ -324,7 +344,7 @@ fn drive<P: Protocol>(
         let due = run.advance(dir, &mut tables, observer)?;
         let stop = super::interrupt::requested().filter(|_| run.done() < total);
         if due || stop.is_some() || run.done() == total {
-            save_checkpoint(&mut run, dir, &mut tables, ids, clock.total())?;
+            save_checkpoint(&mut run, dir, &mut tables, ids, &mut clock)?;
         }
         observer.step(run.done(), &|| run.status());
         if let Some(signal) = stop {
@@ -347,8 +367,9 @@ fn save_checkpoint<P: Protocol>(
     dir: &Path,
     tables: &mut Tables,
     ids: &Ids,
-    seconds: f64,
+    clock: &mut Clock,
 ) -> Result<()> {
+    clock.record(dir, run.done())?;
     let ck = Checkpoint {
         schema: SCHEMA,
         jamflow_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -358,13 +379,7 @@ fn save_checkpoint<P: Protocol>(
         state: run.save(),
     };
     checkpoint::save(&dir.join(super::layout::CHECKPOINT), &ck)?;
-    run.checkpointed(dir)?;
-    let t = WallTime {
-        step: run.done(),
-        seconds,
-    };
-    let text = serde_json::to_string(&t).expect("a wall time serializes");
-    crate::io::write_atomic(&dir.join(super::layout::WALL_TIME), text.as_bytes())
+    run.checkpointed(dir)
 }
 
 /// The error (exit 1, a runtime failure) of a run whose `what` became the non-finite `x` at
@@ -385,31 +400,42 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_resume_takes_the_time_before_it_only_from_its_checkpoints_step() {
+    fn a_resume_takes_the_time_before_it_from_its_checkpoints_step() {
         let d = tempfile::tempdir().unwrap();
         let f = d.path().join(crate::run::layout::WALL_TIME);
-        let before = |step| Clock::start().resumed(d.path(), step).before;
+        let before = |step| Clock::resumed(Instant::now(), d.path(), step).before;
         assert!(before(10).is_nan(), "no file (an older jamflow): unknown");
-        std::fs::write(&f, r#"{"step":10,"seconds":5.5}"#).unwrap();
-        assert_eq!(before(10), 5.5);
+        // a run checkpointed at 10 and 20: the file holds both, written before each
+        // checkpoint, so a kill between the file and the checkpoint at 20 resumes from 10
+        let mut c = Clock::fresh(Instant::now());
+        c.record(d.path(), 10).unwrap();
+        c.record(d.path(), 20).unwrap();
+        let t10 = before(10);
+        let t20 = before(20);
+        assert!(t10 >= 0.0 && t20 >= t10, "{t10} {t20}");
         assert!(
-            before(20).is_nan(),
-            "another step's time (a kill between the checkpoint and the file): unknown"
+            before(0).is_nan() && before(30).is_nan(),
+            "another step: unknown"
         );
+        // the resumed clock goes on from it, and keeps the step it resumed at in the file
+        let mut r = Clock::resumed(Instant::now(), d.path(), 20);
+        assert!(r.total() >= t20);
+        r.record(d.path(), 30).unwrap();
+        assert_eq!(before(20), t20);
+        assert!(before(30) >= t20 && before(10).is_nan());
         for bad in [
             "",
-            "{\"step\":10}",
-            "{\"step\":10,\"seconds\":null}",
+            "{\"checkpoints\":[[30]]}",
+            "{\"checkpoints\":[[30,null]]}",
             "garbage",
         ] {
             std::fs::write(&f, bad).unwrap();
-            assert!(before(10).is_nan(), "{bad:?}");
+            assert!(before(30).is_nan(), "{bad:?}");
         }
         // unknown stays unknown: the total is NaN, not this invocation's time alone
-        let c = Clock {
-            before: f64::NAN,
-            ..Clock::start()
-        };
-        assert!(c.total().is_nan() && c.invocation() >= 0.0);
+        let mut u = Clock::resumed(Instant::now(), d.path(), 30);
+        assert!(u.total().is_nan() && u.invocation() >= 0.0);
+        u.record(d.path(), 40).unwrap();
+        assert!(before(40).is_nan());
     }
 }

@@ -20,10 +20,10 @@ use std::path::Path;
 pub struct MdSummary {
     /// Timesteps done in total.
     pub steps: u64,
-    /// Wall time of this invocation, in s.
+    /// Wall time of this invocation (its preparation included), in s.
     pub seconds: f64,
-    /// Wall time of the run over every invocation, in s (NaN when a checkpoint of an older
-    /// jamflow did not record its part).
+    /// Wall time of the run over every invocation, in s, from `wall_time.json` (NaN after
+    /// resuming a run of an older jamflow, which wrote none).
     pub seconds_total: f64,
     /// Timesteps of this invocation.
     pub steps_now: u64,
@@ -170,6 +170,7 @@ pub fn run(
     force: bool,
     observer: &mut dyn Observer,
 ) -> Result<MdSummary> {
+    let since = std::time::Instant::now();
     spec.validate()?;
     if dir.exists() && !force {
         super::create_run_dir(dir, false)?; // the "exists" error, before any work
@@ -179,7 +180,7 @@ pub fn run(
         let md = start(spec, p)?;
         let replaced = super::replace_run_dir(dir, force)?;
         let lock = super::RunLock::take(dir)?;
-        run_from(spec, dir, md, &lock, replaced, observer)
+        run_from(spec, dir, md, &lock, replaced, observer, since)
     })
 }
 
@@ -193,6 +194,7 @@ pub fn run_in_place(
     lock: &super::RunLock,
     observer: &mut dyn Observer,
 ) -> Result<MdSummary> {
+    let since = std::time::Instant::now();
     spec.validate()?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::with_potential!(spec.potential, |p| run_from(
@@ -201,7 +203,8 @@ pub fn run_in_place(
         start(spec, p)?,
         lock,
         super::Replaced::none(),
-        observer
+        observer,
+        since
     ))
 }
 
@@ -233,6 +236,7 @@ fn run_from<P: PairPotential>(
     lock: &super::RunLock,
     replaced: super::Replaced,
     observer: &mut dyn Observer,
+    since: std::time::Instant,
 ) -> Result<MdSummary> {
     let mut spec = spec.clone();
     spec.md.dt = Some(md.dt());
@@ -242,7 +246,7 @@ fn run_from<P: PairPotential>(
         acc: Accumulator::default(),
         last: None,
     };
-    driver::start(run, &spec, dir, lock, replaced, observer)
+    driver::start(run, &spec, dir, lock, replaced, observer, since)
 }
 
 const TABLE_OBSERVABLES: usize = 0;

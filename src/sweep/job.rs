@@ -22,9 +22,9 @@ pub struct DoneRecord {
     pub unconverged: u64,
     /// Wall time of the invocation that finished the job, in s.
     pub seconds: f64,
-    /// Wall time of the run over every invocation, in s (null when a checkpoint of an older
-    /// jamflow did not record its part; the time a kill lost after a checkpoint is not in
-    /// it).
+    /// Wall time of the run over every invocation, in s ([`crate::run::layout::WALL_TIME`]:
+    /// the time a kill lost after a checkpoint is not in it; null after resuming a run of an
+    /// older jamflow, which wrote no such file).
     pub seconds_total: f64,
     /// Whether that invocation resumed from a checkpoint.
     pub resumed: bool,

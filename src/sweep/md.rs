@@ -60,8 +60,8 @@ pub fn run_toml(base: &Base, point: &Point) -> Result<String> {
     Ok(md_spec(base, point)?.to_toml())
 }
 
-/// Starts the MD run of `dir/run.toml` in `dir`, or resumes it from its checkpoint;
-/// returns the number of steps done.
+/// Starts the MD run of `dir/run.toml` in `dir`, or resumes it from its checkpoint; returns
+/// what the run reports.
 pub fn run_job(
     dir: &Path,
     lock: &crate::run::RunLock,

@@ -202,6 +202,15 @@ fn run_resumes_after_sigkill() {
     }
     assert!(killed, "the job always finished before it could be killed");
     assert!(!ja.join("done.json").exists());
+    // the times of the last two checkpoints, written before each
+    let wall: serde_json::Value = serde_json::from_str(&read(ja.join("wall_time.json"))).unwrap();
+    let before: Vec<f64> = wall["checkpoints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c[1].as_f64().unwrap())
+        .collect();
+    assert!(!before.is_empty() && before.len() <= 2, "{wall}");
     let t = status(a.path());
     assert_eq!(
         ids_in(&t, "pending").len(),
@@ -212,20 +221,22 @@ fn run_resumes_after_sigkill() {
     let done: serde_json::Value = serde_json::from_str(&read(ja.join("done.json"))).unwrap();
     assert_eq!(done["resumed"], true);
     assert_eq!(done["steps"], 400);
-    // wall time: of the invocation that finished, and over every invocation, which adds the
-    // killed one's up to its last checkpoint (past step 40, some ms more than the start-up
-    // of a job); an uninterrupted job's total is its one invocation's driver time
+    // wall time over every invocation: the killed one's up to the checkpoint resumed from
+    // (one of the two wall_time.json holds) plus this one's, which starts after the job's
+    // own clock; an uninterrupted job's total is within its one invocation
     let secs = |d: &serde_json::Value, k: &str| d[k].as_f64().unwrap_or_else(|| panic!("{k}: {d}"));
+    let total = secs(&done, "seconds_total");
+    let (lo, hi) = (
+        before.iter().copied().fold(f64::INFINITY, f64::min),
+        before.iter().copied().fold(0.0, f64::max),
+    );
     assert!(
-        secs(&done, "seconds_total") > secs(&done, "seconds"),
-        "{done}"
+        total >= lo && total <= hi + secs(&done, "seconds"),
+        "{total} against {before:?} and {done}"
     );
     let once: serde_json::Value = serde_json::from_str(&read(jb.join("done.json"))).unwrap();
-    assert!(
-        secs(&once, "seconds_total") > 0.0
-            && secs(&once, "seconds_total") <= secs(&once, "seconds"),
-        "{once}"
-    );
+    let t = secs(&once, "seconds_total");
+    assert!(t > 0.0 && t <= secs(&once, "seconds"), "{once}");
     for f in [
         "observables.csv",
         "events.csv",
