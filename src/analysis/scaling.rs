@@ -148,9 +148,10 @@ pub struct PhiCOfL {
 /// Everything `jamflow scaling` reports (`scaling.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scaling {
-    /// "jamflow-scaling/6" (2: the flow strain, relative fluctuations, drop / branch over g,
+    /// "jamflow-scaling/7" (2: the flow strain, relative fluctuations, drop / branch over g,
     /// the tails of P(g); 3: the fits across p per N; 4: the fits over the lowest decade of
-    /// p; 5: the jamming rates behind phi_c(L); 6: drop / branch against p).
+    /// p; 5: the jamming rates behind phi_c(L); 6: drop / branch against p; 7: the tails of
+    /// P(g) per N and the small-g tail weight against p).
     pub schema: String,
     /// The state points, by N then phi.
     pub points: Vec<StatePoint>,
@@ -198,6 +199,10 @@ pub struct Scaling {
     pub consistency_ratio: Option<Estimate>,
     /// std g / Delta g = c p^b, unweighted (the paper: tails grow near phi_c, b < 0).
     pub g_tail_vs_p: Option<PowerLawFit>,
+    /// The small-g tail weight = c p^b, unweighted, over the points whose tail is not empty
+    /// (a log fit takes no zero): the paper's "pronounced small-g tail" alone, which std g /
+    /// Delta g mixes with the shape of the core.
+    pub small_g_weight_vs_p: Option<PowerLawFit>,
     /// Small-g tail weight without the states close to events over that with them, mean and
     /// standard error over the points whose tail is not empty (the paper: below 1).
     pub small_g_tail_ratio: Option<Estimate>,
@@ -236,6 +241,8 @@ pub struct ExponentsOfN {
     pub delta_g_vs_p: Option<PowerLawFit>,
     /// sigma_y = c p^b.
     pub yield_vs_p: Option<PowerLawFit>,
+    /// std g / Delta g = c p^b, unweighted ([`Scaling::g_tail_vs_p`]).
+    pub g_tail_vs_p: Option<PowerLawFit>,
 }
 
 /// How well one family of distributions collapses: after the paper's rescaling each
@@ -700,7 +707,7 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
     }
     let all = exponents(&jammed);
     Scaling {
-        schema: "jamflow-scaling/6".into(),
+        schema: "jamflow-scaling/7".into(),
         pressure_vs_dphi: pressure_vs_dphi(&jammed, pc),
         z_vs_sqrt_p: line(&|p| p.z),
         z_nr_vs_sqrt_p: line(&|p| p.z_nr),
@@ -747,10 +754,14 @@ pub fn scaling(points: Vec<StatePoint>, phi_c_only: &[StatePoint]) -> Scaling {
             |p| p.mean_drop.ratio(p.mean_branch),
         ),
         consistency_ratio: ratio(&|p| Some(p.consistency_ratio)),
-        g_tail_vs_p: fit_power_law(
-            &jammed.iter().map(|p| p.pressure.value).collect::<Vec<_>>(),
-            &jammed.iter().map(|p| p.g_tail).collect::<Vec<_>>(),
-            None,
+        g_tail_vs_p: unweighted(&jammed, |p| p.g_tail),
+        small_g_weight_vs_p: unweighted(
+            &jammed
+                .iter()
+                .copied()
+                .filter(|p| p.small_g_weight > 0.0)
+                .collect::<Vec<_>>(),
+            |p| p.small_g_weight,
         ),
         small_g_tail_ratio: {
             let r: Vec<f64> = jammed
@@ -812,7 +823,17 @@ fn exponents(pts: &[&StatePoint]) -> ExponentsOfN {
             Estimate::new(p.delta_g.value * root_n, p.delta_g.stderr * root_n)
         }),
         yield_vs_p: power(pts, pressure, |p| p.yield_stress),
+        g_tail_vs_p: unweighted(pts, |p| p.g_tail),
     }
+}
+
+/// y = c p^b over `pts`, unweighted: the error is the scatter about the line.
+fn unweighted(pts: &[&StatePoint], y: impl Fn(&StatePoint) -> f64) -> Option<PowerLawFit> {
+    fit_power_law(
+        &pts.iter().map(|p| p.pressure.value).collect::<Vec<_>>(),
+        &pts.iter().map(|p| y(p)).collect::<Vec<_>>(),
+        None,
+    )
 }
 
 /// Reads the analyses in `dirs` (each holds an analysis.json).

@@ -92,6 +92,77 @@ impl Chi4Readings {
     }
 }
 
+/// What the per-N estimates of one line say: whether the sizes agree with each other (chi^2
+/// of the values about their weighted mean below dof + 2 sqrt(2 dof), about its 95%
+/// quantile), and if not, which sizes carry the disagreement with the paper, in order of N.
+fn sizes_apart(sizes: &[(usize, Estimate)], judge: &dyn Fn(&Estimate) -> paper::Verdict) -> String {
+    use paper::Verdict;
+    let w: Vec<f64> = sizes.iter().map(|(_, e)| e.stderr.powi(-2)).collect();
+    let mean = sizes
+        .iter()
+        .zip(&w)
+        .map(|((_, e), w)| w * e.value)
+        .sum::<f64>()
+        / w.iter().sum::<f64>();
+    let chi2: f64 = sizes
+        .iter()
+        .zip(&w)
+        .map(|((_, e), w)| w * (e.value - mean).powi(2))
+        .sum();
+    let dof = (sizes.len() - 1) as f64;
+    let fit = format!("χ² = {chi2:.1} for {dof} degrees of freedom");
+    if chi2 <= dof + 2.0 * (2.0 * dof).sqrt() {
+        return format!("the sizes agree with each other ({fit}): no one size carries it");
+    }
+    let pick = |v: Verdict| -> Vec<usize> {
+        sizes
+            .iter()
+            .filter(|(_, e)| judge(e) == v)
+            .map(|(n, _)| *n)
+            .collect()
+    };
+    let (off, ok) = (pick(Verdict::Disagrees), pick(Verdict::Agrees));
+    let list = |v: &[usize]| {
+        v.iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let verb = |v: &[usize], one: &'static str, many: &'static str| {
+        if v.len() == 1 {
+            one
+        } else {
+            many
+        }
+    };
+    if ok.is_empty() || off.is_empty() {
+        let each = if ok.is_empty() { "disagrees" } else { "agrees" };
+        return format!("the sizes differ ({fit}), though each alone {each}");
+    }
+    let order = if off.iter().all(|n| ok.iter().all(|m| n < m)) {
+        verb(
+            &off,
+            "the smallest size carries it, as a finite-size correction would",
+            "the smallest sizes carry it, as a finite-size correction would",
+        )
+    } else if off.iter().all(|n| ok.iter().all(|m| n > m)) {
+        verb(
+            &off,
+            "the largest size carries it: no correction that fades with N",
+            "the largest sizes carry it: no correction that fades with N",
+        )
+    } else {
+        "in no order of N"
+    };
+    format!(
+        "the sizes differ ({fit}): N = {} {} and N = {} {}: {order}",
+        list(&off),
+        verb(&off, "disagrees", "disagree"),
+        list(&ok),
+        verb(&ok, "agrees", "agree"),
+    )
+}
+
 /// One line of the paper table: jamflow's estimates (one, or one per N, phi or run) and
 /// what a quick set cannot support.
 struct Line {
@@ -132,7 +203,7 @@ impl std::fmt::Display for Subset {
             } => f.write_str("implied by the fits over all p"),
             Subset::Implied {
                 lowest_decade: true,
-            } => f.write_str("implied by the fits over the lowest decade of p"),
+            } => f.write_str("implied by σy and g over the lowest decade of p (x_p over all p)"),
             Subset::Measure(m) => f.write_str(m),
         }
     }
@@ -185,8 +256,8 @@ impl Line {
     }
 
     /// Where the line disagrees with the paper: its other estimates ([`Line::evidence`]),
-    /// each judged alike, and what the ones that agree say of where the disagreement lies.
-    /// None where no estimate disagrees.
+    /// each judged alike, and what they say of where the disagreement lies. None where no
+    /// estimate disagrees.
     fn why(&self) -> Option<String> {
         use paper::Verdict;
         let p = paper::get(self.key);
@@ -204,7 +275,6 @@ impl Line {
             t.push_str(": no other estimate of it from these runs.");
             return Some(t);
         }
-        let agrees = |e: &Estimate| judge(e) == Verdict::Agrees;
         let shown: Vec<String> = self
             .evidence
             .iter()
@@ -219,105 +289,83 @@ impl Line {
             })
             .collect();
         let _ = write!(t, ": {}.", shown.join("; "));
+        // how far apart two estimates are, in combined standard errors
+        let apart = |a: &Estimate, b: &Estimate| {
+            (a.value - b.value).abs() / (a.stderr.powi(2) + b.stderr.powi(2)).sqrt()
+        };
+        let own = self.ours.first().map(|(_, e)| *e);
         let mut why: Vec<String> = Vec::new();
-        let (ok, off): (Vec<_>, Vec<_>) = self
+        let sizes: Vec<(usize, Estimate)> = self
             .evidence
             .iter()
             .filter_map(|(k, e)| match k {
-                Subset::Size(n) => Some((*n, agrees(e))),
+                Subset::Size(n) => Some((*n, *e)),
                 _ => None,
             })
-            .partition(|(_, a)| *a);
-        let names = |v: &[(usize, bool)]| {
-            v.iter()
-                .map(|(n, _)| n.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        if ok.len() + off.len() >= 2 {
-            if ok.is_empty() {
-                why.push("every size alone disagrees, so no one size carries it".into());
-            } else if !off.is_empty() {
-                let smallest = off.iter().all(|(n, _)| ok.iter().all(|(m, _)| n < m));
-                let verb = |v: &[(usize, bool)], one: &'static str, many: &'static str| {
-                    if v.len() == 1 {
-                        one
-                    } else {
-                        many
-                    }
-                };
-                why.push(format!(
-                    "N = {} {} and N = {} {}: {}",
-                    names(&off),
-                    verb(&off, "disagrees", "disagree"),
-                    names(&ok),
-                    verb(&ok, "agrees", "agree"),
-                    if smallest {
-                        verb(
-                            &off,
-                            "the smallest size carries it, a finite-size correction that the \
-                             fit over every N averages in",
-                            "the smallest sizes carry it, a finite-size correction that the \
-                             fit over every N averages in",
-                        )
-                    } else {
-                        "the sizes differ, in no order of N"
-                    }
-                ));
-            }
+            .collect();
+        if sizes.len() >= 2 {
+            why.push(sizes_apart(&sizes, &judge));
         }
         for (k, e) in &self.evidence {
-            match (k, agrees(e)) {
-                (Subset::LowestDecade, true) => why.push(
-                    "over the lowest decade of p, nearest φc, it agrees: the effective exponent \
-                     drifts with p, and the paper's value is the one near φc"
-                        .into(),
-                ),
-                (Subset::LowestDecade, false) => why.push(
-                    "over the lowest decade of p too: no drift of the exponent with p".into(),
-                ),
+            match (k, judge(e)) {
+                (Subset::LowestDecade, Verdict::Agrees) => {
+                    let z = own.map_or(f64::NAN, |o| apart(&o, e));
+                    why.push(if z > 2.0 {
+                        format!(
+                            "over the lowest decade of p, nearest φc, it agrees, {z:.1} combined \
+                             σ from the fit over all p: the effective exponent drifts with p, \
+                             and the paper's value is the one near φc"
+                        )
+                    } else {
+                        format!(
+                            "over the lowest decade of p it agrees, but lies {z:.1} combined σ \
+                             from the fit over all p: no drift with p resolved"
+                        )
+                    });
+                }
+                (Subset::LowestDecade, Verdict::Disagrees) => {
+                    why.push("it disagrees over the lowest decade of p too".into())
+                }
                 (
                     Subset::Implied {
                         lowest_decade: false,
                     },
                     _,
                 ) => {
-                    if let Some((_, own)) = self.ours.first() {
-                        let z = (own.value - e.value).abs()
-                            / (own.stderr.powi(2) + e.stderr.powi(2)).sqrt();
-                        why.push(if z <= 2.0 {
-                            format!(
-                                "the other lines' fits imply its value ({z:.1} combined σ \
-                                 apart): it follows from them"
-                            )
-                        } else {
-                            format!(
-                                "the other lines' fits do not imply it ({z:.1} combined σ apart)"
-                            )
-                        });
+                    if let Some(o) = own {
+                        let z = apart(&o, e);
+                        why.push(format!(
+                            "the other lines' fits {} its value ({z:.1} combined σ apart; they \
+                             share its runs, so this checks consistency, not new data)",
+                            if z <= 2.0 { "imply" } else { "do not imply" }
+                        ));
                     }
                 }
                 (
                     Subset::Implied {
                         lowest_decade: true,
                     },
-                    true,
+                    Verdict::Agrees,
                 ) => why.push(
-                    "with those fits over the lowest decade of p it agrees: it inherits their \
-                     drift with p"
+                    "with σy and g fitted over the lowest decade of p it agrees: it follows \
+                     their drift with p"
                         .into(),
                 ),
-                (Subset::Measure(m), true) => {
+                (Subset::Measure(m), Verdict::Agrees) => {
                     why.push(format!("{m} agrees: the disagreement lies in the measure"))
                 }
-                (Subset::Measure(m), false) => why.push(format!(
+                (Subset::Measure(m), Verdict::Disagrees) => why.push(format!(
                     "{m} disagrees too: the trend of these runs, not its measure, differs from \
                      the paper's"
                 )),
                 _ => {}
             }
         }
-        if !self.evidence.iter().any(|(_, e)| agrees(e)) {
+        if !self
+            .evidence
+            .iter()
+            .any(|(_, e)| judge(e) == Verdict::Agrees)
+        {
             why.push("no other estimate agrees: the runs differ from the paper here".into());
         }
         let _ = write!(t, " So: {}.", why.join("; "));
@@ -504,6 +552,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         g_vs_p: s.g_vs_p,
         delta_g_vs_p: s.delta_g_vs_p,
         yield_vs_p: s.yield_vs_p,
+        g_tail_vs_p: s.g_tail_vs_p,
     };
     let implied_flow_strain = |e: &jamflow::analysis::scaling::ExponentsOfN| {
         let (xp, xy, xg) = (
@@ -659,33 +708,14 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         Line::one("z0", s.z_vs_sqrt_p.map(|f| f.intercept), String::new()),
         Line {
             evidence: {
-                // per N, and the weight of the small-g tail alone (the paper's "pronounced
-                // small-g tail"), which std g / Delta g mixes with the core's shape
-                let tail = |pts: &[&jamflow::analysis::scaling::StatePoint],
-                            y: &dyn Fn(&jamflow::analysis::scaling::StatePoint) -> f64| {
-                    let pts: Vec<_> = pts.iter().filter(|p| y(p) > 0.0).collect();
-                    let x: Vec<f64> = pts.iter().map(|p| p.pressure.value).collect();
-                    let y: Vec<f64> = pts.iter().map(|p| y(p)).collect();
-                    (x.len() >= 3)
-                        .then(|| jamflow::analysis::fit::fit_power_law(&x, &y, None))
-                        .flatten()
-                        .map(|f| f.exponent)
-                };
-                let jammed = jammed_points(s);
-                let mut v: Vec<(Subset, Estimate)> = s
-                    .by_n
-                    .keys()
-                    .filter_map(|&n| {
-                        let of_n: Vec<_> = jammed.iter().copied().filter(|p| p.n == n).collect();
-                        Some((Subset::Size(n), tail(&of_n, &|p| p.g_tail)?))
-                    })
-                    .collect();
-                v.extend(tail(&jammed, &|p| p.small_g_weight).map(|e| {
+                // per N and near phi_c, and the weight of the small-g tail alone
+                let mut v = sizes_and_low_p(&|e| e.g_tail_vs_p);
+                v.extend(s.small_g_weight_vs_p.map(|f| {
                     (
                         Subset::Measure(
                             "the weight of the small-g tail (g below median - 3 Δg) ∝ p^x",
                         ),
-                        e,
+                        f.exponent,
                     )
                 }));
                 v
@@ -1376,7 +1406,8 @@ mod tests {
             l.why().unwrap(),
             "- g_avg ∝ p^x (0.550 ± 0.020; the paper: 0.5): no other estimate of it from these runs."
         );
-        // the smallest size alone off, the lowest decade on the paper's value
+        // the smallest size alone off, and off the others; the lowest decade on the paper's
+        // value but within the pooled fit's errors: no drift claimed
         l.evidence = vec![
             (Subset::Size(900), e(0.6, 0.02)),
             (Subset::Size(1600), e(0.51, 0.02)),
@@ -1384,31 +1415,56 @@ mod tests {
             (Subset::LowestDecade, e(0.52, 0.03)),
         ];
         let why = l.why().unwrap();
-        assert!(why.contains("N=900 alone: 0.600 ± 0.020 (disagrees, 5.0 σ); N=1600 alone: 0.510 ± 0.020 (agrees)"), "{why}");
+        for want in [
+            "N=900 alone: 0.600 ± 0.020 (disagrees, 5.0 σ); N=1600 alone: 0.510 ± 0.020 (agrees)",
+            "the sizes differ (χ² = ",
+            "N = 900 disagrees and N = 1600, 2500 agree: the smallest size carries it",
+            "over the lowest decade of p it agrees, but lies 0.8 combined σ from the fit over all p: no drift",
+        ] {
+            assert!(why.contains(want), "{want}: {why}");
+        }
+        assert!(!why.contains("no other estimate agrees"), "{why}");
+        // the largest size off
+        l.evidence = vec![
+            (Subset::Size(900), e(0.5, 0.01)),
+            (Subset::Size(2500), e(0.6, 0.01)),
+        ];
+        assert!(l
+            .why()
+            .unwrap()
+            .contains("N = 2500 disagrees and N = 900 agrees: the largest size carries it"));
+        // sizes that agree with each other carry nothing apart, whatever their verdicts;
+        // a lowest decade away from the pooled fit is a drift
+        l.evidence = vec![
+            (Subset::Size(900), e(0.54, 0.01)),
+            (Subset::Size(1600), e(0.545, 0.03)),
+            (Subset::LowestDecade, e(0.5, 0.01)),
+        ];
+        let why = l.why().unwrap();
+        assert!(why.contains("the sizes agree with each other (χ² = 0.0 for 1 degrees of freedom): no one size carries it"), "{why}");
         assert!(
             why.contains(
-                "N = 900 disagrees and N = 1600, 2500 agree: the smallest size carries it"
+                "combined σ from the fit over all p: the effective exponent drifts with p"
             ),
             "{why}"
         );
-        assert!(
-            why.contains("over the lowest decade of p, nearest φc, it agrees"),
-            "{why}"
-        );
-        assert!(!why.contains("no other estimate agrees"), "{why}");
-        // every route off: said so
+        // every route off: said so; an estimate without an error is not counted as off
         l.evidence = vec![
-            (Subset::Size(900), e(0.6, 0.02)),
-            (Subset::Size(1600), e(0.6, 0.02)),
+            (Subset::Size(900), e(0.6, 0.01)),
+            (Subset::Size(1600), e(0.7, 0.01)),
             (Subset::LowestDecade, e(0.6, 0.02)),
+            (Subset::Measure("another measure"), e(0.7, f64::NAN)),
         ];
         let why = l.why().unwrap();
-        assert!(
-            why.contains("every size alone disagrees")
-                && why.contains("lowest decade of p too")
-                && why.contains("no other estimate agrees"),
-            "{why}"
-        );
+        for want in [
+            "though each alone disagrees",
+            "it disagrees over the lowest decade of p too",
+            "another measure: 0.700 (no error) (undecided",
+            "no other estimate agrees",
+        ] {
+            assert!(why.contains(want), "{want}: {why}");
+        }
+        assert!(!why.contains("another measure disagrees"), "{why}");
         // an agreeing line, or one left undecided, needs no why
         assert!(Line::one("g_vs_p", Some(e(0.51, 0.02)), String::new())
             .why()
