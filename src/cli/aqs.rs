@@ -134,10 +134,14 @@ pub fn run(a: AqsArgs) -> anyhow::Result<()> {
 
 fn report(dir: &std::path::Path, s: &jamflow::run::aqs::Summary) -> anyhow::Result<()> {
     eprintln!(
-        "{}: {}, {:.1} ms/step, {} force evaluations, {} unconverged",
+        "{}: {}, {} force evaluations, {} unconverged",
         dir.display(),
-        super::timing(s.steps, s.steps_now, s.seconds, s.seconds_total),
-        1e3 * s.seconds / (s.steps_now.max(1) as f64),
+        super::timing(
+            s.steps,
+            s.steps_now,
+            (s.seconds, s.seconds_total),
+            (1e3, "ms")
+        ),
         s.force_evals,
         s.unconverged
     );

@@ -81,10 +81,14 @@ pub fn run(a: MdArgs) -> anyhow::Result<()> {
     super::stoppable()?;
     let report = |dir: &std::path::Path, s: &jamflow::run::md::MdSummary| {
         eprintln!(
-            "{}: {}, {:.1} us/step",
+            "{}: {}",
             dir.display(),
-            super::timing(s.steps, s.steps_now, s.seconds, s.seconds_total),
-            1e6 * s.seconds / (s.steps_now.max(1) as f64)
+            super::timing(
+                s.steps,
+                s.steps_now,
+                (s.seconds, s.seconds_total),
+                (1e6, "us")
+            )
         );
         let d = dir.display();
         eprintln!("next:\n  jamflow chi4 {d}\n  jamflow eval {d}/final.data");

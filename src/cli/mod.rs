@@ -97,15 +97,25 @@ fn stoppable() -> anyhow::Result<()> {
     jamflow::run::interrupt::install().context("installing the SIGTERM and SIGINT handlers")
 }
 
-/// "S steps, T s" of a finished run; after a resume, the steps and time of this invocation
-/// and the time over every invocation (unknown where an older jamflow's checkpoint did not
-/// record its part).
-fn timing(steps: u64, steps_now: u64, seconds: f64, seconds_total: f64) -> String {
+/// "S steps, T s, R unit/step" of a finished run (the rate in `unit` = s / `scale`, left
+/// out when this invocation did no step); after a resume, the steps and time of this
+/// invocation and the time over every invocation.
+fn timing(
+    steps: u64,
+    steps_now: u64,
+    (seconds, seconds_total): (f64, f64),
+    (scale, unit): (f64, &str),
+) -> String {
+    let rate = if steps_now > 0 {
+        format!(", {:.1} {unit}/step", scale * seconds / steps_now as f64)
+    } else {
+        String::new()
+    };
     if steps_now >= steps {
-        return format!("{steps} steps, {seconds:.1} s");
+        return format!("{steps} steps, {seconds:.1} s{rate}");
     }
     format!(
-        "{steps} steps ({steps_now} in this invocation, {seconds:.1} s; {})",
+        "{steps} steps ({steps_now} in this invocation, {seconds:.1} s; {}){rate}",
         over_every_invocation(seconds_total)
     )
 }
