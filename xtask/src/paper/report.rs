@@ -1401,6 +1401,15 @@ mod tests {
     #[test]
     fn a_disagreeing_line_says_which_other_estimates_agree() {
         let e = |v: f64, se: f64| Estimate::new(v, se);
+        // the why of `l` with `evidence`, checked to hold each of `want`
+        let says = |l: &mut Line, evidence: Vec<(Subset, Estimate)>, want: &[&str]| {
+            l.evidence = evidence;
+            let why = l.why().unwrap();
+            for w in want {
+                assert!(why.contains(w), "{w}: {why}");
+            }
+            why
+        };
         let mut l = Line::one("g_vs_p", Some(e(0.55, 0.02)), String::new());
         assert_eq!(
             l.why().unwrap(),
@@ -1408,62 +1417,61 @@ mod tests {
         );
         // the smallest size alone off, and off the others; the lowest decade on the paper's
         // value but within the pooled fit's errors: no drift claimed
-        l.evidence = vec![
-            (Subset::Size(900), e(0.6, 0.02)),
-            (Subset::Size(1600), e(0.51, 0.02)),
-            (Subset::Size(2500), e(0.5, 0.02)),
-            (Subset::LowestDecade, e(0.52, 0.03)),
-        ];
-        let why = l.why().unwrap();
-        for want in [
-            "N=900 alone: 0.600 ± 0.020 (disagrees, 5.0 σ); N=1600 alone: 0.510 ± 0.020 (agrees)",
-            "the sizes differ (χ² = ",
-            "N = 900 disagrees and N = 1600, 2500 agree: the smallest size carries it",
-            "over the lowest decade of p it agrees, but lies 0.8 combined σ from the fit over all p: no drift",
-        ] {
-            assert!(why.contains(want), "{want}: {why}");
-        }
+        let why = says(
+            &mut l,
+            vec![
+                (Subset::Size(900), e(0.6, 0.02)),
+                (Subset::Size(1600), e(0.51, 0.02)),
+                (Subset::Size(2500), e(0.5, 0.02)),
+                (Subset::LowestDecade, e(0.52, 0.03)),
+            ],
+            &[
+                "N=900 alone: 0.600 ± 0.020 (disagrees, 5.0 σ); N=1600 alone: 0.510 ± 0.020 (agrees)",
+                "the sizes differ (χ² = ",
+                "N = 900 disagrees and N = 1600, 2500 agree: the smallest size carries it",
+                "over the lowest decade of p it agrees, but lies 0.8 combined σ from the fit over all p: no drift",
+            ],
+        );
         assert!(!why.contains("no other estimate agrees"), "{why}");
         // the largest size off
-        l.evidence = vec![
-            (Subset::Size(900), e(0.5, 0.01)),
-            (Subset::Size(2500), e(0.6, 0.01)),
-        ];
-        assert!(l
-            .why()
-            .unwrap()
-            .contains("N = 2500 disagrees and N = 900 agrees: the largest size carries it"));
+        says(
+            &mut l,
+            vec![
+                (Subset::Size(900), e(0.5, 0.01)),
+                (Subset::Size(2500), e(0.6, 0.01)),
+            ],
+            &["N = 2500 disagrees and N = 900 agrees: the largest size carries it"],
+        );
         // sizes that agree with each other carry nothing apart, whatever their verdicts;
         // a lowest decade away from the pooled fit is a drift
-        l.evidence = vec![
-            (Subset::Size(900), e(0.54, 0.01)),
-            (Subset::Size(1600), e(0.545, 0.03)),
-            (Subset::LowestDecade, e(0.5, 0.01)),
-        ];
-        let why = l.why().unwrap();
-        assert!(why.contains("the sizes agree with each other (χ² = 0.0 for 1 degrees of freedom): no one size carries it"), "{why}");
-        assert!(
-            why.contains(
-                "combined σ from the fit over all p: the effective exponent drifts with p"
-            ),
-            "{why}"
+        says(
+            &mut l,
+            vec![
+                (Subset::Size(900), e(0.54, 0.01)),
+                (Subset::Size(1600), e(0.545, 0.03)),
+                (Subset::LowestDecade, e(0.5, 0.01)),
+            ],
+            &[
+                "the sizes agree with each other (χ² = 0.0 for 1 degrees of freedom): no one size carries it",
+                "combined σ from the fit over all p: the effective exponent drifts with p",
+            ],
         );
         // every route off: said so; an estimate without an error is not counted as off
-        l.evidence = vec![
-            (Subset::Size(900), e(0.6, 0.01)),
-            (Subset::Size(1600), e(0.7, 0.01)),
-            (Subset::LowestDecade, e(0.6, 0.02)),
-            (Subset::Measure("another measure"), e(0.7, f64::NAN)),
-        ];
-        let why = l.why().unwrap();
-        for want in [
-            "though each alone disagrees",
-            "it disagrees over the lowest decade of p too",
-            "another measure: 0.700 (no error) (undecided",
-            "no other estimate agrees",
-        ] {
-            assert!(why.contains(want), "{want}: {why}");
-        }
+        let why = says(
+            &mut l,
+            vec![
+                (Subset::Size(900), e(0.6, 0.01)),
+                (Subset::Size(1600), e(0.7, 0.01)),
+                (Subset::LowestDecade, e(0.6, 0.02)),
+                (Subset::Measure("another measure"), e(0.7, f64::NAN)),
+            ],
+            &[
+                "though each alone disagrees",
+                "it disagrees over the lowest decade of p too",
+                "another measure: 0.700 (no error) (undecided",
+                "no other estimate agrees",
+            ],
+        );
         assert!(!why.contains("another measure disagrees"), "{why}");
         // an agreeing line, or one left undecided, needs no why
         assert!(Line::one("g_vs_p", Some(e(0.51, 0.02)), String::new())
