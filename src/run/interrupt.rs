@@ -48,3 +48,22 @@ pub fn requested() -> Option<&'static str> {
         _ => Some("SIGTERM"),
     }
 }
+
+/// Whether a child run died of the signals of a stop (SIGTERM, SIGINT), as one started just
+/// before the stop can, before its own handlers were installed: it lies at its last
+/// checkpoint, resumable.
+pub fn killed_by_stop(status: &std::process::ExitStatus) -> bool {
+    use std::os::unix::process::ExitStatusExt;
+    matches!(status.signal(), Some(libc::SIGTERM | libc::SIGINT))
+}
+
+/// Passes a stop on to a child run (a sweep's job, an xtask's run): SIGTERM, so that it stops
+/// at its next step boundary, checkpointed. A child that got the signal already (Ctrl-C
+/// reaches the whole process group) takes it as a repeat.
+pub fn forward(child: &std::process::Child) {
+    // SAFETY: kill(2) on the pid of a child not yet reaped (so not reused); no memory is
+    // involved, and a failure (the child just exited) is harmless.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
+}

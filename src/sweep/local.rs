@@ -147,7 +147,7 @@ pub fn run_with(
                 queue.clear();
                 held.jobs.clear();
                 for r in &running {
-                    terminate(&r.child);
+                    crate::run::interrupt::forward(&r.child);
                 }
             }
         }
@@ -189,7 +189,7 @@ pub fn run_with(
             if status.success() {
                 report.finished += 1;
             } else if status.code() == Some(crate::error::EXIT_STOPPED as i32)
-                || (stopping.is_some() && killed_by_stop(&status))
+                || (stopping.is_some() && crate::run::interrupt::killed_by_stop(&status))
             {
                 // stopped at a checkpoint (or, in the stop, before its handlers were in
                 // place: at its last checkpoint): pending, not failed
@@ -326,23 +326,6 @@ pub fn die_with_parent() {
         }
         std::thread::sleep(Duration::from_millis(100));
     });
-}
-
-/// Whether a job died of the signals of a stop (SIGTERM, SIGINT), as one started just
-/// before it can, before its own handlers were installed.
-fn killed_by_stop(status: &std::process::ExitStatus) -> bool {
-    use std::os::unix::process::ExitStatusExt;
-    matches!(status.signal(), Some(libc::SIGTERM | libc::SIGINT))
-}
-
-/// Sends SIGTERM to a job: it stops at its next step boundary, checkpointed. A job that
-/// got the signal already (Ctrl-C reaches the whole process group) takes it as a repeat.
-fn terminate(child: &Child) {
-    // SAFETY: kill(2) on the pid of a child not yet reaped (so not reused); no memory is
-    // involved, and a failure (the child just exited) is harmless.
-    unsafe {
-        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
-    }
 }
 
 fn spawn(jamflow: &Path, job: &Job) -> Result<Child> {

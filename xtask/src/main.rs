@@ -52,8 +52,24 @@ enum Task {
     Paper(paper::PaperArgs),
 }
 
-fn main() -> anyhow::Result<()> {
-    match Cli::parse().task {
+/// Exit 75 (jamflow's, EX_TEMPFAIL) after a stop at checkpoints ([`pool::Stopped`]): not a
+/// failure, the same command resumes.
+fn main() -> std::process::ExitCode {
+    match task(Cli::parse().task) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if pool::is_stopped(&e) => {
+            eprintln!("{e:#}");
+            std::process::ExitCode::from(jamflow::error::EXIT_STOPPED)
+        }
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn task(task: Task) -> anyhow::Result<()> {
+    match task {
         Task::Venv => {
             println!("{}", lammps_env::python()?.display());
             Ok(())

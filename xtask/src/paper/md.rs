@@ -4,7 +4,7 @@
 
 use super::md_report::{CHI4_BLOCKS_DIR, PROFILE_BLOCKS};
 use super::plan::{MdBoundary, MdRun};
-use super::{copy_chi4, run_cmd, write_export, CHI4_BLOCKS};
+use super::{copy_chi4, write_export, CHI4_BLOCKS};
 use crate::pool;
 use anyhow::Result;
 use std::path::{Path, PathBuf};
@@ -16,7 +16,7 @@ pub fn run_one(bin: &Path, dir: &Path, r: &MdRun) -> Result<()> {
     let what = format!("jamflow md {}", dir.display());
     if dir.join("checkpoint.bin").exists() {
         ensure_same_run(dir, r)?;
-        return run_cmd(
+        return pool::command(
             Command::new(bin)
                 .args(["md", "--quiet", "--resume"])
                 .arg(dir),
@@ -28,7 +28,7 @@ pub fn run_one(bin: &Path, dir: &Path, r: &MdRun) -> Result<()> {
     std::fs::create_dir_all(parent)?;
     let spec = parent.join(format!("{}.toml", r.name()));
     std::fs::write(&spec, r.spec())?;
-    run_cmd(
+    pool::command(
         Command::new(bin)
             .args(["md", "--quiet", "--force", "--spec"])
             .arg(&spec)

@@ -85,20 +85,12 @@ fn jamflow_bin() -> Result<PathBuf> {
     Ok(root().join("target/release/jamflow"))
 }
 
-fn run_cmd(c: &mut Command, what: &str) -> Result<()> {
-    let out = c.output().with_context(|| what.to_string())?;
-    if !out.status.success() {
-        bail!("{what} failed:\n{}", String::from_utf8_lossy(&out.stderr));
-    }
-    Ok(())
-}
-
 /// Runs (or resumes, or leaves alone when complete) one AQS run.
 fn aqs(bin: &Path, dir: &Path, r: &AqsRun) -> Result<()> {
     let what = format!("jamflow aqs {}", dir.display());
     if dir.join("checkpoint.bin").exists() {
         // finished runs resume to their last step at once
-        return run_cmd(
+        return pool::command(
             Command::new(bin)
                 .arg("aqs")
                 .arg("--resume")
@@ -107,7 +99,7 @@ fn aqs(bin: &Path, dir: &Path, r: &AqsRun) -> Result<()> {
             &what,
         );
     }
-    run_cmd(
+    pool::command(
         Command::new(bin)
             .args(["aqs", "--quiet", "--force", "--dump-every", "1000"])
             .args(["--n", &r.n.to_string(), "--phi", &r.phi.to_string()])
@@ -189,7 +181,7 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
                 }
             ),
         )?;
-        run_cmd(
+        pool::command(
             Command::new(bin)
                 .args(["sweep", "init"])
                 .arg(&spec)
@@ -198,7 +190,7 @@ fn aqs_sweeps(bin: &Path, base: &Path, runs: &[AqsRun], jobs: usize) -> Result<V
             &format!("jamflow sweep init {}", spec.display()),
         )?;
         let t = std::time::Instant::now();
-        run_cmd(
+        pool::command(
             Command::new(bin).args(["sweep", "run"]).arg(&ws).args([
                 "--jobs",
                 &jobs.max(1).to_string(),
@@ -273,7 +265,7 @@ fn export_finished(bin: &Path, base: &Path, runs: &[AqsRun], out: &Path) -> Resu
         }
         write_export(out, &r.name(), |tmp| {
             let an = tmp.join("analyze");
-            run_cmd(
+            pool::command(
                 Command::new(bin)
                     .arg("analyze")
                     .arg(&job.dir)
@@ -446,7 +438,7 @@ fn chi4_with_blocks(bin: &Path, dir: &Path, transient: f64, grid: &[String]) -> 
         if let Some(o) = out {
             c.arg("--out").arg(o);
         }
-        run_cmd(
+        pool::command(
             &mut c,
             &format!("jamflow chi4 {} {}", dir.display(), args.join(" ")),
         )?;
@@ -482,6 +474,8 @@ fn copy_chi4(run: &Path, dst: &Path) -> Result<()> {
 /// `cargo xtask paper`.
 pub fn run(a: PaperArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
+    // every run here checkpoints: a stop ends them there, and the same command resumes
+    pool::install()?;
     let mode = match (a.full, a.tiny) {
         (true, true) => "--full --tiny (smoke test of the sweep path: numbers meaningless)",
         (true, false) => "--full",
@@ -525,7 +519,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
     let analysis = base.join("analysis");
     let mut scaled: Vec<PathBuf> = dirs(Group::Main);
     scaled.extend(dirs(Group::NearPhiC));
-    run_cmd(
+    pool::command(
         Command::new(&bin)
             .arg("analyze")
             .args(&scaled)
@@ -541,7 +535,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
             continue;
         }
         let out = base.join("located").join(r.name());
-        run_cmd(
+        pool::command(
             Command::new(&bin)
                 .arg("analyze")
                 .arg(d)
@@ -655,7 +649,7 @@ fn scaling_and_figures(
     let mut c = Command::new(bin);
     c.arg("scaling").args(analyses).arg("--out").arg(&sc_dir);
     only(&mut c);
-    run_cmd(&mut c, "jamflow scaling")?;
+    pool::command(&mut c, "jamflow scaling")?;
     let figs = base.join("figures");
     let mut c = Command::new(bin);
     c.arg("figures")
@@ -667,7 +661,7 @@ fn scaling_and_figures(
     if !md_dirs.is_empty() {
         c.arg("--md").args(md_dirs);
     }
-    run_cmd(&mut c, "jamflow figures")?;
+    pool::command(&mut c, "jamflow figures")?;
     Ok((sc_dir, figs))
 }
 
