@@ -340,6 +340,9 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         for phi in [0.85, 0.87, 0.95, 1.0] {
             v.push(walls(2500, phi, 1e-4, 1.0));
         }
+        // Lees-Edwards at N = 1600 still rose from 1e-5 to 3e-6, to above AQS: one rate lower
+        // (31.8M steps, ~45 min at ~80 us a step)
+        v.push(le(1600, 0.9, 1e-6, 1.0));
         v
     } else {
         // 1e-4 too: a step costs ~35 us at N = 400, so a third rate for the saturation
