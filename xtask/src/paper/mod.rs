@@ -71,6 +71,24 @@ pub struct PaperArgs {
     /// directories need not be on this machine).
     #[arg(long, conflicts_with_all = ["export", "from"])]
     md_only: bool,
+    /// With --full: run (or resume) only the AQS sweeps, then stop: no MD, no report. The
+    /// runs already exported under --export-dir are skipped (their run directories need not
+    /// be on this machine), so a new machine takes the plan up where the committed results
+    /// end; `--export`, then `--from`, make the report.
+    #[arg(long, requires = "full", conflicts_with_all = ["export", "from", "md_only"])]
+    aqs_only: bool,
+    /// With --aqs-only or --md-only: only the runs of the plan whose name holds every TEXT
+    /// given (`--only N1600_ --only seed2`). A sweep workspace that holds other pending jobs
+    /// from an earlier invocation runs them too.
+    #[arg(long, value_name = "TEXT")]
+    only: Vec<String>,
+}
+
+impl PaperArgs {
+    /// Whether the run `name` is one that --only selects (all, without --only).
+    fn selects(&self, name: &str) -> bool {
+        self.only.iter().all(|t| name.contains(t.as_str()))
+    }
 }
 
 fn jamflow_bin() -> Result<PathBuf> {
@@ -502,8 +520,29 @@ pub fn run(a: PaperArgs) -> Result<()> {
         let mode = format!("--full --from {}", from.display());
         return from_compact(&a, &bin, &base, &root().join(from), &runs, &mode, t0);
     }
+    anyhow::ensure!(
+        a.only.is_empty() || a.md_only || a.aqs_only,
+        "--only selects runs for --aqs-only or --md-only (a report needs the whole plan)"
+    );
     if a.md_only {
         md_part(&a, &bin, &base)?;
+        return Ok(());
+    }
+    if a.aqs_only {
+        let out = root().join(&a.export_dir);
+        let chosen: Vec<AqsRun> = runs.into_iter().filter(|r| a.selects(&r.name())).collect();
+        let todo: Vec<AqsRun> = chosen
+            .iter()
+            .filter(|r| !out.join(r.name()).join("analysis.json").exists())
+            .cloned()
+            .collect();
+        eprintln!(
+            "paper: {} of {} AQS runs exported under {} already, skipped",
+            chosen.len() - todo.len(),
+            chosen.len(),
+            out.display()
+        );
+        aqs_sweeps(&bin, &base.join("sweeps"), &todo, a.jobs)?;
         return Ok(());
     }
     // --quick keeps its named run directories (runs/<name>); --full goes through the sweep
@@ -584,6 +623,7 @@ pub fn run(a: PaperArgs) -> Result<()> {
 fn md_part(a: &PaperArgs, bin: &Path, base: &Path) -> Result<Vec<PathBuf>> {
     let t = std::time::Instant::now();
     let mut runs = md_plan(a.full, a.tiny);
+    runs.retain(|r| a.selects(&r.name()));
     if a.md_only && a.full {
         let out = root().join(&a.export_dir).join("md");
         let before = runs.len();
