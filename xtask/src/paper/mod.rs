@@ -26,6 +26,7 @@ use std::process::Command;
 
 /// Arguments of `cargo xtask paper`.
 #[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("subset").args(["md_only", "aqs_only"])))]
 pub struct PaperArgs {
     /// The quick set (N = 400 and 900 at phi 0.846-0.9, short strains; ~15 min on 2 cores).
     #[arg(long, conflicts_with = "full", required_unless_present = "full")]
@@ -80,7 +81,7 @@ pub struct PaperArgs {
     /// With --aqs-only or --md-only: only the runs of the plan whose name holds every TEXT
     /// given (`--only N1600_ --only seed2`). A sweep workspace that holds other pending jobs
     /// from an earlier invocation runs them too.
-    #[arg(long, value_name = "TEXT")]
+    #[arg(long, value_name = "TEXT", requires = "subset")]
     only: Vec<String>,
 }
 
@@ -520,10 +521,6 @@ pub fn run(a: PaperArgs) -> Result<()> {
         let mode = format!("--full --from {}", from.display());
         return from_compact(&a, &bin, &base, &root().join(from), &runs, &mode, t0);
     }
-    anyhow::ensure!(
-        a.only.is_empty() || a.md_only || a.aqs_only,
-        "--only selects runs for --aqs-only or --md-only (a report needs the whole plan)"
-    );
     if a.md_only {
         md_part(&a, &bin, &base)?;
         return Ok(());
