@@ -341,7 +341,9 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
             v.push(walls(2500, phi, 1e-4, 1.0));
         }
         // Lees-Edwards at N = 1600 still rose from 1e-5 to 3e-6, to above AQS: one rate lower
-        // (31.8M steps, ~45 min at ~80 us a step)
+        // (31.8M steps, ~45 min at ~80 us a step), and its walled twin, which tests whether
+        // the walls' plateau (3e-6 to 1e-5) holds there
+        v.push(walls(1600, 0.9, 1e-6, 1.0));
         v.push(le(1600, 0.9, 1e-6, 1.0));
         v
     } else {
@@ -492,14 +494,14 @@ mod tests {
             }
         }
         // the full plan's test of the conjecture: both boundaries at N = 900, 1600, 2500,
-        // phi = 0.9, at the eight rates
+        // phi = 0.9, at the eight rates, and at N = 1600 a ninth, 1e-6
         let full = md_plan(true, false);
-        for n in [900, 1600, 2500] {
+        for (n, rates) in [(900, 8), (1600, 9), (2500, 8)] {
             let le = full
                 .iter()
                 .filter(|r| r.n == n && r.phi == 0.9 && r.boundary == MdBoundary::LeesEdwards)
                 .count();
-            assert_eq!(le, 8, "N = {n}");
+            assert_eq!(le, rates, "N = {n}");
         }
     }
 }
