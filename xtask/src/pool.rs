@@ -2,10 +2,10 @@
 //! (paper's AQS and MD runs, T4's LAMMPS and jamflow seeds). Jobs are whole runs of seconds
 //! to hours, so a mutex-guarded queue costs nothing; a failed job does not stop the others.
 //!
-//! A stop does: a SIGTERM or SIGINT of the xtask (once [`install`]ed), or a child run that
-//! stopped at its checkpoint (exit 75, [`Stopped`]). The pool then starts no new job, passes
-//! the stop on to the running children ([`command`]), waits for them, and returns
-//! [`Stopped`]: the xtask exits 75, and the same command resumes every run.
+//! A stop comes from a SIGTERM or SIGINT of the xtask (once [`install`]ed), or from a child
+//! run that stopped at its checkpoint (exit 75, [`Stopped`]). The pool then starts no new
+//! job, passes the stop on to the running children ([`command`]), waits for them, and
+//! returns [`Stopped`]: the xtask exits 75, and the same command resumes every run.
 
 use anyhow::{anyhow, bail, Context, Result};
 use jamflow::run::interrupt;
