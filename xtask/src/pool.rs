@@ -58,8 +58,8 @@ pub fn stopping() -> bool {
 
 /// Runs `c` (a jamflow run or tool; its stdout discarded) to its end. A stop while it runs
 /// is passed on to it (SIGTERM); a child that stops at its checkpoint (exit 75, or killed by
-/// the stop's signal) returns [`Stopped`] and stops the pool this runs on; any other
-/// failure returns its stderr.
+/// the stop's signal) returns [`Stopped`], which stops the pool whose job returns it; any
+/// other failure returns its stderr.
 pub fn command(c: &mut Command, what: &str) -> Result<()> {
     let mut child = c
         .stdout(Stdio::null())
@@ -91,11 +91,6 @@ pub fn command(c: &mut Command, what: &str) -> Result<()> {
     if status.code() == Some(i32::from(jamflow::error::EXIT_STOPPED))
         || (forwarded && interrupt::killed_by_stop(&status))
     {
-        POOL_STOP.with(|s| {
-            if let Some(s) = &*s.borrow() {
-                s.store(true, Ordering::SeqCst)
-            }
-        });
         return Err(anyhow!(Stopped)).context(what.to_string());
     }
     bail!("{what} failed:\n{}", String::from_utf8_lossy(&stderr));
