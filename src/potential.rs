@@ -16,6 +16,11 @@ pub trait PairPotential: Copy + Send + Sync {
     fn contact_stiffness(&self) -> f64 {
         self.stiffness(1.0 - REFERENCE_OVERLAP, 1.0)
     }
+    /// An upper bound on the summed force magnitudes sum_c f_c, in k d, of any `contacts`
+    /// contacts whose energies sum to `energy` (in k d^2): Holder's inequality on the
+    /// power law. It bounds the pressure of every configuration of energy at most `energy`
+    /// ([`crate::system::System::pressure_bound`]).
+    fn force_sum_bound(&self, energy: f64, contacts: f64) -> f64;
 }
 
 /// The reference overlap h_ref = r_c - r = 0.01 d of [`PairPotential::contact_stiffness`].
@@ -69,6 +74,11 @@ impl PairPotential for Harmonic {
     fn contact_stiffness(&self) -> f64 {
         2.0 * self.k
     }
+
+    /// sum 2 k h <= 2 k sqrt(n sum h^2) = 2 sqrt(n k E) (Cauchy-Schwarz).
+    fn force_sum_bound(&self, energy: f64, contacts: f64) -> f64 {
+        2.0 * (contacts * self.k * energy.max(0.0)).sqrt()
+    }
 }
 
 /// The Hertzian contact V(r) = k (r_c - r)^(5/2) for r < r_c.
@@ -114,6 +124,12 @@ impl PairPotential for Hertzian {
     #[inline(always)]
     fn stiffness(&self, r: f64, rc: f64) -> f64 {
         3.75 * self.k * (rc - r).sqrt()
+    }
+
+    /// sum (5/2) k h^(3/2) <= (5/2) k n^(2/5) (sum h^(5/2))^(3/5) = (5/2) k n^(2/5) (E/k)^(3/5)
+    /// (Holder with exponents 5/3 and 5/2).
+    fn force_sum_bound(&self, energy: f64, contacts: f64) -> f64 {
+        2.5 * self.k * contacts.powf(0.4) * (energy.max(0.0) / self.k).powf(0.6)
     }
 }
 
@@ -271,6 +287,32 @@ macro_rules! with_potential {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Holder's bound on sum f over n contacts of total energy E is attained when every
+    /// overlap is equal, and holds for unequal ones: both power laws, overlaps 1e-6 to 1e-2 d.
+    #[test]
+    fn the_force_sum_bound_is_attained_at_equal_overlaps_and_holds_otherwise() {
+        fn check<P: PairPotential>(p: P) {
+            let rc = 1.2;
+            let sum = |hs: &[f64]| {
+                let e: f64 = hs.iter().map(|&h| p.energy(rc - h, rc)).sum();
+                let f: f64 = hs.iter().map(|&h| p.force(rc - h, rc)).sum();
+                (e, f)
+            };
+            let (e, f) = sum(&[3e-4; 5]);
+            let b = p.force_sum_bound(e, 5.0);
+            // equal overlaps: Holder's equality case, to rounding
+            assert!((b - f).abs() < 1e-12 * f, "{b:e} vs {f:e}");
+            let hs: Vec<f64> = (0..40)
+                .map(|k| 1e-6 * 10f64.powf(k as f64 / 10.0))
+                .collect();
+            let (e, f) = sum(&hs);
+            assert!(f <= p.force_sum_bound(e, hs.len() as f64));
+            assert_eq!(p.force_sum_bound(0.0, 7.0), 0.0);
+        }
+        check(Harmonic { k: 1.7 });
+        check(Hertzian { k: 0.6 });
+    }
 
     #[test]
     fn force_and_stiffness_are_derivatives_of_the_energy() {

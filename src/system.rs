@@ -95,6 +95,19 @@ impl<P: PairPotential> System<P> {
         self.eval.stress(self.state.cell.area())
     }
 
+    /// An upper bound on the pressure p, in k, of every configuration of this box with energy
+    /// at most `energy` (k d^2): p = sum_c f_c r_c / (2A) <= r_max F(E, 3N) / (2A), with
+    /// r_max = 2 max R the longest contact and F the potential's Holder bound
+    /// ([`PairPotential::force_sum_bound`]) over at most 3N contacts. Discs whose overlaps are
+    /// small against their radii have a planar contact graph, on the torus of the periodic
+    /// box too, so at most 3N contacts (Euler); the overlaps are below (E/k)^(1/2) (harmonic),
+    /// so the count holds wherever the bound is small enough to use.
+    pub fn pressure_bound(&self, energy: f64) -> f64 {
+        let r_max = 2.0 * self.state.radius.iter().copied().fold(0.0, f64::max);
+        let contacts = 3.0 * self.state.len() as f64;
+        r_max * self.potential.force_sum_bound(energy, contacts) / (2.0 * self.state.cell.area())
+    }
+
     /// The elastic response of the current minimum: G_Born, G = G_Born - Xi^T H^+ Xi / A
     /// (Maloney & Lemaitre 2006) and, with `eigenvalue`, the lowest non-trivial Hessian
     /// eigenvalue, over the non-rattlers. NaN where the pinned Hessian is not positive definite
@@ -207,6 +220,51 @@ mod tests {
             let r = sys.elastic_response(&mut FactorCache::new(), false).0;
             let rel = (r.shear_modulus - g).abs() / g.abs();
             assert!(rel < 1e-7, "N={n}: G {} vs {g}: {rel:e}", r.shear_modulus);
+        }
+    }
+
+    /// A triangular lattice of equal discs compressed by a uniform overlap h: every disc has
+    /// 6 contacts (3N in all, the bound's count), all of length 2R - h, so the bound
+    /// p <= 2R sum f / (2A) is attained up to its factor r_max / r = 2R / (2R - h).
+    #[test]
+    fn the_pressure_bound_is_tight_on_a_compressed_triangular_lattice() {
+        use crate::cell::Cell;
+        use crate::state::{Species, State};
+        use crate::vec2::Vec2;
+        let (nx, ny, h) = (8usize, 8usize, 1e-4);
+        let a = 2.0 * Species::Small.radius() - h;
+        let cell = Cell::new(nx as f64 * a, ny as f64 * a * 0.75f64.sqrt(), 0.0).unwrap();
+        let pos = (0..ny)
+            .flat_map(|j| {
+                (0..nx).map(move |i| {
+                    let shift = if j % 2 == 1 { 0.5 * a } else { 0.0 };
+                    Vec2::new(i as f64 * a + shift, j as f64 * a * 0.75f64.sqrt())
+                })
+            })
+            .collect::<Vec<_>>();
+        let n = pos.len();
+        let st = State::new(cell, pos, vec![Species::Small; n]).unwrap();
+        let sys = System::new(st, Harmonic::default(), NeighborParams::default());
+        assert_eq!(sys.eval.contacts, 3 * n);
+        let p = sys.stress().pressure;
+        let bound = sys.pressure_bound(sys.eval.energy);
+        let ratio = p / bound;
+        let want = a / (2.0 * Species::Small.radius());
+        assert!((ratio - want).abs() < 1e-10, "{ratio} vs {want}");
+    }
+
+    /// The bound holds at minima of the paper's mixture, from just above phi_c to 0.9, and is
+    /// not loose: p / bound is 0.61 at phi = 0.845 (contacts shorter than 1.4 d, fewer than
+    /// 3N); the unjammed stop gives that factor away.
+    #[test]
+    fn the_pressure_bound_holds_at_minima() {
+        for (phi, seed) in [(0.845, 1), (0.86, 2), (0.9, 3)] {
+            let st = random_state(200, phi, seed).unwrap();
+            let mut sys = System::new(st, Harmonic::default(), NeighborParams::default());
+            Minimizer::new(MinimizeParams::default()).minimize(&mut sys);
+            let (p, b) = (sys.stress().pressure, sys.pressure_bound(sys.eval.energy));
+            assert!(p > 0.0 && p <= b, "phi {phi}: p {p:e} bound {b:e}");
+            assert!(p > 0.3 * b, "phi {phi}: a loose bound, p / bound {}", p / b);
         }
     }
 }

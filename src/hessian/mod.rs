@@ -773,6 +773,9 @@ mod tests {
         fn stiffness(&self, _r: f64, _rc: f64) -> f64 {
             -2.0
         }
+        fn force_sum_bound(&self, energy: f64, contacts: f64) -> f64 {
+            Harmonic::default().force_sum_bound(energy, contacts)
+        }
     }
 
     #[test]

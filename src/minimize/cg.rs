@@ -6,7 +6,7 @@
 //! to relative ~1e-16. The harmonic landscape is piecewise quadratic, so one secant step is
 //! exact until a contact opens or closes.
 
-use super::{MinimizeParams, Outcome, StopReason};
+use super::{Goal, MinimizeParams, Outcome, StopReason};
 use crate::potential::PairPotential;
 use crate::system::System;
 use crate::vec2::{field_dot, Vec2};
@@ -30,7 +30,7 @@ pub(super) fn minimize<P: PairPotential>(
     s: &mut CgScratch,
     start_evals: u64,
 ) -> Outcome {
-    let ftol2 = params.ftol * params.ftol;
+    let goal = Goal::of(params);
     let n = sys.state.len();
     let mut f2 = field_dot(&sys.eval.forces, &sys.eval.forces);
     let done = |iterations, stop, f2: f64| Outcome {
@@ -39,8 +39,8 @@ pub(super) fn minimize<P: PairPotential>(
         residual: f2.sqrt(),
         stop,
     };
-    if f2 <= ftol2 {
-        return done(0, StopReason::ForceTolerance, f2);
+    if let Some(stop) = goal.reached(sys, f2) {
+        return done(0, stop, f2);
     }
     s.h.clear();
     s.h.extend_from_slice(&sys.eval.forces);
@@ -58,8 +58,8 @@ pub(super) fn minimize<P: PairPotential>(
         let ok = line_search(sys, &s.h, fh, s.alpha.min(amax), amax, &mut s.alpha, ETA);
         let f_new2 = field_dot(&sys.eval.forces, &sys.eval.forces);
         let f_new_old = field_dot(&sys.eval.forces, &s.g_old);
-        if f_new2 <= ftol2 {
-            return done(iter, StopReason::ForceTolerance, f_new2);
+        if let Some(stop) = goal.reached(sys, f_new2) {
+            return done(iter, stop, f_new2);
         }
         if sys.force_evals - start_evals >= params.max_evaluations {
             return done(iter, StopReason::MaxEvaluations, f_new2);

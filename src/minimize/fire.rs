@@ -3,7 +3,7 @@
 //! a half step back and velocity reset when P = F . v <= 0, the timestep limited so that no
 //! coordinate moves more than `dmax`, and LAMMPS's default parameters.
 
-use super::{MinimizeParams, Outcome, StopReason};
+use super::{Goal, MinimizeParams, Outcome, StopReason};
 use crate::error::Error;
 use crate::potential::PairPotential;
 use crate::system::System;
@@ -110,7 +110,7 @@ pub(super) fn minimize<P: PairPotential>(
     start_evals: u64,
 ) -> Outcome {
     let p = &params.fire;
-    let ftol2 = params.ftol * params.ftol;
+    let goal = Goal::of(params);
     let n = sys.state.len();
     let v = &mut scratch.v;
     v.clear();
@@ -127,8 +127,8 @@ pub(super) fn minimize<P: PairPotential>(
         residual: f2.sqrt(),
         stop,
     };
-    if f2 <= ftol2 {
-        return done(0, StopReason::ForceTolerance, f2);
+    if let Some(stop) = goal.reached(sys, f2) {
+        return done(0, stop, f2);
     }
     for step in 1..=params.max_iterations {
         let vdotf = field_dot(v, &sys.eval.forces);
@@ -196,8 +196,8 @@ pub(super) fn minimize<P: PairPotential>(
         sys.displace(v, dtv);
         sys.compute();
         f2 = field_dot(&sys.eval.forces, &sys.eval.forces);
-        if f2 <= ftol2 {
-            return done(step, StopReason::ForceTolerance, f2);
+        if let Some(stop) = goal.reached(sys, f2) {
+            return done(step, stop, f2);
         }
         if sys.force_evals - start_evals >= params.max_evaluations {
             return done(step, StopReason::MaxEvaluations, f2);

@@ -48,6 +48,12 @@ pub struct MinimizeParams {
     pub fire: FireParams,
     /// Newton-minimizer settings.
     pub newton: NewtonParams,
+    /// Also stop, as converged, once the energy certifies an unjammed minimum: once
+    /// [`System::pressure_bound`] of the current energy is at most this pressure (k), as is
+    /// then the pressure of every point further down. AQS sets it from `aqs.stop_unjammed`
+    /// (not a key of `[minimize]`).
+    #[serde(skip)]
+    pub unjammed_stop: Option<f64>,
 }
 
 /// [`MinimizeParams`] as read, before the old `newton.enabled` is translated.
@@ -106,6 +112,7 @@ impl From<RawMinimizeParams> for MinimizeParams {
             dmax: r.dmax,
             fire: r.fire,
             newton,
+            unjammed_stop: None,
         }
     }
 }
@@ -120,6 +127,7 @@ impl Default for MinimizeParams {
             dmax: 0.1,
             fire: FireParams::default(),
             newton: NewtonParams::default(),
+            unjammed_stop: None,
         }
     }
 }
@@ -177,6 +185,9 @@ pub enum StopReason {
     LineSearch,
     /// FIRE saw P = F . v <= 0 more than `max_vdotf_negative` times in a row.
     StuckUphill,
+    /// The energy certifies an unjammed minimum ([`MinimizeParams::unjammed_stop`]):
+    /// converged.
+    Unjammed,
 }
 
 /// What a minimization did.
@@ -193,9 +204,42 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    /// True if it stopped on the force tolerance.
+    /// True if it stopped on the force tolerance or at a certified unjammed state.
     pub fn converged(&self) -> bool {
-        self.stop == StopReason::ForceTolerance
+        matches!(self.stop, StopReason::ForceTolerance | StopReason::Unjammed)
+    }
+}
+
+/// When a minimization has converged: |F|^2 <= ftol^2, or an energy low enough to certify an
+/// unjammed minimum ([`MinimizeParams::unjammed_stop`]). One rule for every minimizer.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Goal {
+    ftol2: f64,
+    unjammed_stop: Option<f64>,
+}
+
+impl Goal {
+    /// The goal of a minimization with `params`.
+    pub(crate) fn of(params: &MinimizeParams) -> Goal {
+        Goal {
+            ftol2: params.ftol * params.ftol,
+            unjammed_stop: params.unjammed_stop,
+        }
+    }
+
+    /// Why the minimization stops at the latest evaluation of `sys`, whose |F|^2 is `f2`, if
+    /// it does.
+    pub(crate) fn reached<P: PairPotential>(&self, sys: &System<P>, f2: f64) -> Option<StopReason> {
+        if f2 <= self.ftol2 {
+            Some(StopReason::ForceTolerance)
+        } else if self
+            .unjammed_stop
+            .is_some_and(|p| sys.pressure_bound(sys.eval.energy) <= p)
+        {
+            Some(StopReason::Unjammed)
+        } else {
+            None
+        }
     }
 }
 
@@ -408,6 +452,59 @@ mod fast_path_tests {
             gn.force_evals,
             h.force_evals
         );
+    }
+
+    /// The unjammed stop is a certificate: every minimizer, from an unjammed minimum sheared
+    /// by one step, stops (as converged) at a point whose energy bounds the pressure below
+    /// UNJAMMED_PRESSURE, for fewer evaluations than to ftol; minimized on from there to
+    /// ftol, the minimum is unjammed, with lower energy and a pressure within the bound.
+    #[test]
+    fn the_unjammed_stop_certifies_an_unjammed_minimum_for_every_minimizer() {
+        let (st, _) = prepare(400, 0.83, 2, MinimizeParams::default()).unwrap();
+        let mut base = System::new(st, Harmonic::default(), NeighborParams::default());
+        base.compute();
+        base.state.shear_affine(5e-5);
+        for kind in [
+            MinimizerKind::Newton,
+            MinimizerKind::Cg,
+            MinimizerKind::Fire,
+        ] {
+            let minimize = |sys: &mut System<Harmonic>, stop: Option<f64>| {
+                let mut params = MinimizeParams {
+                    minimizer: kind,
+                    unjammed_stop: stop,
+                    ..Default::default()
+                };
+                params.fire.dt = 0.05;
+                let mut m = Minimizer::new(params);
+                m.start = Start::Unjammed;
+                m.minimize_with(sys, &mut FactorCache::default())
+            };
+            let mut sys = base.clone();
+            let stopped = minimize(&mut sys, Some(UNJAMMED_PRESSURE));
+            let e_stop = sys.eval.energy;
+            assert_eq!(stopped.stop, StopReason::Unjammed, "{kind:?}");
+            assert!(stopped.converged() && stopped.residual > 1e-12, "{kind:?}");
+            assert!(sys.pressure_bound(e_stop) <= UNJAMMED_PRESSURE);
+            assert!(sys.stress().pressure <= UNJAMMED_PRESSURE);
+            let rest = minimize(&mut sys, None);
+            assert!(
+                rest.stop == StopReason::ForceTolerance,
+                "{kind:?}: {rest:?}"
+            );
+            let p = sys.stress().pressure;
+            assert!(
+                sys.eval.energy <= e_stop && p <= UNJAMMED_PRESSURE,
+                "{kind:?}: {p:e}"
+            );
+            let full = minimize(&mut base.clone(), None);
+            assert!(
+                stopped.force_evals < full.force_evals,
+                "{kind:?}: {} against {} to ftol",
+                stopped.force_evals,
+                full.force_evals
+            );
+        }
     }
 
     /// The Newton minimizer and plain CG land in the same minimum on elastic branches:

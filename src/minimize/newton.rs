@@ -46,13 +46,18 @@
 //!   fragile jammed minimum (pressure at most [`FRAGILE_PRESSURE`]) the Hessian path runs
 //!   as usual, but where it would fall back to CG, Levenberg-Marquardt takes over; above
 //!   that pressure jammed starts are unchanged.
+//! * **Certified unjammed.** With [`MinimizeParams::unjammed_stop`] (AQS's default) every
+//!   path stops, as converged, once the energy bounds the pressure of all lower points below
+//!   that pressure ([`crate::system::System::pressure_bound`]): an unjammed step then ends
+//!   near E ~ 1e-12 k d^2 instead of at |F| = ftol (E ~ 1e-26), where Levenberg-Marquardt
+//!   spent about half its factorizations.
 //! * **Determinism.** Nothing is kept between minimizations except the factor in the cache,
 //!   which in AQS is a function of the previous minimum, and the start pressure, which
 //!   AQS sets before each step from the previous minimum's pressure: a resumed run repeats
 //!   the same arithmetic whatever the checkpoint interval.
 
 use super::cg::line_search;
-use super::{MinimizeParams, MinimizerKind, Outcome, Start, StopReason};
+use super::{Goal, MinimizeParams, MinimizerKind, Outcome, Start, StopReason};
 use crate::contacts::rattlers;
 use crate::hessian::{
     assemble_gauss_newton, assemble_shifted, solve_with_rattlers, FactorCache, Factorization,
@@ -315,7 +320,7 @@ pub(super) fn minimize<P: PairPotential>(
     let unjammed = start == Start::Unjammed;
     let fragile = start != Start::Jammed;
     let p = &params.newton;
-    let ftol2 = params.ftol * params.ftol;
+    let goal = Goal::of(params);
     let n = sys.state.len();
     let mut f2 = field_dot(&sys.eval.forces, &sys.eval.forces);
     let done = |iterations, stop, f2: f64| Outcome {
@@ -324,8 +329,8 @@ pub(super) fn minimize<P: PairPotential>(
         residual: f2.sqrt(),
         stop,
     };
-    if f2 <= ftol2 {
-        return done(0, StopReason::ForceTolerance, f2);
+    if let Some(stop) = goal.reached(sys, f2) {
+        return done(0, stop, f2);
     }
     let mut iterations = 0u64;
     let mut fell_back = false;
@@ -375,8 +380,8 @@ pub(super) fn minimize<P: PairPotential>(
             }
             iterations += out.iterations;
             f2 = out.residual * out.residual;
-            if f2 <= ftol2 {
-                return done(iterations, StopReason::ForceTolerance, f2);
+            if let Some(stop) = goal.reached(sys, f2) {
+                return done(iterations, stop, f2);
             }
             if !out.converged() {
                 // a cap (or a stuck line search) of the fallback is the minimization's
@@ -406,8 +411,8 @@ pub(super) fn minimize<P: PairPotential>(
             let mut alpha = 1.0;
             let ok = line_search(sys, &s.h, fh, amax.min(1.0), amax, &mut alpha, p.line_eta);
             let f2_new = field_dot(&sys.eval.forces, &sys.eval.forces);
-            if f2_new <= ftol2 {
-                return done(iterations, StopReason::ForceTolerance, f2_new);
+            if let Some(stop) = goal.reached(sys, f2_new) {
+                return done(iterations, stop, f2_new);
             }
             if !f2_new.is_finite() {
                 return done(iterations, StopReason::LineSearch, f2_new);

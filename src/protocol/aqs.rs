@@ -65,6 +65,15 @@ pub struct AqsParams {
     /// of them avalanches, so it is off by default.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub locate_events: bool,
+    /// Stop a minimization as soon as its energy certifies an unjammed minimum: once the
+    /// bound p <= r_max F(E, 3N) / (2A) of [`System::pressure_bound`] is at most
+    /// [`UNJAMMED_PRESSURE`], the minimum below is unjammed whatever the minimizer does next
+    /// (E only falls). Near phi_c the Gauss-Newton path otherwise spends most of an unjammed
+    /// step taking E from ~1e-12 to ~1e-26 k d^2. The state is then not at |F| <= ftol but
+    /// its overlaps are below sqrt(E/k) ~ 1e-6 d (against an affine step of dgamma L / 2 ~
+    /// 1e-3 d), its p below 1e-7 k; jammed states are untouched (the same bits). False:
+    /// every step to ftol.
+    pub stop_unjammed: bool,
     /// When the discs are sorted for locality (not a spec key).
     #[serde(skip)]
     pub sort: SortSchedule,
@@ -82,6 +91,7 @@ impl Default for AqsParams {
             eigenvalue: false,
             predictor: false,
             locate_events: false,
+            stop_unjammed: true,
             sort: SortSchedule::default(),
         }
     }
@@ -296,7 +306,8 @@ pub struct Aqs<P: PairPotential> {
 
 impl<P: PairPotential> Aqs<P> {
     /// Minimizes the starting configuration (step 0) and returns the run.
-    pub fn start(mut sys: System<P>, mut minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
+    pub fn start(mut sys: System<P>, minimizer: Minimizer, params: AqsParams) -> Aqs<P> {
+        let mut minimizer = with_stop(minimizer, &params);
         let out = minimizer.minimize(&mut sys);
         if params.sort.due(0, sys.state.len()) {
             sys.sort_discs();
@@ -330,6 +341,7 @@ impl<P: PairPotential> Aqs<P> {
         params: AqsParams,
         last: Sample,
     ) -> Aqs<P> {
+        let minimizer = with_stop(minimizer, &params);
         let mut cache = factor_cache(&minimizer.params);
         sys.compute();
         let (_, velocity) = respond(&sys, &mut cache, &params, &minimizer.params);
@@ -403,6 +415,12 @@ impl<P: PairPotential> Aqs<P> {
     }
 }
 
+/// The minimizer with the unjammed stop of `params` ([`AqsParams::stop_unjammed`]).
+fn with_stop(mut minimizer: Minimizer, params: &AqsParams) -> Minimizer {
+    minimizer.params.unjammed_stop = params.stop_unjammed.then_some(UNJAMMED_PRESSURE);
+    minimizer
+}
+
 /// The event rule of a run: its box area, N and strain step.
 fn rule_of<P: PairPotential>(sys: &System<P>, params: &AqsParams) -> EventRule {
     EventRule::new(
@@ -462,6 +480,8 @@ pub fn preshear<P: PairPotential>(sys: System<P>, strain: f64) -> System<P> {
             dgamma: 1e-3,
             modulus: false,
             predictor: false,
+            // every step to ftol, as when T4's committed starting states were made
+            stop_unjammed: false,
             ..Default::default()
         },
     );

@@ -78,9 +78,10 @@ impl Tables {
 }
 
 /// The schema of what `checkpoint.bin` holds (`Checkpoint` and the protocols' saved
-/// states). Bump it when either changes; a checkpoint of another schema is refused with the
-/// jamflow version that wrote it.
-pub const SCHEMA: u32 = 2;
+/// states). Bump it when either changes, or when the steps after a checkpoint would be
+/// computed differently (3: the unjammed stop of `aqs.stop_unjammed`, on by default); a
+/// checkpoint of another schema is refused with the jamflow version that wrote it.
+pub const SCHEMA: u32 = 3;
 
 /// The leading fields of every [`Checkpoint`], read first to check the schema.
 #[derive(Deserialize)]

@@ -446,3 +446,50 @@ fn the_minimizer_stops_at_the_rounding_floor() {
     assert!(out.residual < 1e-12, "it reached the floor first: {out:?}");
     assert!(facts < 500, "{facts} factorizations");
 }
+
+/// `aqs.stop_unjammed` (the default) touches unjammed steps only. Far above phi_c no energy
+/// comes near the certificate's (~0.3 N 1e-14 k d^2), so a jammed run is the same bits with
+/// it and without it. Below phi_c every step stops early, as converged and unjammed, for
+/// fewer evaluations in all than minimizing each to ftol.
+#[test]
+fn the_unjammed_stop_leaves_jammed_runs_alone_and_shortens_unjammed_steps() {
+    let aqs_run = |phi: f64, seed: u64, stop: bool| {
+        let st = random_state(256, phi, seed).unwrap();
+        let sys = System::new(st, Harmonic::default(), NeighborParams::default());
+        let mut aqs = Aqs::start(
+            sys,
+            Minimizer::new(MinimizeParams::default()),
+            AqsParams {
+                steps: 60,
+                stop_unjammed: stop,
+                ..Default::default()
+            },
+        );
+        (0..60).map(|_| aqs.advance().0).collect::<Vec<Sample>>()
+    };
+    let bits = |r: &[Sample]| {
+        r.iter()
+            .map(|s| (s.energy.to_bits(), s.shear_stress.to_bits(), s.force_evals))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        bits(&aqs_run(0.86, 3, true)),
+        bits(&aqs_run(0.86, 3, false))
+    );
+    let (stopped, full) = (aqs_run(0.82, 4, true), aqs_run(0.82, 4, false));
+    let evals = |r: &[Sample]| r.iter().map(|s| s.force_evals).sum::<u64>();
+    for (a, b) in stopped.iter().zip(&full) {
+        assert!(a.converged && b.converged, "step {}", a.step);
+        assert!(a.pressure <= 1e-7 && b.pressure <= 1e-7, "step {}", a.step);
+    }
+    assert!(
+        stopped.iter().any(|s| s.residual_force > 1e-12),
+        "no step stopped early"
+    );
+    assert!(
+        evals(&stopped) < evals(&full),
+        "{} against {} to ftol",
+        evals(&stopped),
+        evals(&full)
+    );
+}
