@@ -49,8 +49,7 @@
 //! * **Certified unjammed.** With [`MinimizeParams::unjammed_stop`] (AQS's default) every
 //!   path stops, as converged, once the energy bounds the pressure of all lower points below
 //!   that pressure ([`crate::system::System::pressure_bound`]): an unjammed step then ends
-//!   near E ~ 1e-12 k d^2 instead of at |F| = ftol (E ~ 1e-26), where Levenberg-Marquardt
-//!   spent about half its factorizations.
+//!   near E ~ 1e-12 k d^2 instead of at |F| = ftol (E ~ 1e-26 k d^2).
 //! * **Determinism.** Nothing is kept between minimizations except the factor in the cache,
 //!   which in AQS is a function of the previous minimum, and the start pressure, which
 //!   AQS sets before each step from the previous minimum's pressure: a resumed run repeats
