@@ -493,3 +493,54 @@ fn the_unjammed_stop_leaves_jammed_runs_alone_and_shortens_unjammed_steps() {
         evals(&full)
     );
 }
+
+/// The unjammed stop does not change where the run goes next: from each unjammed state of a
+/// run near phi_c (N = 128 at 0.835, where it unjams and jams again), the next strain step,
+/// minimized to ftol, jams or stays unjammed alike from the stopped state and from the same
+/// state minimized on to ftol. (At N = 400, phi = 0.843, over 2000 steps of two seeds: 1498
+/// states, 7 of them jamming on the next step, none differing.)
+#[test]
+fn the_next_step_jams_alike_from_a_stopped_and_a_fully_minimized_unjammed_state() {
+    use jamflow::hessian::FactorCache;
+    use jamflow::minimize::Start;
+    use jamflow::protocol::prepare::prepare;
+    let (st, _) = prepare(128, 0.835, 2, MinimizeParams::default()).unwrap();
+    let sys = System::new(st, Harmonic::default(), NeighborParams::default());
+    let mut aqs = Aqs::start(
+        sys,
+        Minimizer::new(MinimizeParams::default()),
+        AqsParams {
+            steps: 100,
+            ..Default::default()
+        },
+    );
+    let to_ftol = |sys: &mut System<Harmonic>| {
+        let mut m = Minimizer::new(MinimizeParams::default());
+        m.start = Start::Unjammed;
+        assert!(m
+            .minimize_with(sys, &mut FactorCache::default())
+            .converged());
+        sys.stress().pressure <= 1e-7
+    };
+    let (mut stays, mut jams) = (0, 0);
+    for _ in 0..100 {
+        let (s, _) = aqs.advance();
+        if s.pressure > 1e-7 {
+            continue;
+        }
+        let mut stopped = aqs.sys.clone();
+        let mut full = aqs.sys.clone();
+        assert!(to_ftol(&mut full), "step {}: unjammed at ftol too", s.step);
+        stopped.state.shear_affine(5e-5);
+        full.state.shear_affine(5e-5);
+        let unjammed = to_ftol(&mut stopped);
+        assert_eq!(unjammed, to_ftol(&mut full), "step {}", s.step);
+        if unjammed {
+            stays += 1
+        } else {
+            jams += 1
+        }
+    }
+    eprintln!("{stays} unjammed states stayed unjammed, {jams} jammed on the next step");
+    assert!(stays >= 10 && jams > 0, "{stays} stayed, {jams} jammed");
+}
