@@ -103,9 +103,17 @@ impl<P: PairPotential> System<P> {
     /// box too, so at most 3N contacts (Euler); the overlaps are below (E/k)^(1/2) (harmonic),
     /// so the count holds wherever the bound is small enough to use.
     pub fn pressure_bound(&self, energy: f64) -> f64 {
-        let r_max = 2.0 * self.state.radius.iter().copied().fold(0.0, f64::max);
-        let contacts = 3.0 * self.state.len() as f64;
-        r_max * self.potential.force_sum_bound(energy, contacts) / (2.0 * self.state.cell.area())
+        self.pressure_bound_at().of(&self.potential, energy)
+    }
+
+    /// The box's constants of [`System::pressure_bound`], for a caller that asks it every
+    /// iteration of a minimization, in which radii and box stay fixed.
+    pub(crate) fn pressure_bound_at(&self) -> PressureBound {
+        PressureBound {
+            r_max: 2.0 * self.state.radius.iter().copied().fold(0.0, f64::max),
+            contacts: 3.0 * self.state.len() as f64,
+            two_area: 2.0 * self.state.cell.area(),
+        }
     }
 
     /// The elastic response of the current minimum: G_Born, G = G_Born - Xi^T H^+ Xi / A
@@ -175,6 +183,22 @@ impl<P: PairPotential> System<P> {
             &self.state.cell,
             &self.neighbors,
         )
+    }
+}
+
+/// The constants of [`System::pressure_bound`] for one box: r_max = 2 max R (d), the
+/// contact count 3N, and 2A (d^2).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PressureBound {
+    r_max: f64,
+    contacts: f64,
+    two_area: f64,
+}
+
+impl PressureBound {
+    /// The bound r_max F(E, 3N) / (2A) at energy `energy` (k d^2), in k.
+    pub(crate) fn of<P: PairPotential>(&self, potential: &P, energy: f64) -> f64 {
+        self.r_max * potential.force_sum_bound(energy, self.contacts) / self.two_area
     }
 }
 

@@ -30,7 +30,7 @@ pub(super) fn minimize<P: PairPotential>(
     s: &mut CgScratch,
     start_evals: u64,
 ) -> Outcome {
-    let goal = Goal::of(params);
+    let goal = Goal::of(params, sys);
     let n = sys.state.len();
     let mut f2 = field_dot(&sys.eval.forces, &sys.eval.forces);
     let done = |iterations, stop, f2: f64| Outcome {

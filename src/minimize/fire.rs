@@ -110,7 +110,7 @@ pub(super) fn minimize<P: PairPotential>(
     start_evals: u64,
 ) -> Outcome {
     let p = &params.fire;
-    let goal = Goal::of(params);
+    let goal = Goal::of(params, sys);
     let n = sys.state.len();
     let v = &mut scratch.v;
     v.clear();

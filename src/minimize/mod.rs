@@ -12,7 +12,7 @@ pub use newton::{NewtonParams, NewtonStats};
 
 use crate::hessian::FactorCache;
 use crate::potential::PairPotential;
-use crate::system::System;
+use crate::system::{PressureBound, System};
 use serde::{Deserialize, Serialize};
 
 /// Which minimizer to use.
@@ -215,15 +215,15 @@ impl Outcome {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Goal {
     ftol2: f64,
-    unjammed_stop: Option<f64>,
+    unjammed_stop: Option<(f64, PressureBound)>,
 }
 
 impl Goal {
-    /// The goal of a minimization with `params`.
-    pub(crate) fn of(params: &MinimizeParams) -> Goal {
+    /// The goal of a minimization of `sys` with `params`.
+    pub(crate) fn of<P: PairPotential>(params: &MinimizeParams, sys: &System<P>) -> Goal {
         Goal {
             ftol2: params.ftol * params.ftol,
-            unjammed_stop: params.unjammed_stop,
+            unjammed_stop: params.unjammed_stop.map(|p| (p, sys.pressure_bound_at())),
         }
     }
 
@@ -234,7 +234,7 @@ impl Goal {
             Some(StopReason::ForceTolerance)
         } else if self
             .unjammed_stop
-            .is_some_and(|p| sys.pressure_bound(sys.eval.energy) <= p)
+            .is_some_and(|(p, bound)| bound.of(&sys.potential, sys.eval.energy) <= p)
         {
             Some(StopReason::Unjammed)
         } else {

@@ -319,7 +319,7 @@ pub(super) fn minimize<P: PairPotential>(
     let unjammed = start == Start::Unjammed;
     let fragile = start != Start::Jammed;
     let p = &params.newton;
-    let goal = Goal::of(params);
+    let goal = Goal::of(params, sys);
     let n = sys.state.len();
     let mut f2 = field_dot(&sys.eval.forces, &sys.eval.forces);
     let done = |iterations, stop, f2: f64| Outcome {
