@@ -266,7 +266,9 @@ pub struct Collapse {
 /// inverse-variance mean. A run's blocked error that did not converge is only a lower bound,
 /// so with two or more runs (independent seeds, as T4 uses) the error is the spread of their
 /// values, sd / sqrt(runs), which needs no blocking; a single run keeps its bound, flagged
-/// `converged = false`.
+/// `converged = false`. The spread of a few seeds is itself uncertain (by ~70% for two), and
+/// seeds that agree by chance would give the point a weight no run supports; the runs' bounds
+/// bound the mean's error from below too, sqrt(sum se_i^2) / runs, so that is its floor.
 fn combine(xs: &[Estimate]) -> Estimate {
     let good: Vec<&Estimate> = xs
         .iter()
@@ -291,11 +293,18 @@ fn combine(xs: &[Estimate]) -> Estimate {
         if v.len() == 1 {
             return Estimate { value: m, ..xs[0] };
         }
-        let se = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>()
+        let spread = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>()
             / (v.len() - 1).max(1) as f64
             / v.len() as f64)
             .sqrt();
-        Estimate::new(m, se)
+        let bound = xs
+            .iter()
+            .filter(|e| e.value.is_finite() && e.stderr.is_finite())
+            .map(|e| e.stderr * e.stderr)
+            .sum::<f64>()
+            .sqrt()
+            / v.len() as f64;
+        Estimate::new(m, spread.max(bound))
     }
 }
 
@@ -1036,6 +1045,10 @@ mod tests {
         assert!((c.value - 1.2).abs() < 1e-12);
         assert!((c.stderr - 0.2 / 3f64.sqrt()).abs() < 1e-12, "{c:?}");
         assert!(c.converged);
+        // two seeds that agree by chance, 1.0 and 1.0001 with bounds 0.03 and 0.04: the
+        // spread 5e-5 is below what either run allows, so the floor sqrt(0.03^2 + 0.04^2) / 2
+        let c = combine(&[blocked(1.0, 0.03, false), blocked(1.0001, 0.04, false)]);
+        assert!((c.stderr - 0.025).abs() < 1e-12, "{c:?}");
         // one run: its bound, still flagged
         let c = combine(&[blocked(1.0, 0.002, false)]);
         assert!(!c.converged && c.stderr == 0.002);

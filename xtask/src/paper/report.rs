@@ -485,6 +485,8 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         }
     };
     let no_error = |v: f64| Estimate::new(v, f64::NAN);
+    // delta phi from jamflow's phi_c, which has a standard error
+    let measured_phi_c = s.phi_c_used.1 != "paper" && s.phi_c.is_some_and(|e| e.stderr.is_finite());
     // the exponents against delta phi with phi_c shifted both ways: the paper's is given to
     // four digits with no error (a few 1e-4 move the exponent by about its standard error);
     // an estimate of jamflow's is shifted by its own error. Returns the note and the two
@@ -495,9 +497,11 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
     ) -> Option<jamflow::analysis::fit::PowerLawFit>| {
         let pc = s.phi_c_used.0;
         let (shift, source) = match s.phi_c {
-            Some(e) if s.phi_c_used.1 != "paper" && e.stderr.is_finite() => {
-                (e.stderr, "jamflow's φc ± its standard error")
-            }
+            Some(e) if measured_phi_c => (
+                e.stderr,
+                "jamflow's φc ± its standard error (the error of x adds half the swing in \
+                 quadrature)",
+            ),
             _ => (3e-4, "the paper gives φc to four digits, no error"),
         };
         // the points whose delta phi the shift changes by at most half (one at phi_c itself
@@ -521,16 +525,30 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
     };
     let (phi_c_note, phi_c_swing) = phi_c_shift(&jamflow::analysis::scaling::pressure_vs_dphi);
     let (flow_note, flow_swing) = phi_c_shift(&jamflow::analysis::scaling::flow_strain_vs_dphi);
-    // undecided where the estimate disagrees but one of its phi_c-shifted values does not:
-    // the choice of phi_c, not the data, then decides the verdict
-    let phi_c_decides =
-        |key: &str, f: Option<jamflow::analysis::fit::PowerLawFit>, shifted: Option<(f64, f64)>| {
-            let stated = paper::get(key).stated;
-            let (e, (lo, hi)) = (exp(f)?, shifted?);
-            let within = |v: f64| stated.deviation(v, e.stderr) <= 2.0;
-            (!within(e.value) && (within(lo) || within(hi)))
-                .then_some("moving φc within its uncertainty moves x to the paper's")
-        };
+    // an exponent against delta phi: with jamflow's phi_c, its error is the fit's and half
+    // the swing under phi_c's error in quadrature, since phi_c is measured from the same runs
+    // with an error that moves x by far more than the fit's own
+    let dphi_exp = |f: Option<jamflow::analysis::fit::PowerLawFit>, shifted: Option<(f64, f64)>| {
+        let e = exp(f)?;
+        Some(match shifted {
+            Some((lo, hi)) if measured_phi_c => {
+                Estimate::new(e.value, e.stderr.hypot(0.5 * (hi - lo).abs()))
+            }
+            _ => e,
+        })
+    };
+    let pressure_vs_dphi = dphi_exp(s.pressure_vs_dphi, phi_c_swing);
+    let flow_strain_vs_dphi = dphi_exp(s.flow_strain_vs_dphi, flow_swing);
+    // with the paper's phi_c, which has no error to propagate: undecided where the estimate
+    // disagrees but one of its phi_c-shifted values does not, since the choice of phi_c, not
+    // the data, then decides the verdict
+    let phi_c_decides = |key: &str, e: Option<Estimate>, shifted: Option<(f64, f64)>| {
+        let stated = paper::get(key).stated;
+        let (e, (lo, hi)) = (e.filter(|_| !measured_phi_c)?, shifted?);
+        let within = |v: f64| stated.deviation(v, e.stderr) <= 2.0;
+        (!within(e.value) && (within(lo) || within(hi)))
+            .then_some("moving φc within its uncertainty moves x to the paper's")
+    };
     // the other estimates of an exponent across p: each N alone, and the lowest decade of p
     let sizes_and_low_p = |f: &dyn Fn(
         &jamflow::analysis::scaling::ExponentsOfN,
@@ -556,7 +574,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
     };
     let implied_flow_strain = |e: &jamflow::analysis::scaling::ExponentsOfN| {
         let (xp, xy, xg) = (
-            s.pressure_vs_dphi?.exponent,
+            pressure_vs_dphi?,
             e.yield_vs_p?.exponent,
             e.g_vs_p?.exponent,
         );
@@ -570,10 +588,10 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
     let mut lines = vec![
         Line {
             extra: dphi_note.into(),
-            undecided: phi_c_decides("pressure_vs_dphi", s.pressure_vs_dphi, phi_c_swing),
+            undecided: phi_c_decides("pressure_vs_dphi", pressure_vs_dphi, phi_c_swing),
             ..Line::one(
                 "pressure_vs_dphi",
-                exp(s.pressure_vs_dphi),
+                pressure_vs_dphi,
                 format!("{phi_c_note}{}", q("δφ needs φc, which needs runs near φc")),
             )
         },
@@ -624,7 +642,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
         Line::many("mean_drop_vs_p", drop_vs_p, String::new()),
         Line::one("yield_over_p", s.yield_over_p, String::new()),
         Line {
-            undecided: phi_c_decides("flow_strain_vs_dphi", s.flow_strain_vs_dphi, flow_swing),
+            undecided: phi_c_decides("flow_strain_vs_dphi", flow_strain_vs_dphi, flow_swing),
             evidence: [(false, &all_p), (true, &s.low_p)]
                 .into_iter()
                 .filter_map(|(low, e)| {
@@ -634,7 +652,7 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     ))
                 })
                 .collect(),
-            ..Line::one("flow_strain_vs_dphi", exp(s.flow_strain_vs_dphi), {
+            ..Line::one("flow_strain_vs_dphi", flow_strain_vs_dphi, {
                 // the exponent the three fits above imply: sigma_y / g ~ p^(x_y - x_g), p ~ dphi^x_p
                 let implied = match (s.pressure_vs_dphi, s.yield_vs_p, s.g_vs_p) {
                     (Some(p), Some(y), Some(g)) => format!(
@@ -1321,8 +1339,11 @@ impl Report<'_> {
             md,
             "\n## The paper's numbers beside jamflow's\n\nErrors are one standard error: blocked \
              means where blocking converged, else the spread of independent seeds of the state \
-             point (sd / sqrt(seeds)); a single run whose blocking did not converge is marked \
-             as a lower bound. Fit errors are scaled by sqrt(chi2_red) when it exceeds 1. Delta g \
+             point (sd / sqrt(seeds), floored at the runs' own blocked bounds, sqrt(sum \
+             se_i^2) / seeds, since a few seeds can agree by chance); a single run whose \
+             blocking did not converge is marked as a lower bound. Fit errors are scaled by \
+             sqrt(chi2_red) when it exceeds 1; an exponent against δφ from jamflow's φc adds, \
+             in quadrature, half its swing under φc ± its error. Delta g \
              is the core width IQR / 1.349 of P(g); xi / L = sqrt(h / N) (h = xi^2 counts \
              discs, so xi is in units of the mean disc spacing, L / sqrt(N); in d, L^2 / N = \
              1.3 to 1.4 here); events are steps that dissipate D > eps_D. Verdict: agrees \
