@@ -989,6 +989,12 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
     // (run, mirror events / events) and the runs whose elastic tail is above eps_D
     let mut false_share: Vec<(String, f64)> = Vec::new();
     let mut above = 0;
+    // per (N, phi) at the default strain step, over its seeds: mirror events, events, runs,
+    // the largest elastic tail; and over the located runs, (held on the branch, mirror)
+    let mut by_state: std::collections::BTreeMap<(usize, String), (usize, usize, usize, f64)> =
+        Default::default();
+    let mut located_check = (0, 0);
+    let dgamma = jamflow::protocol::aqs::AqsParams::default().dgamma;
     // sigma_L / dsigma_avg measured and predicted by the fitted form from the smallest drop
     let (mut measured, mut predicted) = (Vec::new(), Vec::new());
     for (name, an) in dirs {
@@ -1001,6 +1007,26 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             ));
         }
         above += usize::from(a.run.events > 0 && a.run.elastic_tail > a.run.dissipation_threshold);
+        // the located runs repeat a seed's trajectory: counted in the check below only
+        if a.run.events > 0
+            && a.run.dgamma == dgamma
+            && !a.jamming.intermittent
+            && a.located.is_none()
+        {
+            let e = by_state
+                .entry((a.run.n, format!("{:.3}", a.run.phi)))
+                .or_default();
+            e.0 += a.run.mirror_events;
+            e.1 += a.run.events;
+            e.2 += 1;
+            e.3 = e.3.max(a.run.elastic_tail);
+        }
+        if let Some(l) = a.located.as_ref() {
+            if let Some(r) = l.held_rearranged {
+                located_check.0 += l.held - r;
+                located_check.1 += a.run.mirror_events;
+            }
+        }
         if let (Some(m), Some(p)) = (
             pl.sigma_l_over_mean_drop,
             pl.sigma_l_over_mean_drop_predicted,
@@ -1065,14 +1091,118 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             t,
             "\nThe elastic tail is above eps_D in {above} of the {} runs with events: eps_D \
              was calibrated at N = 100 and 400, and the tail grows with N and phi (the column \
-             above). The \
+             above; a longer run reaches further into the tail at the same quantile too). The \
              mirror counts say what that costs: false events are at most {:.1}% of a run's \
              events ({worst}); each splits a branch, so the event count is high and Delta \
-             gamma_avg low by about that fraction. A threshold per N would need each run's \
-             observables.csv, which the committed results do not keep.",
+             gamma_avg low by about that fraction.",
             false_share.len(),
             100.0 * share
         );
+    }
+    if located_check.0 + located_check.1 > 0 {
+        let _ = writeln!(
+            t,
+            "\nThe mirror estimate against a direct count: over the runs that locate their \
+             events, {} event steps held on their branch to the end of the step (elastic \
+             steps counted as events), against {} mirror events. The elastic D is as likely \
+             positive as negative there, so the mirror count measures the false events.",
+            located_check.0, located_check.1
+        );
+    }
+    if !by_state.is_empty() {
+        let _ = writeln!(
+            t,
+            "\nFalse events per state point (the default dgamma, steady, jammed runs; \
+             seeds summed): eps_D per N. If the elastic tail outgrew eps_D with N, the false \
+             share would grow with N at fixed phi.\n\n\
+             | N | phi | runs | events | mirror | false share | largest elastic tail |\n\
+             | --- | --- | --- | --- | --- | --- | --- |"
+        );
+        for ((n, phi), (mirror, events, runs, tail)) in &by_state {
+            let share = if *mirror == 0 {
+                // the one-sided 68% Poisson bound of a count of zero, -ln 0.32
+                format!("< {:.1}%", 100.0 * 1.14 / *events as f64)
+            } else {
+                // the Poisson error of the mirror count
+                let (m, e) = (*mirror as f64, *events as f64);
+                format!("{:.1}% ± {:.1}%", 100.0 * m / e, 100.0 * m.sqrt() / e)
+            };
+            let _ = writeln!(
+                t,
+                "| {n} | {phi} | {runs} | {events} | {mirror} | {share} | {tail:.1e} |"
+            );
+        }
+        // share ~ N^a at fixed phi: one slope a, an intercept per phi, by weighted least
+        // squares in logs (the variance of ln share is 1 / mirror, Poisson), its error scaled
+        // by sqrt(chi2_red) when that exceeds 1; zero counts are left out
+        let mut phis: std::collections::BTreeMap<&str, Vec<(f64, f64, f64)>> = Default::default();
+        for ((n, phi), (mirror, events, _, _)) in &by_state {
+            if *mirror > 0 {
+                let (m, e) = (*mirror as f64, *events as f64);
+                phis.entry(phi)
+                    .or_default()
+                    .push((m, (*n as f64).ln(), (m / e).ln()));
+            }
+        }
+        let centred: Vec<Vec<(f64, f64, f64)>> = phis
+            .values()
+            .filter(|v| v.len() > 1)
+            .map(|v| {
+                let w: f64 = v.iter().map(|p| p.0).sum();
+                let xb = v.iter().map(|p| p.0 * p.1).sum::<f64>() / w;
+                let yb = v.iter().map(|p| p.0 * p.2).sum::<f64>() / w;
+                v.iter().map(|&(m, x, y)| (m, x - xb, y - yb)).collect()
+            })
+            .collect();
+        let sxx: f64 = centred.iter().flatten().map(|p| p.0 * p.1 * p.1).sum();
+        let dof = centred
+            .iter()
+            .map(|v| v.len() - 1)
+            .sum::<usize>()
+            .saturating_sub(1);
+        if sxx > 0.0 && dof > 0 {
+            let a = centred
+                .iter()
+                .flatten()
+                .map(|p| p.0 * p.1 * p.2)
+                .sum::<f64>()
+                / sxx;
+            let chi2: f64 = centred
+                .iter()
+                .flatten()
+                .map(|p| p.0 * (p.2 - a * p.1).powi(2))
+                .sum();
+            let se = sxx.sqrt().recip() * (chi2 / dof as f64).sqrt().max(1.0);
+            let _ = writeln!(
+                t,
+                "\nThe false share against N at fixed phi, share ∝ N^a (one a, {} values of \
+                 phi): a = {a:.2} ± {se:.2} (chi2 = {chi2:.1} for {dof} degrees of freedom). {}",
+                centred.len(),
+                if a.abs() <= 2.0 * se {
+                    "It does not grow with N over these sizes, so eps_D needs no N term here."
+                } else if a > 0.0 {
+                    "It grows with N: eps_D would need an N term."
+                } else {
+                    "It falls with N."
+                }
+            );
+            // the phi dependence, pooled over N
+            let pooled: Vec<String> = phis
+                .iter()
+                .map(|(phi, v)| {
+                    let (m, e) = v
+                        .iter()
+                        .fold((0.0, 0.0), |(m, e), p| (m + p.0, e + p.0 / p.2.exp()));
+                    format!("{phi}: {:.1}%", 100.0 * m / e)
+                })
+                .collect();
+            let _ = writeln!(
+                t,
+                "By phi, pooled over N: {} (the elastic tail scales with the stress, and eps_D \
+                 does not).",
+                pooled.join(", ")
+            );
+        }
     }
     Ok(t)
 }
