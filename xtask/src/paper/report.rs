@@ -1132,52 +1132,18 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
                 "| {n} | {phi} | {runs} | {events} | {mirror} | {share} | {tail:.1e} |"
             );
         }
-        // share ~ N^a at fixed phi: one slope a, an intercept per phi, by weighted least
-        // squares in logs (the variance of ln share is 1 / mirror, Poisson), its error scaled
-        // by sqrt(chi2_red) when that exceeds 1; zero counts are left out
-        let mut phis: std::collections::BTreeMap<&str, Vec<(f64, f64, f64)>> = Default::default();
+        // (mirror, events) per N of each phi
+        let mut phis: std::collections::BTreeMap<&str, Vec<(usize, usize, usize)>> =
+            Default::default();
         for ((n, phi), (mirror, events, _, _)) in &by_state {
-            if *mirror > 0 {
-                let (m, e) = (*mirror as f64, *events as f64);
-                phis.entry(phi)
-                    .or_default()
-                    .push((m, (*n as f64).ln(), (m / e).ln()));
-            }
+            phis.entry(phi).or_default().push((*n, *mirror, *events));
         }
-        let centred: Vec<Vec<(f64, f64, f64)>> = phis
-            .values()
-            .filter(|v| v.len() > 1)
-            .map(|v| {
-                let w: f64 = v.iter().map(|p| p.0).sum();
-                let xb = v.iter().map(|p| p.0 * p.1).sum::<f64>() / w;
-                let yb = v.iter().map(|p| p.0 * p.2).sum::<f64>() / w;
-                v.iter().map(|&(m, x, y)| (m, x - xb, y - yb)).collect()
-            })
-            .collect();
-        let sxx: f64 = centred.iter().flatten().map(|p| p.0 * p.1 * p.1).sum();
-        let dof = centred
-            .iter()
-            .map(|v| v.len() - 1)
-            .sum::<usize>()
-            .saturating_sub(1);
-        if sxx > 0.0 && dof > 0 {
-            let a = centred
-                .iter()
-                .flatten()
-                .map(|p| p.0 * p.1 * p.2)
-                .sum::<f64>()
-                / sxx;
-            let chi2: f64 = centred
-                .iter()
-                .flatten()
-                .map(|p| p.0 * (p.2 - a * p.1).powi(2))
-                .sum();
-            let se = sxx.sqrt().recip() * (chi2 / dof as f64).sqrt().max(1.0);
+        if let Some((a, se, chi2, dof, groups)) = share_vs_n(phis.values()) {
             let _ = writeln!(
                 t,
                 "\nThe false share against N at fixed phi, share ∝ N^a (one a, {} values of \
                  phi): a = {a:.2} ± {se:.2} (chi2 = {chi2:.1} for {dof} degrees of freedom). {}",
-                centred.len(),
+                groups,
                 if a.abs() <= 2.0 * se {
                     "It does not grow with N over these sizes, so eps_D needs no N term here."
                 } else if a > 0.0 {
@@ -1190,9 +1156,8 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             let pooled: Vec<String> = phis
                 .iter()
                 .map(|(phi, v)| {
-                    let (m, e) = v
-                        .iter()
-                        .fold((0.0, 0.0), |(m, e), p| (m + p.0, e + p.0 / p.2.exp()));
+                    let (m, e) = v.iter().fold((0, 0), |(m, e), p| (m + p.1, e + p.2));
+                    let (m, e) = (m as f64, e as f64);
                     format!("{phi}: {:.1}%", 100.0 * m / e)
                 })
                 .collect();
@@ -1205,6 +1170,55 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
         }
     }
     Ok(t)
+}
+
+/// share ~ N^a at fixed phi: a false share m / e (mirror events over events) per (N, m, e)
+/// of each group (one phi), fitted with one slope a and an intercept per group by weighted
+/// least squares in logs, the variance of ln share being 1 / m (Poisson). Groups of one size
+/// and zero counts are left out. Returns (a, its error scaled by sqrt(chi2_red) when that
+/// exceeds 1, chi2, degrees of freedom, groups fitted).
+fn share_vs_n<'a>(
+    groups: impl Iterator<Item = &'a Vec<(usize, usize, usize)>>,
+) -> Option<(f64, f64, f64, usize, usize)> {
+    // per group, (weight, ln N, ln share) centred on the group's weighted means
+    let centred: Vec<Vec<(f64, f64, f64)>> = groups
+        .map(|g| {
+            g.iter()
+                .filter(|p| p.1 > 0)
+                .map(|&(n, m, e)| (m as f64, (n as f64).ln(), (m as f64 / e as f64).ln()))
+                .collect::<Vec<_>>()
+        })
+        .filter(|v| v.len() > 1)
+        .map(|v| {
+            let w: f64 = v.iter().map(|p| p.0).sum();
+            let xb = v.iter().map(|p| p.0 * p.1).sum::<f64>() / w;
+            let yb = v.iter().map(|p| p.0 * p.2).sum::<f64>() / w;
+            v.iter().map(|&(m, x, y)| (m, x - xb, y - yb)).collect()
+        })
+        .collect();
+    let sxx: f64 = centred.iter().flatten().map(|p| p.0 * p.1 * p.1).sum();
+    let dof = centred
+        .iter()
+        .map(|v| v.len() - 1)
+        .sum::<usize>()
+        .checked_sub(1)
+        .filter(|&d| d > 0)?;
+    if sxx <= 0.0 {
+        return None;
+    }
+    let a = centred
+        .iter()
+        .flatten()
+        .map(|p| p.0 * p.1 * p.2)
+        .sum::<f64>()
+        / sxx;
+    let chi2: f64 = centred
+        .iter()
+        .flatten()
+        .map(|p| p.0 * (p.2 - a * p.1).powi(2))
+        .sum();
+    let se = sxx.sqrt().recip() * (chi2 / dof as f64).sqrt().max(1.0);
+    Some((a, se, chi2, dof, centred.len()))
 }
 
 /// The held steps of a run that located its events: "a + b", a that ended on the branch and
@@ -1517,6 +1531,33 @@ impl Report<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_false_share_against_n_recovers_a_known_slope() {
+        // share = c sqrt(N) in two groups of other c: a = 0.5 exactly, chi2 = 0; a group of
+        // one size and a zero count carry no slope and are left out
+        let groups = [
+            vec![(100, 10, 1000), (400, 20, 1000), (1600, 40, 1000)],
+            vec![
+                (100, 30, 1000),
+                (400, 60, 1000),
+                (1600, 120, 1000),
+                (6400, 0, 1000),
+            ],
+            vec![(900, 5, 1000)],
+        ];
+        let (a, se, chi2, dof, fitted) = share_vs_n(groups.iter()).unwrap();
+        assert!((a - 0.5).abs() < 1e-12 && chi2 < 1e-20, "{a} {chi2}");
+        assert_eq!((dof, fitted), (3, 2));
+        // the Poisson error 1 / sqrt(sum m (ln N - its weighted mean)^2): group two has three
+        // times group one's weights at the same sizes
+        let (w, x) = ([10.0, 20.0, 40.0], [100f64.ln(), 400f64.ln(), 1600f64.ln()]);
+        let xb = (0..3).map(|i| w[i] * x[i]).sum::<f64>() / 70.0;
+        let sxx = 4.0 * (0..3).map(|i| w[i] * (x[i] - xb).powi(2)).sum::<f64>();
+        assert!((se - sxx.sqrt().recip()).abs() < 1e-12, "{se}");
+        // no slope from sizes that never differ
+        assert!(share_vs_n([vec![(900, 5, 1000)]].iter()).is_none());
+    }
 
     #[test]
     fn a_line_judges_each_estimate_and_counts_the_agreeing_ones() {
