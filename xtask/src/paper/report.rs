@@ -1145,11 +1145,16 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
                  phi): a = {a:.2} ± {se:.2} (chi2 = {chi2:.1} for {dof} degrees of freedom). {}",
                 groups,
                 if a.abs() <= 2.0 * se {
-                    "It does not grow with N over these sizes, so eps_D needs no N term here."
+                    format!(
+                        "No N dependence is resolved (a within 2 σ of 0), and none steeper \
+                         than N^{:.2} (a + 2 σ) is allowed: over these sizes eps_D needs no N \
+                         term to that precision.",
+                        a + 2.0 * se
+                    )
                 } else if a > 0.0 {
-                    "It grows with N: eps_D would need an N term."
+                    "It grows with N: eps_D would need an N term.".into()
                 } else {
-                    "It falls with N."
+                    "It falls with N.".into()
                 }
             );
             // the phi dependence, pooled over N
