@@ -371,6 +371,114 @@ pub fn fit_power_law(x: &[f64], y: &[f64], sigma: Option<&[f64]>) -> Option<Powe
     })
 }
 
+/// A rate's power law in x shared by groups with prefactors of their own: counts
+/// m_i ~ Poisson(e_i c_g x_i^a), e_i the exposure (what m_i counts out of) and g the group
+/// of point i; e.g. the false share of events against N at fixed phi, one group per phi.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RateSlopeFit {
+    /// The exponent a, its error from the Fisher information scaled by sqrt(chi2 / dof)
+    /// where that exceeds 1 (overdispersion).
+    pub slope: Estimate,
+    /// Pearson's chi2, sum (m - mu)^2 / mu, of the fitted means mu.
+    pub chi2: f64,
+    /// Degrees of freedom: points - groups - 1.
+    pub dof: usize,
+    /// Groups fitted (those with a count and two distinct x).
+    pub groups: usize,
+}
+
+/// Fits [`RateSlopeFit`] to `groups` of (x > 0, count m >= 0, exposure e > 0) by maximum
+/// likelihood. For a given a each prefactor has the closed form c_g = M_g / sum_g e x^a
+/// (M_g the group's count), which leaves the profile score
+/// U(a) = sum_g [sum_g m ln x - M_g <ln x>_g(a)], <.>_g weighted by e x^a; U falls with a
+/// (its derivative is -sum_g M_g Var_g(ln x)), so bisection finds the root, and
+/// I = sum_g M_g Var_g(ln x) is the information. Zero counts enter as data, not as logs.
+/// None without a group of two distinct x, or if the root lies beyond |a| = 20.
+pub fn fit_rate_slope(groups: &[Vec<(f64, f64, f64)>]) -> Option<RateSlopeFit> {
+    let used: Vec<Vec<(f64, f64, f64)>> = groups
+        .iter()
+        .map(|g| {
+            g.iter()
+                .filter(|p| p.0 > 0.0 && p.1 >= 0.0 && p.2 > 0.0)
+                .map(|&(x, m, e)| (x.ln(), m, e))
+                .collect::<Vec<_>>()
+        })
+        .filter(|g| {
+            g.iter().map(|p| p.1).sum::<f64>() > 0.0
+                && g.iter().any(|p| (p.0 - g[0].0).abs() > 1e-12)
+        })
+        .collect();
+    if used.is_empty() {
+        return None;
+    }
+    // per group at slope a: (M_g, <ln x>, Var(ln x)) under the weights e x^a, shifted by the
+    // group's largest a ln x so that nothing overflows
+    let moments = |g: &[(f64, f64, f64)], a: f64| {
+        let top = g.iter().map(|p| a * p.0).fold(f64::NEG_INFINITY, f64::max);
+        let w: Vec<f64> = g.iter().map(|p| p.2 * (a * p.0 - top).exp()).collect();
+        let sw: f64 = w.iter().sum();
+        let mean = g.iter().zip(&w).map(|(p, w)| w * p.0).sum::<f64>() / sw;
+        let var = g
+            .iter()
+            .zip(&w)
+            .map(|(p, w)| w * (p.0 - mean).powi(2))
+            .sum::<f64>()
+            / sw;
+        (g.iter().map(|p| p.1).sum::<f64>(), mean, var)
+    };
+    let score = |a: f64| -> f64 {
+        used.iter()
+            .map(|g| {
+                let (m, mean, _) = moments(g, a);
+                g.iter().map(|p| p.1 * p.0).sum::<f64>() - m * mean
+            })
+            .sum()
+    };
+    let (mut lo, mut hi) = (-20.0, 20.0);
+    if !(score(lo) > 0.0 && score(hi) < 0.0) {
+        return None;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if score(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo < 1e-13 {
+            break;
+        }
+    }
+    let a = 0.5 * (lo + hi);
+    let mut info = 0.0;
+    let mut chi2 = 0.0;
+    for g in &used {
+        let (m, _, var) = moments(g, a);
+        info += m * var;
+        // mu_i = e_i x_i^a M_g / sum_g e x^a
+        let z: f64 = g.iter().map(|p| p.2 * (a * p.0).exp()).sum();
+        chi2 += g
+            .iter()
+            .map(|p| {
+                let mu = p.2 * (a * p.0).exp() * m / z;
+                (p.1 - mu).powi(2) / mu
+            })
+            .sum::<f64>();
+    }
+    let dof = used.iter().map(Vec::len).sum::<usize>() - used.len() - 1;
+    let scale = if dof > 0 {
+        (chi2 / dof as f64).sqrt().max(1.0)
+    } else {
+        1.0
+    };
+    Some(RateSlopeFit {
+        slope: Estimate::new(a, scale / info.sqrt()),
+        chi2,
+        dof,
+        groups: used.len(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -501,5 +609,69 @@ mod tests {
         // slope (5.2 - 1) / 2 = 2.1; the middle point misses by 0.13 = 1.3 sigma: chi2_red 2.7
         assert!((l.slope.value - 2.1).abs() < 1e-12);
         assert!(l.slope.stderr > 0.0 && l.chi2_red > 1.0);
+    }
+
+    #[test]
+    fn a_shared_rate_slope_is_recovered() {
+        // exact means m = e c_g x^0.5 in two groups and a third of one x: a = 0.5, chi2 = 0,
+        // and the information sum_g M_g Var_g(ln x) by hand
+        let g1 = vec![
+            (100.0, 10.0, 1000.0),
+            (400.0, 20.0, 1000.0),
+            (1600.0, 40.0, 1000.0),
+        ];
+        let g2: Vec<_> = g1.iter().map(|&(x, m, e)| (x, 3.0 * m, e)).collect();
+        let f = fit_rate_slope(&[g1.clone(), g2, vec![(900.0, 5.0, 1000.0)]]).unwrap();
+        assert!(
+            (f.slope.value - 0.5).abs() < 1e-10 && f.chi2 < 1e-18,
+            "{f:?}"
+        );
+        assert_eq!((f.dof, f.groups), (3, 2));
+        let lx: Vec<f64> = g1.iter().map(|p| p.0.ln()).collect();
+        let w = [10.0, 20.0, 40.0];
+        let mean = (0..3).map(|i| w[i] * lx[i]).sum::<f64>() / 70.0;
+        let var = (0..3).map(|i| w[i] * (lx[i] - mean).powi(2)).sum::<f64>() / 70.0;
+        let se = 1.0 / (4.0 * 70.0 * var).sqrt();
+        assert!(
+            (f.slope.stderr / se - 1.0).abs() < 1e-9,
+            "{} {se}",
+            f.slope.stderr
+        );
+        // a zero count is data: it pulls the slope down
+        let mut g3 = g1.clone();
+        g3.push((6400.0, 0.0, 1000.0));
+        assert!(fit_rate_slope(&[g3]).unwrap().slope.value < 0.5);
+        // no slope from one x per group
+        assert!(fit_rate_slope(&[vec![(900.0, 5.0, 1000.0)]]).is_none());
+    }
+
+    #[test]
+    fn the_rate_slope_of_poisson_draws_lies_within_its_error() {
+        use rand_distr::{Distribution, Poisson};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        // 200 fits of 4 groups x 3 sizes, a = 0.3, means 2 to 60: the slope's error covers
+        // the truth in about 68% of them (binomial sd 3.3%), and the fits are unbiased
+        let (mut inside, mut sum) = (0, 0.0);
+        for _ in 0..200 {
+            let groups: Vec<Vec<(f64, f64, f64)>> = (1..=4)
+                .map(|c| {
+                    [900.0, 1600.0, 2500.0]
+                        .iter()
+                        .map(|&x: &f64| {
+                            let mu = 0.5 * c as f64 * (x / 900.0).powf(0.3) * 4.0;
+                            let m: f64 = Poisson::new(mu).unwrap().sample(&mut rng);
+                            (x, m, 1000.0)
+                        })
+                        .collect()
+                })
+                .collect();
+            if let Some(f) = fit_rate_slope(&groups) {
+                inside += usize::from((f.slope.value - 0.3).abs() <= f.slope.stderr);
+                sum += f.slope.value;
+            }
+        }
+        assert!((0.58..=0.85).contains(&(inside as f64 / 200.0)), "{inside}");
+        // the mean of 200 slopes of error ~0.3 each: within 3 of its standard errors
+        assert!((sum / 200.0 - 0.3).abs() < 0.065, "{}", sum / 200.0);
     }
 }

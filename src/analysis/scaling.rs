@@ -262,13 +262,15 @@ pub struct Collapse {
     pub table: String,
 }
 
-/// One estimate from the runs of a state point. Every run's error converged: the
-/// inverse-variance mean. A run's blocked error that did not converge is only a lower bound,
-/// so with two or more runs (independent seeds, as T4 uses) the error is the spread of their
-/// values, sd / sqrt(runs), which needs no blocking; a single run keeps its bound, flagged
-/// `converged = false`. The spread of a few seeds is itself uncertain (by ~70% for two), and
-/// seeds that agree by chance would give the point a weight no run supports; the runs' bounds
-/// bound the mean's error from below too, sqrt(sum se_i^2) / runs, so that is its floor.
+/// One estimate from independent estimates (the runs of a state point, or state points).
+/// Every error converged: the inverse-variance mean. A blocked error that did not converge
+/// is only a lower bound, so with two or more runs (independent seeds, as T4 uses) the error
+/// is the spread of their values, sd / sqrt(runs), which needs no blocking; a single run
+/// keeps its bound, flagged `converged = false`. The spread of a few seeds is itself
+/// uncertain (by ~70% for two), and seeds that agree by chance would give the point a weight
+/// no run supports; the runs' bounds bound the mean's error from below too,
+/// sqrt(sum se_i^2) / runs, so that is its floor, flagged as a bound where it decides.
+/// Runs without a finite value are left out; none: NaN.
 fn combine(xs: &[Estimate]) -> Estimate {
     let good: Vec<&Estimate> = xs
         .iter()
@@ -284,27 +286,27 @@ fn combine(xs: &[Estimate]) -> Estimate {
             / w;
         Estimate::new(m, w.sqrt().recip())
     } else {
-        let v: Vec<f64> = xs
-            .iter()
-            .map(|e| e.value)
-            .filter(|v| v.is_finite())
-            .collect();
-        let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        if v.len() == 1 {
-            return Estimate { value: m, ..xs[0] };
+        let finite: Vec<&Estimate> = xs.iter().filter(|e| e.value.is_finite()).collect();
+        match finite[..] {
+            [] => return Estimate::new(f64::NAN, f64::NAN),
+            [one] => return *one,
+            _ => {}
         }
-        let spread = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>()
-            / (v.len() - 1).max(1) as f64
-            / v.len() as f64)
-            .sqrt();
-        let bound = xs
+        let k = finite.len() as f64;
+        let m = finite.iter().map(|e| e.value).sum::<f64>() / k;
+        let spread =
+            (finite.iter().map(|e| (e.value - m).powi(2)).sum::<f64>() / (k - 1.0) / k).sqrt();
+        let bound = finite
             .iter()
-            .filter(|e| e.value.is_finite() && e.stderr.is_finite())
+            .filter(|e| e.stderr.is_finite())
             .map(|e| e.stderr * e.stderr)
             .sum::<f64>()
             .sqrt()
-            / v.len() as f64;
-        Estimate::new(m, spread.max(bound))
+            / k;
+        Estimate {
+            converged: spread >= bound,
+            ..Estimate::new(m, spread.max(bound))
+        }
     }
 }
 
@@ -1036,7 +1038,7 @@ mod tests {
         assert!((c.value - 1.5).abs() < 1e-12 && (c.stderr - 0.1 / 2f64.sqrt()).abs() < 1e-12);
         assert!(c.converged);
         // an unconverged bound of 0.002 on values 1.0, 1.2, 1.4: the seeds' spread
-        // sd / sqrt(3) = 0.2 / sqrt(3), never the bound
+        // sd / sqrt(3) = 0.2 / sqrt(3), far above the floor sqrt(3) 0.002 / 3
         let c = combine(&[
             blocked(1.0, 0.002, false),
             blocked(1.2, 0.002, false),
@@ -1048,7 +1050,11 @@ mod tests {
         // two seeds that agree by chance, 1.0 and 1.0001 with bounds 0.03 and 0.04: the
         // spread 5e-5 is below what either run allows, so the floor sqrt(0.03^2 + 0.04^2) / 2
         let c = combine(&[blocked(1.0, 0.03, false), blocked(1.0001, 0.04, false)]);
-        assert!((c.stderr - 0.025).abs() < 1e-12, "{c:?}");
+        assert!((c.stderr - 0.025).abs() < 1e-12 && !c.converged, "{c:?}");
+        // a run without a value is left out: the other run, its flags and all
+        let c = combine(&[blocked(f64::NAN, 0.01, true), blocked(1.0, 0.002, false)]);
+        assert!(c.value == 1.0 && c.stderr == 0.002 && !c.converged, "{c:?}");
+        assert!(combine(&[blocked(f64::NAN, 0.01, false)]).value.is_nan());
         // one run: its bound, still flagged
         let c = combine(&[blocked(1.0, 0.002, false)]);
         assert!(!c.converged && c.stderr == 0.002);

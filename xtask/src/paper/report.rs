@@ -30,7 +30,7 @@ fn est(e: Option<Estimate>) -> String {
             if e.stderr.is_finite() && !e.converged {
                 // a blocked error short of its plateau bounds the error from below only
                 format!(
-                    "{:.3} ± >{se} (one run, blocking unconverged: a lower bound)",
+                    "{:.3} ± >{se} (blocking unconverged: a lower bound)",
                     e.value
                 )
             } else if e.stderr.is_finite() {
@@ -489,28 +489,25 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
     let measured_phi_c = s.phi_c_used.1 != "paper" && s.phi_c.is_some_and(|e| e.stderr.is_finite());
     // the exponents against delta phi with phi_c shifted both ways: the paper's is given to
     // four digits with no error (a few 1e-4 move the exponent by about its standard error);
-    // an estimate of jamflow's is shifted by its own error. Returns the note and the two
-    // shifted exponents.
-    let phi_c_shift = |fit: &dyn Fn(
+    // an estimate of jamflow's is shifted by its own error. Over the points whose delta phi
+    // the shift changes by at most half (one at phi_c itself would dominate a log fit).
+    // Returns the note, the two shifted exponents and the fit at phi_c over the same points.
+    type DphiFit<'a> = &'a dyn Fn(
         &[&jamflow::analysis::scaling::StatePoint],
         f64,
-    ) -> Option<jamflow::analysis::fit::PowerLawFit>| {
+    ) -> Option<jamflow::analysis::fit::PowerLawFit>;
+    let phi_c_shift = |fit: DphiFit| {
         let pc = s.phi_c_used.0;
         let (shift, source) = match s.phi_c {
-            Some(e) if measured_phi_c => (
-                e.stderr,
-                "jamflow's φc ± its standard error (the error of x adds half the swing in \
-                 quadrature)",
-            ),
+            Some(e) if measured_phi_c => (e.stderr, "jamflow's φc ± its standard error"),
             _ => (3e-4, "the paper gives φc to four digits, no error"),
         };
-        // the points whose delta phi the shift changes by at most half (one at phi_c itself
-        // would dominate a log fit)
         let jammed: Vec<_> = jammed_points(s)
             .into_iter()
             .filter(|p| p.phi - pc > 2.0 * shift)
             .collect();
         let refit = |shift: f64| fit(&jammed, pc + shift).map(|f| f.exponent.value);
+        let at_pc = fit(&jammed, pc).map(|f| f.exponent);
         match (refit(-shift), refit(shift)) {
             (Some(lo), Some(hi)) => (
                 format!(
@@ -519,26 +516,45 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                     pc + shift
                 ),
                 Some((lo, hi)),
+                at_pc,
+                jammed.len(),
             ),
-            _ => (String::new(), None),
+            _ => (String::new(), None, at_pc, jammed.len()),
         }
     };
-    let (phi_c_note, phi_c_swing) = phi_c_shift(&jamflow::analysis::scaling::pressure_vs_dphi);
-    let (flow_note, flow_swing) = phi_c_shift(&jamflow::analysis::scaling::flow_strain_vs_dphi);
-    // an exponent against delta phi: with jamflow's phi_c, its error is the fit's and half
-    // the swing under phi_c's error in quadrature, since phi_c is measured from the same runs
-    // with an error that moves x by far more than the fit's own
-    let dphi_exp = |f: Option<jamflow::analysis::fit::PowerLawFit>, shifted: Option<(f64, f64)>| {
-        let e = exp(f)?;
-        Some(match shifted {
-            Some((lo, hi)) if measured_phi_c => {
-                Estimate::new(e.value, e.stderr.hypot(0.5 * (hi - lo).abs()))
+    // an exponent against delta phi. With jamflow's phi_c: the fit over the points that
+    // phi_c's error leaves at delta phi > 2 sigma (those of the swing), its error the fit's
+    // and half the swing in quadrature. phi_c comes from the jamming rates near phi_c, not
+    // from p(phi), so the two errors are independent; no swing, no error. With the paper's
+    // phi_c, which has no error to propagate: the fit over every jammed point.
+    let dphi_exp =
+        |f: Option<jamflow::analysis::fit::PowerLawFit>,
+         (note, swing, at_pc, points): (String, Option<(f64, f64)>, Option<Estimate>, usize)|
+         -> (Option<Estimate>, String, Option<(f64, f64)>) {
+            if !measured_phi_c {
+                return (exp(f), note, swing);
             }
-            _ => e,
-        })
-    };
-    let pressure_vs_dphi = dphi_exp(s.pressure_vs_dphi, phi_c_swing);
-    let flow_strain_vs_dphi = dphi_exp(s.flow_strain_vs_dphi, flow_swing);
+            let e = at_pc.map(|e| Estimate {
+                stderr: match swing {
+                    Some((lo, hi)) => e.stderr.hypot(0.5 * (hi - lo).abs()),
+                    None => f64::NAN,
+                },
+                ..e
+            });
+            let note = format!(
+                "{note}; over the {points} points at φ - φc > 2 σ(φc), the error of x adds half \
+             that swing in quadrature"
+            );
+            (e, note, swing)
+        };
+    let (pressure_vs_dphi, phi_c_note, phi_c_swing) = dphi_exp(
+        s.pressure_vs_dphi,
+        phi_c_shift(&jamflow::analysis::scaling::pressure_vs_dphi),
+    );
+    let (flow_strain_vs_dphi, flow_note, flow_swing) = dphi_exp(
+        s.flow_strain_vs_dphi,
+        phi_c_shift(&jamflow::analysis::scaling::flow_strain_vs_dphi),
+    );
     // with the paper's phi_c, which has no error to propagate: undecided where the estimate
     // disagrees but one of its phi_c-shifted values does not, since the choice of phi_c, not
     // the data, then decides the verdict
@@ -654,11 +670,11 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
                 .collect(),
             ..Line::one("flow_strain_vs_dphi", flow_strain_vs_dphi, {
                 // the exponent the three fits above imply: sigma_y / g ~ p^(x_y - x_g), p ~ dphi^x_p
-                let implied = match (s.pressure_vs_dphi, s.yield_vs_p, s.g_vs_p) {
+                let implied = match (pressure_vs_dphi, s.yield_vs_p, s.g_vs_p) {
                     (Some(p), Some(y), Some(g)) => format!(
                         "the fits above imply x_p (x_σy - x_g) = {:.3} × ({:.3} - {:.3}) = {}; \
                      the paper's own 1.1 × (0.95 - 0.5) = 0.495",
-                        p.exponent.value,
+                        p.value,
                         y.exponent.value,
                         g.exponent.value,
                         est(implied_flow_strain(&all_p))
@@ -1102,11 +1118,20 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
     if located_check.0 + located_check.1 > 0 {
         let _ = writeln!(
             t,
-            "\nThe mirror estimate against a direct count: over the runs that locate their \
-             events, {} event steps held on their branch to the end of the step (elastic \
-             steps counted as events), against {} mirror events. The elastic D is as likely \
-             positive as negative there, so the mirror count measures the false events.",
-            located_check.0, located_check.1
+            "\nThe mirror estimate against a direct count: of the events located by the runs \
+             that locate theirs, {} event steps held on their branch to the end of the step \
+             (elastic steps counted as events), against {} mirror events. {}",
+            located_check.0,
+            located_check.1,
+            if located_check.0.abs_diff(located_check.1) as f64
+                <= 2.0 * ((located_check.0 + located_check.1) as f64).sqrt()
+            {
+                "They agree within their Poisson errors: the elastic D is as likely positive \
+                 as negative, so the mirror count measures the false events."
+            } else {
+                "They differ beyond their Poisson errors: the mirror count misjudges the \
+                 false events."
+            }
         );
     }
     if !by_state.is_empty() {
@@ -1132,98 +1157,73 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
                 "| {n} | {phi} | {runs} | {events} | {mirror} | {share} | {tail:.1e} |"
             );
         }
-        // (mirror, events) per N of each phi
-        let mut phis: std::collections::BTreeMap<&str, Vec<(usize, usize, usize)>> =
-            Default::default();
+        // (N, mirror, events) of each phi
+        let mut phis: std::collections::BTreeMap<&str, Vec<(f64, f64, f64)>> = Default::default();
         for ((n, phi), (mirror, events, _, _)) in &by_state {
-            phis.entry(phi).or_default().push((*n, *mirror, *events));
+            phis.entry(phi)
+                .or_default()
+                .push((*n as f64, *mirror as f64, *events as f64));
         }
-        if let Some((a, se, chi2, dof, groups)) = share_vs_n(phis.values()) {
+        let groups: Vec<Vec<(f64, f64, f64)>> = phis.values().cloned().collect();
+        if let Some(f) = jamflow::analysis::fit::fit_rate_slope(&groups) {
+            let (a, se) = (f.slope.value, f.slope.stderr);
+            // each phi alone, and those whose share moves with N beyond 2 sigma
+            let (mut each, mut moving) = (Vec::new(), Vec::new());
+            for (phi, g) in &phis {
+                if let Some(s) = jamflow::analysis::fit::fit_rate_slope(std::slice::from_ref(g)) {
+                    let (v, e) = (s.slope.value, s.slope.stderr);
+                    each.push(format!("{phi}: {v:.2} ± {e:.2}"));
+                    if v.abs() > 2.0 * e {
+                        moving.push(format!("{phi} ({v:.2} ± {e:.2})"));
+                    }
+                }
+            }
             let _ = writeln!(
                 t,
-                "\nThe false share against N at fixed phi, share ∝ N^a (one a, {} values of \
-                 phi): a = {a:.2} ± {se:.2} (chi2 = {chi2:.1} for {dof} degrees of freedom). {}",
-                groups,
+                "\nThe false share against N at fixed phi, share ∝ N^a, by maximum likelihood \
+                 on the mirror counts (Poisson, one a and a prefactor per phi, {} values of \
+                 phi): a = {a:.2} ± {se:.2} (Pearson chi2 = {:.1} for {} degrees of freedom; \
+                 each phi alone: {}). {}{}",
+                f.groups,
+                f.chi2,
+                f.dof,
+                each.join(", "),
                 if a.abs() <= 2.0 * se {
                     format!(
-                        "No N dependence is resolved (a within 2 σ of 0), and none steeper \
-                         than N^{:.2} (a + 2 σ) is allowed: over these sizes eps_D needs no N \
-                         term to that precision.",
+                        "The common slope resolves no N dependence (within 2 σ of 0) and \
+                         allows none steeper than N^{:.2} (a + 2 σ).",
                         a + 2.0 * se
                     )
                 } else if a > 0.0 {
-                    "It grows with N: eps_D would need an N term.".into()
+                    "The share grows with N: eps_D would need an N term.".into()
                 } else {
-                    "It falls with N.".into()
+                    "The share falls with N.".into()
+                },
+                if moving.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        " Alone, the share moves with N beyond 2 σ at phi = {}.",
+                        moving.join(", ")
+                    )
                 }
             );
-            // the phi dependence, pooled over N
-            let pooled: Vec<String> = phis
-                .iter()
-                .map(|(phi, v)| {
-                    let (m, e) = v.iter().fold((0, 0), |(m, e), p| (m + p.1, e + p.2));
-                    let (m, e) = (m as f64, e as f64);
-                    format!("{phi}: {:.1}%", 100.0 * m / e)
-                })
-                .collect();
-            let _ = writeln!(
-                t,
-                "By phi, pooled over N: {} (the elastic tail scales with the stress, and eps_D \
-                 does not).",
-                pooled.join(", ")
-            );
         }
+        // the phi dependence, pooled over N
+        let pooled: Vec<String> = phis
+            .iter()
+            .map(|(phi, v)| {
+                let (m, e) = v.iter().fold((0.0, 0.0), |(m, e), p| (m + p.1, e + p.2));
+                format!("{phi}: {:.1}%", 100.0 * m / e)
+            })
+            .collect();
+        let _ = writeln!(
+            t,
+            "\nThe false share by phi, pooled over N: {}.",
+            pooled.join(", ")
+        );
     }
     Ok(t)
-}
-
-/// share ~ N^a at fixed phi: a false share m / e (mirror events over events) per (N, m, e)
-/// of each group (one phi), fitted with one slope a and an intercept per group by weighted
-/// least squares in logs, the variance of ln share being 1 / m (Poisson). Groups of one size
-/// and zero counts are left out. Returns (a, its error scaled by sqrt(chi2_red) when that
-/// exceeds 1, chi2, degrees of freedom, groups fitted).
-fn share_vs_n<'a>(
-    groups: impl Iterator<Item = &'a Vec<(usize, usize, usize)>>,
-) -> Option<(f64, f64, f64, usize, usize)> {
-    // per group, (weight, ln N, ln share) centred on the group's weighted means
-    let centred: Vec<Vec<(f64, f64, f64)>> = groups
-        .map(|g| {
-            g.iter()
-                .filter(|p| p.1 > 0)
-                .map(|&(n, m, e)| (m as f64, (n as f64).ln(), (m as f64 / e as f64).ln()))
-                .collect::<Vec<_>>()
-        })
-        .filter(|v| v.len() > 1)
-        .map(|v| {
-            let w: f64 = v.iter().map(|p| p.0).sum();
-            let xb = v.iter().map(|p| p.0 * p.1).sum::<f64>() / w;
-            let yb = v.iter().map(|p| p.0 * p.2).sum::<f64>() / w;
-            v.iter().map(|&(m, x, y)| (m, x - xb, y - yb)).collect()
-        })
-        .collect();
-    let sxx: f64 = centred.iter().flatten().map(|p| p.0 * p.1 * p.1).sum();
-    let dof = centred
-        .iter()
-        .map(|v| v.len() - 1)
-        .sum::<usize>()
-        .checked_sub(1)
-        .filter(|&d| d > 0)?;
-    if sxx <= 0.0 {
-        return None;
-    }
-    let a = centred
-        .iter()
-        .flatten()
-        .map(|p| p.0 * p.1 * p.2)
-        .sum::<f64>()
-        / sxx;
-    let chi2: f64 = centred
-        .iter()
-        .flatten()
-        .map(|p| p.0 * (p.2 - a * p.1).powi(2))
-        .sum();
-    let se = sxx.sqrt().recip() * (chi2 / dof as f64).sqrt().max(1.0);
-    Some((a, se, chi2, dof, centred.len()))
 }
 
 /// The held steps of a run that located its events: "a + b", a that ended on the branch and
@@ -1491,8 +1491,9 @@ impl Report<'_> {
              point (sd / sqrt(seeds), floored at the runs' own blocked bounds, sqrt(sum \
              se_i^2) / seeds, since a few seeds can agree by chance); a single run whose \
              blocking did not converge is marked as a lower bound. Fit errors are scaled by \
-             sqrt(chi2_red) when it exceeds 1; an exponent against δφ from jamflow's φc adds, \
-             in quadrature, half its swing under φc ± its error. Delta g \
+             sqrt(chi2_red) when it exceeds 1; an exponent against δφ from jamflow's φc is fitted \
+             over the points at φ - φc > 2 σ(φc) and adds, in quadrature, half its swing under \
+             φc ± its error. Delta g \
              is the core width IQR / 1.349 of P(g); xi / L = sqrt(h / N) (h = xi^2 counts \
              discs, so xi is in units of the mean disc spacing, L / sqrt(N); in d, L^2 / N = \
              1.3 to 1.4 here); events are steps that dissipate D > eps_D. Verdict: agrees \
@@ -1536,33 +1537,6 @@ impl Report<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_false_share_against_n_recovers_a_known_slope() {
-        // share = c sqrt(N) in two groups of other c: a = 0.5 exactly, chi2 = 0; a group of
-        // one size and a zero count carry no slope and are left out
-        let groups = [
-            vec![(100, 10, 1000), (400, 20, 1000), (1600, 40, 1000)],
-            vec![
-                (100, 30, 1000),
-                (400, 60, 1000),
-                (1600, 120, 1000),
-                (6400, 0, 1000),
-            ],
-            vec![(900, 5, 1000)],
-        ];
-        let (a, se, chi2, dof, fitted) = share_vs_n(groups.iter()).unwrap();
-        assert!((a - 0.5).abs() < 1e-12 && chi2 < 1e-20, "{a} {chi2}");
-        assert_eq!((dof, fitted), (3, 2));
-        // the Poisson error 1 / sqrt(sum m (ln N - its weighted mean)^2): group two has three
-        // times group one's weights at the same sizes
-        let (w, x) = ([10.0, 20.0, 40.0], [100f64.ln(), 400f64.ln(), 1600f64.ln()]);
-        let xb = (0..3).map(|i| w[i] * x[i]).sum::<f64>() / 70.0;
-        let sxx = 4.0 * (0..3).map(|i| w[i] * (x[i] - xb).powi(2)).sum::<f64>();
-        assert!((se - sxx.sqrt().recip()).abs() < 1e-12, "{se}");
-        // no slope from sizes that never differ
-        assert!(share_vs_n([vec![(900, 5, 1000)]].iter()).is_none());
-    }
 
     #[test]
     fn a_line_judges_each_estimate_and_counts_the_agreeing_ones() {
