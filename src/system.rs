@@ -103,12 +103,12 @@ impl<P: PairPotential> System<P> {
     /// box too, so at most 3N contacts (Euler); the overlaps are below (E/k)^(1/2) (harmonic),
     /// so the count holds wherever the bound is small enough to use.
     pub fn pressure_bound(&self, energy: f64) -> f64 {
-        self.pressure_bound_at().of(&self.potential, energy)
+        self.pressure_bound_constants().of(&self.potential, energy)
     }
 
     /// The box's constants of [`System::pressure_bound`], for a caller that asks it every
     /// iteration of a minimization, in which radii and box stay fixed.
-    pub(crate) fn pressure_bound_at(&self) -> PressureBound {
+    pub(crate) fn pressure_bound_constants(&self) -> PressureBound {
         PressureBound {
             r_max: 2.0 * self.state.radius.iter().copied().fold(0.0, f64::max),
             contacts: 3.0 * self.state.len() as f64,
