@@ -223,7 +223,9 @@ impl Goal {
     pub(crate) fn of<P: PairPotential>(params: &MinimizeParams, sys: &System<P>) -> Goal {
         Goal {
             ftol2: params.ftol * params.ftol,
-            unjammed_stop: params.unjammed_stop.map(|p| (p, sys.pressure_bound_constants())),
+            unjammed_stop: params
+                .unjammed_stop
+                .map(|p| (p, sys.pressure_bound_constants())),
         }
     }
 
