@@ -390,8 +390,9 @@ pub struct RateSlopeFit {
 /// Fits [`RateSlopeFit`] to `groups` of (x > 0, count m >= 0, exposure e > 0) by maximum
 /// likelihood. For a given a each prefactor has the closed form c_g = M_g / sum_g e x^a
 /// (M_g the group's count), which leaves the profile score
-/// U(a) = sum_g [sum_g m ln x - M_g <ln x>_g(a)], <.>_g weighted by e x^a; U falls with a
-/// (its derivative is -sum_g M_g Var_g(ln x)), so bisection finds the root, and
+/// U(a) = sum_g [sum_g m ln x - M_g mean_g(ln x)], mean_g and Var_g over the group weighted
+/// by e x^a; U falls with a (its derivative is -sum_g M_g Var_g(ln x)), so bisection finds
+/// the root, and
 /// I = sum_g M_g Var_g(ln x) is the information. Zero counts enter as data, not as logs.
 /// None without a group of two distinct x, or if the root lies beyond |a| = 20.
 pub fn fit_rate_slope(groups: &[Vec<(f64, f64, f64)>]) -> Option<RateSlopeFit> {
