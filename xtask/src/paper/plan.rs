@@ -345,6 +345,10 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         // the walls' plateau (3e-6 to 1e-5) holds there
         v.push(walls(1600, 0.9, 1e-6, 1.0));
         v.push(le(1600, 0.9, 1e-6, 1.0));
+        // N = 2500 had no plateau down to 3e-6 (chi_m rose from 1e-5 to 3e-6 for both
+        // boundaries): one rate lower too (~2.3 h each with another job on the machine)
+        v.push(walls(2500, 0.9, 1e-6, 1.0));
+        v.push(le(2500, 0.9, 1e-6, 1.0));
         v
     } else {
         // 1e-4 too: a step costs ~35 us at N = 400, so a third rate for the saturation
@@ -494,9 +498,9 @@ mod tests {
             }
         }
         // the full plan's test of the conjecture: both boundaries at N = 900, 1600, 2500,
-        // phi = 0.9, at the eight rates, and at N = 1600 a ninth, 1e-6
+        // phi = 0.9, at the eight rates, and at N = 1600 and 2500 a ninth, 1e-6
         let full = md_plan(true, false);
-        for (n, rates) in [(900, 8), (1600, 9), (2500, 8)] {
+        for (n, rates) in [(900, 8), (1600, 9), (2500, 9)] {
             let le = full
                 .iter()
                 .filter(|r| r.n == n && r.phi == 0.9 && r.boundary == MdBoundary::LeesEdwards)
