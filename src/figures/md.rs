@@ -31,6 +31,8 @@ pub struct MdPoint {
     pub rate: f64,
     /// Walls or Lees-Edwards: runs of the two are never merged.
     pub boundary: Boundary,
+    /// Contact damping b of eq. (2), in sqrt(m k): runs of two dampings are never merged.
+    pub damping: f64,
     /// The runs' directories.
     pub dirs: Vec<PathBuf>,
     /// chi4 of the runs, merged ([`Chi4Result::merge`]).
@@ -67,8 +69,8 @@ pub fn find_md_runs(dirs: &[PathBuf]) -> Vec<PathBuf> {
 }
 
 /// Reads the MD runs under `dirs` ([`find_md_runs`]) and merges those of one (N, phi,
-/// gamma_dot, boundary); sorted by boundary (walls first), N, phi, rate. An error names a
-/// dir without any MD chi4 result.
+/// gamma_dot, boundary, damping); sorted by boundary (walls first), N, phi, rate, damping.
+/// An error names a dir without any MD chi4 result.
 pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
     let found = find_md_runs(dirs);
     if found.is_empty() && !dirs.is_empty() {
@@ -81,9 +83,9 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
             "no MD run (run.toml with [md] and chi4.json) there or one level below: run `jamflow md` and `jamflow chi4` first",
         ));
     }
-    // (N, phi, rate, boundary, run dirs, their results)
-    type Group = (usize, f64, f64, Boundary, Vec<PathBuf>, Vec<Chi4Result>);
-    let mut groups: Vec<Group> = Vec::new();
+    // ((N, phi, rate, boundary, damping), run dirs, their results)
+    type Key = (usize, f64, f64, Boundary, f64);
+    let mut groups: Vec<(Key, Vec<PathBuf>, Vec<Chi4Result>)> = Vec::new();
     for d in found {
         let spec = md_spec_of_run(&d).expect("found runs have an MD spec");
         let r = crate::run::chi4::read(&d.join(crate::run::layout::CHI4_JSON))?;
@@ -92,23 +94,25 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
             spec.system.phi,
             spec.md.strain_rate,
             spec.md.boundary,
+            spec.md.damping,
         );
-        match groups.iter_mut().find(|g| (g.0, g.1, g.2, g.3) == key) {
+        match groups.iter_mut().find(|g| g.0 == key) {
             Some(g) => {
-                g.4.push(d);
-                g.5.push(r);
+                g.1.push(d);
+                g.2.push(r);
             }
-            None => groups.push((key.0, key.1, key.2, key.3, vec![d], vec![r])),
+            None => groups.push((key, vec![d], vec![r])),
         }
     }
     let mut pts = groups
         .into_iter()
-        .map(|(n, phi, rate, boundary, dirs, rs)| {
+        .map(|((n, phi, rate, boundary, damping), dirs, rs)| {
             Ok(MdPoint {
                 n,
                 phi,
                 rate,
                 boundary,
+                damping,
                 dirs,
                 result: Chi4Result::merge(&rs)?,
             })
@@ -116,11 +120,23 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
         .collect::<Result<Vec<_>>>()?;
     let walls_first = |b: Boundary| (b != Boundary::Walls) as u8;
     pts.sort_by(|a, b| {
-        (walls_first(a.boundary), a.n, a.phi, a.rate)
-            .partial_cmp(&(walls_first(b.boundary), b.n, b.phi, b.rate))
+        (walls_first(a.boundary), a.n, a.phi, a.rate, a.damping)
+            .partial_cmp(&(walls_first(b.boundary), b.n, b.phi, b.rate, b.damping))
             .unwrap_or(std::cmp::Ordering::Equal)
     });
     Ok(pts)
+}
+
+/// The points at the paper's contact damping (jamflow md's default b), or all when there
+/// are none: figures 9 and 10 draw rate and phi scans, which a damping scan would mix.
+pub fn paper_damping(md: &[MdPoint]) -> Vec<MdPoint> {
+    let b = crate::protocol::md::MdParams::default().damping;
+    let w: Vec<MdPoint> = md.iter().filter(|p| p.damping == b).cloned().collect();
+    if w.is_empty() {
+        md.to_vec()
+    } else {
+        w
+    }
 }
 
 /// The points of the paper's boundaries: the walled ones, or all when there are none.

@@ -145,7 +145,7 @@ pub fn draw_all_with_md(d: &FigureData, out: &Path, md_dirs: &[PathBuf]) -> Resu
     }
     files.extend(chi4::draw_grouped(out, None, &with_chi4)?);
     if !md_dirs.is_empty() {
-        let points = md::load_md(md_dirs)?;
+        let points = md::paper_damping(&md::load_md(md_dirs)?);
         // phi to 4 decimals: analyses carry float noise (0.8599999999999997)
         let aqs: Vec<(String, crate::observables::chi4::Chi4Result)> = d
             .runs

@@ -46,7 +46,9 @@ fn ensure_same_run(dir: &Path, r: &MdRun) -> Result<()> {
     let have = MdSpec::read(&dir.join("run.toml"))?;
     // what jamflow md resolves when it starts a run
     want.jamflow_version.clone_from(&have.jamflow_version);
-    want.md.dt = have.md.dt;
+    if want.md.dt.is_none() {
+        want.md.dt = have.md.dt;
+    }
     if !matches!(r.boundary, MdBoundary::Walls { .. }) {
         want.walls = have.walls;
     }

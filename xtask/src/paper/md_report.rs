@@ -3,7 +3,7 @@
 //! scale with N, chi_m(phi), walls against Lees-Edwards against AQS, shear localisation from
 //! the velocity profiles, and Ono et al.'s correlation length.
 
-use super::plan::MD_SNAP_STRAIN;
+use super::plan::{MD_SNAP_STRAIN, PAPER_DAMPING};
 use anyhow::Result;
 use jamflow::analysis::distribution::Estimate;
 use jamflow::analysis::fit::{fit_line, fit_power_law, PowerLawFit};
@@ -171,6 +171,8 @@ pub struct Row {
     pub phi: f64,
     pub boundary: Boundary,
     pub rate: f64,
+    /// Contact damping b, in sqrt(m k).
+    pub damping: f64,
     /// chi_m at a = A_MD.
     pub chi: Option<ChiM>,
     /// xi = sqrt(h) at the absolute maximum of chi4 over a and gamma (NaN without one).
@@ -214,6 +216,7 @@ impl Row {
             phi: p.phi,
             boundary: p.boundary,
             rate: p.rate,
+            damping: p.damping,
             chi: ChiM::of(&p.result, &p.dirs)?,
             xi_peak: p.result.peak.as_ref().map_or(f64::NAN, |k| k.xi),
             slow_whole,
@@ -456,8 +459,14 @@ pub fn md_section(md_dirs: &[PathBuf], aqs_runs: &[PathBuf], pending: &[String])
     Ok(t)
 }
 
-/// The section's text from its rows and the AQS chi_m per (N, phi).
-fn section(rows: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
+/// The section's text from its rows and the AQS chi_m per (N, phi): the rows at the paper's
+/// damping everywhere but in the damping scan, which compares the others with them.
+fn section(all: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
+    let (rows, damped): (Vec<Row>, Vec<Row>) = all
+        .iter()
+        .cloned()
+        .partition(|r| r.damping == PAPER_DAMPING);
+    let rows = rows.as_slice();
     let mut t = format!(
         "\n## MD (figures 9 and 10)\n\nDissipative MD between rough walls (the paper's walls, \
          in a square box: L_x = gap + 2 x 4.2 d; the paper keeps the gap at 52.8 d for every \
@@ -509,8 +518,177 @@ fn section(rows: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
     t.push_str(&n_dependence(&scans));
     t.push_str(&phi_dependence(rows));
     t.push_str(&conjecture(&scans, aqs));
+    t.push_str(&damping_scan(&scans, rows, &damped, aqs));
     t.push_str(&localisation(rows));
     t.push_str(&ono(rows));
+    t
+}
+
+/// What the damping scan says of inertia at one N, phi, boundary and rate, from chi_m at the
+/// paper's b, at the largest b and in AQS; differences count beyond two combined standard
+/// errors.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Inertia {
+    /// chi_m at the paper's b is not above AQS: no excess for inertia to explain.
+    NoExcess,
+    /// The largest b lies below the paper's b and agrees with AQS: inertia lifts chi_m.
+    Yes,
+    /// The largest b lies below the paper's b but still above AQS: inertia lifts a part.
+    Partly,
+    /// The largest b agrees with the paper's b and lies above AQS: the excess is not inertial.
+    No,
+    /// The errors do not separate the cases.
+    Undecided,
+}
+
+impl Inertia {
+    /// The answer from chi_m at the paper's damping `paper`, at the largest damping `damped`
+    /// and in AQS `aqs`.
+    pub fn of(paper: Estimate, damped: Estimate, aqs: Estimate) -> Inertia {
+        if [paper, damped, aqs].iter().any(|e| !e.stderr.is_finite()) {
+            return Inertia::Undecided;
+        }
+        let below = |a: Estimate, b: Estimate| a.value < b.value && !agree(a, b);
+        if !below(aqs, paper) {
+            return Inertia::NoExcess;
+        }
+        match (
+            below(damped, paper),
+            agree(damped, aqs),
+            agree(damped, paper),
+        ) {
+            (true, true, _) => Inertia::Yes,
+            (true, false, _) if below(aqs, damped) => Inertia::Partly,
+            (false, false, true) if below(aqs, damped) => Inertia::No,
+            _ => Inertia::Undecided,
+        }
+    }
+
+    fn sentence(&self) -> &'static str {
+        match self {
+            Inertia::NoExcess => "chi_m at b = 1 is not above AQS here: no excess to explain",
+            Inertia::Yes => {
+                "yes: with overdamped contacts chi_m falls below its b = 1 value to AQS's, so                  inertia lifts chi_m at b = 1"
+            }
+            Inertia::Partly => {
+                "partly: with overdamped contacts chi_m falls below its b = 1 value but stays                  above AQS"
+            }
+            Inertia::No => {
+                "no: with overdamped contacts chi_m stays at its b = 1 value, above AQS, so the                  excess is not inertial"
+            }
+            Inertia::Undecided => "undecided: the errors do not separate b = 1, b > 1 and AQS",
+        }
+    }
+}
+
+/// The damping scan: the rate scans at a contact damping other than the paper's beside the
+/// paper's b at the same N, phi, boundary and rates, and AQS at that N and phi; the answer
+/// compares their low-rate values ([`Scan::low_rate`]).
+fn damping_scan(
+    paper_scans: &[Scan],
+    paper: &[Row],
+    damped: &[Row],
+    aqs: &[(usize, f64, ChiM)],
+) -> String {
+    if damped.is_empty() {
+        return String::new();
+    }
+    let mut t = String::from(
+        "\n### Inertia: contact damping\n\nThe paper's b = 1 leaves a contact underdamped \
+         (damping ratio b / (2 sqrt(k_c m / 2)) = b / 2 = 0.5 at k_c = 2k), and inertia \
+         carries a rearrangement past the quasistatic path: underdamped flow has larger \
+         avalanches (Salerno and Robbins, PRE 88, 062206 (2013)). If that is why Lees-Edwards \
+         chi_m lies above AQS, it falls toward AQS when the contacts are overdamped (b > 2). \
+         A larger b also slows each event, which at a fixed rate moves a run toward the \
+         quasistatic crossover, where chi_m falls too; so the larger b runs at two rates, and \
+         its value is a plateau (as above) only where they agree. Differences in units of \
+         their combined standard error.\n\n\
+         | N | phi | boundary | strain rate | b | gamma_m | chi_m | b = 1 at this rate | minus b = 1 | minus AQS |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    let mut keys: Vec<(usize, f64, Boundary, f64)> = Vec::new();
+    for r in damped {
+        if !keys.contains(&(r.n, r.phi, r.boundary, r.damping)) {
+            keys.push((r.n, r.phi, r.boundary, r.damping));
+        }
+    }
+    let minus = |e: Option<Estimate>, of: Option<Estimate>| match (e, of) {
+        (Some(e), Some(o)) => {
+            let d = Estimate::new(e.value - o.value, e.stderr.hypot(o.stderr));
+            format!("{} ({:.1} σ)", pm(d), d.value / d.stderr)
+        }
+        _ => "n/a".into(),
+    };
+    let mut answers = Vec::new();
+    for (n, phi, boundary, b) in keys {
+        let a = aqs
+            .iter()
+            .find(|x| x.0 == n && x.1 == phi)
+            .and_then(|x| x.2.estimate());
+        let mut rows: Vec<Row> = damped
+            .iter()
+            .filter(|r| (r.n, r.phi, r.boundary, r.damping) == (n, phi, boundary, b))
+            .cloned()
+            .collect();
+        rows.sort_by(|x, y| x.rate.total_cmp(&y.rate));
+        for r in &rows {
+            let e = r.chi.and_then(|k| k.estimate());
+            let base = paper
+                .iter()
+                .find(|p| (p.n, p.phi, p.boundary, p.rate) == (n, phi, boundary, r.rate))
+                .and_then(|p| p.chi);
+            let _ = writeln!(
+                t,
+                "| {n} | {phi} | {} | {:e} | {b} | {} | {} | {} | {} | {} |",
+                boundary_label(boundary),
+                r.rate,
+                r.chi.map_or("n/a".into(), |k| format!("{:.3e}", k.gamma)),
+                r.chi.map_or("n/a".into(), |k| k.shown()),
+                base.map_or("n/a".into(), |k| k.shown()),
+                minus(e, base.and_then(|k| k.estimate())),
+                minus(e, a),
+            );
+        }
+        let low = |s: Option<&Scan>| s.and_then(Scan::low_rate);
+        let (ours, theirs) = (
+            low(Scan::all(&rows).first()),
+            low(paper_scans
+                .iter()
+                .find(|s| (s.n, s.phi, s.boundary) == (n, phi, boundary))),
+        );
+        let shown = |x: Option<(Estimate, bool)>| {
+            x.map_or("n/a".into(), |(e, plateau)| {
+                format!(
+                    "{}{}",
+                    pm(e),
+                    if plateau {
+                        ""
+                    } else {
+                        " (lowest rate, no plateau)"
+                    }
+                )
+            })
+        };
+        let answer = match (theirs, ours, a) {
+            (Some(p), Some(d), Some(a)) => Inertia::of(p.0, d.0, a),
+            _ => Inertia::Undecided,
+        };
+        let provisional = [theirs, ours].iter().any(|x| x.is_some_and(|x| !x.1));
+        answers.push(format!(
+            "N = {n}, phi = {phi}, {}: b = {b} {}, b = 1 {}, AQS {}: {}{}",
+            boundary_label(boundary),
+            shown(ours),
+            shown(theirs),
+            a.map_or("n/a".into(), pm),
+            if provisional {
+                "provisionally (a value without a plateau), "
+            } else {
+                ""
+            },
+            answer.sentence()
+        ));
+    }
+    let _ = writeln!(t, "\n**Answer**: {}.", answers.join("; "));
     t
 }
 
@@ -1056,6 +1234,7 @@ mod tests {
                     phi: 0.9,
                     boundary,
                     rate,
+                    damping: PAPER_DAMPING,
                     chi: Some(ChiM {
                         gamma: 1e-3,
                         value: e(x, 0.02 * x),
@@ -1143,6 +1322,80 @@ mod tests {
             }
             a => panic!("{a:?}"),
         }
+    }
+
+    #[test]
+    fn the_damping_answer_follows_the_three_values() {
+        let aqs = e(100.0, 2.0);
+        for (paper, damped, want) in [
+            (e(101.0, 2.0), e(99.0, 2.0), Inertia::NoExcess),
+            (e(120.0, 2.0), e(101.0, 2.0), Inertia::Yes),
+            (e(120.0, 2.0), e(110.0, 2.0), Inertia::Partly),
+            (e(120.0, 2.0), e(119.0, 2.0), Inertia::No),
+            // between b = 1 and AQS, agreeing with both
+            (e(120.0, 2.0), e(110.0, 6.0), Inertia::Undecided),
+            (e(120.0, 2.0), e(101.0, f64::NAN), Inertia::Undecided),
+        ] {
+            assert_eq!(
+                Inertia::of(paper, damped, aqs),
+                want,
+                "{paper:?} {damped:?}"
+            );
+        }
+    }
+
+    /// The damping scan's runs stay out of the rate scans and answer in their own section:
+    /// Lees-Edwards at b = 3 a plateau at AQS's value, b = 1's 20% above it.
+    #[test]
+    fn damped_runs_answer_the_inertia_question_and_stay_out_of_the_rate_scans() {
+        let paper: Vec<Row> = known_rows(Boundary::LeesEdwards)
+            .into_iter()
+            .filter(|r| r.n == 1600)
+            .collect();
+        let pl = Scan::all(&paper)[0].plateau.as_ref().unwrap().value;
+        let aqs = vec![(
+            1600,
+            0.9,
+            ChiM {
+                gamma: 2e-3,
+                value: e(pl.value / 1.2, pl.stderr),
+                bound: false,
+            },
+        )];
+        let damped = |rate: f64, scale: f64| {
+            let mut r = paper.iter().find(|r| r.rate == rate).unwrap().clone();
+            r.damping = 3.0;
+            let c = r.chi.as_mut().unwrap();
+            c.value = e(scale * c.value.value, c.value.stderr);
+            r
+        };
+        let mut rows = paper.clone();
+        rows.extend([damped(3e-6, 1.0 / 1.2), damped(1e-6, 1.0 / 1.2)]);
+        let t = section(&rows, &aqs);
+        let inertia = &t[t.find("### Inertia").unwrap()..];
+        assert!(
+            inertia.contains("**Answer**: N = 1600, phi = 0.9, Lees-Edwards: b = 3")
+                && inertia.contains(": yes: "),
+            "{inertia}"
+        );
+        assert_eq!(inertia.matches("| 1600 | 0.9 | Lees-Edwards |").count(), 2);
+        // the rate scans and the main table hold b = 1 only: as without the damped runs
+        let plain = section(&paper, &aqs);
+        assert_eq!(
+            &t[..t.find("### Inertia").unwrap()],
+            &plain[..plain.find("### Localisation").unwrap()]
+        );
+        // b = 3 at one rate only: no plateau, so the answer is provisional
+        let one: Vec<Row> = rows
+            .iter()
+            .filter(|r| r.rate != 1e-6 || r.damping == 1.0)
+            .cloned()
+            .collect();
+        let t = section(&one, &aqs);
+        assert!(
+            t.contains("provisionally (a value without a plateau)"),
+            "{t}"
+        );
     }
 
     #[test]

@@ -205,7 +205,13 @@ pub struct MdRun {
     pub boundary: MdBoundary,
     /// Strain between snapshots (and samples).
     pub snap_strain: f64,
+    /// Contact damping b of eq. (2), in sqrt(m k): [`PAPER_DAMPING`] but in the damping scan.
+    pub damping: f64,
 }
+
+/// The paper's contact damping b = 1 (jamflow md's default): a contact's damping ratio is
+/// b / (2 sqrt(k_c m / 2)) = b / 2 at k_c = 2k, m = 1, so its contacts are underdamped.
+pub const PAPER_DAMPING: f64 = 1.0;
 
 /// The wall gap, in d, that makes the whole walled box square (L_x = gap + 2 thickness, the
 /// paper's 61 x 61 d) for `n_mobile` discs at packing fraction phi: L_x = N a / (phi gap)
@@ -220,6 +226,11 @@ pub fn square_gap(n_mobile: usize, phi: f64, thickness: f64) -> f64 {
 /// The default MD timestep t_c / 50 = (pi/2) sqrt(m/k) / 50 at m = k = 1 (README).
 const MD_DT: f64 = std::f64::consts::PI / 100.0;
 
+/// The largest lambda dt of the damping scan's runs, lambda = b / (m/2) the rate at which a
+/// contact's damping relaxes the relative velocity: 0.2 resolves that decay (the paper's
+/// b = 1 has 0.063 at t_c / 50; b = 3 has 0.19).
+const MAX_DAMPING_DT: f64 = 0.2;
+
 /// Snapshot spacing of MD runs in strain: the AQS runs' frame spacing (10 steps of 5e-5), so
 /// chi4 windows start at one snapshot and, at low rates, fall on the AQS grid, whose peak at
 /// a = 0.01 lies at gamma = 1.5-2e-3 (N = 1600, 900): the third and fourth window. At 1e-3 with
@@ -228,17 +239,22 @@ const MD_DT: f64 = std::f64::consts::PI / 100.0;
 pub const MD_SNAP_STRAIN: f64 = 5e-4;
 
 impl MdRun {
-    /// MD steps for the strain at the default timestep.
+    /// The timestep: the default t_c / 50, or shorter where the damping needs it
+    /// ([`MAX_DAMPING_DT`]; m = 1, so lambda = 2 b).
+    pub fn dt(&self) -> f64 {
+        MD_DT.min(MAX_DAMPING_DT / (2.0 * self.damping))
+    }
+    /// MD steps for the strain at [`MdRun::dt`].
     pub fn steps(&self) -> u64 {
-        (self.strain / (self.rate * MD_DT)).round() as u64
+        (self.strain / (self.rate * self.dt())).round() as u64
     }
     /// Steps between snapshots (and samples).
     pub fn snapshot_every(&self) -> u64 {
-        ((self.snap_strain / (self.rate * MD_DT)).round() as u64).max(1)
+        ((self.snap_strain / (self.rate * self.dt())).round() as u64).max(1)
     }
     /// The strain between snapshots: [`MdRun::snapshot_every`] steps at the rate.
     pub fn frame_strain(&self) -> f64 {
-        self.snapshot_every() as f64 * self.rate * MD_DT
+        self.snapshot_every() as f64 * self.rate * self.dt()
     }
     /// About a tenth of the run, at least 1000 steps, a multiple of the sample interval.
     pub fn checkpoint_every(&self) -> u64 {
@@ -258,31 +274,46 @@ impl MdRun {
         ((span / 2.2).round() as usize).max(4)
     }
     /// The run directory's name (the boundary included: walls and Lees-Edwards runs share
-    /// N, phi, rate and strain).
+    /// N, phi, rate and strain; a damping other than the paper's ends it, `_b3`).
     pub fn name(&self) -> String {
-        format!(
+        let mut s = format!(
             "md_N{}_phi{}_rate{:e}_strain{}_{}",
             self.n,
             self.phi,
             self.rate,
             self.strain,
             self.boundary.tag()
-        )
+        );
+        if self.damping != PAPER_DAMPING {
+            let _ = write!(s, "_b{}", self.damping);
+        }
+        s
     }
-    /// The spec `jamflow md --spec` reads (seed 1; a sample with every snapshot).
+    /// The spec `jamflow md --spec` reads (seed 1; a sample with every snapshot); damping
+    /// and dt only where they are not jamflow md's defaults, so the paper's runs keep their
+    /// specs.
     pub fn spec(&self) -> String {
         let boundary = match self.boundary {
             MdBoundary::Walls { .. } => "walls",
             MdBoundary::LeesEdwards => "lees-edwards",
         };
+        let mut md = format!(
+            "boundary = \"{boundary}\"\nstrain_rate = {}\nsteps = {}\n",
+            self.rate,
+            self.steps()
+        );
+        if self.damping != PAPER_DAMPING {
+            let _ = writeln!(md, "damping = {}", self.damping);
+        }
+        if self.dt() != MD_DT {
+            let _ = writeln!(md, "dt = {}", self.dt());
+        }
         let mut s = format!(
-            "[system]\nn = {}\nphi = {}\nseed = 1\n[md]\nboundary = \"{boundary}\"\nstrain_rate = {}\nsteps = {}\n\
+            "[system]\nn = {}\nphi = {}\nseed = 1\n[md]\n{md}\
              [output]\nsample_every = {}\nsnapshot_every = {}\ncheckpoint_every = {}\n\
              profile_bins = {}\n",
             self.n,
             self.phi,
-            self.rate,
-            self.steps(),
             self.snapshot_every(),
             self.snapshot_every(),
             self.checkpoint_every(),
@@ -307,6 +338,7 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         strain,
         boundary,
         snap_strain: MD_SNAP_STRAIN,
+        damping: PAPER_DAMPING,
     };
     let walls = |n, phi, rate, strain| run(n, phi, rate, strain, MdBoundary::square_walls(n, phi));
     let le = |n, phi, rate, strain| run(n, phi, rate, strain, MdBoundary::LeesEdwards);
@@ -349,6 +381,15 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         // boundaries): one rate lower too (~2.3 h each with another job on the machine)
         v.push(walls(2500, 0.9, 1e-6, 1.0));
         v.push(le(2500, 0.9, 1e-6, 1.0));
+        // the damping scan: is inertia why Lees-Edwards chi_m at N = 1600 lies above AQS
+        // (its plateau at 3e-6 and 1e-6)? b = 3 is overdamped (damping ratio 1.5), and at the
+        // plateau's two rates, since a slower event could move the crossover; ~14 and ~45 min
+        for rate in [3e-6, 1e-6] {
+            v.push(MdRun {
+                damping: 3.0,
+                ..le(1600, 0.9, rate, 1.0)
+            });
+        }
         v
     } else {
         // 1e-4 too: a step costs ~35 us at N = 400, so a third rate for the saturation
@@ -504,8 +545,46 @@ mod tests {
             let le = full
                 .iter()
                 .filter(|r| r.n == n && r.phi == 0.9 && r.boundary == MdBoundary::LeesEdwards)
+                .filter(|r| r.damping == PAPER_DAMPING)
                 .count();
             assert_eq!(le, rates, "N = {n}");
+        }
+        // the damping scan: each run has its paper-damping twin, its own name, and a spec
+        // that sets b and (at b = 10) a timestep that resolves the damping; the paper's runs
+        // set neither, so their specs (and names) are those of the runs already made
+        let scan: Vec<&MdRun> = full.iter().filter(|r| r.damping != PAPER_DAMPING).collect();
+        assert_eq!(scan.len(), 2);
+        for r in scan {
+            let twin = MdRun {
+                damping: PAPER_DAMPING,
+                ..r.clone()
+            };
+            assert!(full.iter().any(|w| w.name() == twin.name()), "{}", r.name());
+            assert!(
+                r.name().ends_with(&format!("_b{}", r.damping)),
+                "{}",
+                r.name()
+            );
+            let s = MdSpec::parse(std::path::Path::new("plan"), &r.spec()).unwrap();
+            s.validate().unwrap();
+            let lambda_dt = 2.0 * r.damping * s.md.dt.unwrap_or(MD_DT);
+            assert_eq!(s.md.damping, r.damping);
+            assert!(lambda_dt <= MAX_DAMPING_DT * (1.0 + 1e-12), "{lambda_dt}");
+            assert_eq!(
+                r.frame_strain(),
+                r.snapshot_every() as f64 * r.rate * r.dt()
+            );
+            let t = twin.spec();
+            assert!(!t.contains("damping") && !t.contains("dt ="), "{t}");
+            assert_eq!(r.dt(), MD_DT, "b = 3 keeps t_c / 50 (lambda dt = 0.19)");
+            // b = 10 would need lambda dt = 0.63: its spec sets dt = 0.2 / 20
+            let hard = MdRun {
+                damping: 10.0,
+                ..r.clone()
+            };
+            let s = MdSpec::parse(std::path::Path::new("plan"), &hard.spec()).unwrap();
+            assert_eq!(s.md.dt, Some(0.01));
+            assert_eq!(hard.steps(), (r.strain / (r.rate * 0.01)).round() as u64);
         }
     }
 }
