@@ -1,7 +1,7 @@
 //! The default Newton minimizer against the plain path, and the trajectory's independence of
 //! the checkpoint interval (kill and resume, bytes compared).
 
-use crate::util::{count_lines, ok, start_and_kill, tmp};
+use crate::util::{count_lines, default_aqs, ok, start_and_kill, tmp};
 use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
 use jamflow::neighbor::NeighborParams;
 use jamflow::potential::{Harmonic, Hertzian, PairPotential};
@@ -456,9 +456,8 @@ fn the_unjammed_stop_leaves_jammed_runs_alone_and_shortens_unjammed_steps() {
     let aqs_run = |phi: f64, seed: u64, stop: bool| {
         let st = random_state(256, phi, seed).unwrap();
         let sys = System::new(st, Harmonic::default(), NeighborParams::default());
-        let mut aqs = Aqs::start(
+        let mut aqs = default_aqs(
             sys,
-            Minimizer::new(MinimizeParams::default()),
             AqsParams {
                 steps: 60,
                 stop_unjammed: stop,
@@ -506,9 +505,8 @@ fn the_next_step_jams_alike_from_a_stopped_and_a_fully_minimized_unjammed_state(
     use jamflow::protocol::prepare::prepare;
     let (st, _) = prepare(128, 0.835, 2, MinimizeParams::default()).unwrap();
     let sys = System::new(st, Harmonic::default(), NeighborParams::default());
-    let mut aqs = Aqs::start(
+    let mut aqs = default_aqs(
         sys,
-        Minimizer::new(MinimizeParams::default()),
         AqsParams {
             steps: 100,
             ..Default::default()

@@ -8,7 +8,7 @@
 //! equivalent configuration), and every tolerance is derived in a comment from a rounding or
 //! truncation estimate. Unit roundoff: EPS = 2^-52 ~ 2.2e-16.
 
-use crate::util::parallel_at_small_n;
+use crate::util::{default_aqs, parallel_at_small_n};
 use jamflow::cell::Cell;
 use jamflow::contacts::contact_stats;
 use jamflow::minimize::{MinimizeParams, Minimizer, MinimizerKind};
@@ -960,7 +960,7 @@ fn an_elastic_step_and_its_reverse_return_to_the_same_minimum() {
         dgamma: dg,
         ..Default::default()
     };
-    let mut aqs = Aqs::start(sys, Minimizer::new(MinimizeParams::default()), params);
+    let mut aqs = default_aqs(sys, params);
     let (mut elastic, mut worst_pos, mut worst_e) = (0, 0.0f64, 0.0f64);
     let mut worst_moved = f64::INFINITY;
     for trial in 0..8 {
@@ -1065,7 +1065,7 @@ fn the_neighbor_list_never_misses_a_contact_under_shear() {
         dgamma: 5e-5,
         ..Default::default()
     };
-    let mut aqs = Aqs::start(sys, Minimizer::new(MinimizeParams::default()), params);
+    let mut aqs = default_aqs(sys, params);
     let builds0 = aqs.sys.neighbors.builds;
     let mut events = 0;
     let check = |sys: &System<Harmonic>, step: usize| {
@@ -1339,7 +1339,7 @@ fn the_hessian_modulus_predicts_the_next_stress_change_on_elastic_branches() {
         eigenvalue: true,
         ..Default::default()
     };
-    let mut aqs = Aqs::start(sys, Minimizer::new(MinimizeParams::default()), params);
+    let mut aqs = default_aqs(sys, params);
     let mut prev = aqs.last;
     let mut prev_contacts: BTreeSet<[u32; 2]> = aqs.sys.contacts().into_iter().collect();
     let (mut checked, mut worst) = (0, 0.0f64);
@@ -1449,7 +1449,7 @@ fn the_event_rule_counts_dissipation_and_not_the_sign_of_the_stress() {
         modulus: false,
         ..Default::default()
     };
-    let mut aqs = Aqs::start(sys, Minimizer::new(MinimizeParams::default()), params);
+    let mut aqs = default_aqs(sys, params);
     let (area, eps) = (aqs.rule.area, aqs.rule.threshold);
     assert_eq!(eps, 1e-7);
     let (mut spurious, mut missed, mut confirmed) = (0, 0, 0);

@@ -245,3 +245,12 @@ pub fn parallel_at_small_n() -> jamflow::neighbor::NeighborParams {
         ..Default::default()
     }
 }
+
+/// AQS from `sys` with the default minimizer (Newton, CG fallback).
+pub fn default_aqs<P: jamflow::potential::PairPotential>(
+    sys: jamflow::system::System<P>,
+    params: jamflow::protocol::aqs::AqsParams,
+) -> jamflow::protocol::aqs::Aqs<P> {
+    use jamflow::minimize::{MinimizeParams, Minimizer};
+    jamflow::protocol::aqs::Aqs::start(sys, Minimizer::new(MinimizeParams::default()), params)
+}

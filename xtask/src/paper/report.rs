@@ -1005,9 +1005,10 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
     // (run, mirror events / events) and the runs whose elastic tail is above eps_D
     let mut false_share: Vec<(String, f64)> = Vec::new();
     let mut above = 0;
-    // per (N, phi) at the default strain step, over its seeds: mirror events, events, runs,
-    // the largest elastic tail; and over the located runs, (held on the branch, mirror)
-    let mut by_state: std::collections::BTreeMap<(usize, String), (usize, usize, usize, f64)> =
+    // per (N, phi in units of 1e-4, the digits of a state point) at the default strain step,
+    // over its seeds: mirror events, events, runs, the largest elastic tail; and over the
+    // located runs, (held on the branch, mirror)
+    let mut by_state: std::collections::BTreeMap<(usize, i64), (usize, usize, usize, f64)> =
         Default::default();
     let mut located_check = (0, 0);
     let dgamma = jamflow::protocol::aqs::AqsParams::default().dgamma;
@@ -1025,12 +1026,12 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
         above += usize::from(a.run.events > 0 && a.run.elastic_tail > a.run.dissipation_threshold);
         // the located runs repeat a seed's trajectory: counted in the check below only
         if a.run.events > 0
-            && a.run.dgamma == dgamma
+            && (a.run.dgamma / dgamma - 1.0).abs() < 1e-9
             && !a.jamming.intermittent
             && a.located.is_none()
         {
             let e = by_state
-                .entry((a.run.n, format!("{:.3}", a.run.phi)))
+                .entry((a.run.n, (a.run.phi * 1e4).round() as i64))
                 .or_default();
             e.0 += a.run.mirror_events;
             e.1 += a.run.events;
@@ -1154,13 +1155,14 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             };
             let _ = writeln!(
                 t,
-                "| {n} | {phi} | {runs} | {events} | {mirror} | {share} | {tail:.1e} |"
+                "| {n} | {:.3} | {runs} | {events} | {mirror} | {share} | {tail:.1e} |",
+                *phi as f64 / 1e4
             );
         }
         // (N, mirror, events) of each phi
-        let mut phis: std::collections::BTreeMap<&str, Vec<(f64, f64, f64)>> = Default::default();
+        let mut phis: std::collections::BTreeMap<i64, Vec<(f64, f64, f64)>> = Default::default();
         for ((n, phi), (mirror, events, _, _)) in &by_state {
-            phis.entry(phi)
+            phis.entry(*phi)
                 .or_default()
                 .push((*n as f64, *mirror as f64, *events as f64));
         }
@@ -1172,9 +1174,10 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             for (phi, g) in &phis {
                 if let Some(s) = jamflow::analysis::fit::fit_rate_slope(std::slice::from_ref(g)) {
                     let (v, e) = (s.slope.value, s.slope.stderr);
-                    each.push(format!("{phi}: {v:.2} ± {e:.2}"));
+                    let phi = *phi as f64 / 1e4;
+                    each.push(format!("{phi:.3}: {v:.2} ± {e:.2}"));
                     if v.abs() > 2.0 * e {
-                        moving.push(format!("{phi} ({v:.2} ± {e:.2})"));
+                        moving.push(format!("{phi:.3} ({v:.2} ± {e:.2})"));
                     }
                 }
             }
