@@ -535,8 +535,11 @@ pub enum Inertia {
     Yes,
     /// The largest b lies below the paper's b but still above AQS: inertia lifts a part.
     Partly,
-    /// The largest b agrees with the paper's b and lies above AQS: the excess is not inertial.
+    /// The largest b lies at or above the paper's b, and above AQS: the excess is not
+    /// inertial.
     No,
+    /// The largest b lies below AQS: its runs are not quasistatic at these rates.
+    BelowAqs,
     /// The errors do not separate the cases.
     Undecided,
 }
@@ -550,17 +553,19 @@ impl Inertia {
         }
         let below = |a: Estimate, b: Estimate| a.value < b.value && !agree(a, b);
         if !below(aqs, paper) {
-            return Inertia::NoExcess;
-        }
-        match (
-            below(damped, paper),
-            agree(damped, aqs),
-            agree(damped, paper),
-        ) {
-            (true, true, _) => Inertia::Yes,
-            (true, false, _) if below(aqs, damped) => Inertia::Partly,
-            (false, false, true) if below(aqs, damped) => Inertia::No,
-            _ => Inertia::Undecided,
+            Inertia::NoExcess
+        } else if below(damped, aqs) {
+            Inertia::BelowAqs
+        } else if !below(damped, paper) {
+            if below(aqs, damped) {
+                Inertia::No
+            } else {
+                Inertia::Undecided
+            }
+        } else if agree(damped, aqs) {
+            Inertia::Yes
+        } else {
+            Inertia::Partly
         }
     }
 
@@ -568,13 +573,21 @@ impl Inertia {
         match self {
             Inertia::NoExcess => "chi_m at b = 1 is not above AQS here: no excess to explain",
             Inertia::Yes => {
-                "yes: with overdamped contacts chi_m falls below its b = 1 value to AQS's, so                  inertia lifts chi_m at b = 1"
+                "yes: with overdamped contacts chi_m falls below its b = 1 value to AQS's, so \
+                 inertia lifts chi_m at b = 1"
             }
             Inertia::Partly => {
-                "partly: with overdamped contacts chi_m falls below its b = 1 value but stays                  above AQS"
+                "partly: with overdamped contacts chi_m falls below its b = 1 value but stays \
+                 above AQS"
             }
             Inertia::No => {
-                "no: with overdamped contacts chi_m stays at its b = 1 value, above AQS, so the                  excess is not inertial"
+                "no: with overdamped contacts chi_m stays at or above its b = 1 value, above \
+                 AQS, so the excess is not inertial"
+            }
+            Inertia::BelowAqs => {
+                "not answered: with overdamped contacts chi_m falls below AQS, so these runs \
+                 are not quasistatic (a slower event moves the crossover); the damped scan must \
+                 go lower in rate"
             }
             Inertia::Undecided => "undecided: the errors do not separate b = 1, b > 1 and AQS",
         }
@@ -675,7 +688,7 @@ fn damping_scan(
         };
         let provisional = [theirs, ours].iter().any(|x| x.is_some_and(|x| !x.1));
         answers.push(format!(
-            "N = {n}, phi = {phi}, {}: b = {b} {}, b = 1 {}, AQS {}: {}{}",
+            "N = {n}, phi = {phi}, {}: b = {b}: {}, b = 1: {}, AQS: {}; {}{}",
             boundary_label(boundary),
             shown(ours),
             shown(theirs),
@@ -1332,6 +1345,8 @@ mod tests {
             (e(120.0, 2.0), e(101.0, 2.0), Inertia::Yes),
             (e(120.0, 2.0), e(110.0, 2.0), Inertia::Partly),
             (e(120.0, 2.0), e(119.0, 2.0), Inertia::No),
+            (e(120.0, 2.0), e(130.0, 2.0), Inertia::No),
+            (e(120.0, 2.0), e(90.0, 2.0), Inertia::BelowAqs),
             // between b = 1 and AQS, agreeing with both
             (e(120.0, 2.0), e(110.0, 6.0), Inertia::Undecided),
             (e(120.0, 2.0), e(101.0, f64::NAN), Inertia::Undecided),
@@ -1374,8 +1389,8 @@ mod tests {
         let t = section(&rows, &aqs);
         let inertia = &t[t.find("### Inertia").unwrap()..];
         assert!(
-            inertia.contains("**Answer**: N = 1600, phi = 0.9, Lees-Edwards: b = 3")
-                && inertia.contains(": yes: "),
+            inertia.contains("**Answer**: N = 1600, phi = 0.9, Lees-Edwards: b = 3: ")
+                && inertia.contains("; yes: "),
             "{inertia}"
         );
         assert_eq!(inertia.matches("| 1600 | 0.9 | Lees-Edwards |").count(), 2);
