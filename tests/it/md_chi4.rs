@@ -104,14 +104,21 @@ fn chi4_of_a_walled_md_run() {
 }
 
 /// A Lees-Edwards twin of the walled run (same N, phi, rate and steps): chi4 counts all its
-/// discs, takes L = sqrt(area) of its box, and figures keep the two boundaries apart.
+/// discs, takes L = sqrt(area) of its box, and figures keep the two boundaries apart, and
+/// two dampings apart (drawing the paper's b only).
 #[test]
 fn a_lees_edwards_md_run_is_not_merged_with_its_walled_twin() {
     let d = tmp();
     let le = SPEC.replace("[md]\n", "[md]\nboundary = \"lees-edwards\"\n");
+    let le_b3 = le.replace("[md]\n", "[md]\ndamping = 3\n");
     fs::write(d.path().join("walls.toml"), SPEC).unwrap();
     fs::write(d.path().join("le.toml"), le).unwrap();
-    for (spec, out) in [("walls.toml", "walls"), ("le.toml", "le")] {
+    fs::write(d.path().join("le_b3.toml"), le_b3).unwrap();
+    for (spec, out) in [
+        ("walls.toml", "walls"),
+        ("le.toml", "le"),
+        ("le_b3.toml", "le_b3"),
+    ] {
         ok(d.path(), &["md", "--spec", spec, "--out", out, "--quiet"]);
         ok(
             d.path(),
@@ -123,9 +130,14 @@ fn a_lees_edwards_md_run_is_not_merged_with_its_walled_twin() {
     let data = jamflow::io::lammps::read_any_data(&d.path().join("le/initial.data")).unwrap();
     let l = data.cell.area().sqrt();
     assert!((r.sums.box_length.unwrap() - l).abs() < 1e-12 * l);
-    use jamflow::figures::md::load_md;
+    use jamflow::figures::md::{load_md, paper_damping};
     use jamflow::protocol::md::Boundary;
     let pts = load_md(&[d.path().join("le"), d.path().join("walls")]).unwrap();
     let got: Vec<(Boundary, usize)> = pts.iter().map(|p| (p.boundary, p.dirs.len())).collect();
     assert_eq!(got, [(Boundary::Walls, 1), (Boundary::LeesEdwards, 1)]);
+    let pts = load_md(&[d.path().join("le_b3"), d.path().join("le")]).unwrap();
+    let got: Vec<(f64, usize)> = pts.iter().map(|p| (p.damping, p.dirs.len())).collect();
+    assert_eq!(got, [(1.0, 1), (3.0, 1)], "two dampings are two points");
+    let drawn: Vec<f64> = paper_damping(&pts).iter().map(|p| p.damping).collect();
+    assert_eq!(drawn, [1.0]);
 }

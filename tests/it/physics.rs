@@ -1386,11 +1386,7 @@ fn the_predictor_lands_in_the_same_minima_on_elastic_branches() {
             predictor,
             ..Default::default()
         };
-        let mut aqs = Aqs::start(
-            minimized(256, 0.9, 3),
-            Minimizer::new(MinimizeParams::default()),
-            params,
-        );
+        let mut aqs = default_aqs(minimized(256, 0.9, 3), params);
         let mut out = Vec::new();
         for _ in 0..params.steps {
             let (s, e) = aqs.advance();

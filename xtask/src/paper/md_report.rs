@@ -1,7 +1,8 @@
 //! The report's MD section (figures 9 and 10, and a test of the paper's conjecture): chi_m per
 //! run with its jackknife error, the plateau and crossover rate of each rate scan, how they
-//! scale with N, chi_m(phi), walls against Lees-Edwards against AQS, shear localisation from
-//! the velocity profiles, and Ono et al.'s correlation length.
+//! scale with N, chi_m(phi), walls against Lees-Edwards against AQS, the damping scan (is
+//! inertia why Lees-Edwards MD lies above AQS?), shear localisation from the velocity
+//! profiles, and Ono et al.'s correlation length.
 
 use super::plan::{MD_SNAP_STRAIN, PAPER_DAMPING};
 use anyhow::Result;
@@ -524,28 +525,28 @@ fn section(all: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
     t
 }
 
-/// What the damping scan says of inertia at one N, phi, boundary and rate, from chi_m at the
-/// paper's b, at the largest b and in AQS; differences count beyond two combined standard
-/// errors.
+/// What the damping scan says of inertia at one N, phi and boundary: chi_m at low rate
+/// ([`Scan::low_rate`]) at the paper's b, at a larger b and in AQS; differences count
+/// beyond two combined standard errors.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Inertia {
     /// chi_m at the paper's b is not above AQS: no excess for inertia to explain.
     NoExcess,
-    /// The largest b lies below the paper's b and agrees with AQS: inertia lifts chi_m.
+    /// The larger b lies below the paper's b and agrees with AQS: inertia lifts chi_m.
     Yes,
-    /// The largest b lies below the paper's b but still above AQS: inertia lifts a part.
+    /// The larger b lies below the paper's b but still above AQS: damping removes a part.
     Partly,
-    /// The largest b lies at or above the paper's b, and above AQS: the excess is not
-    /// inertial.
+    /// The larger b lies at or above the paper's b, and above AQS: that damping does not
+    /// reduce the excess.
     No,
-    /// The largest b lies below AQS: its runs are not quasistatic at these rates.
+    /// The larger b lies below AQS.
     BelowAqs,
     /// The errors do not separate the cases.
     Undecided,
 }
 
 impl Inertia {
-    /// The answer from chi_m at the paper's damping `paper`, at the largest damping `damped`
+    /// The answer from chi_m at the paper's damping `paper`, at a larger damping `damped`
     /// and in AQS `aqs`.
     pub fn of(paper: Estimate, damped: Estimate, aqs: Estimate) -> Inertia {
         if [paper, damped, aqs].iter().any(|e| !e.stderr.is_finite()) {
@@ -569,34 +570,66 @@ impl Inertia {
         }
     }
 
-    fn sentence(&self) -> &'static str {
+    /// The answer's sentence; `plateau`: the damped value is its scan's plateau.
+    fn sentence(&self, plateau: bool) -> &'static str {
         match self {
             Inertia::NoExcess => "chi_m at b = 1 is not above AQS here: no excess to explain",
             Inertia::Yes => {
-                "yes: with overdamped contacts chi_m falls below its b = 1 value to AQS's, so \
-                 inertia lifts chi_m at b = 1"
+                "yes: with more damping chi_m falls below its b = 1 value to AQS's, so inertia \
+                 lifts chi_m at b = 1"
             }
             Inertia::Partly => {
-                "partly: with overdamped contacts chi_m falls below its b = 1 value but stays \
-                 above AQS"
+                "partly: with more damping chi_m falls below its b = 1 value but stays above \
+                 AQS"
             }
             Inertia::No => {
-                "no: with overdamped contacts chi_m stays at or above its b = 1 value, above \
-                 AQS, so the excess is not inertial"
+                "no reduction: with more damping chi_m stays at or above its b = 1 value, above \
+                 AQS (soft modes stay underdamped at this b, so inertia is not ruled out)"
+            }
+            Inertia::BelowAqs if plateau => {
+                "with more damping chi_m falls below AQS, on a plateau of its rates: the damped \
+                 flow reaches other minima than the quasistatic minimizer, beyond any excess"
             }
             Inertia::BelowAqs => {
-                "not answered: with overdamped contacts chi_m falls below AQS, so these runs \
-                 are not quasistatic (a slower event moves the crossover); the damped scan must \
-                 go lower in rate"
+                "not answered: with more damping chi_m falls below AQS without a plateau, so \
+                 these runs are not quasistatic (a slower event moves the crossover); the \
+                 damped scan must go lower in rate"
             }
             Inertia::Undecided => "undecided: the errors do not separate b = 1, b > 1 and AQS",
         }
     }
 }
 
+/// `e - of` with its combined error and in units of it, or `n/a`.
+fn minus(e: Option<Estimate>, of: Option<Estimate>) -> String {
+    match (e, of) {
+        (Some(e), Some(o)) => {
+            let d = Estimate::new(e.value - o.value, e.stderr.hypot(o.stderr));
+            format!("{} ({:.1} σ)", pm(d), d.value / d.stderr)
+        }
+        _ => "n/a".into(),
+    }
+}
+
+/// A scan's low-rate value ([`Scan::low_rate`]) as the report shows it, marked when it is
+/// the lowest rate's and not a plateau.
+fn low_shown(x: Option<(Estimate, bool)>) -> String {
+    x.map_or("n/a".into(), |(e, plateau)| {
+        format!(
+            "{}{}",
+            pm(e),
+            if plateau {
+                ""
+            } else {
+                " (lowest rate, no plateau)"
+            }
+        )
+    })
+}
+
 /// The damping scan: the rate scans at a contact damping other than the paper's beside the
-/// paper's b at the same N, phi, boundary and rates, and AQS at that N and phi; the answer
-/// compares their low-rate values ([`Scan::low_rate`]).
+/// paper's b at the same N, phi, boundary and rates, and AQS at that N and phi; one answer
+/// per (N, phi, boundary, b) from their low-rate values.
 fn damping_scan(
     paper_scans: &[Scan],
     paper: &[Row],
@@ -608,14 +641,19 @@ fn damping_scan(
     }
     let mut t = String::from(
         "\n### Inertia: contact damping\n\nThe paper's b = 1 leaves a contact underdamped \
-         (damping ratio b / (2 sqrt(k_c m / 2)) = b / 2 = 0.5 at k_c = 2k), and inertia \
-         carries a rearrangement past the quasistatic path: underdamped flow has larger \
-         avalanches (Salerno and Robbins, PRE 88, 062206 (2013)). If that is why Lees-Edwards \
-         chi_m lies above AQS, it falls toward AQS when the contacts are overdamped (b > 2). \
-         A larger b also slows each event, which at a fixed rate moves a run toward the \
-         quasistatic crossover, where chi_m falls too; so the larger b runs at two rates, and \
-         its value is a plateau (as above) only where they agree. Differences in units of \
-         their combined standard error.\n\n\
+         (the two-disc mode's damping ratio b / (2 sqrt(k_c m / 2)) = b / 2 = 0.5 at k_c = \
+         2k), and inertia carries a rearrangement past the quasistatic path: underdamped \
+         flow has larger avalanches (Salerno and Robbins, PRE 88, 062206 (2013)). If that is \
+         why Lees-Edwards chi_m lies above AQS, more damping brings it down toward AQS. \
+         Contact damping acts on normal relative velocities only, so a collective mode of \
+         frequency omega has damping ratio about b omega / (2 k_c): b = 3 damps every mode \
+         three times harder than b = 1, but modes below omega = 2 k_c / b (4/3 at b = 3), \
+         the soft ones that carry plastic events, stay underdamped; a fall toward AQS is \
+         evidence for inertia, its absence does not rule it out. A larger b also slows each \
+         event, which at a fixed rate moves a run toward the quasistatic crossover, where \
+         chi_m falls too; so the larger b runs at two rates, and its value is a plateau (as \
+         above) only where they agree. Differences in units of their combined standard \
+         error.\n\n\
          | N | phi | boundary | strain rate | b | gamma_m | chi_m | b = 1 at this rate | minus b = 1 | minus AQS |\n\
          | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
@@ -625,13 +663,6 @@ fn damping_scan(
             keys.push((r.n, r.phi, r.boundary, r.damping));
         }
     }
-    let minus = |e: Option<Estimate>, of: Option<Estimate>| match (e, of) {
-        (Some(e), Some(o)) => {
-            let d = Estimate::new(e.value - o.value, e.stderr.hypot(o.stderr));
-            format!("{} ({:.1} σ)", pm(d), d.value / d.stderr)
-        }
-        _ => "n/a".into(),
-    };
     let mut answers = Vec::new();
     for (n, phi, boundary, b) in keys {
         let a = aqs
@@ -662,26 +693,13 @@ fn damping_scan(
                 minus(e, a),
             );
         }
-        let low = |s: Option<&Scan>| s.and_then(Scan::low_rate);
         let (ours, theirs) = (
-            low(Scan::all(&rows).first()),
-            low(paper_scans
+            Scan::all(&rows).first().and_then(Scan::low_rate),
+            paper_scans
                 .iter()
-                .find(|s| (s.n, s.phi, s.boundary) == (n, phi, boundary))),
+                .find(|s| (s.n, s.phi, s.boundary) == (n, phi, boundary))
+                .and_then(Scan::low_rate),
         );
-        let shown = |x: Option<(Estimate, bool)>| {
-            x.map_or("n/a".into(), |(e, plateau)| {
-                format!(
-                    "{}{}",
-                    pm(e),
-                    if plateau {
-                        ""
-                    } else {
-                        " (lowest rate, no plateau)"
-                    }
-                )
-            })
-        };
         let answer = match (theirs, ours, a) {
             (Some(p), Some(d), Some(a)) => Inertia::of(p.0, d.0, a),
             _ => Inertia::Undecided,
@@ -690,15 +708,15 @@ fn damping_scan(
         answers.push(format!(
             "N = {n}, phi = {phi}, {}: b = {b}: {}, b = 1: {}, AQS: {}; {}{}",
             boundary_label(boundary),
-            shown(ours),
-            shown(theirs),
+            low_shown(ours),
+            low_shown(theirs),
             a.map_or("n/a".into(), pm),
             if provisional {
                 "provisionally (a value without a plateau), "
             } else {
                 ""
             },
-            answer.sentence()
+            answer.sentence(ours.is_some_and(|x| x.1))
         ));
     }
     let _ = writeln!(t, "\n**Answer**: {}.", answers.join("; "));
@@ -951,18 +969,13 @@ fn conjecture(scans: &[Scan], aqs: &[(usize, f64, ChiM)]) -> String {
                 let Some(q) = l.points.iter().find(|q| q.rate == p.rate) else {
                     continue;
                 };
-                let d = Estimate::new(
-                    q.chi_m.value - p.chi_m.value,
-                    q.chi_m.stderr.hypot(p.chi_m.stderr),
-                );
                 let _ = writeln!(
                     t,
-                    "| {:e} | {} | {} | {} ({:.1} σ) |",
+                    "| {:e} | {} | {} | {} |",
                     p.rate,
                     pm(p.chi_m),
                     pm(q.chi_m),
-                    pm(d),
-                    d.value / d.stderr
+                    minus(Some(q.chi_m), Some(p.chi_m))
                 );
             }
             t.push('\n');
@@ -972,20 +985,8 @@ fn conjecture(scans: &[Scan], aqs: &[(usize, f64, ChiM)]) -> String {
             .find(|x| x.0 == n && x.1 == phi)
             .and_then(|x| x.2.estimate());
         let low = |s: Option<&Scan>| {
-            s.and_then(Scan::low_rate).map(|(e, plateau)| {
-                (
-                    e,
-                    format!(
-                        "{}{}",
-                        pm(e),
-                        if plateau {
-                            ""
-                        } else {
-                            " (lowest rate, no plateau)"
-                        }
-                    ),
-                )
-            })
+            s.and_then(Scan::low_rate)
+                .map(|x| (x.0, low_shown(Some(x))))
         };
         let (lw, ll) = (low(w), low(l));
         // a lowest-rate value is not yet the plateau: chi_m may still rise below it

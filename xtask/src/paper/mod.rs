@@ -80,7 +80,8 @@ pub struct PaperArgs {
     aqs_only: bool,
     /// With --aqs-only or --md-only: only the runs of the plan whose name holds every TEXT
     /// given (`--only N1600_ --only seed2`). A sweep workspace that holds other pending jobs
-    /// from an earlier invocation runs them too.
+    /// from an earlier invocation runs them too. A damping-scan run's name is its paper
+    /// twin's with `_b3` appended, so a paper run's whole name selects both.
     #[arg(long, value_name = "TEXT", requires = "subset")]
     only: Vec<String>,
 }

@@ -382,8 +382,9 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         v.push(walls(2500, 0.9, 1e-6, 1.0));
         v.push(le(2500, 0.9, 1e-6, 1.0));
         // the damping scan: is inertia why Lees-Edwards chi_m at N = 1600 lies above AQS
-        // (its plateau at 3e-6 and 1e-6)? b = 3 is overdamped (damping ratio 1.5), and at the
-        // plateau's two rates, since a slower event could move the crossover; ~14 and ~45 min
+        // (its plateau at 3e-6 and 1e-6)? b = 3 triples every mode's damping (a contact's
+        // damping ratio 1.5), at the plateau's two rates, since a slower event could move the
+        // crossover; ~18 and ~55 min
         for rate in [3e-6, 1e-6] {
             v.push(MdRun {
                 damping: 3.0,
@@ -570,9 +571,11 @@ mod tests {
             let lambda_dt = 2.0 * r.damping * s.md.dt.unwrap_or(MD_DT);
             assert_eq!(s.md.damping, r.damping);
             assert!(lambda_dt <= MAX_DAMPING_DT * (1.0 + 1e-12), "{lambda_dt}");
+            // snapshots on the AQS frames' spacing, to within a step
+            assert!((r.frame_strain() - MD_SNAP_STRAIN).abs() <= r.rate * r.dt());
             assert_eq!(
-                r.frame_strain(),
-                r.snapshot_every() as f64 * r.rate * r.dt()
+                PAPER_DAMPING,
+                jamflow::protocol::md::MdParams::default().damping
             );
             let t = twin.spec();
             assert!(!t.contains("damping") && !t.contains("dt ="), "{t}");

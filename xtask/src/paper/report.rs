@@ -962,6 +962,16 @@ fn table(s: &Scaling, quick: bool, conv: &str, chi4: &Chi4Readings) -> String {
     t
 }
 
+/// A packing fraction kept in units of 1e-4 (the digits of a state point), as the report
+/// prints it: three decimals (0.846, 0.900), four where the fourth is set (0.8475).
+fn phi_label(key: i64) -> String {
+    if key % 10 == 0 {
+        format!("{:.3}", key as f64 / 1e4)
+    } else {
+        format!("{:.4}", key as f64 / 1e4)
+    }
+}
+
 /// Per analyzed run: its events by the dissipation rule, the smallest stress drop it
 /// resolves (sigma_L / dsigma_avg = ln(sigma_L / dsigma_min) - 0.58 for the fitted form, so the
 /// ratio measures the resolution too), Delta g (core width) beside the plain std, and whether
@@ -1155,8 +1165,8 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             };
             let _ = writeln!(
                 t,
-                "| {n} | {:.3} | {runs} | {events} | {mirror} | {share} | {tail:.1e} |",
-                *phi as f64 / 1e4
+                "| {n} | {} | {runs} | {events} | {mirror} | {share} | {tail:.1e} |",
+                phi_label(*phi)
             );
         }
         // (N, mirror, events) of each phi
@@ -1174,10 +1184,10 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             for (phi, g) in &phis {
                 if let Some(s) = jamflow::analysis::fit::fit_rate_slope(std::slice::from_ref(g)) {
                     let (v, e) = (s.slope.value, s.slope.stderr);
-                    let phi = *phi as f64 / 1e4;
-                    each.push(format!("{phi:.3}: {v:.2} ± {e:.2}"));
+                    let phi = phi_label(*phi);
+                    each.push(format!("{phi}: {v:.2} ± {e:.2}"));
                     if v.abs() > 2.0 * e {
-                        moving.push(format!("{phi:.3} ({v:.2} ± {e:.2})"));
+                        moving.push(format!("{phi} ({v:.2} ± {e:.2})"));
                     }
                 }
             }
@@ -1217,7 +1227,7 @@ pub fn events_section(analysis: &Path, located: &[(String, PathBuf)]) -> Result<
             .iter()
             .map(|(phi, v)| {
                 let (m, e) = v.iter().fold((0.0, 0.0), |(m, e), p| (m + p.1, e + p.2));
-                format!("{phi}: {:.1}%", 100.0 * m / e)
+                format!("{}: {:.1}%", phi_label(*phi), 100.0 * m / e)
             })
             .collect();
         let _ = writeln!(
@@ -1540,6 +1550,15 @@ impl Report<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_phi_key_prints_three_decimals_and_a_fourth_where_set() {
+        let key = |phi: f64| (phi * 1e4).round() as i64;
+        assert_eq!(phi_label(key(0.846)), "0.846");
+        assert_eq!(phi_label(key(0.9)), "0.900");
+        assert_eq!(phi_label(key(0.8475)), "0.8475");
+        assert_ne!(key(0.8475), key(0.848));
+    }
 
     #[test]
     fn a_line_judges_each_estimate_and_counts_the_agreeing_ones() {
