@@ -359,6 +359,11 @@ pub enum Answer {
     Undecided,
 }
 
+/// `a` lies below `b` by more than two combined standard errors.
+fn below(a: Estimate, b: Estimate) -> bool {
+    a.value < b.value && !agree(a, b)
+}
+
 impl Answer {
     /// The answer from the walled and Lees-Edwards chi_m at low rate and the AQS chi_m (all at
     /// one N and phi); differences count when they exceed two combined standard errors.
@@ -366,7 +371,6 @@ impl Answer {
         if [walls, le, aqs].iter().any(|e| !e.stderr.is_finite()) {
             return Answer::Undecided;
         }
-        let below = |a: Estimate, b: Estimate| a.value < b.value && !agree(a, b);
         if !below(walls, aqs) {
             return Answer::NoReduction;
         }
@@ -552,7 +556,6 @@ impl Inertia {
         if [paper, damped, aqs].iter().any(|e| !e.stderr.is_finite()) {
             return Inertia::Undecided;
         }
-        let below = |a: Estimate, b: Estimate| a.value < b.value && !agree(a, b);
         if !below(aqs, paper) {
             Inertia::NoExcess
         } else if below(damped, aqs) {
