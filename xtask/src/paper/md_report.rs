@@ -598,7 +598,10 @@ impl Inertia {
                  these runs are not quasistatic (a slower event moves the crossover); the \
                  damped scan must go lower in rate"
             }
-            Inertia::Undecided => "undecided: the errors do not separate b = 1, b > 1 and AQS",
+            Inertia::Undecided => {
+                "undecided: the errors do not separate b = 1, b > 1 and AQS (one run per rate \
+                 and damping; independent seeds would shrink them)"
+            }
         }
     }
 }
