@@ -58,29 +58,26 @@ pub fn read_chi4_blocks(dir: &Path) -> Result<Vec<Chi4Result>> {
 pub struct ChiM {
     /// gamma_m.
     pub gamma: f64,
-    /// chi_m, and its standard error (NaN without blocks, or for merged runs).
+    /// chi_m, and its standard error (NaN without blocks).
     pub value: Estimate,
     /// gamma_m at the first or last window: chi_m is then a lower bound.
     pub bound: bool,
 }
 
 impl ChiM {
-    /// chi_m of `result` (the chi4 of the runs in `dirs`): the error from the blocks when
-    /// there is one run and it has them. The blocks' own chi_m (one a, the same windows)
-    /// must be `result`'s to 1e-9 relative: the grids differ only by the rounding of a.
-    pub fn of(result: &Chi4Result, dirs: &[PathBuf]) -> Result<Option<ChiM>> {
+    /// chi_m of `result`, the chi4 of the run in `dir`, with the error from its blocks when
+    /// it has them. The blocks' own chi_m (one a, the same windows) must be `result`'s to
+    /// 1e-9 relative: the grids differ only by the rounding of a.
+    pub fn of(result: &Chi4Result, dir: &Path) -> Result<Option<ChiM>> {
         let Some(p) = result.slice_peak_at_a(A_MD) else {
             return Ok(None);
         };
-        let jk = match dirs {
-            [d] => jamflow::analysis::chi4::chi_m_jackknife(&read_chi4_blocks(d)?, A_MD)?,
-            _ => None,
-        };
+        let jk = jamflow::analysis::chi4::chi_m_jackknife(&read_chi4_blocks(dir)?, A_MD)?;
         if let Some(e) = jk {
             anyhow::ensure!(
                 (e.value - p.chi4).abs() <= 1e-9 * p.chi4.abs(),
                 "{}: chi_m of its chi4 blocks {} is not that of chi4.json {}: remake them",
-                dirs[0].display(),
+                dir.display(),
                 e.value,
                 p.chi4
             );
@@ -90,6 +87,23 @@ impl ChiM {
             value: Estimate::new(p.chi4, jk.map_or(f64::NAN, |e| e.stderr)),
             bound: p.at_edge,
         }))
+    }
+
+    /// chi_m of the seeds of one state point, the runs in `dirs` (at least one): each run's
+    /// from its own chi4.json ([`ChiM::of`]), then their [`ChiM::mean`], so a state point of
+    /// several seeds has an error and the bias of one run's peak, as one of a single seed
+    /// has (the peak of their merged chi4 would have a smaller bias). None if a run has no
+    /// chi4 at a = [`A_MD`].
+    pub fn of_seeds(dirs: &[PathBuf]) -> Result<Option<ChiM>> {
+        let mut seeds = Vec::new();
+        for d in dirs {
+            let r = jamflow::run::chi4::read(&d.join(jamflow::run::layout::CHI4_JSON))?;
+            match ChiM::of(&r, d)? {
+                Some(c) => seeds.push(c),
+                None => return Ok(None),
+            }
+        }
+        Ok((!seeds.is_empty()).then(|| ChiM::mean(&seeds)))
     }
 
     /// The mean of independent seeds' chi_m (at least one): gamma_m and chi_m averaged, the
@@ -165,7 +179,15 @@ fn judged(e: Estimate, want: f64) -> &'static str {
     }
 }
 
-/// One MD run as the section reads it.
+/// The mean of `x` and its standard error (the sample deviation over sqrt(len)).
+fn mean_and_error(x: &[f64]) -> Estimate {
+    let k = x.len() as f64;
+    let m = x.iter().sum::<f64>() / k;
+    let sd = (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
+    Estimate::new(m, sd / k.sqrt())
+}
+
+/// One MD state point (its seeds' runs) as the section reads it.
 #[derive(Clone, Debug)]
 pub struct Row {
     pub n: usize,
@@ -174,7 +196,9 @@ pub struct Row {
     pub rate: f64,
     /// Contact damping b, in sqrt(m k).
     pub damping: f64,
-    /// chi_m at a = A_MD.
+    /// Runs (seeds) of the state point.
+    pub seeds: usize,
+    /// chi_m at a = A_MD ([`ChiM::of_seeds`]).
     pub chi: Option<ChiM>,
     /// xi = sqrt(h) at the absolute maximum of chi4 over a and gamma (NaN without one).
     pub xi_peak: f64,
@@ -185,32 +209,35 @@ pub struct Row {
 }
 
 impl Row {
-    /// The row of a state point; its profile and blocks are read from its one run
-    /// directory (none for merged runs).
+    /// The row of a state point from its runs' directories: chi_m by [`ChiM::of_seeds`],
+    /// the slow shares over the profile blocks of every run (NaN unless each has them).
     fn of_point(p: &MdPoint) -> Result<Row> {
-        let prof = match p.dirs.as_slice() {
-            [d] if d.join(PROFILE_BLOCKS).exists() => Some(serde_json::from_str::<ProfileBlocks>(
-                &std::fs::read_to_string(d.join(PROFILE_BLOCKS))?,
-            )?),
-            _ => None,
-        };
-        let (slow_whole, slow_blocks) = match &prof {
-            Some(b) => {
-                let s: Vec<f64> = b
-                    .blocks
-                    .iter()
-                    .map(|x| x.slow_share(SLOW_FRACTION))
-                    .filter(|x| x.is_finite())
-                    .collect();
-                let m = s.iter().sum::<f64>() / s.len() as f64;
-                let sd = (s.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (s.len() as f64 - 1.0))
-                    .sqrt();
-                (
-                    b.whole().map_or(f64::NAN, |w| w.slow_share(SLOW_FRACTION)),
-                    Estimate::new(m, sd / (s.len() as f64).sqrt()),
-                )
+        let mut blocks = Vec::new();
+        for d in &p.dirs {
+            let f = d.join(PROFILE_BLOCKS);
+            if !f.exists() {
+                blocks.clear();
+                break;
             }
-            None => (f64::NAN, Estimate::new(f64::NAN, f64::NAN)),
+            blocks.push(serde_json::from_str::<ProfileBlocks>(
+                &std::fs::read_to_string(f)?,
+            )?);
+        }
+        let (slow_whole, slow_blocks) = if blocks.is_empty() {
+            (f64::NAN, Estimate::new(f64::NAN, f64::NAN))
+        } else {
+            let s: Vec<f64> = blocks
+                .iter()
+                .flat_map(|b| &b.blocks)
+                .map(|x| x.slow_share(SLOW_FRACTION))
+                .filter(|x| x.is_finite())
+                .collect();
+            let whole = blocks
+                .iter()
+                .map(|b| b.whole().map_or(f64::NAN, |w| w.slow_share(SLOW_FRACTION)))
+                .sum::<f64>()
+                / blocks.len() as f64;
+            (whole, mean_and_error(&s))
         };
         Ok(Row {
             n: p.n,
@@ -218,10 +245,23 @@ impl Row {
             boundary: p.boundary,
             rate: p.rate,
             damping: p.damping,
-            chi: ChiM::of(&p.result, &p.dirs)?,
+            seeds: p.dirs.len(),
+            chi: ChiM::of_seeds(&p.dirs)?,
             xi_peak: p.result.peak.as_ref().map_or(f64::NAN, |k| k.xi),
             slow_whole,
             slow_blocks,
+        })
+    }
+
+    /// chi_m as the tables show it ([`ChiM::shown`]), with the number of seeds where it is
+    /// more than one.
+    fn chi_shown(&self) -> String {
+        self.chi.map_or("n/a".into(), |k| {
+            if self.seeds > 1 {
+                format!("{} ({} seeds)", k.shown(), self.seeds)
+            } else {
+                k.shown()
+            }
         })
     }
 
@@ -232,6 +272,25 @@ impl Row {
             chi_m: self.chi?.estimate()?,
         })
     }
+}
+
+/// The distinct `key`s of `rows`, in order of first appearance.
+fn distinct<K: PartialEq>(rows: &[Row], key: impl Fn(&Row) -> K) -> Vec<K> {
+    let mut keys = Vec::new();
+    for r in rows {
+        let k = key(r);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys
+}
+
+/// The AQS chi_m at N = `n` and `phi`, when it is a value with an error.
+fn aqs_at(aqs: &[(usize, f64, ChiM)], n: usize, phi: f64) -> Option<Estimate> {
+    aqs.iter()
+        .find(|x| (x.0, x.1) == (n, phi))
+        .and_then(|x| x.2.estimate())
 }
 
 /// A rate scan: the runs of one N, phi and boundary, their plateau and crossover rate.
@@ -250,13 +309,8 @@ pub struct Scan {
 impl Scan {
     /// The scans of `rows`, in order of first appearance.
     pub fn all(rows: &[Row]) -> Vec<Scan> {
-        let mut keys: Vec<(usize, f64, Boundary)> = Vec::new();
-        for r in rows {
-            if !keys.contains(&(r.n, r.phi, r.boundary)) {
-                keys.push((r.n, r.phi, r.boundary));
-            }
-        }
-        keys.into_iter()
+        distinct(rows, |r| (r.n, r.phi, r.boundary))
+            .into_iter()
             .map(|(n, phi, boundary)| {
                 let mut points: Vec<RatePoint> = rows
                     .iter()
@@ -433,7 +487,7 @@ fn aqs_chi_m(aqs_runs: &[PathBuf]) -> Result<Vec<(usize, f64, ChiM)>> {
     for d in aqs_runs {
         let spec = jamflow::run::spec::AqsSpec::read(&d.join("run.toml"))?;
         let r = jamflow::run::chi4::read(&d.join("chi4.json"))?;
-        if let Some(c) = ChiM::of(&r, std::slice::from_ref(d))? {
+        if let Some(c) = ChiM::of(&r, d)? {
             let key = (r.sums.n, spec.system.phi);
             match seeds.iter_mut().find(|s| (s.0, s.1) == key) {
                 Some(s) => s.2.push(c),
@@ -482,7 +536,9 @@ fn section(all: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
          {A_MD}) at gamma_m. Errors: one standard error by the delete-one-block jackknife over \
          {} blocks of window origins (chi4 of all blocks but one, its peak over gamma, the \
          spread of those peaks); with nine degrees of freedom an error is itself uncertain \
-         by about a quarter. A gamma_m at the first or last window of its grid leaves the \
+         by about a quarter. A state point of several seeds (their number beside chi_m) has \
+         the mean of their chi_m and gamma_m, with the error sqrt(sum of squares) / seeds of \
+         theirs, and slow shares over all their blocks. A gamma_m at the first or last window of its grid leaves the \
          peak outside the grid: that chi_m is a lower bound (≥) and is left out of every fit \
          and comparison below. xi = sqrt(chi_m) as the paper relates chi4 to a length \
          (xi^2 = h, in units of the disc spacing); xi_peak = sqrt(h) at the absolute \
@@ -501,7 +557,7 @@ fn section(all: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
                     k.gamma,
                     if k.bound { " (grid edge)" } else { "" }
                 ),
-                k.shown(),
+                r.chi_shown(),
                 xi_of(k),
             ),
             None => ("n/a".into(), "n/a".into(), "n/a".into()),
@@ -599,8 +655,8 @@ impl Inertia {
                  damped scan must go lower in rate"
             }
             Inertia::Undecided => {
-                "undecided: the errors do not separate b = 1, b > 1 and AQS (one run per rate \
-                 and damping; independent seeds would shrink them)"
+                "undecided: the errors do not separate b = 1, b > 1 and AQS (more independent \
+                 seeds would shrink them)"
             }
         }
     }
@@ -663,18 +719,9 @@ fn damping_scan(
          | N | phi | boundary | strain rate | b | gamma_m | chi_m | b = 1 at this rate | minus b = 1 | minus AQS |\n\
          | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
-    let mut keys: Vec<(usize, f64, Boundary, f64)> = Vec::new();
-    for r in damped {
-        if !keys.contains(&(r.n, r.phi, r.boundary, r.damping)) {
-            keys.push((r.n, r.phi, r.boundary, r.damping));
-        }
-    }
     let mut answers = Vec::new();
-    for (n, phi, boundary, b) in keys {
-        let a = aqs
-            .iter()
-            .find(|x| x.0 == n && x.1 == phi)
-            .and_then(|x| x.2.estimate());
+    for (n, phi, boundary, b) in distinct(damped, |r| (r.n, r.phi, r.boundary, r.damping)) {
+        let a = aqs_at(aqs, n, phi);
         let mut rows: Vec<Row> = damped
             .iter()
             .filter(|r| (r.n, r.phi, r.boundary, r.damping) == (n, phi, boundary, b))
@@ -685,17 +732,16 @@ fn damping_scan(
             let e = r.chi.and_then(|k| k.estimate());
             let base = paper
                 .iter()
-                .find(|p| (p.n, p.phi, p.boundary, p.rate) == (n, phi, boundary, r.rate))
-                .and_then(|p| p.chi);
+                .find(|p| (p.n, p.phi, p.boundary, p.rate) == (n, phi, boundary, r.rate));
             let _ = writeln!(
                 t,
                 "| {n} | {phi} | {} | {:e} | {b} | {} | {} | {} | {} | {} |",
                 boundary_label(boundary),
                 r.rate,
                 r.chi.map_or("n/a".into(), |k| format!("{:.3e}", k.gamma)),
-                r.chi.map_or("n/a".into(), |k| k.shown()),
-                base.map_or("n/a".into(), |k| k.shown()),
-                minus(e, base.and_then(|k| k.estimate())),
+                r.chi_shown(),
+                base.map_or("n/a".into(), Row::chi_shown),
+                minus(e, base.and_then(|p| p.chi?.estimate())),
                 minus(e, a),
             );
         }
@@ -986,10 +1032,7 @@ fn conjecture(scans: &[Scan], aqs: &[(usize, f64, ChiM)]) -> String {
             }
             t.push('\n');
         }
-        let a = aqs
-            .iter()
-            .find(|x| x.0 == n && x.1 == phi)
-            .and_then(|x| x.2.estimate());
+        let a = aqs_at(aqs, n, phi);
         let low = |s: Option<&Scan>| {
             s.and_then(Scan::low_rate)
                 .map(|x| (x.0, low_shown(Some(x))))
@@ -1255,6 +1298,7 @@ mod tests {
                     boundary,
                     rate,
                     damping: PAPER_DAMPING,
+                    seeds: 1,
                     chi: Some(ChiM {
                         gamma: 1e-3,
                         value: e(x, 0.02 * x),
@@ -1313,6 +1357,41 @@ mod tests {
             .value
             .stderr
             .is_nan());
+    }
+
+    /// Two seeds of an MD state point make one row: the mean of their chi_m with the
+    /// combined error, and slow shares over both runs' blocks. The runs are exported ones,
+    /// Lees-Edwards N = 1600 at 1e-6 with b = 1 and b = 3 (the same windows), the second
+    /// given the first's run.toml so that the two read as seeds of one state point.
+    #[test]
+    fn seeds_of_an_md_state_point_make_one_row_of_their_mean() {
+        let full = Path::new(env!("CARGO_MANIFEST_DIR")).join("../reference/paper/full/md");
+        let a = full.join("md_N1600_phi0.9_rate1e-6_strain1_le");
+        let b = full.join("md_N1600_phi0.9_rate1e-6_strain1_le_b3");
+        let tmp = std::env::temp_dir().join(format!("jamflow-xtask-seeds-{}", std::process::id()));
+        for (src, name) in [(&a, "s1"), (&b, "s2")] {
+            let d = tmp.join(name);
+            std::fs::create_dir_all(&d).unwrap();
+            super::super::copy_chi4(src, &d).unwrap();
+            std::fs::copy(a.join("run.toml"), d.join("run.toml")).unwrap();
+            std::fs::copy(src.join(PROFILE_BLOCKS), d.join(PROFILE_BLOCKS)).unwrap();
+        }
+        let one = |d: &Path| rows(&[d.to_path_buf()]).unwrap().remove(0);
+        let (ra, rb) = (one(&a), one(&b));
+        let both = rows(std::slice::from_ref(&tmp)).unwrap();
+        std::fs::remove_dir_all(&tmp).unwrap();
+        assert_eq!(both.len(), 1);
+        let r = &both[0];
+        assert_eq!((ra.seeds, r.seeds), (1, 2));
+        let (ca, cb) = (ra.chi.unwrap(), rb.chi.unwrap());
+        assert!(ca.value.stderr.is_finite() && ca.value.value != cb.value.value);
+        assert_eq!(r.chi, Some(ChiM::mean(&[ca, cb])));
+        assert!(r.chi_shown().ends_with("(2 seeds)"), "{}", r.chi_shown());
+        // both runs have ten blocks: the pooled mean is the mean of the two means
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
+        assert!(close(r.slow_whole, (ra.slow_whole + rb.slow_whole) / 2.0));
+        let m = (ra.slow_blocks.value + rb.slow_blocks.value) / 2.0;
+        assert!(close(r.slow_blocks.value, m), "{:?}", r.slow_blocks);
     }
 
     #[test]

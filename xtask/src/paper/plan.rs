@@ -207,6 +207,8 @@ pub struct MdRun {
     pub snap_strain: f64,
     /// Contact damping b of eq. (2), in sqrt(m k): [`PAPER_DAMPING`] but in the damping scan.
     pub damping: f64,
+    /// The seed of the start packing (`[system] seed`): 1 but in the repeats of a state point.
+    pub seed: u64,
 }
 
 /// The paper's contact damping b = 1 (jamflow md's default): a contact's damping ratio is
@@ -274,7 +276,8 @@ impl MdRun {
         ((span / 2.2).round() as usize).max(4)
     }
     /// The run directory's name (the boundary included: walls and Lees-Edwards runs share
-    /// N, phi, rate and strain; a damping other than the paper's ends it, `_b3`).
+    /// N, phi, rate and strain; a damping other than the paper's ends it, `_b3`, then a seed
+    /// other than 1, `_seed2`).
     pub fn name(&self) -> String {
         let mut s = format!(
             "md_N{}_phi{}_rate{:e}_strain{}_{}",
@@ -287,9 +290,12 @@ impl MdRun {
         if self.damping != PAPER_DAMPING {
             let _ = write!(s, "_b{}", self.damping);
         }
+        if self.seed != 1 {
+            let _ = write!(s, "_seed{}", self.seed);
+        }
         s
     }
-    /// The spec `jamflow md --spec` reads (seed 1; a sample with every snapshot); damping
+    /// The spec `jamflow md --spec` reads (a sample with every snapshot); damping
     /// and dt only where they are not jamflow md's defaults, so the paper's runs keep their
     /// specs.
     pub fn spec(&self) -> String {
@@ -309,11 +315,12 @@ impl MdRun {
             let _ = writeln!(md, "dt = {}", self.dt());
         }
         let mut s = format!(
-            "[system]\nn = {}\nphi = {}\nseed = 1\n[md]\n{md}\
+            "[system]\nn = {}\nphi = {}\nseed = {}\n[md]\n{md}\
              [output]\nsample_every = {}\nsnapshot_every = {}\ncheckpoint_every = {}\n\
              profile_bins = {}\n",
             self.n,
             self.phi,
+            self.seed,
             self.snapshot_every(),
             self.snapshot_every(),
             self.checkpoint_every(),
@@ -339,6 +346,7 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
         boundary,
         snap_strain: MD_SNAP_STRAIN,
         damping: PAPER_DAMPING,
+        seed: 1,
     };
     let walls = |n, phi, rate, strain| run(n, phi, rate, strain, MdBoundary::square_walls(n, phi));
     let le = |n, phi, rate, strain| run(n, phi, rate, strain, MdBoundary::LeesEdwards);
@@ -390,6 +398,18 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
                 damping: 3.0,
                 ..le(1600, 0.9, rate, 1.0)
             });
+        }
+        // its answer was undecided on one run per rate and damping (the b = 3 plateau agreed
+        // with both b = 1 and AQS): a second seed of each of its four runs, the slow rate
+        // first (~55 min each at 1e-6, ~18 at 3e-6)
+        for rate in [1e-6, 3e-6] {
+            for damping in [PAPER_DAMPING, 3.0] {
+                v.push(MdRun {
+                    damping,
+                    seed: 2,
+                    ..le(1600, 0.9, rate, 1.0)
+                });
+            }
         }
         v
     } else {
@@ -546,7 +566,7 @@ mod tests {
             let le = full
                 .iter()
                 .filter(|r| r.n == n && r.phi == 0.9 && r.boundary == MdBoundary::LeesEdwards)
-                .filter(|r| r.damping == PAPER_DAMPING)
+                .filter(|r| r.damping == PAPER_DAMPING && r.seed == 1)
                 .count();
             assert_eq!(le, rates, "N = {n}");
         }
@@ -554,7 +574,7 @@ mod tests {
         // that sets b and (at b = 10) a timestep that resolves the damping; the paper's runs
         // set neither, so their specs (and names) are those of the runs already made
         let scan: Vec<&MdRun> = full.iter().filter(|r| r.damping != PAPER_DAMPING).collect();
-        assert_eq!(scan.len(), 2);
+        assert_eq!(scan.len(), 4);
         for r in scan {
             let twin = MdRun {
                 damping: PAPER_DAMPING,
@@ -562,7 +582,7 @@ mod tests {
             };
             assert!(full.iter().any(|w| w.name() == twin.name()), "{}", r.name());
             assert!(
-                r.name().ends_with(&format!("_b{}", r.damping)),
+                r.name().contains(&format!("_b{}", r.damping)),
                 "{}",
                 r.name()
             );
@@ -588,6 +608,26 @@ mod tests {
             let s = MdSpec::parse(std::path::Path::new("plan"), &hard.spec()).unwrap();
             assert_eq!(s.md.dt, Some(0.01));
             assert_eq!(hard.steps(), (r.strain / (r.rate * 0.01)).round() as u64);
+        }
+        // repeats: each has its seed-1 run, and only the seed tells their specs apart
+        let repeats: Vec<&MdRun> = full.iter().filter(|r| r.seed != 1).collect();
+        assert_eq!(repeats.len(), 4);
+        for r in repeats {
+            let first = MdRun {
+                seed: 1,
+                ..r.clone()
+            };
+            assert!(
+                full.iter().any(|w| w.name() == first.name()),
+                "{}",
+                r.name()
+            );
+            assert_eq!(r.name(), format!("{}_seed{}", first.name(), r.seed));
+            let s = MdSpec::parse(std::path::Path::new("plan"), &r.spec()).unwrap();
+            let mut f = MdSpec::parse(std::path::Path::new("plan"), &first.spec()).unwrap();
+            assert_eq!((s.system.seed, f.system.seed), (r.seed, 1));
+            f.system.seed = r.seed;
+            assert_eq!(s, f);
         }
     }
 }
