@@ -20,7 +20,8 @@ pub const A_MD: f64 = 0.01;
 /// The strain rate figure 10 (right) prefers, in 1/time (the paper's phi scan).
 pub const PHI_SCAN_RATE: f64 = 1e-4;
 
-/// The chi4 result of one MD state point (N, phi, gamma_dot, boundaries), its runs merged.
+/// The chi4 results of one MD state point (N, phi, gamma_dot, boundaries): its runs, seeds
+/// of one spec, each and merged.
 #[derive(Clone, Debug)]
 pub struct MdPoint {
     /// Mobile discs N.
@@ -35,14 +36,40 @@ pub struct MdPoint {
     pub damping: f64,
     /// The runs' directories.
     pub dirs: Vec<PathBuf>,
-    /// chi4 of the runs, merged ([`Chi4Result::merge`]).
+    /// Their seeds (`[system] seed`), distinct, in the order of `dirs`.
+    pub seeds: Vec<u64>,
+    /// chi4 of each run, in the order of `dirs`.
+    pub runs: Vec<Chi4Result>,
+    /// chi4 of the runs, merged ([`Chi4Result::merge`]): the curves of figure 9.
     pub result: Chi4Result,
 }
 
 impl MdPoint {
-    /// (gamma_m, chi_m): the peak over gamma of chi4(gamma, a = [`A_MD`]).
+    /// (gamma_m, chi_m): the peak over gamma of chi4(gamma, a = [`A_MD`]), averaged over the
+    /// runs that have one (none: None). The mean of the seeds' peaks, not the peak of their
+    /// merged chi4, so a state point of several seeds has the bias of one run's peak, as
+    /// one of a single seed has.
     pub fn chi_m(&self) -> Option<(f64, f64)> {
-        self.result.chi_m_at_a(A_MD)
+        let peaks: Vec<(f64, f64)> = self
+            .runs
+            .iter()
+            .filter_map(|r| r.chi_m_at_a(A_MD))
+            .collect();
+        let k = peaks.len() as f64;
+        (!peaks.is_empty()).then(|| {
+            let (g, c) = peaks.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+            (g / k, c / k)
+        })
+    }
+
+    /// xi = sqrt(h) at the absolute maximum of chi4 over a and gamma, in d, averaged over the
+    /// runs (NaN if one has no maximum).
+    pub fn xi_peak(&self) -> f64 {
+        self.runs
+            .iter()
+            .map(|r| r.peak.as_ref().map_or(f64::NAN, |k| k.xi))
+            .sum::<f64>()
+            / self.runs.len() as f64
     }
 }
 
@@ -70,7 +97,8 @@ pub fn find_md_runs(dirs: &[PathBuf]) -> Vec<PathBuf> {
 
 /// Reads the MD runs under `dirs` ([`find_md_runs`]) and merges those of one (N, phi,
 /// gamma_dot, boundary, damping); sorted by boundary (walls first), N, phi, rate, damping.
-/// An error names a dir without any MD chi4 result.
+/// An error names a dir without any MD chi4 result, and two runs of one state point with
+/// the same seed (the same run twice: as seeds they would count twice).
 pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
     let found = find_md_runs(dirs);
     if found.is_empty() && !dirs.is_empty() {
@@ -83,9 +111,10 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
             "no MD run (run.toml with [md] and chi4.json) there or one level below: run `jamflow md` and `jamflow chi4` first",
         ));
     }
-    // ((N, phi, rate, boundary, damping), run dirs, their results)
+    // ((N, phi, rate, boundary, damping), [(run dir, its seed, its result)])
     type Key = (usize, f64, f64, Boundary, f64);
-    let mut groups: Vec<(Key, Vec<PathBuf>, Vec<Chi4Result>)> = Vec::new();
+    type Run = (PathBuf, u64, Chi4Result);
+    let mut groups: Vec<(Key, Vec<Run>)> = Vec::new();
     for d in found {
         let spec = md_spec_of_run(&d).expect("found runs have an MD spec");
         let r = crate::run::chi4::read(&d.join(crate::run::layout::CHI4_JSON))?;
@@ -96,17 +125,34 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
             spec.md.boundary,
             spec.md.damping,
         );
+        let seed = spec.system.seed;
         match groups.iter_mut().find(|g| g.0 == key) {
-            Some(g) => {
-                g.1.push(d);
-                g.2.push(r);
+            Some((_, runs)) => {
+                if let Some(twin) = runs.iter().find(|x| x.1 == seed) {
+                    return Err(Error::invalid(
+                        "--md",
+                        d.display(),
+                        &format!(
+                            "the run of {} again (seed {seed} of the same state point): pass \
+                             each run once",
+                            twin.0.display()
+                        ),
+                    ));
+                }
+                runs.push((d, seed, r));
             }
-            None => groups.push((key, vec![d], vec![r])),
+            None => groups.push((key, vec![(d, seed, r)])),
         }
     }
     let mut pts = groups
         .into_iter()
-        .map(|((n, phi, rate, boundary, damping), dirs, rs)| {
+        .map(|((n, phi, rate, boundary, damping), g)| {
+            let (mut dirs, mut seeds, mut runs) = (Vec::new(), Vec::new(), Vec::new());
+            for (d, seed, r) in g {
+                dirs.push(d);
+                seeds.push(seed);
+                runs.push(r);
+            }
             Ok(MdPoint {
                 n,
                 phi,
@@ -114,7 +160,9 @@ pub fn load_md(dirs: &[PathBuf]) -> Result<Vec<MdPoint>> {
                 boundary,
                 damping,
                 dirs,
-                result: Chi4Result::merge(&rs)?,
+                seeds,
+                result: Chi4Result::merge(&runs)?,
+                runs,
             })
         })
         .collect::<Result<Vec<_>>>()?;

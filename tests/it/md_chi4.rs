@@ -105,19 +105,23 @@ fn chi4_of_a_walled_md_run() {
 
 /// A Lees-Edwards twin of the walled run (same N, phi, rate and steps): chi4 counts all its
 /// discs, takes L = sqrt(area) of its box, and figures keep the two boundaries apart, and
-/// two dampings apart (drawing the paper's b only).
+/// two dampings apart (drawing the paper's b only); a second seed joins its state point, whose
+/// chi_m is then the mean of the two runs' peaks, and the same run twice is refused.
 #[test]
 fn a_lees_edwards_md_run_is_not_merged_with_its_walled_twin() {
     let d = tmp();
     let le = SPEC.replace("[md]\n", "[md]\nboundary = \"lees-edwards\"\n");
     let le_b3 = le.replace("[md]\n", "[md]\ndamping = 3\n");
+    let le_s4 = le.replace("seed = 3\n", "seed = 4\n");
     fs::write(d.path().join("walls.toml"), SPEC).unwrap();
     fs::write(d.path().join("le.toml"), le).unwrap();
     fs::write(d.path().join("le_b3.toml"), le_b3).unwrap();
+    fs::write(d.path().join("le_s4.toml"), le_s4).unwrap();
     for (spec, out) in [
         ("walls.toml", "walls"),
         ("le.toml", "le"),
         ("le_b3.toml", "le_b3"),
+        ("le_s4.toml", "le_s4"),
     ] {
         ok(d.path(), &["md", "--spec", spec, "--out", out, "--quiet"]);
         ok(
@@ -140,4 +144,15 @@ fn a_lees_edwards_md_run_is_not_merged_with_its_walled_twin() {
     assert_eq!(got, [(1.0, 1), (3.0, 1)], "two dampings are two points");
     let drawn: Vec<f64> = paper_damping(&pts).iter().map(|p| p.damping).collect();
     assert_eq!(drawn, [1.0]);
+    let (le, le_s4) = (d.path().join("le"), d.path().join("le_s4"));
+    let pts = load_md(&[le.clone(), le_s4.clone()]).unwrap();
+    assert_eq!(pts.len(), 1);
+    assert_eq!(pts[0].seeds, [3, 4]);
+    let one = |dir: &std::path::Path| load_md(&[dir.to_path_buf()]).unwrap()[0].chi_m().unwrap();
+    let (a, b, m) = (one(&le), one(&le_s4), pts[0].chi_m().unwrap());
+    assert_ne!(a.1, b.1);
+    assert!((m.1 - (a.1 + b.1) / 2.0).abs() <= 1e-12 * m.1);
+    assert!((m.0 - (a.0 + b.0) / 2.0).abs() <= 1e-12 * m.0);
+    let e = load_md(&[le.clone(), le]).unwrap_err().to_string();
+    assert!(e.contains("again") && e.contains("seed 3"), "{e}");
 }

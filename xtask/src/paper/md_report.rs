@@ -1,5 +1,5 @@
 //! The report's MD section (figures 9 and 10, and a test of the paper's conjecture): chi_m per
-//! run with its jackknife error, the plateau and crossover rate of each rate scan, how they
+//! state point with its jackknife error (the mean over its seeds), the plateau and crossover rate of each rate scan, how they
 //! scale with N, chi_m(phi), walls against Lees-Edwards against AQS, the damping scan (is
 //! inertia why Lees-Edwards MD lies above AQS?), shear localisation from the velocity
 //! profiles, and Ono et al.'s correlation length.
@@ -53,7 +53,8 @@ pub fn read_chi4_blocks(dir: &Path) -> Result<Vec<Chi4Result>> {
     Ok(v)
 }
 
-/// chi_m = chi4(gamma_m, a = A_MD) of one run with its jackknife error.
+/// chi_m = chi4(gamma_m, a = A_MD) with its error: of one run (a jackknife error) or the
+/// mean of a state point's seeds ([`ChiM::of_runs`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ChiM {
     /// gamma_m.
@@ -89,34 +90,46 @@ impl ChiM {
         }))
     }
 
-    /// chi_m of the seeds of one state point, the runs in `dirs` (at least one): each run's
-    /// from its own chi4.json ([`ChiM::of`]), then their [`ChiM::mean`], so a state point of
-    /// several seeds has an error and the bias of one run's peak, as one of a single seed
-    /// has (the peak of their merged chi4 would have a smaller bias). None if a run has no
-    /// chi4 at a = [`A_MD`].
-    pub fn of_seeds(dirs: &[PathBuf]) -> Result<Option<ChiM>> {
+    /// chi_m of the seeds of one state point, each run's chi4 with its directory: each
+    /// run's chi_m ([`ChiM::of`]) and their [`ChiM::mean`], so a state point of several seeds
+    /// has the bias of one run's peak, as one of a single seed has (the peak of their merged
+    /// chi4 would have a smaller bias). Runs without chi4 at a = [`A_MD`] are left out;
+    /// None if every run is.
+    pub fn of_runs<'a>(
+        runs: impl IntoIterator<Item = (&'a Chi4Result, &'a Path)>,
+    ) -> Result<Option<ChiM>> {
         let mut seeds = Vec::new();
-        for d in dirs {
-            let r = jamflow::run::chi4::read(&d.join(jamflow::run::layout::CHI4_JSON))?;
-            match ChiM::of(&r, d)? {
-                Some(c) => seeds.push(c),
-                None => return Ok(None),
-            }
+        for (r, d) in runs {
+            seeds.extend(ChiM::of(r, d)?);
         }
         Ok((!seeds.is_empty()).then(|| ChiM::mean(&seeds)))
     }
 
-    /// The mean of independent seeds' chi_m (at least one): gamma_m and chi_m averaged, the
-    /// error sqrt(sum of the seeds' squared errors) / k (NaN if one has none), a bound if
-    /// one is.
+    /// The mean of k independent seeds' chi_m (at least one): gamma_m and chi_m averaged
+    /// (unweighted: a jackknife error grows with its value and is itself uncertain by about a
+    /// quarter), the error the larger of sqrt(sum of the seeds' squared errors) / k (NaN if
+    /// one has none) and their spread sd / sqrt(k), as the AQS table combines seeds; a bound
+    /// if one is.
     pub fn mean(seeds: &[ChiM]) -> ChiM {
         let k = seeds.len() as f64;
-        let sum = |f: fn(&ChiM) -> f64| seeds.iter().map(f).sum::<f64>();
+        let sum = |f: &dyn Fn(&ChiM) -> f64| seeds.iter().map(f).sum::<f64>();
+        let m = sum(&|c| c.value.value) / k;
+        let propagated = sum(&|c| c.value.stderr.powi(2)).sqrt() / k;
+        let spread = if seeds.len() > 1 {
+            (sum(&|c| (c.value.value - m).powi(2)) / (k - 1.0) / k).sqrt()
+        } else {
+            0.0
+        };
         ChiM {
-            gamma: sum(|c| c.gamma) / k,
+            gamma: sum(&|c| c.gamma) / k,
+            // NaN stays NaN: f64::max would drop it
             value: Estimate::new(
-                sum(|c| c.value.value) / k,
-                sum(|c| c.value.stderr.powi(2)).sqrt() / k,
+                m,
+                if propagated < spread {
+                    spread
+                } else {
+                    propagated
+                },
             ),
             bound: seeds.iter().any(|c| c.bound),
         }
@@ -179,7 +192,8 @@ fn judged(e: Estimate, want: f64) -> &'static str {
     }
 }
 
-/// The mean of `x` and its standard error (the sample deviation over sqrt(len)).
+/// The mean of `x` and its standard error (the sample deviation over sqrt(len); NaN for an
+/// empty `x`).
 fn mean_and_error(x: &[f64]) -> Estimate {
     let k = x.len() as f64;
     let m = x.iter().sum::<f64>() / k;
@@ -196,21 +210,24 @@ pub struct Row {
     pub rate: f64,
     /// Contact damping b, in sqrt(m k).
     pub damping: f64,
-    /// Runs (seeds) of the state point.
-    pub seeds: usize,
-    /// chi_m at a = A_MD ([`ChiM::of_seeds`]).
+    /// The seeds of its runs.
+    pub seeds: Vec<u64>,
+    /// chi_m at a = A_MD ([`ChiM::of_runs`]).
     pub chi: Option<ChiM>,
-    /// xi = sqrt(h) at the absolute maximum of chi4 over a and gamma (NaN without one).
+    /// xi = sqrt(h) at the absolute maximum of chi4 over a and gamma, the runs' mean (NaN
+    /// without one; [`MdPoint::xi_peak`]).
     pub xi_peak: f64,
-    /// The slow share of the steady time-averaged velocity profile (NaN without profile).
-    pub slow_whole: f64,
-    /// The mean slow share of the block profiles, with its standard error over the blocks.
+    /// The slow share of each run's steady time-averaged velocity profile (empty without
+    /// profiles).
+    pub slow_runs: Vec<f64>,
+    /// The mean slow share of the block profiles of all runs, with its standard error over
+    /// the blocks.
     pub slow_blocks: Estimate,
 }
 
 impl Row {
-    /// The row of a state point from its runs' directories: chi_m by [`ChiM::of_seeds`],
-    /// the slow shares over the profile blocks of every run (NaN unless each has them).
+    /// The row of a state point: chi_m by [`ChiM::of_runs`], the slow shares from every
+    /// run's profile blocks (none unless each has them).
     fn of_point(p: &MdPoint) -> Result<Row> {
         let mut blocks = Vec::new();
         for d in &p.dirs {
@@ -223,49 +240,48 @@ impl Row {
                 &std::fs::read_to_string(f)?,
             )?);
         }
-        let (slow_whole, slow_blocks) = if blocks.is_empty() {
-            (f64::NAN, Estimate::new(f64::NAN, f64::NAN))
-        } else {
-            let s: Vec<f64> = blocks
-                .iter()
-                .flat_map(|b| &b.blocks)
-                .map(|x| x.slow_share(SLOW_FRACTION))
-                .filter(|x| x.is_finite())
-                .collect();
-            let whole = blocks
-                .iter()
-                .map(|b| b.whole().map_or(f64::NAN, |w| w.slow_share(SLOW_FRACTION)))
-                .sum::<f64>()
-                / blocks.len() as f64;
-            (whole, mean_and_error(&s))
-        };
+        let shares: Vec<f64> = blocks
+            .iter()
+            .flat_map(|b| &b.blocks)
+            .map(|x| x.slow_share(SLOW_FRACTION))
+            .filter(|x| x.is_finite())
+            .collect();
         Ok(Row {
             n: p.n,
             phi: p.phi,
             boundary: p.boundary,
             rate: p.rate,
             damping: p.damping,
-            seeds: p.dirs.len(),
-            chi: ChiM::of_seeds(&p.dirs)?,
-            xi_peak: p.result.peak.as_ref().map_or(f64::NAN, |k| k.xi),
-            slow_whole,
-            slow_blocks,
+            seeds: p.seeds.clone(),
+            chi: ChiM::of_runs(p.runs.iter().zip(p.dirs.iter().map(PathBuf::as_path)))?,
+            xi_peak: p.xi_peak(),
+            slow_runs: blocks
+                .iter()
+                .map(|b| b.whole().map_or(f64::NAN, |w| w.slow_share(SLOW_FRACTION)))
+                .collect(),
+            slow_blocks: mean_and_error(&shares),
         })
+    }
+
+    /// The mean slow share of the runs' time-averaged profiles (NaN without them).
+    fn slow_whole(&self) -> f64 {
+        self.slow_runs.iter().sum::<f64>() / self.slow_runs.len() as f64
     }
 
     /// chi_m as the tables show it ([`ChiM::shown`]), with the number of seeds where it is
     /// more than one.
     fn chi_shown(&self) -> String {
         self.chi.map_or("n/a".into(), |k| {
-            if self.seeds > 1 {
-                format!("{} ({} seeds)", k.shown(), self.seeds)
+            if self.seeds.len() > 1 {
+                format!("{} ({} seeds)", k.shown(), self.seeds.len())
             } else {
                 k.shown()
             }
         })
     }
 
-    /// The run's point of its rate scan: chi_m with an error, gamma_m inside the grid.
+    /// The state point's point of its rate scan: chi_m with an error, gamma_m inside the
+    /// grid.
     fn rate_point(&self) -> Option<RatePoint> {
         Some(RatePoint {
             rate: self.rate,
@@ -274,10 +290,10 @@ impl Row {
     }
 }
 
-/// The distinct `key`s of `rows`, in order of first appearance.
-fn distinct<K: PartialEq>(rows: &[Row], key: impl Fn(&Row) -> K) -> Vec<K> {
+/// The distinct `key`s of `items`, in order of first appearance.
+fn distinct<T, K: PartialEq>(items: &[T], key: impl Fn(&T) -> K) -> Vec<K> {
     let mut keys = Vec::new();
-    for r in rows {
+    for r in items {
         let k = key(r);
         if !keys.contains(&k) {
             keys.push(k);
@@ -481,24 +497,26 @@ pub fn rows(md_dirs: &[PathBuf]) -> Result<Vec<Row>> {
 }
 
 /// The AQS chi_m of each (N, phi) of the runs `aqs_runs` (run or compact-results directories
-/// with run.toml and chi4.json), the seeds of one state point combined ([`ChiM::mean`]).
+/// with run.toml and chi4.json), the seeds of one state point combined ([`ChiM::of_runs`]).
 fn aqs_chi_m(aqs_runs: &[PathBuf]) -> Result<Vec<(usize, f64, ChiM)>> {
-    let mut seeds: Vec<(usize, f64, Vec<ChiM>)> = Vec::new();
+    type Runs<'a> = Vec<(Chi4Result, &'a Path)>;
+    let mut seeds: Vec<((usize, f64), Runs)> = Vec::new();
     for d in aqs_runs {
         let spec = jamflow::run::spec::AqsSpec::read(&d.join("run.toml"))?;
         let r = jamflow::run::chi4::read(&d.join("chi4.json"))?;
-        if let Some(c) = ChiM::of(&r, d)? {
-            let key = (r.sums.n, spec.system.phi);
-            match seeds.iter_mut().find(|s| (s.0, s.1) == key) {
-                Some(s) => s.2.push(c),
-                None => seeds.push((key.0, key.1, vec![c])),
-            }
+        let key = (r.sums.n, spec.system.phi);
+        match seeds.iter_mut().find(|s| s.0 == key) {
+            Some(s) => s.1.push((r, d)),
+            None => seeds.push((key, vec![(r, d)])),
         }
     }
-    Ok(seeds
-        .into_iter()
-        .map(|(n, phi, cs)| (n, phi, ChiM::mean(&cs)))
-        .collect())
+    let mut out = Vec::new();
+    for ((n, phi), runs) in &seeds {
+        if let Some(c) = ChiM::of_runs(runs.iter().map(|(r, d)| (r, *d)))? {
+            out.push((*n, *phi, c));
+        }
+    }
+    Ok(out)
 }
 
 /// The report's MD section from the MD runs under `md_dirs` and the AQS scaling runs
@@ -536,9 +554,10 @@ fn section(all: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
          {A_MD}) at gamma_m. Errors: one standard error by the delete-one-block jackknife over \
          {} blocks of window origins (chi4 of all blocks but one, its peak over gamma, the \
          spread of those peaks); with nine degrees of freedom an error is itself uncertain \
-         by about a quarter. A state point of several seeds (their number beside chi_m) has \
-         the mean of their chi_m and gamma_m, with the error sqrt(sum of squares) / seeds of \
-         theirs, and slow shares over all their blocks. A gamma_m at the first or last window of its grid leaves the \
+         by about a quarter. A state point of k seeds (k beside chi_m) has the mean of their \
+         chi_m, gamma_m and xi_peak (figure 10 too), with the larger of sqrt(sum of their \
+         squared errors) / k and their spread sd / sqrt(k) as its error, and slow shares over \
+         all their blocks. A gamma_m at the first or last window of its grid leaves the \
          peak outside the grid: that chi_m is a lower bound (≥) and is left out of every fit \
          and comparison below. xi = sqrt(chi_m) as the paper relates chi4 to a length \
          (xi^2 = h, in units of the disc spacing); xi_peak = sqrt(h) at the absolute \
@@ -570,7 +589,7 @@ fn section(all: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
             boundary_label(r.boundary),
             r.rate,
             f2(r.xi_peak),
-            f2(r.slow_whole),
+            f2(r.slow_whole()),
             pm(r.slow_blocks)
         );
     }
@@ -859,13 +878,7 @@ fn scan_phi(scans: &[Scan]) -> Option<f64> {
 }
 
 fn boundaries(scans: &[Scan]) -> Vec<Boundary> {
-    let mut b: Vec<Boundary> = Vec::new();
-    for s in scans {
-        if !b.contains(&s.boundary) {
-            b.push(s.boundary);
-        }
-    }
-    b
+    distinct(scans, |s| s.boundary)
 }
 
 /// The N exponents of the plateau, of chi_m at each rate, and of gamma_dot_qs.
@@ -1157,27 +1170,39 @@ fn localisation(rows: &[Row]) -> String {
          localisation.\n\n",
         super::CHI4_BLOCKS
     );
-    let with: Vec<&Row> = rows.iter().filter(|r| r.slow_whole.is_finite()).collect();
+    let with: Vec<&Row> = rows.iter().filter(|r| r.slow_whole().is_finite()).collect();
     if with.is_empty() {
         t.push_str("No velocity profiles in these results.\n");
         return t;
     }
     for b in [Boundary::Walls, Boundary::LeesEdwards] {
-        let of_b: Vec<&&Row> = with.iter().filter(|r| r.boundary == b).collect();
+        // each run's profile, so that one localised seed is not averaged away
+        let of_b: Vec<(&Row, u64, f64)> = with
+            .iter()
+            .filter(|r| r.boundary == b)
+            .flat_map(|r| r.seeds.iter().zip(&r.slow_runs).map(|(&s, &x)| (*r, s, x)))
+            .collect();
         if of_b.is_empty() {
             continue;
         }
         let loc: Vec<String> = of_b
             .iter()
-            .filter(|r| r.slow_whole >= LOCALISED_SHARE)
-            .map(|r| {
+            .filter(|x| x.2 >= LOCALISED_SHARE)
+            .map(|(r, seed, x)| {
                 format!(
-                    "N = {}, phi = {}, {:e} ({:.2})",
-                    r.n, r.phi, r.rate, r.slow_whole
+                    "N = {}, phi = {}, {:e}{} ({x:.2})",
+                    r.n,
+                    r.phi,
+                    r.rate,
+                    if r.seeds.len() > 1 {
+                        format!(", seed {seed}")
+                    } else {
+                        String::new()
+                    }
                 )
             })
             .collect();
-        let max = of_b.iter().map(|r| r.slow_whole).fold(0.0, f64::max);
+        let max = of_b.iter().map(|x| x.2).fold(0.0, f64::max);
         let _ = writeln!(
             t,
             "- {}: {} of {} time-averaged profiles localised{} (largest slow share {max:.2}).",
@@ -1298,14 +1323,14 @@ mod tests {
                     boundary,
                     rate,
                     damping: PAPER_DAMPING,
-                    seeds: 1,
+                    seeds: vec![1],
                     chi: Some(ChiM {
                         gamma: 1e-3,
                         value: e(x, 0.02 * x),
                         bound: false,
                     }),
                     xi_peak: f64::NAN,
-                    slow_whole: 0.0,
+                    slow_runs: vec![0.0],
                     slow_blocks: e(0.1, 0.01),
                 });
             }
@@ -1341,7 +1366,8 @@ mod tests {
         }
     }
 
-    /// Seeds average with independent errors: two of 10 ± 3 and 14 ± 4 give 12 ± 2.5.
+    /// Seeds average with independent errors: two of 10 ± 3 and 14 ± 4 give 12 ± 2.5 (their
+    /// spread, 2 = sd / sqrt(2), is smaller); where the spread is larger it is the error.
     #[test]
     fn seeds_of_a_state_point_average_their_chi_m() {
         let c = |v: f64, err: f64, bound: bool| ChiM {
@@ -1352,6 +1378,9 @@ mod tests {
         let m = ChiM::mean(&[c(10.0, 3.0, false), c(14.0, 4.0, false)]);
         assert_eq!((m.value.value, m.value.stderr, m.bound), (12.0, 2.5, false));
         assert!((m.gamma - 0.12).abs() < 1e-15);
+        let m = ChiM::mean(&[c(10.0, 0.3, false), c(14.0, 0.4, false)]);
+        assert!((m.value.stderr - 2.0).abs() < 1e-12, "{:?}", m.value);
+        assert_eq!(ChiM::mean(&[c(10.0, 3.0, false)]).value, e(10.0, 3.0));
         assert!(ChiM::mean(&[c(10.0, 3.0, false), c(14.0, 4.0, true)]).bound);
         assert!(ChiM::mean(&[c(10.0, 3.0, false), c(14.0, f64::NAN, false)])
             .value
@@ -1360,9 +1389,10 @@ mod tests {
     }
 
     /// Two seeds of an MD state point make one row: the mean of their chi_m with the
-    /// combined error, and slow shares over both runs' blocks. The runs are exported ones,
-    /// Lees-Edwards N = 1600 at 1e-6 with b = 1 and b = 3 (the same windows), the second
-    /// given the first's run.toml so that the two read as seeds of one state point.
+    /// combined error (figure 10's value), and slow shares over both runs' blocks. The runs
+    /// are exported ones, Lees-Edwards N = 1600 at 1e-6 with b = 1 and b = 3 (the same
+    /// windows), the second given the first's run.toml with seed 2, so that the two read as
+    /// seeds of one state point.
     #[test]
     fn seeds_of_an_md_state_point_make_one_row_of_their_mean() {
         let full = Path::new(env!("CARGO_MANIFEST_DIR")).join("../reference/paper/full/md");
@@ -1373,25 +1403,51 @@ mod tests {
             let d = tmp.join(name);
             std::fs::create_dir_all(&d).unwrap();
             super::super::copy_chi4(src, &d).unwrap();
-            std::fs::copy(a.join("run.toml"), d.join("run.toml")).unwrap();
+            let mut spec = jamflow::run::spec::MdSpec::read(&a.join("run.toml")).unwrap();
+            spec.system.seed = if name == "s1" { 1 } else { 2 };
+            std::fs::write(d.join("run.toml"), spec.to_toml()).unwrap();
             std::fs::copy(src.join(PROFILE_BLOCKS), d.join(PROFILE_BLOCKS)).unwrap();
         }
         let one = |d: &Path| rows(&[d.to_path_buf()]).unwrap().remove(0);
         let (ra, rb) = (one(&a), one(&b));
+        let point = load_md(std::slice::from_ref(&tmp)).unwrap();
         let both = rows(std::slice::from_ref(&tmp)).unwrap();
+        // without one run's profile blocks the point has no slow shares
+        std::fs::remove_file(tmp.join("s2").join(PROFILE_BLOCKS)).unwrap();
+        let bare = rows(std::slice::from_ref(&tmp)).unwrap().remove(0);
         std::fs::remove_dir_all(&tmp).unwrap();
         assert_eq!(both.len(), 1);
         let r = &both[0];
-        assert_eq!((ra.seeds, r.seeds), (1, 2));
+        assert_eq!(
+            (ra.seeds.as_slice(), r.seeds.as_slice()),
+            (&[1][..], &[1, 2][..])
+        );
         let (ca, cb) = (ra.chi.unwrap(), rb.chi.unwrap());
         assert!(ca.value.stderr.is_finite() && ca.value.value != cb.value.value);
-        assert_eq!(r.chi, Some(ChiM::mean(&[ca, cb])));
+        let c = r.chi.unwrap();
+        assert_eq!(c, ChiM::mean(&[ca, cb]));
+        assert_eq!(point[0].chi_m(), Some((c.gamma, c.value.value)));
         assert!(r.chi_shown().ends_with("(2 seeds)"), "{}", r.chi_shown());
-        // both runs have ten blocks: the pooled mean is the mean of the two means
-        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs().max(1.0);
-        assert!(close(r.slow_whole, (ra.slow_whole + rb.slow_whole) / 2.0));
-        let m = (ra.slow_blocks.value + rb.slow_blocks.value) / 2.0;
-        assert!(close(r.slow_blocks.value, m), "{:?}", r.slow_blocks);
+        assert!(!ra.chi_shown().contains("seeds"), "{}", ra.chi_shown());
+        assert_eq!(r.xi_peak, (ra.xi_peak + rb.xi_peak) / 2.0);
+        // the time averages per run; the blocks pooled: their mean and spread over all 20
+        assert_eq!(r.slow_runs, [ra.slow_runs[0], rb.slow_runs[0]]);
+        let blocks = |d: &Path| -> Vec<f64> {
+            let b: ProfileBlocks =
+                serde_json::from_str(&std::fs::read_to_string(d.join(PROFILE_BLOCKS)).unwrap())
+                    .unwrap();
+            b.blocks
+                .iter()
+                .map(|x| x.slow_share(SLOW_FRACTION))
+                .collect()
+        };
+        let mut all = blocks(&a);
+        all.extend(blocks(&b));
+        assert_eq!(all.len(), 20);
+        assert_eq!(r.slow_blocks, mean_and_error(&all));
+        assert!(r.slow_blocks.stderr.is_finite() && r.slow_blocks.stderr > 0.0);
+        assert!(bare.slow_runs.is_empty() && bare.slow_blocks.value.is_nan());
+        assert!(bare.slow_whole().is_nan());
     }
 
     #[test]
@@ -1497,6 +1553,23 @@ mod tests {
             t.contains("provisionally (a value without a plateau)"),
             "{t}"
         );
+        // a state point of two seeds says so in the main table and in the damping table's
+        // b = 1 column, and nowhere else
+        let mut two = rows.clone();
+        let i = two
+            .iter()
+            .position(|r| r.rate == 1e-6 && r.damping == 1.0)
+            .unwrap();
+        two[i].seeds = vec![1, 2];
+        let t = section(&two, &aqs);
+        let (main, inertia) = t.split_at(t.find("### Inertia").unwrap());
+        assert_eq!(main.matches("(2 seeds)").count(), 1, "{main}");
+        let b1 = inertia
+            .lines()
+            .find(|l| l.starts_with("| 1600 | 0.9 | Lees-Edwards | 1e-6 | 3 |"))
+            .unwrap();
+        assert!(b1.contains("(2 seeds)"), "{b1}");
+        assert_eq!(inertia.matches("(2 seeds)").count(), 1, "{inertia}");
     }
 
     #[test]

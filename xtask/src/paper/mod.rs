@@ -81,7 +81,8 @@ pub struct PaperArgs {
     /// With --aqs-only or --md-only: only the runs of the plan whose name holds every TEXT
     /// given (`--only N1600_ --only seed2`). A sweep workspace that holds other pending jobs
     /// from an earlier invocation runs them too. A damping-scan run's name is its paper
-    /// twin's with `_b3` appended, so a paper run's whole name selects both.
+    /// twin's with `_b3` appended, a second seed's its first seed's with `_seed2`, so a run's
+    /// whole name selects those too.
     #[arg(long, value_name = "TEXT", requires = "subset")]
     only: Vec<String>,
 }

@@ -368,8 +368,8 @@ pub fn md_plan(full: bool, tiny: bool) -> Vec<MdRun> {
     } else if full {
         // measured on the loaded machine at N = 2500: 132 us a walled step, 125 us a
         // Lees-Edwards one, so strain 1 at 1e-5 (3.18M steps) is ~7 min, at 3e-6 ~23 min;
-        // its 2001 snapshots take 80 MB. The whole set: ~3.1 GB, about two and a half hours
-        // with one job. 3e-6: at N = 1600 and 2500 chi_m still rose from 3e-5 to 1e-5
+        // its 2001 snapshots take 80 MB. These rate scans: ~3.1 GB, about two and a half
+        // hours with one job. 3e-6: at N = 1600 and 2500 chi_m still rose from 3e-5 to 1e-5
         let mut v = Vec::new();
         for n in [900, 1600, 2500] {
             for rate in [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6] {
@@ -581,11 +581,16 @@ mod tests {
                 ..r.clone()
             };
             assert!(full.iter().any(|w| w.name() == twin.name()), "{}", r.name());
-            assert!(
-                r.name().contains(&format!("_b{}", r.damping)),
-                "{}",
-                r.name()
-            );
+            let tail = if r.seed == 1 {
+                String::new()
+            } else {
+                format!("_seed{}", r.seed)
+            };
+            let first = MdRun {
+                seed: 1,
+                ..twin.clone()
+            };
+            assert_eq!(r.name(), format!("{}_b{}{tail}", first.name(), r.damping));
             let s = MdSpec::parse(std::path::Path::new("plan"), &r.spec()).unwrap();
             s.validate().unwrap();
             let lambda_dt = 2.0 * r.damping * s.md.dt.unwrap_or(MD_DT);
@@ -613,18 +618,16 @@ mod tests {
         let repeats: Vec<&MdRun> = full.iter().filter(|r| r.seed != 1).collect();
         assert_eq!(repeats.len(), 4);
         for r in repeats {
+            // the plan's own seed-1 run, found by name
             let first = MdRun {
                 seed: 1,
                 ..r.clone()
-            };
-            assert!(
-                full.iter().any(|w| w.name() == first.name()),
-                "{}",
-                r.name()
-            );
-            assert_eq!(r.name(), format!("{}_seed{}", first.name(), r.seed));
+            }
+            .name();
+            let w = full.iter().find(|w| w.name() == first).unwrap();
+            assert_eq!(r.name(), format!("{first}_seed{}", r.seed));
             let s = MdSpec::parse(std::path::Path::new("plan"), &r.spec()).unwrap();
-            let mut f = MdSpec::parse(std::path::Path::new("plan"), &first.spec()).unwrap();
+            let mut f = MdSpec::parse(std::path::Path::new("plan"), &w.spec()).unwrap();
             assert_eq!((s.system.seed, f.system.seed), (r.seed, 1));
             f.system.seed = r.seed;
             assert_eq!(s, f);
