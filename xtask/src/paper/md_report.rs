@@ -1,8 +1,8 @@
 //! The report's MD section (figures 9 and 10, and a test of the paper's conjecture): chi_m per
-//! state point with its jackknife error (the mean over its seeds), the plateau and crossover rate of each rate scan, how they
-//! scale with N, chi_m(phi), walls against Lees-Edwards against AQS, the damping scan (is
-//! inertia why Lees-Edwards MD lies above AQS?), shear localisation from the velocity
-//! profiles, and Ono et al.'s correlation length.
+//! state point with its jackknife error (the mean over its seeds), the plateau and crossover
+//! rate of each rate scan, how they scale with N, chi_m(phi), walls against Lees-Edwards
+//! against AQS, the damping scan (is inertia why Lees-Edwards MD lies above AQS?), shear
+//! localisation from the velocity profiles, and Ono et al.'s correlation length.
 
 use super::plan::{MD_SNAP_STRAIN, PAPER_DAMPING};
 use anyhow::Result;
@@ -120,17 +120,15 @@ impl ChiM {
         } else {
             0.0
         };
+        // NaN stays NaN: f64::max would drop it
+        let err = if propagated < spread {
+            spread
+        } else {
+            propagated
+        };
         ChiM {
             gamma: sum(&|c| c.gamma) / k,
-            // NaN stays NaN: f64::max would drop it
-            value: Estimate::new(
-                m,
-                if propagated < spread {
-                    spread
-                } else {
-                    propagated
-                },
-            ),
+            value: Estimate::new(m, err),
             bound: seeds.iter().any(|c| c.bound),
         }
     }
