@@ -374,14 +374,7 @@ impl NScaling {
             .iter()
             .filter(|s| s.boundary == boundary && s.phi == phi)
             .collect();
-        let fit = |v: Vec<(usize, Estimate)>| -> Option<PowerLawFit> {
-            let x: Vec<f64> = v.iter().map(|p| p.0 as f64).collect();
-            let y: Vec<f64> = v.iter().map(|p| p.1.value).collect();
-            let e: Vec<f64> = v.iter().map(|p| p.1.stderr).collect();
-            (v.len() >= 2)
-                .then(|| fit_power_law(&x, &y, Some(&e)))
-                .flatten()
-        };
+        let fit = |v: Vec<(usize, Estimate)>| power_law_in_n(&v);
         let mut rates: Vec<f64> = s
             .iter()
             .flat_map(|x| x.points.iter().map(|p| p.rate))
@@ -593,7 +586,7 @@ fn section(all: &[Row], aqs: &[(usize, f64, ChiM)]) -> String {
     }
     let scans = Scan::all(rows);
     t.push_str(&plateaus(&scans));
-    t.push_str(&n_dependence(&scans));
+    t.push_str(&n_dependence(&scans, aqs));
     t.push_str(&phi_dependence(rows));
     t.push_str(&conjecture(&scans, aqs));
     t.push_str(&damping_scan(&scans, rows, &damped, aqs));
@@ -880,15 +873,25 @@ fn boundaries(scans: &[Scan]) -> Vec<Boundary> {
 }
 
 /// The N exponents of the plateau, of chi_m at each rate, and of gamma_dot_qs.
-fn n_dependence(scans: &[Scan]) -> String {
+fn n_dependence(scans: &[Scan], aqs: &[(usize, f64, ChiM)]) -> String {
     let mut t = String::from(
         "\n### Scaling with N\n\nPower laws c N^x fitted to the values of each N, weighted \
          by their errors (fit errors scaled by sqrt(chi2_red) when it exceeds 1; two sizes \
-         leave no scatter to judge). Agrees: within two standard errors.\n\n",
+         leave no scatter to judge). Agrees: within two standard errors. AQS chi_m at the \
+         same N and phi is the quasistatic reference: a plateau exponent that differs from \
+         1 but not from AQS's describes chi_m at these sizes, not MD.\n\n",
     );
     let Some(phi) = scan_phi(scans) else {
         return t;
     };
+    let mut quasistatic: Vec<(usize, Estimate)> = aqs
+        .iter()
+        .filter(|x| x.1 == phi && scans.iter().any(|s| (s.n, s.phi) == (x.0, phi)))
+        .filter_map(|x| Some((x.0, x.2.estimate()?)))
+        .collect();
+    quasistatic.sort_by_key(|x| x.0);
+    let aqs_fit = power_law_in_n(&quasistatic);
+    let mut versus = Vec::new();
     for b in boundaries(scans) {
         let f = NScaling::of(scans, b, phi);
         let head = format!("- {}, phi = {phi}", boundary_label(b));
@@ -898,12 +901,19 @@ fn n_dependence(scans: &[Scan]) -> String {
         }
         let x = |f: &PowerLawFit| pm(f.exponent);
         let _ = match &f.plateau {
-            Some(p) => writeln!(
-                t,
-                "{head}: plateau ∝ N^x with x = {} ({} with the paper's chi_m ~ N, x = 1).",
-                x(p),
-                judged(p.exponent, 1.0)
-            ),
+            Some(p) => {
+                versus.push(format!(
+                    "{} {}",
+                    boundary_label(b),
+                    minus(Some(p.exponent), aqs_fit.map(|a| a.exponent))
+                ));
+                writeln!(
+                    t,
+                    "{head}: plateau ∝ N^x with x = {} ({} with the paper's chi_m ~ N, x = 1).",
+                    x(p),
+                    judged(p.exponent, 1.0)
+                )
+            }
             None => writeln!(t, "{head}: fewer than two N with a plateau, no fit."),
         };
         let per: Vec<String> = f
@@ -936,7 +946,36 @@ fn n_dependence(scans: &[Scan]) -> String {
             None => writeln!(t, "  fewer than two N with a gamma_dot_qs, no fit."),
         };
     }
+    if let Some(a) = aqs_fit {
+        let _ = writeln!(
+            t,
+            "- AQS, phi = {phi}, at the same N ({}): chi_m ∝ N^x with x = {} ({} with x = 1); \
+             each MD plateau's x minus it: {}.",
+            quasistatic
+                .iter()
+                .map(|x| x.0.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            pm(a.exponent),
+            judged(a.exponent, 1.0),
+            if versus.is_empty() {
+                "none".into()
+            } else {
+                versus.join("; ")
+            }
+        );
+    }
     t
+}
+
+/// chi_m(N) = c N^x fitted to (N, chi_m) weighted by the errors; None below two N.
+fn power_law_in_n(v: &[(usize, Estimate)]) -> Option<PowerLawFit> {
+    let x: Vec<f64> = v.iter().map(|p| p.0 as f64).collect();
+    let y: Vec<f64> = v.iter().map(|p| p.1.value).collect();
+    let e: Vec<f64> = v.iter().map(|p| p.1.stderr).collect();
+    (v.len() >= 2)
+        .then(|| fit_power_law(&x, &y, Some(&e)))
+        .flatten()
 }
 
 /// chi_m against phi for the walled runs at the rate of the phi scan (the rate, nearest 1e-4
@@ -1568,6 +1607,45 @@ mod tests {
             .unwrap();
         assert!(b1.contains("(2 seeds)"), "{b1}");
         assert_eq!(inertia.matches("(2 seeds)").count(), 1, "{inertia}");
+    }
+
+    /// The N-scaling section fits AQS at the MD scans' phi and sizes only (not at another
+    /// phi or N) and sets each plateau's exponent beside it: the known law's plateau goes as
+    /// N, an AQS of N^1.5 lies 0.5 above it.
+    #[test]
+    fn the_plateau_exponent_is_set_beside_aqs_at_the_same_sizes() {
+        let scans = Scan::all(&known_rows(Boundary::Walls));
+        let c = |n: usize, phi: f64, x: f64| {
+            let v = 0.01 * (n as f64).powf(x);
+            (
+                n,
+                phi,
+                ChiM {
+                    gamma: 2e-3,
+                    value: e(v, 0.02 * v),
+                    bound: false,
+                },
+            )
+        };
+        let mut aqs: Vec<_> = [2500, 900, 1600].iter().map(|&n| c(n, 0.9, 1.5)).collect();
+        aqs.extend([c(400, 0.9, 3.0), c(900, 0.86, 3.0)]);
+        let t = n_dependence(&scans, &aqs);
+        let line = t.lines().find(|l| l.starts_with("- AQS")).unwrap();
+        assert!(
+            line.starts_with(
+                "- AQS, phi = 0.9, at the same N (900, 1600, 2500): chi_m ∝ N^x with x = 1.500 ± "
+            ) && line.contains("(disagrees with x = 1)"),
+            "{line}"
+        );
+        let d = NScaling::of(&scans, Boundary::Walls, 0.9)
+            .plateau
+            .unwrap()
+            .exponent
+            .value
+            - 1.5;
+        assert!((d + 0.5).abs() < 0.02, "{d}");
+        assert!(line.contains(&format!("walls {d:.3} ± ")), "{line}");
+        assert!(!n_dependence(&scans, &[]).contains("- AQS"));
     }
 
     #[test]
